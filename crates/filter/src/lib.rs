@@ -1,0 +1,2 @@
+#![no_std]
+//! Attitude filters (to be built in issue 4).

@@ -1,0 +1,308 @@
+//! Angular increments and the sources that produce them: the gyroscope and TRIAID.
+
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+
+use crate::triad::ObservationFrame;
+use crate::{so3, EulerZyx, ImuSample, MeasurementError, Real, TriadConfig};
+
+/// How the errors of an increment built from two noisy attitude frames decompose.
+///
+/// With `delta_k` the body-frame error of the frame at sample `k` (covariance `P_k`,
+/// independent between samples), the increment's error is
+/// `eps_n = delta_n - dA_n delta_{n-1}`, where `dA_n = body_n_from_body_{n-1}`. Hence
+/// `Cov(eps_n) = P_n + dA_n P_{n-1} dA_nᵀ` (the paper's eq. 14) and consecutive increments
+/// are correlated: `Cov(eps_{n-1}, eps_n) = -P_{n-1} dA_nᵀ`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EndpointNoise<T: Real> {
+    /// `P_{n-1}`: covariance of the start frame's error, rad², body frame at `n-1`.
+    pub start_covariance: Matrix3<T>,
+    /// `P_n`: covariance of the end frame's error, rad², body frame at `n`.
+    pub end_covariance: Matrix3<T>,
+    /// `dA_n = body_n_from_body_{n-1}` (the measured one).
+    pub end_from_start: Matrix3<T>,
+}
+
+/// A body-frame angular increment over `(t - dt, t]`: `q(t) = q(t - dt) * Exp(dtheta)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AngularIncrement<T: Real> {
+    /// End time, s.
+    pub t: f64,
+    /// Duration, s (> 0).
+    pub dt: T,
+    /// Rotation vector, rad, in the body frame at the start of the interval.
+    pub dtheta: Vector3<T>,
+    /// Covariance of the error `eps` (`Exp(dtheta_measured) = Exp(dtheta_true) Exp(eps)`),
+    /// rad², body frame at the end of the interval.
+    pub covariance: Matrix3<T>,
+    /// For increments made from noisy frames (TRIAID): the decomposition of their error, which
+    /// gives the correlation with the previous increment. `None` when increments are
+    /// independent (gyro white noise).
+    pub endpoints: Option<EndpointNoise<T>>,
+}
+
+impl<T: Real> AngularIncrement<T> {
+    /// `Cov(eps_prev, eps_this)`, rad²: the cross-covariance with the previous increment of
+    /// the same source, when the two share a frame; zero for independent increments.
+    pub fn cross_covariance_with_previous(&self) -> Matrix3<T> {
+        match &self.endpoints {
+            Some(e) => -(e.start_covariance * e.end_from_start.transpose()),
+            None => Matrix3::zeros(),
+        }
+    }
+
+    /// The rotation `Exp(dtheta)` = `start_from_end`.
+    pub fn rotation(&self) -> UnitQuaternion<T> {
+        so3::exp(&self.dtheta)
+    }
+}
+
+/// Anything that turns samples into angular increments. Gyro and TRIAID sources are
+/// interchangeable wherever an `IncrementSource` is accepted.
+pub trait IncrementSource<T: Real> {
+    /// Consumes one sample. Returns the increment ending at this sample when there is one
+    /// (`Ok(None)` for the first sample, or a sample the source cannot use, such as one
+    /// without a fresh magnetometer value for TRIAID). On `Err`, the source's state is
+    /// unchanged and the sample is ignored.
+    fn push(&mut self, sample: &ImuSample<T>) -> Result<Option<AngularIncrement<T>>, MeasurementError>;
+
+    /// Forgets all history: the next sample starts afresh.
+    fn reset(&mut self);
+}
+
+fn check_step(t: f64, previous: Option<f64>, max_dt: Option<f64>) -> Result<Option<f64>, MeasurementError> {
+    let Some(p) = previous else { return Ok(None) };
+    let dt = t - p;
+    if !(dt > 0.0) {
+        return Err(MeasurementError::NonIncreasingTime { t, previous: p });
+    }
+    if let Some(max_dt) = max_dt {
+        if dt > max_dt {
+            return Err(MeasurementError::TimeJump { t, dt, max_dt });
+        }
+    }
+    Ok(Some(dt))
+}
+
+fn validate_max_dt(max_dt: Option<f64>) -> Result<(), MeasurementError> {
+    match max_dt {
+        Some(m) if !(m.is_finite() && m > 0.0) => Err(MeasurementError::InvalidConfig {
+            field: "max_dt",
+            reason: "must be finite and positive",
+        }),
+        _ => Ok(()),
+    }
+}
+
+/// How the gyro rate is integrated over one interval.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+pub enum GyroIntegration {
+    /// `dtheta = omega_k dt`, the rate of the sample that ends the interval (the default,
+    /// as most AHRS filters do).
+    #[default]
+    Rectangular,
+    /// `dtheta = (omega_{k-1} + omega_k) / 2 dt`.
+    Trapezoidal,
+}
+
+/// Configuration of [`GyroIncrements`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
+pub struct GyroConfig<T> {
+    /// Integration rule. Default rectangular.
+    pub integration: GyroIntegration,
+    /// Angle random walk: white rate noise density, rad/s/√Hz (the increment's variance per
+    /// axis is `density² dt`). Default 0.03 deg/s/√Hz (L3G4200D datasheet).
+    pub noise_density: T,
+    /// Longest accepted step, s; `None` for no limit. Default 1 s.
+    pub max_dt: Option<f64>,
+}
+
+impl<T: Real> Default for GyroConfig<T> {
+    fn default() -> Self {
+        Self {
+            integration: GyroIntegration::Rectangular,
+            noise_density: T::lit(0.03f64.to_radians()),
+            max_dt: Some(1.0),
+        }
+    }
+}
+
+/// Angular increments from the gyroscope: `dtheta = omega dt`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GyroIncrements<T: Real> {
+    config: GyroConfig<T>,
+    previous: Option<(f64, Vector3<T>)>,
+}
+
+impl<T: Real> GyroIncrements<T> {
+    /// Creates the source; fails on a negative or non-finite noise density or `max_dt`.
+    pub fn new(config: GyroConfig<T>) -> Result<Self, MeasurementError> {
+        if !(config.noise_density.is_finite() && config.noise_density >= T::zero()) {
+            return Err(MeasurementError::InvalidConfig {
+                field: "noise_density",
+                reason: "must be finite and non-negative",
+            });
+        }
+        validate_max_dt(config.max_dt)?;
+        Ok(Self {
+            config,
+            previous: None,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &GyroConfig<T> {
+        &self.config
+    }
+}
+
+impl<T: Real> IncrementSource<T> for GyroIncrements<T> {
+    fn push(&mut self, sample: &ImuSample<T>) -> Result<Option<AngularIncrement<T>>, MeasurementError> {
+        sample.check_gyro()?;
+        let step = check_step(sample.t, self.previous.map(|p| p.0), self.config.max_dt)?;
+        let prev_rate = self.previous.map(|p| p.1);
+        self.previous = Some((sample.t, sample.gyro));
+        let (Some(dt), Some(prev_rate)) = (step, prev_rate) else {
+            return Ok(None);
+        };
+        let dt = T::lit(dt);
+        let rate = match self.config.integration {
+            GyroIntegration::Rectangular => sample.gyro,
+            GyroIntegration::Trapezoidal => (prev_rate + sample.gyro) * T::lit(0.5),
+        };
+        let n2 = self.config.noise_density * self.config.noise_density;
+        Ok(Some(AngularIncrement {
+            t: sample.t,
+            dt,
+            dtheta: rate * dt,
+            covariance: Matrix3::from_diagonal_element(n2 * dt),
+            endpoints: None,
+        }))
+    }
+
+    fn reset(&mut self) {
+        self.previous = None;
+    }
+}
+
+/// How TRIAID turns the frame change `dA` into a rotation vector.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+pub enum TriaidExtraction {
+    /// The exact logarithm of `dAᵀ` (the default).
+    #[default]
+    Exact,
+    /// The paper's eqs. 9-10: the ZYX Euler angles (roll, pitch, yaw) of `dAᵀ` taken as the
+    /// increment, which is only right to first order; its error grows with the increment.
+    PaperSmallAngle,
+}
+
+/// Configuration of [`Triaid`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
+pub struct TriaidConfig<T> {
+    /// TRIAD frame construction: anchor, minimum angle, noise models.
+    pub triad: TriadConfig<T>,
+    /// Increment extraction. Default exact.
+    pub extraction: TriaidExtraction,
+    /// Longest accepted span between two frames, s; `None` for no limit. Default 1 s.
+    pub max_dt: Option<f64>,
+}
+
+impl<T: Real> Default for TriaidConfig<T> {
+    fn default() -> Self {
+        Self {
+            triad: TriadConfig::default(),
+            extraction: TriaidExtraction::Exact,
+            max_dt: Some(1.0),
+        }
+    }
+}
+
+/// TRIAID (Zhu et al. 2018, eq. 8): angular increments from the rotation between the TRIAD
+/// observation frames of consecutive samples, `dA_n = M_obs^n (M_obs^{n-1})ᵀ =
+/// body_n_from_body_{n-1}`, so `dtheta = Log(dA_nᵀ)`. No reference vectors are needed and
+/// the increments do not drift.
+///
+/// A frame is built at every sample with a fresh magnetometer value (`mag: Some`); samples
+/// without one are skipped (`Ok(None)`) and the next increment spans the gap. Each increment
+/// carries its eq. 14 covariance and, in [`AngularIncrement::endpoints`], what its error
+/// shares with the previous increment.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Triaid<T: Real> {
+    config: TriaidConfig<T>,
+    previous: Option<(f64, ObservationFrame<T>)>,
+}
+
+impl<T: Real> Triaid<T> {
+    /// Creates the source; fails if the configuration is invalid.
+    pub fn new(config: TriaidConfig<T>) -> Result<Self, MeasurementError> {
+        config.triad.validate()?;
+        validate_max_dt(config.max_dt)?;
+        Ok(Self {
+            config,
+            previous: None,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &TriaidConfig<T> {
+        &self.config
+    }
+
+    /// The last accepted frame and its time, if any.
+    pub fn last_frame(&self) -> Option<(f64, &ObservationFrame<T>)> {
+        self.previous.as_ref().map(|(t, f)| (*t, f))
+    }
+}
+
+impl<T: Real> IncrementSource<T> for Triaid<T> {
+    fn push(&mut self, sample: &ImuSample<T>) -> Result<Option<AngularIncrement<T>>, MeasurementError> {
+        sample.check_time()?;
+        let Some(mag) = sample.mag else {
+            // Validate the accelerometer anyway so bad input is never silently accepted.
+            sample.check_accel()?;
+            return Ok(None);
+        };
+        let frame = ObservationFrame::from_vectors(&sample.accel, &mag, &self.config.triad, sample.t)?;
+        let step = check_step(sample.t, self.previous.map(|p| p.0), self.config.max_dt)?;
+        let previous = self.previous.replace((sample.t, frame));
+        let (Some(dt), Some((_, start))) = (step, previous) else {
+            return Ok(None);
+        };
+        let end_from_start = frame.matrix * start.matrix.transpose();
+        let start_from_end = end_from_start.transpose();
+        let dtheta = match self.config.extraction {
+            TriaidExtraction::Exact => so3::log_matrix(&start_from_end),
+            TriaidExtraction::PaperSmallAngle => {
+                let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
+                    start_from_end,
+                ));
+                let e = EulerZyx::from_rotation(&q);
+                Vector3::new(e.roll, e.pitch, e.yaw)
+            }
+        };
+        let covariance = frame.covariance
+            + end_from_start * start.covariance * end_from_start.transpose();
+        Ok(Some(AngularIncrement {
+            t: sample.t,
+            dt: T::lit(dt),
+            dtheta,
+            covariance,
+            endpoints: Some(EndpointNoise {
+                start_covariance: start.covariance,
+                end_covariance: frame.covariance,
+                end_from_start,
+            }),
+        }))
+    }
+
+    fn reset(&mut self) {
+        self.previous = None;
+    }
+}

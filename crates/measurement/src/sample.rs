@@ -1,0 +1,112 @@
+//! Samples and absolute attitude observations.
+
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+
+use crate::{MeasurementError, Real, SampleField};
+
+/// One IMU sample, in the body frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct ImuSample<T: Real> {
+    /// Timestamp, s (`f64` whatever `T` is, so that long runs keep their resolution).
+    pub t: f64,
+    /// Angular rate, rad/s, body frame.
+    pub gyro: Vector3<T>,
+    /// Specific force, m/s², body frame (points up at rest).
+    pub accel: Vector3<T>,
+    /// Magnetic field, body frame, µT or the sensor's unitless scale; `Some` only when the
+    /// magnetometer delivered a fresh value at this sample (a held or interpolated value
+    /// should be passed as `None`).
+    pub mag: Option<Vector3<T>>,
+}
+
+fn check_finite<T: Real>(v: &Vector3<T>, field: SampleField, t: f64) -> Result<(), MeasurementError> {
+    if v.iter().all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        Err(MeasurementError::NonFinite { field, t })
+    }
+}
+
+/// Checks that `v` is finite and has a usable (normal, non-zero) length; returns the length.
+pub(crate) fn check_direction<T: Real>(
+    v: &Vector3<T>,
+    field: SampleField,
+    t: f64,
+) -> Result<T, MeasurementError> {
+    check_finite(v, field, t)?;
+    let n = v.norm();
+    // Below sqrt(min_positive) the squared norm underflows and the direction is unreliable.
+    if !(n > T::min_value().unwrap_or_else(T::zero).sqrt()) || !n.is_finite() {
+        return Err(MeasurementError::ZeroVector { field, t });
+    }
+    Ok(n)
+}
+
+impl<T: Real> ImuSample<T> {
+    /// A sample with all three sensors.
+    pub fn new(t: f64, gyro: Vector3<T>, accel: Vector3<T>, mag: Option<Vector3<T>>) -> Self {
+        Self { t, gyro, accel, mag }
+    }
+
+    /// Checks the timestamp and the gyroscope.
+    pub fn check_gyro(&self) -> Result<(), MeasurementError> {
+        self.check_time()?;
+        check_finite(&self.gyro, SampleField::Gyro, self.t)
+    }
+
+    /// Checks that the timestamp is finite.
+    pub fn check_time(&self) -> Result<(), MeasurementError> {
+        if self.t.is_finite() {
+            Ok(())
+        } else {
+            Err(MeasurementError::NonFinite {
+                field: SampleField::Time,
+                t: self.t,
+            })
+        }
+    }
+
+    /// Checks that the accelerometer is finite and non-zero; returns its norm (m/s²).
+    pub fn check_accel(&self) -> Result<T, MeasurementError> {
+        check_direction(&self.accel, SampleField::Accel, self.t)
+    }
+
+    /// Checks that a fresh magnetometer value is present, finite and non-zero; returns it and
+    /// its norm.
+    pub fn check_mag(&self) -> Result<(Vector3<T>, T), MeasurementError> {
+        let m = self
+            .mag
+            .ok_or(MeasurementError::MissingMagnetometer { t: self.t })?;
+        let n = check_direction(&m, SampleField::Mag, self.t)?;
+        Ok((m, n))
+    }
+
+    /// Checks every field that is present (time, gyro, accel, and mag if `Some`).
+    pub fn check_all(&self) -> Result<(), MeasurementError> {
+        self.check_gyro()?;
+        self.check_accel()?;
+        if self.mag.is_some() {
+            self.check_mag()?;
+        }
+        Ok(())
+    }
+}
+
+/// An absolute attitude from one sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AttitudeObservation<T: Real> {
+    /// Sample time, s.
+    pub t: f64,
+    /// Observed orientation, body to navigation frame.
+    pub nav_from_body: UnitQuaternion<T>,
+    /// Covariance of the body-frame error `delta` (`q_true = q_obs * Exp(delta)`), rad².
+    pub covariance: Matrix3<T>,
+}
+
+/// Anything that turns one sample into an absolute attitude observation with its covariance
+/// (TRIAD, the tilt compass).
+pub trait AttitudeObserver<T: Real> {
+    /// Observes the attitude from `sample`.
+    fn observe(&self, sample: &ImuSample<T>) -> Result<AttitudeObservation<T>, MeasurementError>;
+}

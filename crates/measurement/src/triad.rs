@@ -1,0 +1,295 @@
+//! TRIAD (Zhu et al. 2018, eqs. 5-7) and its error covariance (eq. 15, corrected).
+
+use nalgebra::{Matrix3, Rotation3, Unit, UnitQuaternion, Vector3};
+
+use crate::sample::check_direction;
+use crate::{
+    AttitudeObservation, AttitudeObserver, ImuSample, MeasurementError, Real, SampleField,
+    VectorNoise,
+};
+
+/// Which vector TRIAD trusts fully (its direction is matched exactly; the other vector only
+/// fixes the rotation about it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+pub enum Anchor {
+    /// The accelerometer: tilt stays clean under magnetic disturbance (the default).
+    #[default]
+    Accelerometer,
+    /// The magnetometer, as in the paper (`W_1` is the magnetometer there).
+    Magnetometer,
+}
+
+/// Reference directions in the navigation frame (ENU).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct References<T: Real> {
+    /// Direction of the specific force at rest, nav frame (ENU: `+z`, up).
+    pub up: Unit<Vector3<T>>,
+    /// Direction of the Earth's magnetic field, nav frame.
+    pub field: Unit<Vector3<T>>,
+}
+
+impl<T: Real> References<T> {
+    /// Up along `+z` and a field of the given inclination (dip, rad, positive when the field
+    /// points down, as in the northern hemisphere) and declination (rad, positive east of
+    /// north). With zero declination, `+y` is magnetic north.
+    pub fn from_inclination_declination(inclination: T, declination: T) -> Self {
+        let (si, ci) = inclination.sin_cos();
+        let (sd, cd) = declination.sin_cos();
+        Self {
+            up: Vector3::z_axis(),
+            field: Unit::new_unchecked(Vector3::new(ci * sd, ci * cd, -si)),
+        }
+    }
+
+    /// Up along `+z` and the field along `field_enu` (any non-zero length and unit).
+    pub fn from_field(field_enu: Vector3<T>) -> Result<Self, MeasurementError> {
+        let n = check_direction(&field_enu, SampleField::Mag, 0.0).map_err(|_| {
+            MeasurementError::InvalidConfig {
+                field: "reference field",
+                reason: "must be finite and non-zero",
+            }
+        })?;
+        Ok(Self {
+            up: Vector3::z_axis(),
+            field: Unit::new_unchecked(field_enu / n),
+        })
+    }
+}
+
+/// Configuration of TRIAD.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
+pub struct TriadConfig<T> {
+    /// Which vector is the anchor. Default: the accelerometer.
+    pub anchor: Anchor,
+    /// Smallest accepted angle between accelerometer and magnetometer (or its supplement),
+    /// rad. Below it the frame is ill-conditioned and an error is returned. Default 5 deg.
+    pub min_angle: T,
+    /// Accelerometer noise, m/s². Default: 0.03 m/s² std (about 3 mg, the ADXL345 at 100 Hz),
+    /// 3.9 mg quantisation.
+    pub accel_noise: VectorNoise<T>,
+    /// Magnetometer noise, in the magnetometer's units. Default: 0.2 µT std, 0.227 µT
+    /// quantisation (HMC5883L at gain 4).
+    pub mag_noise: VectorNoise<T>,
+}
+
+impl<T: Real> Default for TriadConfig<T> {
+    fn default() -> Self {
+        Self {
+            anchor: Anchor::Accelerometer,
+            min_angle: T::lit(5f64.to_radians()),
+            accel_noise: VectorNoise {
+                noise_std: T::lit(0.03),
+                quantisation_step: Some(T::lit(0.0039 * 9.80665)),
+            },
+            mag_noise: VectorNoise {
+                noise_std: T::lit(0.2),
+                quantisation_step: Some(T::lit(0.227)),
+            },
+        }
+    }
+}
+
+impl<T: Real> TriadConfig<T> {
+    /// Checks every field.
+    pub fn validate(&self) -> Result<(), MeasurementError> {
+        if !(self.min_angle.is_finite()
+            && self.min_angle > T::zero()
+            && self.min_angle < T::frac_pi_2())
+        {
+            return Err(MeasurementError::InvalidConfig {
+                field: "min_angle",
+                reason: "must lie in (0, pi/2) rad",
+            });
+        }
+        self.accel_noise.validate("accel_noise")?;
+        self.mag_noise.validate("mag_noise")
+    }
+}
+
+/// The orthonormal TRIAD frame built from two body-frame vectors, with its error covariance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObservationFrame<T: Real> {
+    /// `M_obs = [s1 s2 s3]` (columns): `s1 = w1`, `s2 = unit(w1 x w2)`, `s3 = s1 x s2`, with
+    /// `w1` the anchor. It is `body_from_triad`, the triad frame seen in body axes.
+    pub matrix: Matrix3<T>,
+    /// Covariance of the frame's body-frame error, rad² (eq. 15 with `|w1 x w2|²`).
+    pub covariance: Matrix3<T>,
+}
+
+impl<T: Real> ObservationFrame<T> {
+    /// Builds the frame from the accelerometer and magnetometer of one sample.
+    ///
+    /// `t` is only used in error messages.
+    pub fn from_vectors(
+        accel: &Vector3<T>,
+        mag: &Vector3<T>,
+        config: &TriadConfig<T>,
+        t: f64,
+    ) -> Result<Self, MeasurementError> {
+        let na = check_direction(accel, SampleField::Accel, t)?;
+        let nm = check_direction(mag, SampleField::Mag, t)?;
+        let a = accel / na;
+        let m = mag / nm;
+        let sa = config.accel_noise.angular_std(na);
+        let sm = config.mag_noise.angular_std(nm);
+        let (w1, w2, s1, s2) = match config.anchor {
+            Anchor::Accelerometer => (a, m, sa, sm),
+            Anchor::Magnetometer => (m, a, sm, sa),
+        };
+        let c = w1.cross(&w2);
+        let sin2 = c.norm_squared();
+        let min_sin = config.min_angle.sin();
+        if !(sin2 >= min_sin * min_sin) {
+            let angle = sin2.sqrt().min(T::one()).asin().to_f64();
+            return Err(MeasurementError::NearlyParallel {
+                t,
+                angle_deg: angle.to_degrees(),
+                min_angle_deg: config.min_angle.to_f64().to_degrees(),
+            });
+        }
+        let r2 = c / sin2.sqrt();
+        let r3 = w1.cross(&r2);
+        Ok(Self {
+            matrix: Matrix3::from_columns(&[w1, r2, r3]),
+            covariance: covariance_with_sin2(&w1, &w2, sin2, s1, s2),
+        })
+    }
+}
+
+#[inline]
+fn covariance_with_sin2<T: Real>(
+    w1: &Vector3<T>,
+    w2: &Vector3<T>,
+    sin2: T,
+    s1: T,
+    s2: T,
+) -> Matrix3<T> {
+    let v1 = s1 * s1;
+    let v2 = s2 * s2;
+    let dot = w1.dot(w2);
+    let k = T::one() / sin2;
+    let sym = w1 * w2.transpose();
+    let sym = sym + sym.transpose();
+    Matrix3::from_diagonal_element(v1) + (sym * (v1 * dot) + w1 * w1.transpose() * (v2 - v1)) * k
+}
+
+/// The TRIAD error covariance (Shuster and Oh; the paper's eq. 15 with its denominator
+/// corrected to `|w1 x w2|²`), body frame, rad²:
+///
+/// `P = s1² I + (1/|w1 x w2|²) [ s1² (w1.w2)(w1 w2ᵀ + w2 w1ᵀ) + (s2² - s1²) w1 w1ᵀ ]`
+///
+/// `w1` (anchor) and `w2` are unit vectors in the body frame; `sigma1` and `sigma2` are their
+/// angular noise standard deviations per perpendicular axis, rad. The paper prints
+/// `|w1 + w2|²` in the denominator: that cannot be right (it would stay finite for
+/// anti-parallel vectors, where TRIAD is undefined), and a Monte-Carlo test in this crate
+/// confirms the cross-product form.
+pub fn triad_covariance<T: Real>(
+    w1: &Unit<Vector3<T>>,
+    w2: &Unit<Vector3<T>>,
+    sigma1: T,
+    sigma2: T,
+) -> Matrix3<T> {
+    let sin2 = w1.cross(w2).norm_squared();
+    covariance_with_sin2(w1, w2, sin2, sigma1, sigma2)
+}
+
+/// The result of TRIAD for one sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TriadSolution<T: Real> {
+    /// Orientation, body to nav (`M_ref * M_obsᵀ`).
+    pub nav_from_body: UnitQuaternion<T>,
+    /// Covariance of the body-frame attitude error, rad².
+    pub covariance: Matrix3<T>,
+}
+
+/// TRIAD attitude determination from the accelerometer and magnetometer (eqs. 5-7):
+/// `body_from_nav = M_obs * M_refᵀ`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Triad<T: Real> {
+    config: TriadConfig<T>,
+    references: References<T>,
+    /// `M_ref = [r1 r2 r3]`, nav frame, precomputed.
+    m_ref: Matrix3<T>,
+}
+
+impl<T: Real> Triad<T> {
+    /// Creates a TRIAD solver; fails if the configuration is invalid or the references are
+    /// closer to parallel than `config.min_angle`.
+    pub fn new(config: TriadConfig<T>, references: References<T>) -> Result<Self, MeasurementError> {
+        config.validate()?;
+        let (v1, v2) = match config.anchor {
+            Anchor::Accelerometer => (references.up, references.field),
+            Anchor::Magnetometer => (references.field, references.up),
+        };
+        // The reference frame is built like an observation frame, with zero noise.
+        let noiseless = TriadConfig {
+            accel_noise: VectorNoise::white(T::zero()),
+            mag_noise: VectorNoise::white(T::zero()),
+            anchor: Anchor::Accelerometer,
+            ..config
+        };
+        let m_ref = ObservationFrame::from_vectors(&v1, &v2, &noiseless, 0.0)
+            .map_err(|_| MeasurementError::InvalidConfig {
+                field: "references",
+                reason: "up and field are (nearly) parallel",
+            })?
+            .matrix;
+        Ok(Self {
+            config,
+            references,
+            m_ref,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &TriadConfig<T> {
+        &self.config
+    }
+
+    /// The reference directions.
+    pub fn references(&self) -> &References<T> {
+        &self.references
+    }
+
+    /// TRIAD from one accelerometer and one magnetometer vector (body frame).
+    pub fn solve(
+        &self,
+        accel: &Vector3<T>,
+        mag: &Vector3<T>,
+        t: f64,
+    ) -> Result<TriadSolution<T>, MeasurementError> {
+        let frame = ObservationFrame::from_vectors(accel, mag, &self.config, t)?;
+        Ok(self.solve_frame(&frame))
+    }
+
+    /// TRIAD from an already built observation frame.
+    pub fn solve_frame(&self, frame: &ObservationFrame<T>) -> TriadSolution<T> {
+        let nav_from_body = self.m_ref * frame.matrix.transpose();
+        TriadSolution {
+            nav_from_body: UnitQuaternion::from_rotation_matrix(
+                &Rotation3::from_matrix_unchecked(nav_from_body),
+            ),
+            covariance: frame.covariance,
+        }
+    }
+}
+
+impl<T: Real> AttitudeObserver<T> for Triad<T> {
+    fn observe(&self, sample: &ImuSample<T>) -> Result<AttitudeObservation<T>, MeasurementError> {
+        sample.check_time()?;
+        let mag = sample
+            .mag
+            .ok_or(MeasurementError::MissingMagnetometer { t: sample.t })?;
+        let s = self.solve(&sample.accel, &mag, sample.t)?;
+        Ok(AttitudeObservation {
+            t: sample.t,
+            nav_from_body: s.nav_from_body,
+            covariance: s.covariance,
+        })
+    }
+}

@@ -1,0 +1,1 @@
+//! Sensor models, protocol and recordings (to be built in issue 3).
