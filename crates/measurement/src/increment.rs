@@ -63,13 +63,20 @@ pub trait IncrementSource<T: Real> {
     /// (`Ok(None)` for the first sample, or a sample the source cannot use, such as one
     /// without a fresh magnetometer value for TRIAID). On `Err`, the source's state is
     /// unchanged and the sample is ignored.
-    fn push(&mut self, sample: &ImuSample<T>) -> Result<Option<AngularIncrement<T>>, MeasurementError>;
+    fn push(
+        &mut self,
+        sample: &ImuSample<T>,
+    ) -> Result<Option<AngularIncrement<T>>, MeasurementError>;
 
     /// Forgets all history: the next sample starts afresh.
     fn reset(&mut self);
 }
 
-fn check_step(t: f64, previous: Option<f64>, max_dt: Option<f64>) -> Result<Option<f64>, MeasurementError> {
+fn check_step(
+    t: f64,
+    previous: Option<f64>,
+    max_dt: Option<f64>,
+) -> Result<Option<f64>, MeasurementError> {
     let Some(p) = previous else { return Ok(None) };
     let dt = t - p;
     if !(dt > 0.0) {
@@ -160,7 +167,10 @@ impl<T: Real> GyroIncrements<T> {
 }
 
 impl<T: Real> IncrementSource<T> for GyroIncrements<T> {
-    fn push(&mut self, sample: &ImuSample<T>) -> Result<Option<AngularIncrement<T>>, MeasurementError> {
+    fn push(
+        &mut self,
+        sample: &ImuSample<T>,
+    ) -> Result<Option<AngularIncrement<T>>, MeasurementError> {
         sample.check_gyro()?;
         let step = check_step(sample.t, self.previous.map(|p| p.0), self.config.max_dt)?;
         let prev_rate = self.previous.map(|p| p.1);
@@ -262,14 +272,18 @@ impl<T: Real> Triaid<T> {
 }
 
 impl<T: Real> IncrementSource<T> for Triaid<T> {
-    fn push(&mut self, sample: &ImuSample<T>) -> Result<Option<AngularIncrement<T>>, MeasurementError> {
+    fn push(
+        &mut self,
+        sample: &ImuSample<T>,
+    ) -> Result<Option<AngularIncrement<T>>, MeasurementError> {
         sample.check_time()?;
         let Some(mag) = sample.mag else {
             // Validate the accelerometer anyway so bad input is never silently accepted.
             sample.check_accel()?;
             return Ok(None);
         };
-        let frame = ObservationFrame::from_vectors(&sample.accel, &mag, &self.config.triad, sample.t)?;
+        let frame =
+            ObservationFrame::from_vectors(&sample.accel, &mag, &self.config.triad, sample.t)?;
         let step = check_step(sample.t, self.previous.map(|p| p.0), self.config.max_dt)?;
         let previous = self.previous.replace((sample.t, frame));
         let (Some(dt), Some((_, start))) = (step, previous) else {
@@ -287,8 +301,8 @@ impl<T: Real> IncrementSource<T> for Triaid<T> {
                 Vector3::new(e.roll, e.pitch, e.yaw)
             }
         };
-        let covariance = frame.covariance
-            + end_from_start * start.covariance * end_from_start.transpose();
+        let covariance =
+            frame.covariance + end_from_start * start.covariance * end_from_start.transpose();
         Ok(Some(AngularIncrement {
             t: sample.t,
             dt: T::lit(dt),

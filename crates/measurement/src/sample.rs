@@ -20,7 +20,11 @@ pub struct ImuSample<T: Real> {
     pub mag: Option<Vector3<T>>,
 }
 
-fn check_finite<T: Real>(v: &Vector3<T>, field: SampleField, t: f64) -> Result<(), MeasurementError> {
+fn check_finite<T: Real>(
+    v: &Vector3<T>,
+    field: SampleField,
+    t: f64,
+) -> Result<(), MeasurementError> {
     if v.iter().all(|x| x.is_finite()) {
         Ok(())
     } else {
@@ -36,8 +40,9 @@ pub(crate) fn check_direction<T: Real>(
 ) -> Result<T, MeasurementError> {
     check_finite(v, field, t)?;
     let n = v.norm();
-    // Below sqrt(min_positive) the squared norm underflows and the direction is unreliable.
-    if !(n > T::min_value().unwrap_or_else(T::zero).sqrt()) || !n.is_finite() {
+    // Below sqrt(f32::MIN_POSITIVE) ~ 1.1e-19 the squared norm underflows in f32 and the
+    // direction is unreliable; no physical reading is that small in either type.
+    if !(n > T::lit(1.1e-19)) || !n.is_finite() {
         return Err(MeasurementError::ZeroVector { field, t });
     }
     Ok(n)
@@ -46,7 +51,12 @@ pub(crate) fn check_direction<T: Real>(
 impl<T: Real> ImuSample<T> {
     /// A sample with all three sensors.
     pub fn new(t: f64, gyro: Vector3<T>, accel: Vector3<T>, mag: Option<Vector3<T>>) -> Self {
-        Self { t, gyro, accel, mag }
+        Self {
+            t,
+            gyro,
+            accel,
+            mag,
+        }
     }
 
     /// Checks the timestamp and the gyroscope.

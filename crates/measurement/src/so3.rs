@@ -15,10 +15,7 @@ pub fn exp<T: Real>(theta: &Vector3<T>) -> UnitQuaternion<T> {
     let a = a2.sqrt();
     // sin(a/2)/a, with its series where the division would lose precision.
     let (w, s) = if a < T::lit(1e-4) {
-        (
-            T::one() - a2 / T::lit(8.0),
-            half - a2 / T::lit(48.0),
-        )
+        (T::one() - a2 / T::lit(8.0), half - a2 / T::lit(48.0))
     } else {
         let (sn, cs) = (a * half).sin_cos();
         (cs, sn / a)

@@ -220,7 +220,10 @@ pub struct Triad<T: Real> {
 impl<T: Real> Triad<T> {
     /// Creates a TRIAD solver; fails if the configuration is invalid or the references are
     /// closer to parallel than `config.min_angle`.
-    pub fn new(config: TriadConfig<T>, references: References<T>) -> Result<Self, MeasurementError> {
+    pub fn new(
+        config: TriadConfig<T>,
+        references: References<T>,
+    ) -> Result<Self, MeasurementError> {
         config.validate()?;
         let (v1, v2) = match config.anchor {
             Anchor::Accelerometer => (references.up, references.field),
@@ -271,9 +274,9 @@ impl<T: Real> Triad<T> {
     pub fn solve_frame(&self, frame: &ObservationFrame<T>) -> TriadSolution<T> {
         let nav_from_body = self.m_ref * frame.matrix.transpose();
         TriadSolution {
-            nav_from_body: UnitQuaternion::from_rotation_matrix(
-                &Rotation3::from_matrix_unchecked(nav_from_body),
-            ),
+            nav_from_body: UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
+                nav_from_body,
+            )),
             covariance: frame.covariance,
         }
     }

@@ -1,0 +1,170 @@
+//! TRIAID and gyro increments on noise-free simulated rotation.
+
+mod common;
+
+use common::{normal3, random_rotation, v};
+use nalgebra::{UnitQuaternion, Vector3};
+use rand::rngs::StdRng;
+use rand::SeedableRng;
+use triaid_measurement::{
+    so3, GyroConfig, GyroIncrements, GyroIntegration, ImuSample, IncrementSource, Real, References,
+    Triaid, TriaidConfig, TriaidExtraction,
+};
+
+const G: f64 = 9.81;
+const F: f64 = 50.0;
+const DT: f64 = 0.01;
+
+/// Noise-free sample at `nav_from_body` with rate `omega`.
+fn sample<T: Real>(
+    k: usize,
+    q: &UnitQuaternion<f64>,
+    omega: &Vector3<f64>,
+    refs: &References<f64>,
+) -> ImuSample<T> {
+    ImuSample::new(
+        k as f64 * DT,
+        v::<T>(omega),
+        v::<T>(&(q.inverse() * refs.up.into_inner() * G)),
+        Some(v::<T>(&(q.inverse() * refs.field.into_inner() * F))),
+    )
+}
+
+/// Error bound of one exact TRIAID increment in `T`: each frame is exact to a few dozen
+/// epsilon divided by sin(angle between the vectors) (see the TRIAD test), and an increment
+/// combines two frames.
+fn bound<T: Real>(angle: f64) -> f64 {
+    2.0 * 64.0 * T::eps_f64() / angle.sin()
+}
+
+fn exact_increments_equal_truth<T: Real>(tolerance: f64) {
+    let mut rng = StdRng::seed_from_u64(1);
+    let refs = References::<f64>::from_inclination_declination(62f64.to_radians(), -0.17);
+    let mut q = random_rotation(&mut rng);
+    let mut src = Triaid::<T>::new(TriaidConfig::default()).unwrap();
+    assert!(src
+        .push(&sample(0, &q, &Vector3::zeros(), &refs))
+        .unwrap()
+        .is_none());
+    let mut worst: f64 = 0.0;
+    for k in 1..2000 {
+        // Random increments up to about 10 deg.
+        let d = normal3(&mut rng) * 0.1;
+        q *= so3::exp(&d);
+        let inc = src.push(&sample(k, &q, &(d / DT), &refs)).unwrap().unwrap();
+        let e = (inc.dtheta.map(|x| x.to_f64()) - d).norm();
+        worst = worst.max(e);
+        assert!((inc.dt.to_f64() - DT).abs() < 1e-6);
+    }
+    assert!(
+        worst < tolerance,
+        "worst increment error {worst:e} rad, tolerance {tolerance:e}"
+    );
+}
+
+#[test]
+fn exact_triaid_increments_equal_truth_f64() {
+    // The bound; the derived one is far tighter.
+    exact_increments_equal_truth::<f64>(1e-9f64.min(bound::<f64>(62f64.to_radians())));
+}
+
+#[test]
+fn exact_triaid_increments_equal_truth_f32() {
+    exact_increments_equal_truth::<f32>(bound::<f32>(62f64.to_radians()));
+}
+
+fn same_sign_as_gyro<T: Real>() {
+    // Constant body rate about a fixed body axis: q(t) = q0 Exp(omega t), so the true
+    // increment is exactly omega dt, which the rectangular and trapezoidal gyro rules give.
+    let refs = References::<f64>::from_inclination_declination(0.9, 0.2);
+    let q0 = random_rotation(&mut StdRng::seed_from_u64(2));
+    let omega = Vector3::new(0.4, -1.1, 0.7);
+    for rule in [GyroIntegration::Rectangular, GyroIntegration::Trapezoidal] {
+        let mut gyro = GyroIncrements::<T>::new(GyroConfig {
+            integration: rule,
+            ..GyroConfig::default()
+        })
+        .unwrap();
+        let mut triaid = Triaid::<T>::new(TriaidConfig::default()).unwrap();
+        for k in 0..200 {
+            let q = q0 * so3::exp(&(omega * (k as f64 * DT)));
+            let s = sample::<T>(k, &q, &omega, &refs);
+            let (g, t) = (gyro.push(&s).unwrap(), triaid.push(&s).unwrap());
+            if k == 0 {
+                assert!(g.is_none() && t.is_none());
+                continue;
+            }
+            let (g, t) = (g.unwrap(), t.unwrap());
+            let diff = (g.dtheta - t.dtheta).map(|x| x.to_f64()).norm();
+            let b = bound::<T>(refs.up.angle(&refs.field)) + 4.0 * T::eps_f64() * omega.norm() * DT;
+            assert!(diff < b, "gyro and TRIAID differ by {diff:e} at k = {k}");
+            assert!(g.dtheta.map(|x| x.to_f64()).dot(&omega) > 0.0);
+        }
+    }
+}
+
+#[test]
+fn triaid_has_the_gyro_sign_convention_f64() {
+    same_sign_as_gyro::<f64>();
+}
+
+#[test]
+fn triaid_has_the_gyro_sign_convention_f32() {
+    same_sign_as_gyro::<f32>();
+}
+
+/// The paper's Fig. 3 scenario: the increment grows by 0.01 deg per sample up to 5 deg,
+/// about a fixed body axis off the coordinate axes. Returns (increment, exact error, paper
+/// error) per sample, in rad.
+fn paper_ramp() -> Vec<(f64, f64, f64)> {
+    let refs = References::<f64>::from_inclination_declination(62f64.to_radians(), 0.0);
+    let axis = Vector3::new(1.0, 2.0, -1.5).normalize();
+    let mut q = random_rotation(&mut StdRng::seed_from_u64(3));
+    let cfg = |extraction| TriaidConfig {
+        extraction,
+        ..TriaidConfig::default()
+    };
+    let mut exact = Triaid::<f64>::new(cfg(TriaidExtraction::Exact)).unwrap();
+    let mut paper = Triaid::<f64>::new(cfg(TriaidExtraction::PaperSmallAngle)).unwrap();
+    let s0 = sample(0, &q, &Vector3::zeros(), &refs);
+    exact.push(&s0).unwrap();
+    paper.push(&s0).unwrap();
+    (1..=500)
+        .map(|k| {
+            let d = axis * (0.01 * k as f64).to_radians();
+            q *= so3::exp(&d);
+            let s = sample(k, &q, &(d / DT), &refs);
+            let e = exact.push(&s).unwrap().unwrap().dtheta;
+            let p = paper.push(&s).unwrap().unwrap().dtheta;
+            (d.norm(), (e - d).norm(), (p - d).norm())
+        })
+        .collect()
+}
+
+#[test]
+fn paper_extraction_error_grows_with_increment_and_exact_has_none() {
+    let ramp = paper_ramp();
+    assert!(
+        ramp.iter().all(|r| r.1 < 1e-12),
+        "the exact extraction is exact"
+    );
+    // Second-order theory: Euler angles of Exp(theta) differ from theta by a term quadratic
+    // in |theta|, so doubling the increment multiplies the error by about 4 (the paper
+    // describes the growth as proportional).
+    let at = |deg: f64| {
+        ramp.iter()
+            .find(|r| (r.0.to_degrees() - deg).abs() < 1e-9)
+            .unwrap()
+            .2
+    };
+    let (e1, e2, e4) = (at(1.25), at(2.5), at(5.0));
+    assert!(e1 > 0.0 && e2 > e1 && e4 > e2);
+    for ratio in [e2 / e1, e4 / e2] {
+        assert!(
+            (ratio - 4.0).abs() < 0.2,
+            "error ratio for a doubled increment: {ratio}"
+        );
+    }
+    // Monotonic over the whole ramp.
+    assert!(ramp.windows(2).all(|w| w[1].2 > w[0].2));
+}
