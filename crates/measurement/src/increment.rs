@@ -215,6 +215,10 @@ pub enum TriaidExtraction {
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(deserialize = "T: crate::Real + serde::Deserialize<'de>"))
+)]
 pub struct TriaidConfig<T> {
     /// TRIAD frame construction: anchor, minimum angle, noise models.
     pub triad: TriadConfig<T>,

@@ -40,9 +40,32 @@ pub fn log<T: Real>(q: &UnitQuaternion<T>) -> Vector3<T> {
     }
 }
 
-/// The rotation vector of a rotation matrix (assumed orthonormal).
+/// The rotation vector (rad) of a rotation matrix (assumed orthonormal).
+///
+/// For angles below 120 deg (positive trace) it reads the axis from the antisymmetric part,
+/// `a = (m32 - m23, m13 - m31, m21 - m12) = 2 sin(angle) axis`, which keeps full absolute
+/// precision near the identity and needs no quaternion; beyond, it goes through the
+/// quaternion.
 #[inline]
 pub fn log_matrix<T: Real>(m: &Matrix3<T>) -> Vector3<T> {
+    let trace = m[(0, 0)] + m[(1, 1)] + m[(2, 2)];
+    if trace > T::zero() {
+        let a = Vector3::new(
+            m[(2, 1)] - m[(1, 2)],
+            m[(0, 2)] - m[(2, 0)],
+            m[(1, 0)] - m[(0, 1)],
+        );
+        let half = T::lit(0.5);
+        let s = a.norm() * half; // sin(angle)
+        let c = (trace - T::one()) * half; // cos(angle)
+                                           // angle / (2 sin(angle)), with its series where sin(angle) is tiny.
+        let k = if s < T::lit(1e-4) {
+            half * (T::one() + s * s / T::lit(6.0))
+        } else {
+            s.atan2(c) / (s + s)
+        };
+        return a * k;
+    }
     log(&UnitQuaternion::from_rotation_matrix(
         &Rotation3::from_matrix_unchecked(*m),
     ))
@@ -52,4 +75,30 @@ pub fn log_matrix<T: Real>(m: &Matrix3<T>) -> Vector3<T> {
 #[inline]
 pub fn skew<T: Real>(v: &Vector3<T>) -> Matrix3<T> {
     v.cross_matrix()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn log_inverts_exp_on_both_matrix_paths() {
+        // Angles from 1e-9 rad to just below pi, on an oblique axis: below 120 deg the matrix
+        // path is taken, above it the quaternion path.
+        let axis = Vector3::new(0.3, -0.5, 0.81).normalize();
+        for k in 0..=400 {
+            let angle = 1e-9 * (3.14e9f64).powf(k as f64 / 400.0);
+            let theta = axis * angle;
+            let q = exp(&theta);
+            let m = q.to_rotation_matrix().into_inner();
+            for back in [log(&q), log_matrix(&m)] {
+                // Absolute error of a few epsilon (the matrix entries are rounded).
+                assert!(
+                    (back - theta).norm() < 8.0 * f64::EPSILON * (1.0 + angle),
+                    "angle {angle}: {}",
+                    (back - theta).norm()
+                );
+            }
+        }
+    }
 }

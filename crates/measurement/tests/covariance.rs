@@ -9,14 +9,14 @@
 mod common;
 
 use common::{
-    normal3, random_rotation, rel_frobenius, sample_cov, sample_cross_cov, vector_at_angle,
+    normal3, q64, random_rotation, rel_frobenius, sample_cov, sample_cross_cov, v, vector_at_angle,
 };
 use nalgebra::{Matrix3, Unit, UnitQuaternion, Vector3};
 use rand::rngs::StdRng;
 use rand::SeedableRng;
 use triaid_measurement::{
-    so3, triad_covariance, Anchor, ImuSample, IncrementSource, References, Triad, TriadConfig,
-    Triaid, TriaidConfig, VectorNoise,
+    so3, triad_covariance, Anchor, ImuSample, IncrementSource, Real, References, Triad,
+    TriadConfig, Triaid, TriaidConfig, VectorNoise,
 };
 
 const DRAWS: usize = 20_000;
@@ -27,12 +27,12 @@ const SIGMA_MAG: f64 = 5e-3;
 const G: f64 = 9.81;
 const F: f64 = 50.0;
 
-fn config(anchor: Anchor) -> TriadConfig<f64> {
+fn config<T: Real>(anchor: Anchor) -> TriadConfig<T> {
     TriadConfig {
         anchor,
-        min_angle: 1f64.to_radians(),
-        accel_noise: VectorNoise::white(SIGMA_ACCEL * G),
-        mag_noise: VectorNoise::white(SIGMA_MAG * F),
+        min_angle: T::lit(1f64.to_radians()),
+        accel_noise: VectorNoise::white(T::lit(SIGMA_ACCEL * G)),
+        mag_noise: VectorNoise::white(T::lit(SIGMA_MAG * F)),
     }
 }
 
@@ -55,23 +55,27 @@ fn scene(rng: &mut StdRng, angle: f64) -> (References<f64>, UnitQuaternion<f64>)
     (References::from_field(field).unwrap(), random_rotation(rng))
 }
 
-fn triad_case(anchor: Anchor, angle_deg: f64, seed: u64) -> f64 {
+/// In `T`: the rounding error of f32 (about 1e-6 rad per TRIAD) is far below the noise
+/// (2e-3 rad), so the same tolerance applies to both types.
+fn triad_case<T: Real>(anchor: Anchor, angle_deg: f64, seed: u64) -> f64 {
     let mut rng = StdRng::seed_from_u64(seed);
     let (refs, q) = scene(&mut rng, angle_deg.to_radians());
-    let triad = Triad::new(config(anchor), refs).unwrap();
+    let refs_t = References::<T> {
+        up: Unit::new_normalize(v::<T>(&refs.up)),
+        field: Unit::new_normalize(v::<T>(&refs.field)),
+    };
+    let triad = Triad::new(config::<T>(anchor), refs_t).unwrap();
     let a = q.inverse() * refs.up.into_inner() * G;
     let m = q.inverse() * refs.field.into_inner() * F;
     let errors: Vec<_> = (0..DRAWS)
         .map(|_| {
-            let s = triad
-                .solve(
-                    &noisy(&mut rng, &a, SIGMA_ACCEL),
-                    &noisy(&mut rng, &m, SIGMA_MAG),
-                    0.0,
-                )
-                .unwrap();
+            let (na, nm) = (
+                noisy(&mut rng, &a, SIGMA_ACCEL),
+                noisy(&mut rng, &m, SIGMA_MAG),
+            );
+            let s = triad.solve(&v::<T>(&na), &v::<T>(&nm), 0.0).unwrap();
             // q_est = q_true Exp(delta)
-            so3::log(&(q.inverse() * s.nav_from_body))
+            so3::log(&(q.inverse() * q64(&s.nav_from_body)))
         })
         .collect();
     rel_frobenius(&sample_cov(&errors), &formula(anchor, &a, &m))
@@ -81,10 +85,15 @@ fn triad_case(anchor: Anchor, angle_deg: f64, seed: u64) -> f64 {
 fn triad_covariance_matches_monte_carlo() {
     for (i, angle) in [30.0, 90.0, 150.0, 62.0].into_iter().enumerate() {
         for anchor in [Anchor::Accelerometer, Anchor::Magnetometer] {
-            let e = triad_case(anchor, angle, 100 + i as u64);
+            let e = triad_case::<f64>(anchor, angle, 100 + i as u64);
             assert!(
                 e < TOLERANCE,
                 "{anchor:?} at {angle} deg: relative error {e:.4}"
+            );
+            let e = triad_case::<f32>(anchor, angle, 300 + i as u64);
+            assert!(
+                e < TOLERANCE,
+                "f32, {anchor:?} at {angle} deg: relative error {e:.4}"
             );
         }
     }
@@ -107,7 +116,7 @@ fn printed_denominator_fails_monte_carlo() {
     let e = rel_frobenius(&wrong, &right);
     assert!(e > 10.0 * TOLERANCE, "printed form off by only {e}");
     // ... while the corrected form passes at this geometry.
-    assert!(triad_case(Anchor::Accelerometer, 30.0, 7) < TOLERANCE);
+    assert!(triad_case::<f64>(Anchor::Accelerometer, 30.0, 7) < TOLERANCE);
 }
 
 /// Three consecutive attitudes with increments of a few degrees; noisy frames at each.
