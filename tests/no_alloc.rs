@@ -1,0 +1,76 @@
+//! The per-sample paths allocate nothing: a counting global allocator watches this thread
+//! while samples are pushed through the measurement sources.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+use nalgebra::{UnitQuaternion, Vector3};
+use triaid::measurement::{
+    so3, AttitudeObserver, GyroConfig, GyroIncrements, ImuSample, IncrementSource, References,
+    TiltCompass, Triad, TriadConfig, Triaid, TriaidConfig,
+};
+
+struct Counting;
+
+thread_local! {
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.with(|c| c.set(c.get() + 1));
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations_during(f: impl FnOnce()) -> usize {
+    let before = ALLOCATIONS.with(|c| c.get());
+    f();
+    ALLOCATIONS.with(|c| c.get()) - before
+}
+
+fn samples() -> Vec<ImuSample<f64>> {
+    let refs = References::<f64>::from_inclination_declination(1.08, 0.0);
+    let mut q = UnitQuaternion::from_euler_angles(0.1, 0.2, 0.3);
+    (0..1000)
+        .map(|k| {
+            let d = Vector3::new(0.01, 0.02, -0.01);
+            q *= so3::exp(&d);
+            let mag = (k % 3 != 1).then(|| q.inverse() * refs.field.into_inner() * 50.0);
+            ImuSample::new(
+                k as f64 * 0.01,
+                d / 0.01,
+                q.inverse() * refs.up.into_inner() * 9.81,
+                mag,
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn measurement_sources_do_not_allocate_per_sample() {
+    let data = samples();
+    let mut triaid = Triaid::new(TriaidConfig::default()).unwrap();
+    let mut gyro = GyroIncrements::new(GyroConfig::default()).unwrap();
+    let refs = References::from_inclination_declination(1.08, 0.0);
+    let triad = Triad::new(TriadConfig::default(), refs).unwrap();
+    let compass = TiltCompass::new(TriadConfig::default(), 0.0).unwrap();
+    let mut produced = 0;
+    let n = allocations_during(|| {
+        for s in &data {
+            produced += triaid.push(s).unwrap().is_some() as usize;
+            produced += gyro.push(s).unwrap().is_some() as usize;
+            if s.mag.is_some() {
+                produced += triad.observe(s).is_ok() as usize + compass.observe(s).is_ok() as usize;
+            }
+        }
+    });
+    assert!(produced > 2000, "the loop really ran ({produced} outputs)");
+    assert_eq!(n, 0, "{n} allocations in the per-sample path");
+}
