@@ -45,7 +45,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             q.inverse() * refs.up.into_inner() * 9.81,
             Some(q.inverse() * refs.field.into_inner() * 54.7),
         );
-        let (e, p, g) = (exact.push(&sample)?, paper.push(&sample)?, gyro.push(&sample)?);
+        let (e, p, g) = (
+            exact.push(&sample)?,
+            paper.push(&sample)?,
+            gyro.push(&sample)?,
+        );
         if let (Some(e), Some(p), Some(g)) = (e, p, g) {
             if k % 50 == 0 {
                 println!(
