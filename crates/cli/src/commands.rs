@@ -1,0 +1,286 @@
+//! The commands' bodies.
+
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+
+use indicatif::{ProgressBar, ProgressStyle};
+use triaid_eval::{evaluate, filters, report, EvalError, Tally};
+use triaid_measurement::ImuSample;
+
+use crate::Format;
+
+/// Errors of the binary: the library's, plus the binary's own messages.
+pub type Result<T> = std::result::Result<T, EvalError>;
+
+fn progress_bar(len: u64, what: &str) -> ProgressBar {
+    if !std::io::stderr().is_terminal() {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(len);
+    bar.set_style(
+        ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} ({elapsed})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    bar.set_message(what.to_string());
+    bar
+}
+
+/// `triaid eval`.
+pub fn eval(filter_list: Option<&str>, json: bool, paths: &[PathBuf]) -> Result<()> {
+    let names = filters::parse_filter_list(filter_list)?;
+    let files = evaluate::find_recordings(paths)?;
+    let bar = progress_bar((files.len() * names.len()) as u64, "eval");
+    let result = evaluate::evaluate_files(&files, &names, filters::build_filter, || bar.inc(1));
+    bar.finish_and_clear();
+    let evaluation = result?;
+    let mut out = std::io::stdout().lock();
+    let text = if json {
+        if report::mentions_broad(&evaluation) {
+            eprintln!("{}", report::BROAD_CREDIT);
+        }
+        report::json(&evaluation) + "\n"
+    } else {
+        report::markdown(&evaluation)
+    };
+    out.write_all(text.as_bytes())
+        .and_then(|_| out.flush())
+        .map_err(|source| EvalError::Io {
+            path: PathBuf::from("<stdout>"),
+            source,
+        })
+}
+
+/// `triaid demo`.
+pub fn demo(out: &Path) -> Result<()> {
+    eprintln!("simulating the AH100B on the built-in flight and running every filter...");
+    let report = triaid_eval::demo::run_demo(out)?;
+    print!("{}", report.table);
+    println!(
+        "\n{} samples, {} filters, {:.1} s. Wrote:",
+        report.samples,
+        report.runs.len(),
+        report.seconds
+    );
+    for f in &report.files {
+        println!("  {}", f.display());
+    }
+    Ok(())
+}
+
+/// `triaid simulate`.
+pub fn simulate(
+    scenario: &str,
+    duration: Option<f64>,
+    seed: u64,
+    format: Format,
+    out: &Path,
+) -> Result<()> {
+    if out
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("gz"))
+    {
+        return Err(EvalError::Invalid(format!(
+            "{}: gzip output is not supported; write plain CSV (and compress it afterwards)",
+            out.display()
+        )));
+    }
+    let mut sim = triaid_eval::scenario::scenario(scenario, duration, seed)?.simulation(seed)?;
+    triaid_eval::output::write_atomically(out, |w| match format {
+        Format::Csv => sim
+            .write_recording(w)
+            .map(|_| ())
+            .map_err(std::io::Error::other),
+        Format::Ah100b => sim.write_stream(w).map(|_| ()),
+    })?;
+    eprintln!("wrote {}", out.display());
+    Ok(())
+}
+
+fn infer_format(path: &Path) -> Format {
+    let name = path
+        .file_name()
+        .and_then(|n| n.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    if name.ends_with(".ah100b") || name.ends_with(".bin") {
+        Format::Ah100b
+    } else {
+        Format::Csv
+    }
+}
+
+/// Samples from a file or a port, one at a time; errors name file and line.
+type SampleIter<'a> = Box<dyn Iterator<Item = Result<ImuSample<f64>>> + 'a>;
+
+fn frames_to_samples<'a, R: std::io::Read + 'a>(
+    frames: triaid_sensors::FrameReader<R>,
+    name: PathBuf,
+) -> SampleIter<'a> {
+    let mut conv = triaid_sensors::protocol::FrameToSample::new(100.0);
+    Box::new(frames.map(move |f| {
+        f.map(|f| conv.convert::<f64>(&f))
+            .map_err(|source| EvalError::Io {
+                path: name.clone(),
+                source,
+            })
+    }))
+}
+
+fn open_input<'a>(
+    input: Option<&Path>,
+    serial: Option<&str>,
+    format: Option<Format>,
+) -> Result<SampleIter<'a>> {
+    if let Some(port) = serial {
+        return open_serial(port);
+    }
+    let path = input.ok_or_else(|| EvalError::Invalid("--input or --serial is required".into()))?;
+    match format.unwrap_or_else(|| infer_format(path)) {
+        Format::Csv => {
+            let reader = triaid_sensors::open_recording::<f64>(path)
+                .map_err(|e| evaluate::recording_error(path, e))?;
+            let p = path.to_path_buf();
+            Ok(Box::new(reader.map(move |r| {
+                r.map(|r| r.sample)
+                    .map_err(|e| evaluate::recording_error(&p, e))
+            })))
+        }
+        Format::Ah100b => {
+            let frames =
+                triaid_sensors::protocol::open_capture(path).map_err(|source| EvalError::Io {
+                    path: path.to_path_buf(),
+                    source,
+                })?;
+            Ok(frames_to_samples(frames, path.to_path_buf()))
+        }
+    }
+}
+
+#[cfg(feature = "serial")]
+fn open_serial<'a>(port: &str) -> Result<SampleIter<'a>> {
+    let frames = triaid_sensors::protocol::open_serial(port)
+        .map_err(|e| EvalError::Invalid(format!("{port}: {e}")))?;
+    Ok(frames_to_samples(frames, PathBuf::from(port)))
+}
+
+#[cfg(not(feature = "serial"))]
+fn open_serial<'a>(port: &str) -> Result<SampleIter<'a>> {
+    Err(EvalError::Invalid(format!(
+        "{port}: this build cannot read serial ports (build triaid-cli with `--features serial`)"
+    )))
+}
+
+/// `triaid run`.
+pub fn run(
+    filter: &str,
+    config: Option<&Path>,
+    input: Option<&Path>,
+    serial: Option<&str>,
+    format: Option<Format>,
+    out: Option<&Path>,
+) -> Result<()> {
+    let mut f = match config {
+        Some(path) => {
+            let text = std::fs::read_to_string(path).map_err(|source| EvalError::Io {
+                path: path.to_path_buf(),
+                source,
+            })?;
+            filters::build_filter_from_toml(filter, &text, path)?
+        }
+        None => filters::build_filter(filter)?,
+    };
+    let samples = open_input(input, serial, format)?;
+    let mut tally = Tally::new();
+    let mut body = String::new();
+    let mut columns: Option<(bool, bool)> = None;
+    let mut stdout_rows = out.is_none();
+    let mut stdout = std::io::stdout().lock();
+    for s in samples {
+        let s = s?;
+        tally.record(f.update(&s));
+        let Some(q) = f.nav_from_body() else { continue };
+        let (bias, cov) = (f.gyro_bias(), f.attitude_covariance());
+        let cols = *columns.get_or_insert_with(|| {
+            let mut h = String::from("t,qw,qx,qy,qz");
+            if bias.is_some() {
+                h.push_str(",bx,by,bz");
+            }
+            if cov.is_some() {
+                h.push_str(",sx,sy,sz");
+            }
+            h.push('\n');
+            body.push_str(&h);
+            (bias.is_some(), cov.is_some())
+        });
+        use std::fmt::Write as _;
+        let _ = write!(body, "{},{},{},{},{}", s.t, q.w, q.i, q.j, q.k);
+        if cols.0 {
+            let b = bias.unwrap_or_default();
+            let _ = write!(body, ",{},{},{}", b.x, b.y, b.z);
+        }
+        if cols.1 {
+            let c = cov.unwrap_or_default();
+            let _ = write!(
+                body,
+                ",{},{},{}",
+                c[(0, 0)].max(0.0).sqrt(),
+                c[(1, 1)].max(0.0).sqrt(),
+                c[(2, 2)].max(0.0).sqrt()
+            );
+        }
+        body.push('\n');
+        // Streaming to stdout (serial ports never end): flush in chunks.
+        if stdout_rows && body.len() > 1 << 16 {
+            stdout_write(&mut stdout, &body)?;
+            body.clear();
+        }
+    }
+    match out {
+        Some(path) => {
+            if columns.is_none() {
+                body.push_str("t,qw,qx,qy,qz\n");
+            }
+            triaid_eval::output::write_bytes(path, body.as_bytes())?;
+        }
+        None => {
+            stdout_write(&mut stdout, &body)?;
+            stdout_rows = false;
+        }
+    }
+    let _ = stdout_rows;
+    eprintln!("{}", summary_line(filter, &tally));
+    Ok(())
+}
+
+fn stdout_write(out: &mut impl Write, text: &str) -> Result<()> {
+    out.write_all(text.as_bytes())
+        .and_then(|_| out.flush())
+        .map_err(|source| EvalError::Io {
+            path: PathBuf::from("<stdout>"),
+            source,
+        })
+}
+
+/// The summary of a run: samples read, fused and rejected by reason.
+pub fn summary_line(filter: &str, tally: &Tally) -> String {
+    let mut s = format!(
+        "{filter}: read {} samples, fused {}, rejected {}",
+        tally.samples, tally.fused_samples, tally.rejected_samples
+    );
+    let lines = tally.rejection_lines();
+    if !lines.is_empty() {
+        let parts: Vec<String> = lines.iter().map(|(k, n)| format!("{k} {n}")).collect();
+        s.push_str(&format!(" ({})", parts.join(", ")));
+    }
+    s
+}
+
+/// `triaid paper`.
+pub fn paper(figure: u8, out: &Path) -> Result<()> {
+    let files = triaid_eval::paper::figure(figure, out)?;
+    for f in files {
+        println!("wrote {}", f.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,432 @@
+//! End-to-end tests of the `triaid` command on small generated data.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn triaid(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_triaid"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn ok(args: &[&str]) -> Output {
+    let o = triaid(args);
+    assert!(
+        o.status.success(),
+        "triaid {args:?} failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    o
+}
+
+fn p(path: &Path) -> &str {
+    path.to_str().unwrap()
+}
+
+fn simulate(dir: &Path, scenario: &str, duration: &str) -> PathBuf {
+    let out = dir.join(format!("{scenario}.csv"));
+    ok(&[
+        "simulate",
+        "--scenario",
+        scenario,
+        "--duration",
+        duration,
+        "--seed",
+        "7",
+        "--out",
+        p(&out),
+    ]);
+    out
+}
+
+fn eval_json(args: &[&str]) -> serde_json::Value {
+    let mut a = vec!["eval", "--json"];
+    a.extend_from_slice(args);
+    let o = ok(&a);
+    let text = String::from_utf8(o.stdout).unwrap();
+    assert_eq!(text.trim().lines().count(), 1, "exactly one JSON line");
+    serde_json::from_str(&text).expect("valid JSON")
+}
+
+fn result<'a>(json: &'a serde_json::Value, filter: &str) -> &'a serde_json::Value {
+    json["results"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["filter"] == filter)
+        .unwrap()
+}
+
+#[test]
+fn eval_json_scores_eskf_better_than_gyro_on_a_simulation() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = simulate(dir.path(), "random", "30");
+    let json = eval_json(&["--filters", "gyro,eskf", p(&file)]);
+    let obj = json.as_object().unwrap();
+    assert_eq!(obj.keys().collect::<Vec<_>>(), ["mean", "results"]);
+    let results = json["results"].as_array().unwrap();
+    assert_eq!(results.len(), 2);
+    let keys = [
+        "file",
+        "filter",
+        "heading_rmse_deg",
+        "inclination_rmse_deg",
+        "ns_per_sample",
+        "rejected",
+        "samples",
+        "total_rmse_deg",
+    ];
+    for r in results {
+        let mut k: Vec<&str> = r.as_object().unwrap().keys().map(String::as_str).collect();
+        k.sort();
+        assert_eq!(k, keys);
+        assert_eq!(r["samples"], 3001);
+        assert!(r["ns_per_sample"].as_f64().unwrap() > 0.0);
+    }
+    let eskf = result(&json, "eskf")["total_rmse_deg"].as_f64().unwrap();
+    let gyro = result(&json, "gyro")["total_rmse_deg"].as_f64().unwrap();
+    assert!(eskf < gyro, "eskf {eskf} vs gyro {gyro}");
+    assert!(eskf < 20.0, "eskf {eskf}");
+    let mean = json["mean"].as_array().unwrap();
+    assert_eq!(mean.len(), 2);
+    assert_eq!(mean[1]["filter"], "eskf");
+    assert!((mean[1]["total_rmse_deg"].as_f64().unwrap() - eskf).abs() < 1e-12);
+}
+
+/// Runs `triad` on a simulation, writes a recording whose truth is that estimate, and
+/// checks that `eval` scores it zero.
+#[test]
+fn a_file_whose_estimate_equals_its_truth_scores_zero() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = simulate(dir.path(), "constant-rate", "5");
+    let est = dir.path().join("est.csv");
+    ok(&[
+        "run",
+        "--filter",
+        "triad",
+        "--input",
+        p(&file),
+        "--out",
+        p(&est),
+    ]);
+    let est_text = std::fs::read_to_string(&est).unwrap();
+    let mut est_lines = est_text.lines();
+    assert!(est_lines.next().unwrap().starts_with("t,qw,qx,qy,qz"));
+    let sim = std::fs::read_to_string(&file).unwrap();
+    let mut out = String::new();
+    let mut lines = sim.lines();
+    out.push_str(lines.next().unwrap());
+    out.push('\n');
+    let mut est_rows = est_lines.map(|l| l.split(',').map(str::to_string).collect::<Vec<_>>());
+    let mut rows = 0;
+    for (line, e) in lines.zip(&mut est_rows) {
+        let mut f: Vec<&str> = line.split(',').collect();
+        assert_eq!(f[0], e[0], "same time stamps");
+        f[10..14].copy_from_slice(&[&e[1], &e[2], &e[3], &e[4]]);
+        out.push_str(&f.join(","));
+        out.push('\n');
+        rows += 1;
+    }
+    assert!(rows > 400);
+    let same = dir.path().join("same.csv");
+    std::fs::write(&same, out).unwrap();
+    let json = eval_json(&["--filters", "triad", p(&same)]);
+    let r = result(&json, "triad");
+    assert_eq!(r["samples"], rows);
+    for k in ["total_rmse_deg", "heading_rmse_deg", "inclination_rmse_deg"] {
+        assert!(r[k].as_f64().unwrap() < 1e-5, "{k}: {}", r[k]);
+    }
+    // And the markdown report shows the zero row and the mean row.
+    let md = String::from_utf8(ok(&["eval", "--filters", "triad", p(&same)]).stdout).unwrap();
+    assert!(md.contains("| same | 0.00 / 0.00 / 0.00 |"), "{md}");
+    assert!(md.contains("**mean** (1 files)"));
+}
+
+#[test]
+fn run_writes_estimates_and_a_summary() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = simulate(dir.path(), "flight", "10");
+    let est = dir.path().join("eskf.csv");
+    let o = ok(&[
+        "run",
+        "--filter",
+        "eskf",
+        "--input",
+        p(&file),
+        "--out",
+        p(&est),
+    ]);
+    let text = std::fs::read_to_string(&est).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next().unwrap(), "t,qw,qx,qy,qz,bx,by,bz,sx,sy,sz");
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    assert!(rows.len() > 990 && rows.len() <= 1001);
+    for r in &rows {
+        let n = (r[1] * r[1] + r[2] * r[2] + r[3] * r[3] + r[4] * r[4]).sqrt();
+        assert!((n - 1.0).abs() < 1e-9);
+        assert!(r[8..11].iter().all(|s| *s > 0.0 && *s < 0.5), "std in rad");
+    }
+    let summary = String::from_utf8(o.stderr).unwrap();
+    assert!(
+        summary.contains("eskf: read 1001 samples, fused "),
+        "{summary}"
+    );
+    // To stdout without --out; AH100B stream input gives the same number of samples.
+    let stream = dir.path().join("flight.ah100b");
+    ok(&[
+        "simulate",
+        "--scenario",
+        "flight",
+        "--duration",
+        "10",
+        "--format",
+        "ah100b",
+        "--out",
+        p(&stream),
+    ]);
+    assert_eq!(std::fs::metadata(&stream).unwrap().len(), 57 * 1001);
+    let o = ok(&["run", "--filter", "madgwick", "--input", p(&stream)]);
+    let stdout = String::from_utf8(o.stdout).unwrap();
+    assert!(stdout.starts_with("t,qw,qx,qy,qz\n"));
+    assert!(String::from_utf8(o.stderr)
+        .unwrap()
+        .contains("read 1001 samples"));
+}
+
+#[test]
+fn run_takes_a_toml_config_and_rejects_unknown_keys() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = simulate(dir.path(), "static", "3");
+    let good = dir.path().join("good.toml");
+    std::fs::write(&good, "beta = 0.05\n").unwrap();
+    ok(&[
+        "run",
+        "--filter",
+        "madgwick",
+        "--config",
+        p(&good),
+        "--input",
+        p(&file),
+        "--out",
+        p(&dir.path().join("m.csv")),
+    ]);
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, "# tuning\nbetta = 0.05\n").unwrap();
+    let out = dir.path().join("never.csv");
+    let o = triaid(&[
+        "run",
+        "--filter",
+        "madgwick",
+        "--config",
+        p(&bad),
+        "--input",
+        p(&file),
+        "--out",
+        p(&out),
+    ]);
+    assert!(!o.status.success());
+    let err = String::from_utf8(o.stderr).unwrap();
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(
+        err.contains("bad.toml") && err.contains("line 2") && err.contains("betta"),
+        "{err}"
+    );
+    assert!(!out.exists());
+    std::fs::write(&bad, "beta = -1.0\n").unwrap();
+    let o = triaid(&[
+        "run",
+        "--filter",
+        "madgwick",
+        "--config",
+        p(&bad),
+        "--input",
+        p(&file),
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8(o.stderr).unwrap().contains("beta"));
+}
+
+#[test]
+fn bad_input_fails_with_one_line_naming_file_line_and_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = simulate(dir.path(), "static", "1");
+    let text = std::fs::read_to_string(&file).unwrap();
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    let mut f: Vec<String> = lines[5].split(',').map(str::to_string).collect();
+    f[4] = "abc".into();
+    lines[5] = f.join(",");
+    let broken = dir.path().join("broken.csv");
+    std::fs::write(&broken, lines.join("\n") + "\n").unwrap();
+    let out = dir.path().join("out.csv");
+    let o = triaid(&[
+        "run",
+        "--filter",
+        "gyro",
+        "--input",
+        p(&broken),
+        "--out",
+        p(&out),
+    ]);
+    assert!(!o.status.success());
+    let err = String::from_utf8(o.stderr).unwrap();
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(
+        err.contains("broken.csv") && err.contains("6") && err.contains("ax"),
+        "{err}"
+    );
+    assert!(!out.exists(), "nothing written half-way");
+    assert_eq!(
+        std::fs::read_dir(dir.path()).unwrap().count(),
+        2,
+        "no temporary file left"
+    );
+    let o = triaid(&["eval", "--json", p(&broken)]);
+    assert!(!o.status.success());
+    assert!(o.stdout.is_empty());
+    for args in [
+        vec!["eval", "--filters", "kalman", p(&file)],
+        vec!["eval", p(&dir.path().join("missing.csv"))],
+        vec!["simulate", "--scenario", "moon", "--out", p(&out)],
+        vec![
+            "simulate",
+            "--scenario",
+            "static",
+            "--duration=-1",
+            "--out",
+            p(&out),
+        ],
+        vec!["paper", "--figure", "7"],
+        vec!["eval"],
+        vec!["run", "--filter", "nope", "--input", p(&file)],
+    ] {
+        let o = triaid(&args);
+        assert!(!o.status.success(), "{args:?}");
+        let err = String::from_utf8(o.stderr).unwrap();
+        assert_eq!(err.lines().count(), 1, "{args:?}: {err}");
+        assert!(err.starts_with("triaid: error: "), "{err}");
+    }
+    assert!(!out.exists());
+}
+
+#[test]
+fn demo_prints_every_variant_and_writes_plots() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo");
+    let o = ok(&["demo", "--out", p(&out)]);
+    let table = String::from_utf8(o.stdout).unwrap();
+    for v in triaid_filter::VARIANT_NAMES {
+        let row = table
+            .lines()
+            .find(|l| l.starts_with(&format!("| {v} |")))
+            .unwrap_or_else(|| panic!("no row for {v}:\n{table}"));
+        let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+        // inclination and ns/sample are numbers
+        assert!(cells[4].parse::<f64>().unwrap() >= 0.0, "{row}");
+        assert!(cells[5].parse::<f64>().unwrap() > 0.0, "{row}");
+    }
+    for f in [
+        "errors.png",
+        "inclination.png",
+        "increments.png",
+        "errors.csv",
+        "increments.csv",
+        "summary.md",
+    ] {
+        let path = out.join(f);
+        assert!(std::fs::metadata(&path).unwrap().len() > 100, "{f}");
+    }
+    let png = std::fs::read(out.join("errors.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+}
+
+fn read_csv(path: &Path) -> Vec<Vec<f64>> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .skip(1)
+        .map(|l| l.split(',').filter_map(|x| x.parse().ok()).collect())
+        .collect()
+}
+
+#[test]
+fn paper_figures_reproduce_their_findings() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path();
+    for fig in ["3", "4", "5", "6"] {
+        ok(&["paper", "--figure", fig, "--out", p(out)]);
+        assert!(
+            std::fs::metadata(out.join(format!("fig{fig}.png")))
+                .unwrap()
+                .len()
+                > 1000
+        );
+    }
+    // Fig. 3: the paper's extraction error grows with the increment; the exact one does not.
+    let f3 = read_csv(&out.join("fig3.csv"));
+    let last = f3.last().unwrap();
+    assert!((last[0] - 5.0).abs() < 0.02, "ramp ends at 5 deg");
+    assert!(last[2] > 0.05 && last[1] < 1e-9, "{last:?}");
+    let mid = &f3[f3.len() / 2];
+    assert!(mid[2] < last[2] && mid[2] > 1e-4);
+    // Fig. 4: error proportional to noise, as the covariance predicts.
+    let f4 = read_csv(&out.join("fig4.csv"));
+    assert_eq!(f4[0][1], 0.0);
+    for r in &f4[1..] {
+        assert!(
+            (r[1] / r[2] - 1.0).abs() < 0.1,
+            "measured vs predicted {r:?}"
+        );
+    }
+    assert!(f4.last().unwrap()[1] > 5.0 * f4[1][1]);
+    // Fig. 5: TRIAID lags the gyro (bandwidth, magnetometer hold).
+    let head = std::fs::read_to_string(out.join("fig5.csv")).unwrap();
+    let delays: Vec<f64> = head
+        .lines()
+        .next()
+        .unwrap()
+        .split(|c: char| !(c.is_ascii_digit() || c == '.' || c == '-'))
+        .filter_map(|x| x.parse().ok())
+        .collect();
+    assert_eq!(delays.len(), 2, "{head:.80}");
+    assert!(
+        delays[0] > 1.0 && delays[0] < 10.0,
+        "gyro delay {delays:?} ms"
+    );
+    assert!(delays[1] > delays[0], "TRIAID delay {delays:?} ms");
+    // Fig. 6: integrated TRIAID does not drift away; the integrated gyro does.
+    let f6 = read_csv(&out.join("fig6.csv"));
+    assert!(f6.len() > 1000);
+    let end = f6.last().unwrap();
+    assert!(end[2] < 10.0, "TRIAID stays bounded {end:?}");
+}
+
+/// BROAD (when `../shared/data/broad` is present): every file is evaluated and the numbers
+/// are those the README states, to within a margin.
+#[test]
+fn eval_on_broad_when_present() {
+    let broad = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/broad");
+    if !broad.is_dir() {
+        eprintln!("skipped: {} not present", broad.display());
+        return;
+    }
+    let json = eval_json(&["--filters", "eskf,triad", p(&broad)]);
+    assert_eq!(json["results"].as_array().unwrap().len(), 30);
+    let mean = |f: &str, k: &str| -> f64 {
+        json["mean"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|m| m["filter"] == f)
+            .unwrap()[k]
+            .as_f64()
+            .unwrap()
+    };
+    let eskf = mean("eskf", "total_rmse_deg");
+    assert!(eskf.is_finite() && eskf < 4.0, "eskf mean total {eskf}");
+    assert!(mean("eskf", "inclination_rmse_deg") < 1.5);
+    assert!(mean("triad", "total_rmse_deg") > eskf);
+}

@@ -1,0 +1,242 @@
+//! The demo: the AH100B model on the built-in flight, every filter, a table and plots.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use triaid_measurement::TriaidConfig;
+
+use crate::filters::{build_filter, filter_names};
+use crate::increments::{gyro_increments, triaid_increments};
+use crate::output::write_atomically;
+use crate::plot::{self, Chart, Line};
+use crate::runner::{run_filter, Run, RunOptions};
+use crate::scenario::{demo_flight, Scenario};
+use crate::{EvalError, Record};
+
+/// The demo's fixed seed.
+pub const DEMO_SEED: u64 = 2018;
+
+/// What the demo produced.
+pub struct DemoReport {
+    /// Filter name and its run, in [`filter_names`] order.
+    pub runs: Vec<(String, Run)>,
+    /// The table printed by the CLI (markdown).
+    pub table: String,
+    /// Files written.
+    pub files: Vec<PathBuf>,
+    /// Samples simulated.
+    pub samples: usize,
+    /// Wall-clock time of the whole demo, s.
+    pub seconds: f64,
+}
+
+/// Simulates the demo flight (AH100B defaults, [`DEMO_SEED`]).
+pub fn demo_records() -> Result<Vec<Record<f64>>, EvalError> {
+    let scenario = Scenario {
+        trajectory: Box::new(demo_flight()),
+        environment: triaid_sensors::Environment::changchun(),
+        model: triaid_sensors::Ah100b::default(),
+    };
+    Ok(scenario.simulation(DEMO_SEED)?.collect())
+}
+
+/// Runs the demo and writes into `out`: `errors.png` (total attitude error over time per
+/// filter), `inclination.png`, `increments.png` (TRIAID against gyro increments, about the
+/// body z axis, during the first turn), `errors.csv`, `increments.csv` and `summary.md`.
+pub fn run_demo(out: &Path) -> Result<DemoReport, EvalError> {
+    let start = Instant::now();
+    let records = demo_records()?;
+    let mut runs = Vec::new();
+    for name in filter_names() {
+        let mut f = build_filter(name)?;
+        let run = run_filter(
+            f.as_mut(),
+            &records,
+            RunOptions {
+                keep_series: true,
+                keep_estimates: false,
+            },
+        );
+        runs.push((name.to_string(), run));
+    }
+    let mut files = Vec::new();
+
+    // Table.
+    let mut table = String::new();
+    let _ = writeln!(
+        table,
+        "Simulated RION AH100B, built-in flight ({:.0} s, {} samples at 100 Hz, seed {DEMO_SEED}); \
+         RMSE over moving samples, deg",
+        records.last().map_or(0.0, |r| r.sample.t),
+        records.len()
+    );
+    let _ = writeln!(
+        table,
+        "\n| filter | total | heading | inclination | ns/sample | rejected |\n|---|---:|---:|---:|---:|---:|"
+    );
+    for (name, run) in &runs {
+        let s = &run.scores;
+        let h = s.heading_rmse_deg;
+        let _ = writeln!(
+            table,
+            "| {name} | {} | {} | {:.2} | {:.0} | {} |",
+            if h.is_some() {
+                format!("{:.2}", s.total_rmse_deg)
+            } else {
+                "-".into()
+            },
+            h.map_or("-".into(), |h| format!("{h:.2}")),
+            s.inclination_rmse_deg,
+            run.ns_per_sample,
+            run.tally.rejected_samples
+        );
+    }
+
+    // Error plots.
+    let series_lines = |pick: fn(&crate::AttitudeError) -> f64| -> Vec<Line> {
+        runs.iter()
+            .filter_map(|(name, run)| {
+                let s = run.series.as_ref()?;
+                Some(Line::new(
+                    name.clone(),
+                    s.t.iter()
+                        .zip(&s.error_deg)
+                        .map(|(t, e)| (*t, pick(e)))
+                        .collect(),
+                ))
+            })
+            .collect()
+    };
+    let errors = out.join("errors.png");
+    plot::save(
+        &Chart {
+            title: "Total attitude error, simulated AH100B flight".into(),
+            x_label: "time (s)".into(),
+            y_label: "total error (deg)".into(),
+            lines: series_lines(|e| e.total),
+            y_range: Some((0.0, 10.0)),
+            note: None,
+        },
+        &errors,
+        (1200, 700),
+    )?;
+    files.push(errors);
+    let incl = out.join("inclination.png");
+    plot::save(
+        &Chart {
+            title: "Inclination (tilt) error, simulated AH100B flight".into(),
+            x_label: "time (s)".into(),
+            y_label: "inclination error (deg)".into(),
+            lines: series_lines(|e| e.inclination),
+            y_range: Some((0.0, 5.0)),
+            note: None,
+        },
+        &incl,
+        (1200, 700),
+    )?;
+    files.push(incl);
+    let csv = out.join("errors.csv");
+    write_atomically(&csv, |w| {
+        write!(w, "t")?;
+        for (name, _) in &runs {
+            write!(w, ",{name}_total_deg,{name}_inclination_deg")?;
+        }
+        writeln!(w)?;
+        for (k, r) in records.iter().enumerate() {
+            write!(w, "{}", r.sample.t)?;
+            for (_, run) in &runs {
+                let e = run.series.as_ref().and_then(|s| {
+                    // Series entries exist for every record with truth and estimate.
+                    let off = records.len() - s.t.len();
+                    (k >= off).then(|| s.error_deg[k - off])
+                });
+                match e {
+                    Some(e) => write!(w, ",{:.5},{:.5}", e.total, e.inclination)?,
+                    None => write!(w, ",,")?,
+                }
+            }
+            writeln!(w)?;
+        }
+        Ok(())
+    })?;
+    files.push(csv);
+
+    // Increments: TRIAID vs gyro, z rate, during the first turn.
+    let gyro = gyro_increments(&records)?;
+    let triaid = triaid_increments(&records, TriaidConfig::default())?;
+    let window = |t: f64| (65.0..=110.0).contains(&t);
+    let rate = |p: &crate::increments::IncrementPair, truth: bool| {
+        let v = if truth { p.truth } else { p.measured };
+        (p.t, (v.z / p.dt).to_degrees())
+    };
+    let inc_png = out.join("increments.png");
+    plot::save(
+        &Chart {
+            title: "Angular increments about body z as rates: TRIAID vs gyro (first turn)".into(),
+            x_label: "time (s)".into(),
+            y_label: "increment / span (deg/s)".into(),
+            lines: vec![
+                Line::new(
+                    "truth",
+                    gyro.iter()
+                        .filter(|p| window(p.t))
+                        .map(|p| rate(p, true))
+                        .collect(),
+                ),
+                Line::new(
+                    "gyro",
+                    gyro.iter()
+                        .filter(|p| window(p.t))
+                        .map(|p| rate(p, false))
+                        .collect(),
+                ),
+                Line::new(
+                    "TRIAID",
+                    triaid
+                        .iter()
+                        .filter(|p| window(p.t))
+                        .map(|p| rate(p, false))
+                        .collect(),
+                ),
+            ],
+            y_range: None,
+            note: None,
+        },
+        &inc_png,
+        (1200, 700),
+    )?;
+    files.push(inc_png);
+    let inc_csv = out.join("increments.csv");
+    write_atomically(&inc_csv, |w| {
+        writeln!(w, "source,t,dt,dx,dy,dz,true_dx,true_dy,true_dz")?;
+        for (name, list) in [("gyro", &gyro), ("triaid", &triaid)] {
+            for p in list.iter() {
+                writeln!(
+                    w,
+                    "{name},{},{},{},{},{},{},{},{}",
+                    p.t,
+                    p.dt,
+                    p.measured.x,
+                    p.measured.y,
+                    p.measured.z,
+                    p.truth.x,
+                    p.truth.y,
+                    p.truth.z
+                )?;
+            }
+        }
+        Ok(())
+    })?;
+    files.push(inc_csv);
+    let summary = out.join("summary.md");
+    crate::output::write_bytes(&summary, table.as_bytes())?;
+    files.push(summary);
+    Ok(DemoReport {
+        runs,
+        table,
+        files,
+        samples: records.len(),
+        seconds: start.elapsed().as_secs_f64(),
+    })
+}

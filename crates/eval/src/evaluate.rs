@@ -1,0 +1,236 @@
+//! Evaluating filters × recordings: finding the recording files, running every filter on
+//! every file (files in parallel), and the per-file results and per-filter means.
+
+use std::path::{Path, PathBuf};
+
+use rayon::prelude::*;
+use serde::Serialize;
+use triaid_filter::AttitudeFilter;
+use triaid_sensors::recording::{open_recording, read_recording, RecordingError};
+
+use crate::metric::{mean_scores, MeanScores, Scores};
+use crate::runner::{run_filter, RunOptions, Tally};
+use crate::{EvalError, Record};
+
+/// A filter behind a box, as the evaluation builds them by name.
+pub type DynFilter = Box<dyn AttitudeFilter<f64> + Send>;
+
+/// Converts a recording error into this crate's (the message names file, line and field).
+pub fn recording_error(path: &Path, e: RecordingError) -> EvalError {
+    let message = e.to_string();
+    let shown = path.display().to_string();
+    // The recording error already starts with the path where it knows it.
+    let message = message
+        .strip_prefix(&shown)
+        .map(|m| m.trim_start_matches(':').trim_start().to_string())
+        .unwrap_or(message);
+    EvalError::Recording {
+        path: path.to_path_buf(),
+        message,
+    }
+}
+
+fn is_recording_name(p: &Path) -> bool {
+    let name = p
+        .file_name()
+        .and_then(|n| n.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    name.ends_with(".csv") || name.ends_with(".csv.gz")
+}
+
+/// Expands `paths` into recording files: a file is taken as it is; a folder contributes its
+/// `.csv` and `.csv.gz` files (not recursively, sorted by name) whose header is a recording
+/// header, so an index such as BROAD's `trials.csv` is skipped. Fails on a path that does not
+/// exist, or a folder without recordings.
+pub fn find_recordings(paths: &[PathBuf]) -> Result<Vec<PathBuf>, EvalError> {
+    let mut out = Vec::new();
+    for p in paths {
+        let meta = std::fs::metadata(p).map_err(|source| EvalError::Io {
+            path: p.clone(),
+            source,
+        })?;
+        if !meta.is_dir() {
+            out.push(p.clone());
+            continue;
+        }
+        let mut found: Vec<PathBuf> = std::fs::read_dir(p)
+            .map_err(|source| EvalError::Io {
+                path: p.clone(),
+                source,
+            })?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|f| f.is_file() && is_recording_name(f))
+            .collect();
+        found.sort();
+        let before = out.len();
+        for f in found {
+            let header_ok = match open_recording::<f64>(&f) {
+                Ok(mut r) => match r.layout() {
+                    Ok(_) => true,
+                    Err(RecordingError::Header { .. }) => false,
+                    Err(e) => return Err(recording_error(&f, e)),
+                },
+                Err(e) => return Err(recording_error(&f, e)),
+            };
+            if header_ok {
+                out.push(f);
+            }
+        }
+        if out.len() == before {
+            return Err(EvalError::NoRecordings { path: p.clone() });
+        }
+    }
+    Ok(out)
+}
+
+/// Reads a whole recording (`f64`), with errors naming file, line and field.
+pub fn load_recording(path: &Path) -> Result<Vec<Record<f64>>, EvalError> {
+    read_recording::<f64>(path).map_err(|e| recording_error(path, e))
+}
+
+/// The result of one filter on one file.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FileResult {
+    /// The recording, as given.
+    pub file: String,
+    /// The filter's name.
+    pub filter: String,
+    /// RMSEs over the scored samples, deg.
+    #[serde(flatten)]
+    pub scores: Scores,
+    /// Samples read.
+    pub samples: u64,
+    /// Samples rejected (see [`Tally`]).
+    pub rejected: u64,
+    /// Wall-clock cost of the update loop per sample, ns.
+    pub ns_per_sample: f64,
+    /// Full counts of fusions and rejections.
+    #[serde(skip)]
+    pub tally: Tally,
+    /// Scored samples before the filter had an estimate.
+    #[serde(skip)]
+    pub unestimated: u64,
+}
+
+/// The mean over files of one filter (equal weight per file).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FilterMean {
+    /// The filter's name.
+    pub filter: String,
+    /// Mean RMSEs, deg.
+    #[serde(flatten)]
+    pub scores: MeanScores,
+    /// Mean cost per sample over files, ns.
+    #[serde(skip)]
+    pub ns_per_sample: f64,
+    /// Rejected samples over all files.
+    #[serde(skip)]
+    pub rejected: u64,
+    /// Samples over all files.
+    #[serde(skip)]
+    pub samples: u64,
+}
+
+/// Results of filters × files.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Evaluation {
+    /// One entry per file and filter, files in the order given, filters in the order asked.
+    pub results: Vec<FileResult>,
+    /// One entry per filter.
+    pub mean: Vec<FilterMean>,
+}
+
+impl Evaluation {
+    /// Builds the per-filter means from per-file results.
+    pub fn from_results(results: Vec<FileResult>, filters: &[String]) -> Self {
+        let mean = filters
+            .iter()
+            .filter_map(|f| {
+                let rows: Vec<&FileResult> = results.iter().filter(|r| &r.filter == f).collect();
+                let scores = mean_scores(rows.iter().map(|r| &r.scores))?;
+                let ns = rows.iter().map(|r| r.ns_per_sample).sum::<f64>() / rows.len() as f64;
+                Some(FilterMean {
+                    filter: f.clone(),
+                    scores,
+                    ns_per_sample: ns,
+                    rejected: rows.iter().map(|r| r.rejected).sum(),
+                    samples: rows.iter().map(|r| r.samples).sum(),
+                })
+            })
+            .collect();
+        Self { results, mean }
+    }
+
+    /// The result of `filter` on `file`, if present.
+    pub fn get(&self, file: &str, filter: &str) -> Option<&FileResult> {
+        self.results
+            .iter()
+            .find(|r| r.file == file && r.filter == filter)
+    }
+
+    /// The mean of `filter`, if present.
+    pub fn mean_of(&self, filter: &str) -> Option<&FilterMean> {
+        self.mean.iter().find(|m| m.filter == filter)
+    }
+}
+
+/// Runs one filter on loaded records and turns the run into a [`FileResult`].
+pub fn evaluate_records(
+    file: &str,
+    filter_name: &str,
+    filter: &mut (dyn AttitudeFilter<f64> + Send),
+    records: &[Record<f64>],
+) -> FileResult {
+    let run = run_filter(filter, records, RunOptions::default());
+    FileResult {
+        file: file.to_string(),
+        filter: filter_name.to_string(),
+        scores: run.scores,
+        samples: run.tally.samples,
+        rejected: run.tally.rejected_samples,
+        ns_per_sample: run.ns_per_sample,
+        tally: run.tally,
+        unestimated: run.unestimated,
+    }
+}
+
+/// Runs every filter in `filters` (built by `build`) on every file, files in parallel, and
+/// calls `progress` after each filter × file. Fails on the first unreadable file or filter
+/// that cannot be built.
+pub fn evaluate_files<B, P>(
+    files: &[PathBuf],
+    filters: &[String],
+    build: B,
+    progress: P,
+) -> Result<Evaluation, EvalError>
+where
+    B: Fn(&str) -> Result<DynFilter, EvalError> + Sync,
+    P: Fn() + Sync,
+{
+    // Fail on an unknown filter before reading any file.
+    for f in filters {
+        build(f)?;
+    }
+    let per_file: Vec<Result<Vec<FileResult>, EvalError>> = files
+        .par_iter()
+        .map(|path| {
+            let records = load_recording(path)?;
+            let label = path.display().to_string();
+            filters
+                .iter()
+                .map(|name| {
+                    let mut filter = build(name)?;
+                    let r = evaluate_records(&label, name, filter.as_mut(), &records);
+                    progress();
+                    Ok(r)
+                })
+                .collect()
+        })
+        .collect();
+    let mut results = Vec::with_capacity(files.len() * filters.len());
+    for r in per_file {
+        results.extend(r?);
+    }
+    Ok(Evaluation::from_results(results, filters))
+}

@@ -1,0 +1,37 @@
+//! # triaid-eval
+//!
+//! Scores attitude filters against ground truth and compares them: the BROAD metric
+//! ([`metric`]), a runner that feeds records to any [`AttitudeFilter`] and measures what it
+//! fused, rejected and cost ([`runner`]), evaluation of many files × filters in parallel with
+//! markdown and JSON reports ([`eval`], [`report`]), plots ([`plot`]), and whole-file outputs
+//! that are never left half-written ([`output`]).
+//!
+//! Conventions are the workspace's: ENU navigation frame, `nav_from_body` Hamilton
+//! quaternions, SI units; reports give angles in degrees.
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+// `!(x > y)` is used on purpose: it is true for NaN, which must be rejected.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+pub mod demo;
+pub mod evaluate;
+pub mod filters;
+pub mod increments;
+pub mod metric;
+pub mod output;
+pub mod paper;
+#[cfg(feature = "peers")]
+pub mod peers;
+pub mod plot;
+pub mod report;
+pub mod runner;
+pub mod scenario;
+
+mod error;
+
+pub use error::EvalError;
+pub use metric::{AttitudeError, ErrorAccumulator, MeanScores, Scores};
+pub use runner::{run_filter, ErrorSeries, Run, RunOptions, Tally};
+
+pub use triaid_filter::AttitudeFilter;
+pub use triaid_sensors::recording::Record;

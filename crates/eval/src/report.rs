@@ -1,0 +1,205 @@
+//! Reports of an [`Evaluation`]: a markdown table (files × filters, plus the mean row) and the
+//! JSON object of the `triaid eval --json` contract.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use serde::Serialize;
+
+use crate::evaluate::Evaluation;
+
+/// The credit that must accompany results on BROAD files (CC BY 4.0).
+pub const BROAD_CREDIT: &str = "Data: BROAD (D. Laidig, M. Caruso, A. Cereatti, T. Seel, \
+\"BROAD - A Benchmark for Robust Inertial Orientation Estimation\", Data 6(7):72, 2021, \
+https://doi.org/10.3390/data6070072), CC BY 4.0 (https://creativecommons.org/licenses/by/4.0/); \
+converted to CSV for this project (format changed, time column added, values rounded, \
+positions dropped, subset of trials).";
+
+/// Whether `path` looks like a BROAD recording: a folder on its path is named `broad`
+/// (any case), or its name is one of BROAD's trial names (`NN_undisturbed_...`,
+/// `NN_disturbed_...`).
+pub fn is_broad_path(path: &Path) -> bool {
+    let named_broad = path.components().any(|c| {
+        c.as_os_str()
+            .to_str()
+            .is_some_and(|s| s.eq_ignore_ascii_case("broad"))
+    });
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
+    let trial = name.len() > 3
+        && name.as_bytes()[..2].iter().all(u8::is_ascii_digit)
+        && (name[2..].starts_with("_undisturbed_") || name[2..].starts_with("_disturbed_"));
+    named_broad || trial
+}
+
+/// Whether any file of the evaluation is a BROAD recording (see [`is_broad_path`]).
+pub fn mentions_broad(eval: &Evaluation) -> bool {
+    eval.results
+        .iter()
+        .any(|r| is_broad_path(Path::new(&r.file)))
+}
+
+fn num(x: f64) -> String {
+    if x.is_finite() {
+        format!("{x:.2}")
+    } else {
+        "n/a".into()
+    }
+}
+
+fn opt(x: Option<f64>) -> String {
+    x.map(num).unwrap_or_else(|| "-".into())
+}
+
+fn short_name(file: &str) -> String {
+    let name = Path::new(file)
+        .file_name()
+        .and_then(|n| n.to_str())
+        .unwrap_or(file);
+    name.trim_end_matches(".gz")
+        .trim_end_matches(".csv")
+        .to_string()
+}
+
+/// The markdown report: a table of files × filters with `total / heading / inclination` RMSE
+/// (deg) in each cell and the mean row, then a table of cost per sample and rejections per
+/// filter, then the BROAD credit where BROAD files were scored.
+pub fn markdown(eval: &Evaluation) -> String {
+    let filters: Vec<&str> = eval.mean.iter().map(|m| m.filter.as_str()).collect();
+    let mut files: Vec<&str> = Vec::new();
+    for r in &eval.results {
+        if !files.contains(&r.file.as_str()) {
+            files.push(&r.file);
+        }
+    }
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "RMSE over moving samples, deg: total / heading / inclination \
+         (heading and total `-` for filters without a magnetometer)\n"
+    );
+    let _ = write!(s, "| file |");
+    for f in &filters {
+        let _ = write!(s, " {f} |");
+    }
+    let _ = write!(s, "\n|---|");
+    for _ in &filters {
+        let _ = write!(s, "---:|");
+    }
+    s.push('\n');
+    for file in &files {
+        let _ = write!(s, "| {} |", short_name(file));
+        for f in &filters {
+            let cell = eval.get(file, f).map(|r| {
+                let total = if r.scores.heading_rmse_deg.is_some() {
+                    num(r.scores.total_rmse_deg)
+                } else {
+                    "-".into()
+                };
+                format!(
+                    "{total} / {} / {}",
+                    opt(r.scores.heading_rmse_deg),
+                    num(r.scores.inclination_rmse_deg)
+                )
+            });
+            let _ = write!(s, " {} |", cell.unwrap_or_default());
+        }
+        s.push('\n');
+    }
+    let _ = write!(s, "| **mean** ({} files) |", files.len());
+    for m in &eval.mean {
+        let _ = write!(
+            s,
+            " **{} / {} / {}** |",
+            opt(m.scores.total_rmse_deg),
+            opt(m.scores.heading_rmse_deg),
+            num(m.scores.inclination_rmse_deg)
+        );
+    }
+    s.push('\n');
+    let _ = writeln!(
+        s,
+        "\n| filter | ns/sample | samples | rejected | rejected % |\n|---|---:|---:|---:|---:|"
+    );
+    for m in &eval.mean {
+        let pct = if m.samples > 0 {
+            100.0 * m.rejected as f64 / m.samples as f64
+        } else {
+            f64::NAN
+        };
+        let _ = writeln!(
+            s,
+            "| {} | {:.0} | {} | {} | {} |",
+            m.filter,
+            m.ns_per_sample,
+            m.samples,
+            m.rejected,
+            num(pct)
+        );
+    }
+    if mentions_broad(eval) {
+        let _ = writeln!(s, "\n{BROAD_CREDIT}");
+    }
+    s
+}
+
+#[derive(Serialize)]
+struct JsonResult<'a> {
+    file: &'a str,
+    filter: &'a str,
+    total_rmse_deg: f64,
+    heading_rmse_deg: Option<f64>,
+    inclination_rmse_deg: f64,
+    samples: u64,
+    rejected: u64,
+    ns_per_sample: f64,
+}
+
+#[derive(Serialize)]
+struct JsonMean<'a> {
+    filter: &'a str,
+    total_rmse_deg: Option<f64>,
+    heading_rmse_deg: Option<f64>,
+    inclination_rmse_deg: f64,
+}
+
+#[derive(Serialize)]
+struct JsonReport<'a> {
+    results: Vec<JsonResult<'a>>,
+    mean: Vec<JsonMean<'a>>,
+}
+
+/// The JSON object of the `eval --json` contract (one line):
+/// `{"results":[{"file","filter","total_rmse_deg","heading_rmse_deg"|null,
+/// "inclination_rmse_deg","samples","rejected","ns_per_sample"}...],
+/// "mean":[{"filter","total_rmse_deg"|null,"heading_rmse_deg"|null,"inclination_rmse_deg"}...]}`.
+/// A value that could not be computed (no scored sample) is `null`.
+pub fn json(eval: &Evaluation) -> String {
+    let report = JsonReport {
+        results: eval
+            .results
+            .iter()
+            .map(|r| JsonResult {
+                file: &r.file,
+                filter: &r.filter,
+                total_rmse_deg: r.scores.total_rmse_deg,
+                heading_rmse_deg: r.scores.heading_rmse_deg,
+                inclination_rmse_deg: r.scores.inclination_rmse_deg,
+                samples: r.samples,
+                rejected: r.rejected,
+                ns_per_sample: r.ns_per_sample,
+            })
+            .collect(),
+        mean: eval
+            .mean
+            .iter()
+            .map(|m| JsonMean {
+                filter: &m.filter,
+                total_rmse_deg: m.scores.total_rmse_deg,
+                heading_rmse_deg: m.scores.heading_rmse_deg,
+                inclination_rmse_deg: m.scores.inclination_rmse_deg,
+            })
+            .collect(),
+    };
+    // serde_json writes NaN and infinities as null.
+    serde_json::to_string(&report).unwrap_or_else(|_| "{}".into())
+}

@@ -1,0 +1,127 @@
+//! Built-in simulation scenarios of the AH100B model, by name.
+
+use nalgebra::Vector3;
+use triaid_sensors::simulation::{level, Simulation};
+use triaid_sensors::trajectory::{
+    ConstantRate, Flight, Ramp, SmoothRandom, SmoothRandomConfig, Static, Trajectory,
+};
+use triaid_sensors::{Ah100b, Disturbance, Environment};
+
+use crate::EvalError;
+
+/// Names of the scenarios, in the order of the CLI help.
+pub const SCENARIO_NAMES: &[&str] = &[
+    "static",
+    "constant-rate",
+    "paper-ramp",
+    "random",
+    "flight",
+    "magnetic-disturbance",
+];
+
+/// A boxed trajectory.
+pub type DynTrajectory = Box<dyn Trajectory + Send>;
+
+/// A scenario: a trajectory, an environment and the module model.
+pub struct Scenario {
+    /// The motion.
+    pub trajectory: DynTrajectory,
+    /// Gravity, field and disturbances.
+    pub environment: Environment,
+    /// The sensor module.
+    pub model: Ah100b,
+}
+
+/// The demo's flight: [`Flight::default`] cut to its first 120 s (stand, take-off roll,
+/// climb, level-off, a right turn).
+pub fn demo_flight() -> Flight {
+    Flight {
+        duration: 120.0,
+        ..Flight::default()
+    }
+}
+
+/// Builds scenario `name` (see [`SCENARIO_NAMES`]) with an optional duration (s; default
+/// the scenario's own) and a seed for the random motion.
+///
+/// - `static`: level, heading 30° from east, 60 s.
+/// - `constant-rate`: a constant 20°/s about a tilted body axis, 60 s.
+/// - `paper-ramp`: the paper's Fig. 3 ramp (increment grows by 0.01° per sample to 5°).
+/// - `random`: smooth random rotation and acceleration (1 Hz band), 120 s.
+/// - `flight`: the demo's flight, 120 s.
+/// - `magnetic-disturbance`: the flight with a 25 µT field offset from 40 to 60 s and a
+///   magnet passing 10 cm away at 90 s.
+pub fn scenario(name: &str, duration: Option<f64>, seed: u64) -> Result<Scenario, EvalError> {
+    if let Some(d) = duration {
+        if !(d.is_finite() && d > 0.0) {
+            return Err(EvalError::Invalid(format!(
+                "--duration: must be a positive number of seconds, got {d}"
+            )));
+        }
+    }
+    let env = Environment::changchun();
+    let model = Ah100b::default();
+    let d = |default: f64| duration.unwrap_or(default);
+    let trajectory: DynTrajectory = match name {
+        "static" => Box::new(Static {
+            nav_from_body: level(30f64.to_radians()),
+            duration: d(60.0),
+        }),
+        "constant-rate" => Box::new(ConstantRate {
+            initial: level(0.0),
+            rate: Vector3::new(0.1, -0.2, 0.3).normalize() * 20f64.to_radians(),
+            duration: d(60.0),
+        }),
+        "paper-ramp" => {
+            let mut r = Ramp::paper(model.output_rate_hz);
+            if let Some(d) = duration {
+                r.duration = d;
+            }
+            Box::new(r)
+        }
+        "random" => Box::new(SmoothRandom::new(&SmoothRandomConfig {
+            duration: d(120.0),
+            seed,
+            ..SmoothRandomConfig::default()
+        })),
+        "flight" | "magnetic-disturbance" => Box::new(Flight {
+            duration: d(120.0),
+            ..Flight::default()
+        }),
+        _ => {
+            return Err(EvalError::Invalid(format!(
+                "unknown scenario `{name}` (known: {})",
+                SCENARIO_NAMES.join(", ")
+            )))
+        }
+    };
+    let environment = if name == "magnetic-disturbance" {
+        env.with(Disturbance::FieldRegion {
+            offset: Vector3::new(25.0, 0.0, 0.0),
+            start: 40.0,
+            end: 60.0,
+            ramp: 2.0,
+        })
+        .with(Disturbance::PassingDipole {
+            moment: Vector3::new(0.0, 0.0, 1.0),
+            closest: Vector3::new(0.1, 0.0, 0.0),
+            velocity: Vector3::new(0.0, 0.5, 0.0),
+            t_closest: 90.0,
+        })
+    } else {
+        env
+    };
+    Ok(Scenario {
+        trajectory,
+        environment,
+        model,
+    })
+}
+
+impl Scenario {
+    /// The simulation of this scenario with `seed`.
+    pub fn simulation(self, seed: u64) -> Result<Simulation<DynTrajectory, f64>, EvalError> {
+        Simulation::new(self.trajectory, self.environment, self.model, seed)
+            .map_err(|e| EvalError::Invalid(format!("simulation: {e}")))
+    }
+}

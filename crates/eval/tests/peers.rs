@@ -1,0 +1,25 @@
+//! The peer filters' frames (with the `peers` feature): on a BROAD trial, when present,
+//! VQF lands near its published accuracy (a frame mistake would give tens of degrees).
+#![cfg(feature = "peers")]
+
+use std::path::Path;
+
+use triaid_eval::evaluate::{evaluate_records, load_recording};
+use triaid_eval::filters::build_filter;
+
+#[test]
+fn peers_score_sensibly_on_broad_when_present() {
+    let file = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data/broad/01_undisturbed_slow_rotation_A.csv.gz");
+    if !file.is_file() {
+        eprintln!("skipped: {} not present", file.display());
+        return;
+    }
+    let records = load_recording(&file).unwrap();
+    for (name, bound) in [("peer-vqf", 3.0), ("peer-madgwick", 5.0), ("peer-mahony", 15.0)] {
+        let mut f = build_filter(name).unwrap();
+        let r = evaluate_records("01", name, f.as_mut(), &records);
+        assert!(r.scores.total_rmse_deg < bound, "{name}: {:?}", r.scores);
+        assert!(r.scores.inclination_rmse_deg < 2.0, "{name}: {:?}", r.scores);
+    }
+}
