@@ -1,0 +1,1071 @@
+//! The error-state Kalman filter.
+//!
+//! # State
+//! - Nominal: `nav_from_body` (unit quaternion), gyro bias `b` (rad/s, body), and the anchor
+//!   `nav_from_triad` (the orientation of the TRIAD reference frame in the nav frame, see
+//!   below).
+//! - Error (12, with named slices [`ATT`], [`BIAS`], [`ANCHOR`], [`FRAME`]):
+//!   body-frame attitude error `q_true = q * Exp(dtheta)`, bias error `b_true = b + db`,
+//!   nav-frame anchor error `C_true = Exp(dc) C`, and the error of the last TRIAD frame used for
+//!   propagation (only with TRIAID propagation).
+//!
+//! # TRIAID increments and their correlation
+//! A TRIAD frame at sample `n` is `M_n = R_nᵀ C` (`R_n = nav_from_body`, `C = nav_from_triad`)
+//! observed with an independent error `delta_n` (`M̃_n = Exp(delta_n) M_n`). A TRIAID increment
+//! is `dA_n = M̃_n M̃_{n-1}ᵀ`: its error `delta_n - dA_n delta_{n-1}` shares `delta_{n-1}` with
+//! the previous increment. The filter treats this exactly, in two ways:
+//! - **TRIAID as a measurement (with gyro propagation).** The sequence of increments carries
+//!   exactly the information of the frames with `C` unknown. So the filter keeps `C` in the
+//!   state (initialised from the first frame, `C = R_0 M̃_0`, with its prior) and fuses each
+//!   frame `M̃_n` against the prediction `R̂_nᵀ Ĉ`, innovation `Log(M̃_n M̂_nᵀ) ≈ delta_n -
+//!   dtheta + R̂ᵀ dc`. Each frame's error is then white: no correlation is neglected. A small
+//!   random walk on the heading of `C` (`anchor_heading_random_walk`) lets TRIAID follow a field
+//!   whose direction changes for good.
+//! - **TRIAID as the propagation (no gyro).** The last frame's error is kept in the state
+//!   ([`FRAME`]): with `dA` the measured increment,
+//!   `dtheta_n = dA (dtheta_{n-1} - delta_{n-1}) + delta_n`, `delta_{n-1}` the [`FRAME`]
+//!   slice, and the new frame error `delta_n` enters both slices. [`TriaidCorrelation::Independent`] instead adds the increment's eq. 14
+//!   covariance as white process noise (overconfident; for comparison only).
+//!
+//! # Gravity
+//! The accelerometer is low-passed in the body frame, with the past samples rotated into the
+//! current body frame by the bias-corrected increments (equivalent to VQF's low-pass in an
+//! almost-inertial frame): linear accelerations average out over the time constant (velocity
+//! stays bounded), while rotations do not blur the vector. The direction of the filtered vector
+//! is fused as a 2-D tilt observation. Its dependence on the bias estimate (the past samples
+//! were rotated with it) is tracked as a 3x3 sensitivity and enters the observation Jacobian,
+//! and a bias correction re-expresses the filtered vector. Optional, off by default because
+//! they made BROAD worse: a norm gate on the samples fed to the low-pass (leaving samples out
+//! breaks the averaging: on the fast-translation trial a 0.3 gate gave 34.7 deg inclination RMSE
+//! instead of 0.5), and a noise that grows with the recent linear acceleration. The filtered
+//! observation is correlated in time, so the covariance is optimistic with it (a mean NEES of
+//! about 7 instead of 3 on a simulation without linear acceleration); with `tau: None` (one raw
+//! sample per update) the filter is consistent.
+//!
+//! # Magnetometer
+//! Heading only: the innovation is the angle, about the nav vertical, between the measured field
+//! rotated into the nav frame and magnetic north; the gain is projected so that the correction
+//! rotates the estimate only about the vertical and leaves the bias alone, so a disturbance can
+//! never tilt it (the Joseph form keeps the covariance right for the projected gain). The same
+//! projection applies to the heading component of TRIAD frame innovations. Fresh values only. A disturbance is detected from the field
+//! norm and dip against a reference learned while undisturbed and re-learned when a new field
+//! stays stable (see [`MagDisturbanceConfig`]).
+
+use nalgebra::{Matrix2, Matrix3, Rotation3, SMatrix, SVector, UnitQuaternion, Vector2, Vector3};
+use triaid_measurement::{
+    so3, AngularIncrement, GyroConfig, GyroIncrements, ImuSample, IncrementSource,
+    MeasurementError, ObservationFrame, Real, TriadConfig, Triaid, TriaidConfig, VectorNoise,
+};
+
+use crate::common::{
+    check_max_dt, check_non_negative, check_positive, check_positive_f64, check_sample, dip_angle,
+    initial_triad, invalid, lowpass_alpha, MagDisturbanceConfig, MagGate, RestConfig, RestDetector,
+};
+use crate::{AttitudeFilter, FilterError, FusionOutcome, RejectReason, StepStatus};
+
+/// Number of error-state components.
+pub const N: usize = 12;
+/// Body-frame attitude error, rad.
+pub const ATT: usize = 0;
+/// Gyro bias error, rad/s, body frame.
+pub const BIAS: usize = 3;
+/// Anchor (TRIAD reference frame) error, rad, nav frame.
+pub const ANCHOR: usize = 6;
+/// Error of the last TRIAD frame used for propagation, rad, body frame at that frame.
+pub const FRAME: usize = 9;
+
+type Cov<T> = SMatrix<T, N, N>;
+type StateVec<T> = SVector<T, N>;
+
+/// Which increments propagate the nominal state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+pub enum Propagation {
+    /// Gyro increments (the default); TRIAID, if enabled, is a measurement.
+    #[default]
+    Gyro,
+    /// TRIAID increments (no gyro); the gyro is not used at all.
+    Triaid,
+}
+
+/// How consecutive TRIAID increments, which share a frame, are treated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+pub enum TriaidCorrelation {
+    /// Exactly: the shared frame error (or the anchor) is in the state (the default).
+    #[default]
+    Exact,
+    /// As if independent (only with TRIAID propagation): the covariance is overconfident.
+    /// For comparison only.
+    Independent,
+}
+
+/// TRIAID settings of the ESKF.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: serde::Serialize",
+        deserialize = "T: Real + serde::Deserialize<'de>"
+    ))
+)]
+pub struct TriaidFusionConfig<T> {
+    /// TRIAD frame construction (anchor, minimum angle, sensor noise). Default
+    /// [`TriadConfig::default`].
+    pub triad: TriadConfig<T>,
+    /// Treatment of the correlation. Default exact.
+    pub correlation: TriaidCorrelation,
+    /// Factor on each frame's covariance (unitless, >= 1). Use 2 when the same samples are
+    /// also fused as gravity and heading observations, so that their information is not
+    /// counted twice. Default 1.
+    pub noise_scale: T,
+    /// Chi-square gate on the 3-D frame innovation (squared Mahalanobis distance); `None`
+    /// disables it. Default 16.3 (99.9 % for 3 degrees of freedom).
+    pub gate: Option<T>,
+}
+
+impl<T: Real> Default for TriaidFusionConfig<T> {
+    fn default() -> Self {
+        Self {
+            triad: TriadConfig::default(),
+            correlation: TriaidCorrelation::Exact,
+            noise_scale: T::one(),
+            gate: Some(T::lit(16.27)),
+        }
+    }
+}
+
+/// Gravity (accelerometer) observation settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: serde::Serialize",
+        deserialize = "T: Real + serde::Deserialize<'de>"
+    ))
+)]
+pub struct GravityConfig<T> {
+    /// Time constant of the low-pass (in the gyro-rotated body frame), s; `None` fuses each
+    /// raw sample. Default 3 s (VQF's `tauAcc`).
+    pub tau: Option<f64>,
+    /// Standard deviation of the observed up direction per tilt axis, rad, for each fused
+    /// sample (sensor noise and model mismatch). Default 0.01 rad.
+    pub noise_std: T,
+    /// Growth of the noise with the recent linear acceleration: the standard deviation becomes
+    /// `noise_std + acceleration_gain * |a_lin| / g`, with `|a_lin|` the low-passed norm of the
+    /// measured minus the predicted specific force (unitless factor). Default 0 (the low-pass
+    /// already removes the linear acceleration; on BROAD any positive gain made it worse).
+    pub acceleration_gain: T,
+    /// Time constant of the linear-acceleration estimate, s. Default 1 s.
+    pub acceleration_tau: f64,
+    /// Samples with `||a| - g| / g` above this are not fed to the low-pass (unitless); `None`
+    /// feeds every sample. Default `None`: leaving samples out breaks the averaging of the
+    /// linear acceleration (on BROAD's fast translations a 0.3 gate makes the inclination error
+    /// 30 times worse), and short impacts average out anyway.
+    pub norm_gate: Option<T>,
+    /// Chi-square gate on the 2-D innovation; `None` disables it. Default `None`.
+    pub gate: Option<T>,
+}
+
+impl<T: Real> Default for GravityConfig<T> {
+    fn default() -> Self {
+        Self {
+            tau: Some(3.0),
+            noise_std: T::lit(0.01),
+            acceleration_gain: T::zero(),
+            acceleration_tau: 1.0,
+            norm_gate: None,
+            gate: None,
+        }
+    }
+}
+
+/// Heading (magnetometer) observation settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: serde::Serialize",
+        deserialize = "T: Real + serde::Deserialize<'de>"
+    ))
+)]
+pub struct HeadingConfig<T> {
+    /// Magnetometer white noise, standard deviation per axis, magnetometer units (µT).
+    /// Default 0.7 µT.
+    pub mag_noise_std: T,
+    /// Extra heading noise (model mismatch), standard deviation, rad. Default 0.02 rad.
+    pub noise_floor: T,
+    /// Chi-square gate on the 1-D innovation; `None` disables it. Default `None`.
+    pub gate: Option<T>,
+}
+
+impl<T: Real> Default for HeadingConfig<T> {
+    fn default() -> Self {
+        Self {
+            mag_noise_std: T::lit(0.7),
+            noise_floor: T::lit(0.02),
+            gate: None,
+        }
+    }
+}
+
+/// Configuration of [`Eskf`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: serde::Serialize",
+        deserialize = "T: Real + serde::Deserialize<'de>"
+    ))
+)]
+pub struct EskfConfig<T> {
+    /// Which increments propagate. Default gyro.
+    pub propagation: Propagation,
+    /// Gyro increments; `noise_density` is the angle random walk, rad/s/√Hz.
+    /// Default: rectangular, 0.01 deg/s/√Hz, longest step 1 s.
+    pub gyro: GyroConfig<T>,
+    /// Gyro bias random walk, rad/s²/√Hz. Default 2e-5.
+    pub bias_random_walk: T,
+    /// Relative rate error (scale factor and misalignment), standard deviation, unitless: each
+    /// gyro increment adds `(gyro_scale_std |dtheta|)²` rad² of attitude variance per axis, so
+    /// fast rotations make the filter trust its vector observations sooner. Default 0.
+    pub gyro_scale_std: T,
+    /// Initial bias standard deviation per axis, rad/s. Default 0.5 deg/s.
+    pub initial_bias_std: T,
+    /// Initial standard deviation of the TRIAD reference heading (the anchor), rad.
+    /// Default 0.05 rad.
+    pub anchor_heading_std: T,
+    /// Random walk of the anchor heading, rad/√s. Default 0.
+    pub anchor_heading_random_walk: T,
+    /// TRIAID: a measurement with gyro propagation, or the propagation source. `None` when not
+    /// used (only valid with gyro propagation). Default `None`.
+    pub triaid: Option<TriaidFusionConfig<T>>,
+    /// Gravity observation; `None` disables it. Default on.
+    pub gravity: Option<GravityConfig<T>>,
+    /// Heading observation; `None` disables it. Default on.
+    pub heading: Option<HeadingConfig<T>>,
+    /// Rest detection with zero-rate updates; `None` disables it. Default on.
+    pub zero_rate: Option<RestConfig<T>>,
+    /// Magnetic disturbance detection, applied to every fresh magnetometer value before it is
+    /// used (heading observation and TRIAID frames).
+    pub mag_disturbance: MagDisturbanceConfig<T>,
+    /// Magnetic declination, rad, positive east (0: `+y` is magnetic north). Default 0.
+    pub declination: T,
+    /// TRIAD settings of the initialisation. Default [`TriadConfig::default`] with the
+    /// magnetometer noise of `heading`.
+    pub init: TriadConfig<T>,
+}
+
+impl<T: Real> Default for EskfConfig<T> {
+    fn default() -> Self {
+        Self {
+            propagation: Propagation::Gyro,
+            gyro: GyroConfig {
+                noise_density: T::lit(0.01f64.to_radians()),
+                ..GyroConfig::default()
+            },
+            bias_random_walk: T::lit(2e-5),
+            gyro_scale_std: T::zero(),
+            initial_bias_std: T::lit(0.5f64.to_radians()),
+            anchor_heading_std: T::lit(0.05),
+            anchor_heading_random_walk: T::zero(),
+            triaid: None,
+            gravity: Some(GravityConfig::default()),
+            heading: Some(HeadingConfig::default()),
+            zero_rate: Some(RestConfig::default()),
+            mag_disturbance: MagDisturbanceConfig::default(),
+            declination: T::zero(),
+            init: TriadConfig {
+                mag_noise: VectorNoise::white(T::lit(0.7)),
+                ..TriadConfig::default()
+            },
+        }
+    }
+}
+
+impl<T: Real> EskfConfig<T> {
+    /// Checks every field.
+    pub fn validate(&self) -> Result<(), FilterError> {
+        GyroIncrements::new(self.gyro)?;
+        check_non_negative(self.bias_random_walk, "bias_random_walk")?;
+        check_non_negative(self.gyro_scale_std, "gyro_scale_std")?;
+        check_non_negative(self.initial_bias_std, "initial_bias_std")?;
+        check_non_negative(self.anchor_heading_std, "anchor_heading_std")?;
+        check_non_negative(
+            self.anchor_heading_random_walk,
+            "anchor_heading_random_walk",
+        )?;
+        check_max_dt(self.gyro.max_dt)?;
+        self.init.validate()?;
+        if !self.declination.is_finite() {
+            return Err(invalid("declination", "must be finite"));
+        }
+        match (&self.triaid, self.propagation) {
+            (None, Propagation::Triaid) => {
+                return Err(invalid("triaid", "is required for TRIAID propagation"))
+            }
+            (Some(c), p) => {
+                c.triad.validate()?;
+                if !(c.noise_scale.is_finite() && c.noise_scale >= T::one()) {
+                    return Err(invalid("triaid.noise_scale", "must be finite and >= 1"));
+                }
+                if let Some(g) = c.gate {
+                    check_positive(g, "triaid.gate")?;
+                }
+                if c.correlation == TriaidCorrelation::Independent && p == Propagation::Gyro {
+                    return Err(invalid(
+                        "triaid.correlation",
+                        "independent is only offered with TRIAID propagation",
+                    ));
+                }
+            }
+            _ => {}
+        }
+        if let Some(g) = &self.gravity {
+            if let Some(tau) = g.tau {
+                check_positive_f64(tau, "gravity.tau")?;
+            }
+            check_positive(g.noise_std, "gravity.noise_std")?;
+            check_non_negative(g.acceleration_gain, "gravity.acceleration_gain")?;
+            check_positive_f64(g.acceleration_tau, "gravity.acceleration_tau")?;
+            if let Some(x) = g.norm_gate {
+                check_positive(x, "gravity.norm_gate")?;
+            }
+            if let Some(x) = g.gate {
+                check_positive(x, "gravity.gate")?;
+            }
+        }
+        if let Some(h) = &self.heading {
+            check_non_negative(h.mag_noise_std, "heading.mag_noise_std")?;
+            check_non_negative(h.noise_floor, "heading.noise_floor")?;
+            if !(h.mag_noise_std > T::zero() || h.noise_floor > T::zero()) {
+                return Err(invalid("heading", "needs a positive noise"));
+            }
+            if let Some(x) = h.gate {
+                check_positive(x, "heading.gate")?;
+            }
+        }
+        self.mag_disturbance.validate()?;
+        if let Some(r) = &self.zero_rate {
+            r.validate()?;
+            if !(self.gyro.noise_density > T::zero()) {
+                return Err(invalid(
+                    "gyro.noise_density",
+                    "must be positive for zero-rate updates",
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Nominal<T: Real> {
+    nav_from_body: UnitQuaternion<T>,
+    bias: Vector3<T>,
+    nav_from_triad: Rotation3<T>,
+}
+
+/// The error-state Kalman filter (see the module documentation for the model).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Eskf<T: Real> {
+    config: EskfConfig<T>,
+    gyro: GyroIncrements<T>,
+    triaid: Option<Triaid<T>>,
+    x: Option<Nominal<T>>,
+    p: Cov<T>,
+    /// Low-passed specific force, body frame, m/s².
+    accel_lp: Option<Vector3<T>>,
+    /// Sensitivity of `accel_lp` to the bias error, `d accel_lp / d db`, (m/s²)/(rad/s).
+    accel_lp_bias: Matrix3<T>,
+    /// Low-passed squared linear acceleration, (m/s²)².
+    lin_acc2: T,
+    /// Gravity magnitude learned at rest, m/s².
+    gravity: T,
+    mag_gate: MagGate<T>,
+    rest: RestDetector<T>,
+    last_t: Option<f64>,
+    status: StepStatus<T>,
+}
+
+fn rot<T: Real>(q: &UnitQuaternion<T>) -> Matrix3<T> {
+    q.to_rotation_matrix().into_inner()
+}
+
+/// Restricts gain column `col` to heading: the attitude part keeps only its component along
+/// the body-frame up direction `up`, the anchor part only its nav-z component, the bias and
+/// frame parts nothing. (The Joseph form keeps the covariance right for such a gain.)
+fn project_heading_gain<T: Real, const M: usize>(
+    k: &mut SMatrix<T, N, M>,
+    col: usize,
+    up: &Vector3<T>,
+) {
+    let ka: Vector3<T> = k.fixed_view::<3, 1>(ATT, col).into_owned();
+    k.fixed_view_mut::<3, 1>(ATT, col)
+        .copy_from(&(up * up.dot(&ka)));
+    // The bias is left alone: a heading correction moving the bias, even only along the
+    // current vertical, would turn into tilt once the body rotates.
+    k.fixed_view_mut::<3, 1>(BIAS, col).fill(T::zero());
+    k[(ANCHOR, col)] = T::zero();
+    k[(ANCHOR + 1, col)] = T::zero();
+    k.fixed_view_mut::<3, 1>(FRAME, col).fill(T::zero());
+}
+
+fn wrap_pi<T: Real>(a: T) -> T {
+    let mut a = a;
+    while a > T::pi() {
+        a -= T::two_pi();
+    }
+    while a <= -T::pi() {
+        a += T::two_pi();
+    }
+    a
+}
+
+impl<T: Real> Eskf<T> {
+    /// Creates the filter; fails on an invalid configuration.
+    pub fn new(config: EskfConfig<T>) -> Result<Self, FilterError> {
+        config.validate()?;
+        let triaid = match config.triaid {
+            Some(c) => Some(Triaid::new(TriaidConfig {
+                triad: c.triad,
+                max_dt: config.gyro.max_dt,
+                ..TriaidConfig::default()
+            })?),
+            None => None,
+        };
+        Ok(Self {
+            config,
+            gyro: GyroIncrements::new(config.gyro)?,
+            triaid,
+            x: None,
+            p: Cov::zeros(),
+            accel_lp: None,
+            accel_lp_bias: Matrix3::zeros(),
+            lin_acc2: T::zero(),
+            gravity: T::lit(9.81),
+            mag_gate: MagGate::new(),
+            rest: RestDetector::new(),
+            last_t: None,
+            status: StepStatus::default(),
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &EskfConfig<T> {
+        &self.config
+    }
+
+    /// The full error-state covariance (slices [`ATT`], [`BIAS`], [`ANCHOR`], [`FRAME`]).
+    pub fn covariance(&self) -> &SMatrix<T, N, N> {
+        &self.p
+    }
+
+    /// The anchor `nav_from_triad` (orientation of the TRIAD reference frame), once
+    /// initialised.
+    pub fn nav_from_triad(&self) -> Option<Rotation3<T>> {
+        self.x.map(|x| x.nav_from_triad)
+    }
+
+    /// Initialises from one sample (TRIAD); any previous state is replaced.
+    pub fn initialise(&mut self, sample: &ImuSample<T>) -> Result<(), FilterError> {
+        sample.check_all()?;
+        let triad_cfg = self.config.triaid.map_or(self.config.init, |c| c.triad);
+        let init = initial_triad(sample, &triad_cfg, self.config.declination)?;
+        let mut triaid = self.triaid;
+        if let Some(s) = triaid.as_mut() {
+            s.reset();
+            s.push(sample)?;
+        }
+        let mut gyro = self.gyro;
+        gyro.reset();
+        gyro.push(sample)?;
+        let q = init.nav_from_body;
+        let r = rot(&q);
+        let c = r * init.frame.matrix;
+        let mut p = Cov::zeros();
+        let sc = self.config.anchor_heading_std;
+        let pcc = Matrix3::from_diagonal(&Vector3::new(T::zero(), T::zero(), sc * sc));
+        let p0 = init.covariance;
+        let rt_pcc = r.transpose() * pcc;
+        p.fixed_view_mut::<3, 3>(ATT, ATT)
+            .copy_from(&(p0 + rt_pcc * r));
+        p.fixed_view_mut::<3, 3>(ATT, ANCHOR).copy_from(&rt_pcc);
+        p.fixed_view_mut::<3, 3>(ANCHOR, ATT)
+            .copy_from(&rt_pcc.transpose());
+        p.fixed_view_mut::<3, 3>(ANCHOR, ANCHOR).copy_from(&pcc);
+        let sb = self.config.initial_bias_std;
+        p.fixed_view_mut::<3, 3>(BIAS, BIAS)
+            .copy_from(&Matrix3::from_diagonal_element(sb * sb));
+        if self.config.propagation == Propagation::Triaid {
+            // The first frame's error is the start of the first increment.
+            p.fixed_view_mut::<3, 3>(FRAME, FRAME).copy_from(&p0);
+            p.fixed_view_mut::<3, 3>(ATT, FRAME).copy_from(&p0);
+            p.fixed_view_mut::<3, 3>(FRAME, ATT).copy_from(&p0);
+        }
+        let mag = sample.mag.expect("initial_triad checked the magnetometer");
+        let mut gate = MagGate::new();
+        // The first value is the first reference (the test cannot fail then).
+        let _ = gate.test(
+            &self.config.mag_disturbance,
+            sample.t,
+            mag.norm(),
+            dip_angle(&sample.accel, &mag),
+            true,
+        );
+        self.x = Some(Nominal {
+            nav_from_body: q,
+            bias: Vector3::zeros(),
+            nav_from_triad: Rotation3::from_matrix_unchecked(c),
+        });
+        self.p = p;
+        self.triaid = triaid;
+        self.gyro = gyro;
+        self.accel_lp = Some(sample.accel);
+        self.accel_lp_bias = Matrix3::zeros();
+        self.lin_acc2 = T::zero();
+        self.gravity = sample.accel.norm();
+        self.mag_gate = gate;
+        self.rest = RestDetector::new();
+        self.last_t = Some(sample.t);
+        Ok(())
+    }
+
+    fn symmetrise(&mut self) {
+        self.p = (self.p + self.p.transpose()) * T::lit(0.5);
+    }
+
+    /// Propagates with one angular increment from any [`IncrementSource`]: a gyro increment
+    /// (`endpoints: None`, white noise; the bias estimate is subtracted), or a TRIAID
+    /// increment (`endpoints: Some`, the shared frame error is handled exactly unless the
+    /// configuration says independent; no bias is subtracted).
+    pub fn predict(&mut self, inc: &AngularIncrement<T>) -> Result<(), FilterError> {
+        let Some(mut x) = self.x else {
+            return Err(FilterError::NotInitialised(
+                "predict before the first sample",
+            ));
+        };
+        if !(inc.dt > T::zero()) || !inc.dtheta.iter().all(|v| v.is_finite()) {
+            return Err(MeasurementError::NonFinite {
+                field: triaid_measurement::SampleField::Gyro,
+                t: inc.t,
+            }
+            .into());
+        }
+        let dt = inc.dt;
+        match (inc.endpoints, self.config.triaid.map(|c| c.correlation)) {
+            (Some(e), Some(TriaidCorrelation::Exact)) => {
+                let da = e.end_from_start;
+                x.nav_from_body *= so3::exp(&inc.dtheta);
+                // dtheta' = dA dtheta - dA frame + delta_n; frame' = delta_n.
+                let mut phi = Cov::<T>::identity();
+                phi.fixed_view_mut::<3, 3>(ATT, ATT).copy_from(&da);
+                phi.fixed_view_mut::<3, 3>(ATT, FRAME).copy_from(&(-da));
+                phi.fixed_view_mut::<3, 3>(FRAME, FRAME).fill(T::zero());
+                let mut p = phi * self.p * phi.transpose();
+                let pn = e.end_covariance;
+                for (r, c) in [(ATT, ATT), (ATT, FRAME), (FRAME, ATT), (FRAME, FRAME)] {
+                    let mut v = p.fixed_view_mut::<3, 3>(r, c);
+                    v += pn;
+                }
+                // dtheta - frame has (almost) no tilt variance, so P is nearly singular; a
+                // jitter of a thousand roundings keeps it positive definite in f32 (it is
+                // negligible in f64).
+                let jitter = T::default_epsilon() * T::lit(1e3) * pn.trace();
+                for i in 0..3 {
+                    p[(ATT + i, ATT + i)] += jitter;
+                }
+                self.p = p;
+            }
+            (Some(_), _) => {
+                // Independent (for comparison): white noise with the eq. 14 covariance.
+                x.nav_from_body *= so3::exp(&inc.dtheta);
+                let phi = rot(&so3::exp(&inc.dtheta)).transpose();
+                self.rotate_block(ATT, &phi);
+                let mut v = self.p.fixed_view_mut::<3, 3>(ATT, ATT);
+                v += inc.covariance;
+            }
+            (None, _) => {
+                let dtheta = inc.dtheta - x.bias * dt;
+                let step = so3::exp(&dtheta);
+                x.nav_from_body *= step;
+                let phi = rot(&step).transpose();
+                // Rows, then columns, of F = [[phi, -I dt], [0, I]] (other blocks identity).
+                let p = &mut self.p;
+                let bias_rows = p.fixed_rows::<3>(BIAS).into_owned();
+                let att_rows = p.fixed_rows::<3>(ATT).into_owned();
+                p.fixed_rows_mut::<3>(ATT)
+                    .copy_from(&(phi * att_rows - bias_rows * dt));
+                let bias_cols = p.fixed_columns::<3>(BIAS).into_owned();
+                let att_cols = p.fixed_columns::<3>(ATT).into_owned();
+                p.fixed_columns_mut::<3>(ATT)
+                    .copy_from(&(att_cols * phi.transpose() - bias_cols * dt));
+                let scale = self.config.gyro_scale_std * dtheta.norm();
+                let mut v = p.fixed_view_mut::<3, 3>(ATT, ATT);
+                v += inc.covariance + Matrix3::from_diagonal_element(scale * scale);
+                let k2 = self.config.bias_random_walk * self.config.bias_random_walk * dt;
+                let mut v = p.fixed_view_mut::<3, 3>(BIAS, BIAS);
+                v += Matrix3::from_diagonal_element(k2);
+            }
+        }
+        let rw = self.config.anchor_heading_random_walk;
+        self.p[(ANCHOR + 2, ANCHOR + 2)] += rw * rw * dt;
+        x.nav_from_body = UnitQuaternion::new_normalize(x.nav_from_body.into_inner());
+        self.x = Some(x);
+        self.symmetrise();
+        Ok(())
+    }
+
+    /// `P <- B P Bᵀ` where `B` is the identity except the 3x3 block `m` at `(i, i)`.
+    fn rotate_block(&mut self, i: usize, m: &Matrix3<T>) {
+        let rows = self.p.fixed_rows::<3>(i).into_owned();
+        self.p.fixed_rows_mut::<3>(i).copy_from(&(m * rows));
+        let cols = self.p.fixed_columns::<3>(i).into_owned();
+        self.p
+            .fixed_columns_mut::<3>(i)
+            .copy_from(&(cols * m.transpose()));
+    }
+
+    /// The Kalman update with innovation `y`, Jacobian `h` and noise `r`; `project` may
+    /// modify the gain (the Joseph form keeps the covariance right for any gain).
+    fn fuse<const M: usize>(
+        &mut self,
+        y: &SVector<T, M>,
+        h: &SMatrix<T, M, N>,
+        r: &SMatrix<T, M, M>,
+        gate: Option<T>,
+        project: impl FnOnce(&mut SMatrix<T, N, M>),
+    ) -> FusionOutcome<T> {
+        let ph = self.p * h.transpose();
+        let s = h * ph + r;
+        let mut pad = Vector3::zeros();
+        let mut var = Vector3::zeros();
+        for i in 0..M.min(3) {
+            pad[i] = y[i];
+            var[i] = s[(i, i)];
+        }
+        let Some(s_inv) = s.try_inverse() else {
+            return FusionOutcome::Rejected {
+                reason: RejectReason::Degenerate,
+                test_ratio: None,
+            };
+        };
+        let d2 = (y.transpose() * s_inv * y)[(0, 0)];
+        let ratio = gate.map_or(T::zero(), |g| d2 / g);
+        if !(ratio <= T::one()) {
+            return FusionOutcome::Rejected {
+                reason: RejectReason::InnovationGate,
+                test_ratio: Some(ratio),
+            };
+        }
+        let mut k = ph * s_inv;
+        project(&mut k);
+        let dx: StateVec<T> = k * y;
+        // Joseph form, factored: A = (I - K H) P; P' = A (I - K H)ᵀ + K R Kᵀ.
+        let a = self.p - k * (h * self.p);
+        self.p = a - (a * h.transpose()) * k.transpose() + k * r * k.transpose();
+        self.inject(&dx);
+        self.symmetrise();
+        FusionOutcome::Fused {
+            innovation: pad,
+            innovation_variance: var,
+            test_ratio: ratio,
+        }
+    }
+
+    /// Injects the error estimate into the nominal state and resets the covariance.
+    fn inject(&mut self, dx: &StateVec<T>) {
+        let Some(mut x) = self.x else { return };
+        let dth: Vector3<T> = dx.fixed_rows::<3>(ATT).into_owned();
+        let dc: Vector3<T> = dx.fixed_rows::<3>(ANCHOR).into_owned();
+        x.nav_from_body =
+            UnitQuaternion::new_normalize((x.nav_from_body * so3::exp(&dth)).into_inner());
+        let db: Vector3<T> = dx.fixed_rows::<3>(BIAS).into_owned();
+        x.bias += db;
+        // Re-express the low-passed accelerometer as if it had been filtered with the new bias.
+        if let Some(lp) = self.accel_lp.as_mut() {
+            *lp += self.accel_lp_bias * db;
+        }
+        x.nav_from_triad =
+            Rotation3::from_matrix_unchecked(rot(&so3::exp(&dc)) * x.nav_from_triad.into_inner());
+        self.x = Some(x);
+        // Reset Jacobian: body-frame error G = I - [dth/2]x; nav-frame anchor G = I + [dc/2]x.
+        let half = T::lit(0.5);
+        self.rotate_block(ATT, &(Matrix3::identity() - so3::skew(&(dth * half))));
+        self.rotate_block(ANCHOR, &(Matrix3::identity() + so3::skew(&(dc * half))));
+    }
+
+    /// Fuses a specific force (body frame, any length) as an observation of the up
+    /// direction.  `noise_std` is the observation's angular standard deviation per tilt axis,
+    /// rad. `bias_sensitivity` is `d accel / d db` ((m/s²)/(rad/s)): nonzero when `accel`
+    /// was filtered with increments that depend on the bias estimate; zero for a raw sample.
+    pub fn correct_gravity(
+        &mut self,
+        accel: &Vector3<T>,
+        bias_sensitivity: &Matrix3<T>,
+        noise_std: T,
+        gate: Option<T>,
+    ) -> FusionOutcome<T> {
+        let Some(x) = self.x else {
+            return FusionOutcome::Rejected {
+                reason: RejectReason::Stale,
+                test_ratio: None,
+            };
+        };
+        let n = accel.norm();
+        if !(n > T::zero()) {
+            return FusionOutcome::Rejected {
+                reason: RejectReason::AccelerationNorm,
+                test_ratio: None,
+            };
+        }
+        let meas = accel / n;
+        let up = x.nav_from_body.inverse_transform_vector(&Vector3::z());
+        // Tangent basis at the predicted up direction.
+        let helper = if up.x.abs() < T::lit(0.8) {
+            Vector3::x()
+        } else {
+            Vector3::y()
+        };
+        let e1 = up.cross(&helper).normalize();
+        let e2 = up.cross(&e1);
+        let y = Vector2::new(e1.dot(&meas), e2.dot(&meas));
+        let sk = so3::skew(&up);
+        let mut h = SMatrix::<T, 2, N>::zeros();
+        h.fixed_view_mut::<1, 3>(0, ATT)
+            .copy_from(&(e1.transpose() * sk));
+        h.fixed_view_mut::<1, 3>(1, ATT)
+            .copy_from(&(e2.transpose() * sk));
+        // unit(accel) = u_true - (I - u uᵀ) D db / |accel|.
+        h.fixed_view_mut::<1, 3>(0, BIAS)
+            .copy_from(&(-(e1.transpose() * bias_sensitivity) / n));
+        h.fixed_view_mut::<1, 3>(1, BIAS)
+            .copy_from(&(-(e2.transpose() * bias_sensitivity) / n));
+        let r = Matrix2::from_diagonal_element(noise_std * noise_std);
+        self.fuse(&y, &h, &r, gate, |_| {})
+    }
+
+    /// Fuses a fresh magnetometer value (body frame) as a heading observation, after the
+    /// disturbance test. The correction turns the estimate only about the nav vertical.
+    pub fn correct_heading(&mut self, mag: &Vector3<T>) -> FusionOutcome<T> {
+        let (Some(x), Some(cfg)) = (self.x, self.config.heading) else {
+            return FusionOutcome::Rejected {
+                reason: RejectReason::Stale,
+                test_ratio: None,
+            };
+        };
+        let norm = mag.norm();
+        let h_nav = x.nav_from_body.transform_vector(mag);
+        let hor2 = h_nav.x * h_nav.x + h_nav.y * h_nav.y;
+        if !(hor2 > (norm * T::lit(0.1)) * (norm * T::lit(0.1))) {
+            return FusionOutcome::Rejected {
+                reason: RejectReason::Degenerate,
+                test_ratio: None,
+            };
+        }
+        let north = T::frac_pi_2() - self.config.declination;
+        let y = SVector::<T, 1>::new(wrap_pi(north - h_nav.y.atan2(h_nav.x)));
+        let up = x.nav_from_body.inverse_transform_vector(&Vector3::z());
+        let mut h = SMatrix::<T, 1, N>::zeros();
+        h.fixed_view_mut::<1, 3>(0, ATT).copy_from(&up.transpose());
+        let var = cfg.mag_noise_std * cfg.mag_noise_std / hor2 + cfg.noise_floor * cfg.noise_floor;
+        let r = SMatrix::<T, 1, 1>::new(var);
+        self.fuse(&y, &h, &r, cfg.gate, |k| project_heading_gain(k, 0, &up))
+    }
+
+    /// Fuses a TRIAD frame (built from this sample) against the prediction `R̂ᵀ Ĉ`.
+    pub fn correct_frame(
+        &mut self,
+        frame: &ObservationFrame<T>,
+        noise_scale: T,
+        gate: Option<T>,
+    ) -> FusionOutcome<T> {
+        let Some(x) = self.x else {
+            return FusionOutcome::Rejected {
+                reason: RejectReason::Stale,
+                test_ratio: None,
+            };
+        };
+        let r_hat = rot(&x.nav_from_body);
+        let predicted = r_hat.transpose() * x.nav_from_triad.into_inner();
+        let y = so3::log_matrix(&(frame.matrix * predicted.transpose()));
+        let mut h = SMatrix::<T, 3, N>::zeros();
+        h.fixed_view_mut::<3, 3>(0, ATT)
+            .copy_from(&(-Matrix3::identity()));
+        h.fixed_view_mut::<3, 3>(0, ANCHOR)
+            .copy_from(&r_hat.transpose());
+        // Express the innovation in the basis (up, e1, e2) of the predicted body frame: the
+        // component about up is the magnetometer's (heading); it may only turn the estimate
+        // about the vertical, like the heading observation, so a magnetic disturbance that
+        // passes the tests still cannot tilt the estimate.
+        let up = x.nav_from_body.inverse_transform_vector(&Vector3::z());
+        let helper = if up.x.abs() < T::lit(0.8) {
+            Vector3::x()
+        } else {
+            Vector3::y()
+        };
+        let e1 = up.cross(&helper).normalize();
+        let e2 = up.cross(&e1);
+        let b = Matrix3::from_rows(&[up.transpose(), e1.transpose(), e2.transpose()]);
+        let y = b * y;
+        let h = b * h;
+        let r = b * frame.covariance * b.transpose() * noise_scale;
+        self.fuse(&y, &h, &r, gate, |k| project_heading_gain(k, 0, &up))
+    }
+
+    /// Zero-rate update: at rest the gyro measures its bias. `rate` rad/s (raw), `dt` s.
+    pub fn correct_zero_rate(&mut self, rate: &Vector3<T>, dt: T) -> FusionOutcome<T> {
+        let Some(x) = self.x else {
+            return FusionOutcome::Rejected {
+                reason: RejectReason::Stale,
+                test_ratio: None,
+            };
+        };
+        let y = rate - x.bias;
+        let mut h = SMatrix::<T, 3, N>::zeros();
+        h.fixed_view_mut::<3, 3>(0, BIAS)
+            .copy_from(&Matrix3::identity());
+        let nd = self.config.gyro.noise_density;
+        let r = Matrix3::from_diagonal_element(nd * nd / dt);
+        self.fuse(&y, &h, &r, None, |_| {})
+    }
+
+    fn step(&mut self, sample: &ImuSample<T>, dt: f64) -> Result<(), FilterError> {
+        let cfg = self.config;
+        let dt_t = T::lit(dt);
+        let mut status = StepStatus {
+            t: sample.t,
+            initialised: true,
+            ..StepStatus::default()
+        };
+        // Build the TRIAD frame first so that a degenerate frame does not change the state.
+        let frame = match (&cfg.triaid, sample.mag) {
+            (Some(c), Some(m)) => {
+                match ObservationFrame::from_vectors(&sample.accel, &m, &c.triad, sample.t) {
+                    Ok(f) => Some(f),
+                    Err(MeasurementError::NearlyParallel { .. }) => {
+                        status.triaid = Some(FusionOutcome::Rejected {
+                            reason: RejectReason::Degenerate,
+                            test_ratio: None,
+                        });
+                        None
+                    }
+                    Err(e) => return Err(e.into()),
+                }
+            }
+            _ => None,
+        };
+        let x_before = self.x.expect("initialised");
+        // Propagation.
+        let gyro_inc = self.gyro.push(sample)?;
+        match cfg.propagation {
+            Propagation::Gyro => {
+                if let Some(inc) = gyro_inc {
+                    self.predict(&inc)?;
+                    status.gyro = Some(FusionOutcome::Fused {
+                        innovation: Vector3::zeros(),
+                        innovation_variance: inc.covariance.diagonal(),
+                        test_ratio: T::zero(),
+                    });
+                }
+            }
+            Propagation::Triaid => {
+                if frame.is_some() {
+                    let mut src = self.triaid.expect("validated");
+                    if let Some(inc) = src.push(sample)? {
+                        self.predict(&inc)?;
+                        status.triaid = Some(FusionOutcome::Fused {
+                            innovation: Vector3::zeros(),
+                            innovation_variance: inc.covariance.diagonal(),
+                            test_ratio: T::zero(),
+                        });
+                    }
+                    self.triaid = Some(src);
+                }
+            }
+        }
+        let x = self.x.expect("initialised");
+        // The rotation from the previous body frame to this one, for the low-passes.
+        let body_change = x_before.nav_from_body.inverse() * x.nav_from_body;
+        // Rest detection and zero-rate updates (gyro only).
+        if let (Some(rc), Propagation::Gyro) = (&cfg.zero_rate, cfg.propagation) {
+            let at_rest =
+                self.rest
+                    .update(rc, sample.t, dt, &(sample.gyro - x.bias), &sample.accel);
+            status.at_rest = at_rest;
+            if at_rest {
+                status.zero_rate = Some(self.correct_zero_rate(&sample.gyro, dt_t));
+                let a = lowpass_alpha::<T>(dt, 10.0);
+                self.gravity += (sample.accel.norm() - self.gravity) * a;
+            }
+        }
+        // The recent linear acceleration: measured minus predicted specific force, squared
+        // norm low-passed, (m/s²)².
+        {
+            let up = self
+                .x
+                .expect("initialised")
+                .nav_from_body
+                .inverse_transform_vector(&Vector3::z());
+            let lin = sample.accel - up * self.gravity;
+            let tau = cfg.gravity.map_or(1.0, |g| g.acceleration_tau);
+            self.lin_acc2 += (lin.norm_squared() - self.lin_acc2) * lowpass_alpha::<T>(dt, tau);
+        }
+        // Gravity.
+        if let Some(gc) = &cfg.gravity {
+            let g = self.gravity;
+            let norm_ok = gc
+                .norm_gate
+                .is_none_or(|gate| ((sample.accel.norm() - g) / g).abs() <= gate);
+            let observed = match gc.tau {
+                Some(tau) => {
+                    let prev = self.accel_lp.unwrap_or(sample.accel);
+                    let rotated = body_change.inverse_transform_vector(&prev);
+                    let keep = if norm_ok {
+                        T::one() - lowpass_alpha::<T>(dt, tau)
+                    } else {
+                        T::one()
+                    };
+                    let lp = rotated * keep + sample.accel * (T::one() - keep);
+                    // The past samples were rotated with the bias estimate: with the true bias
+                    // b + db each step rotates by -db dt more, so d lp / d db follows
+                    // D <- keep (dAᵀ D - dt [dAᵀ lp_prev]x).
+                    if cfg.propagation == Propagation::Gyro {
+                        let da_t = rot(&body_change).transpose();
+                        self.accel_lp_bias =
+                            (da_t * self.accel_lp_bias - so3::skew(&rotated) * dt_t) * keep;
+                    }
+                    self.accel_lp = Some(lp);
+                    Some(lp)
+                }
+                None => norm_ok.then_some(sample.accel),
+            };
+            status.gravity = Some(match observed {
+                Some(v) => {
+                    let sd = gc.noise_std + gc.acceleration_gain * self.lin_acc2.sqrt() / g;
+                    let d = if gc.tau.is_some() {
+                        self.accel_lp_bias
+                    } else {
+                        Matrix3::zeros()
+                    };
+                    self.correct_gravity(&v, &d, sd, gc.gate)
+                }
+                None => FusionOutcome::Rejected {
+                    reason: RejectReason::AccelerationNorm,
+                    test_ratio: None,
+                },
+            });
+        }
+        // The magnetic disturbance test, once per fresh value, against the attitude as
+        // corrected by gravity (so the dip is as clean as it gets).
+        let mag_ok = match sample.mag {
+            Some(m) if cfg.heading.is_some() || cfg.triaid.is_some() => {
+                let xx = self.x.expect("initialised");
+                let h_nav = xx.nav_from_body.transform_vector(&m);
+                let n = m.norm();
+                let dip = (-h_nav.z / n).clamp(-T::one(), T::one()).asin();
+                self.mag_gate
+                    .test(&cfg.mag_disturbance, sample.t, n, dip, true)
+            }
+            _ => Ok(()),
+        };
+        // TRIAID as a measurement. (Growing the frame's accelerometer noise with the recent
+        // linear acceleration was tried: the estimate of that acceleration includes the tilt
+        // error, so a tilted estimate stops being corrected; on BROAD it ran away.)
+        if let (Some(c), Some(m), Propagation::Gyro) = (&cfg.triaid, sample.mag, cfg.propagation) {
+            if frame.is_some() {
+                let triad = c.triad;
+                status.triaid = Some(
+                    match (
+                        mag_ok,
+                        ObservationFrame::from_vectors(&sample.accel, &m, &triad, sample.t),
+                    ) {
+                        (Ok(()), Ok(f)) => self.correct_frame(&f, c.noise_scale, c.gate),
+                        (Err(reason), _) => FusionOutcome::Rejected {
+                            reason,
+                            test_ratio: None,
+                        },
+                        (_, Err(_)) => FusionOutcome::Rejected {
+                            reason: RejectReason::Degenerate,
+                            test_ratio: None,
+                        },
+                    },
+                );
+            }
+        }
+        // Heading.
+        if let (Some(_), Some(m)) = (&cfg.heading, sample.mag) {
+            status.heading = Some(match mag_ok {
+                Ok(()) => self.correct_heading(&m),
+                Err(reason) => FusionOutcome::Rejected {
+                    reason,
+                    test_ratio: None,
+                },
+            });
+        }
+        self.status = status;
+        self.last_t = Some(sample.t);
+        Ok(())
+    }
+}
+
+impl<T: Real> AttitudeFilter<T> for Eskf<T> {
+    fn update(&mut self, sample: &ImuSample<T>) -> Result<&StepStatus<T>, FilterError> {
+        let dt = check_sample(sample, self.last_t, self.config.gyro.max_dt)?;
+        match (self.x, dt) {
+            (Some(_), Some(dt)) => {
+                // Work on a copy so that an error leaves the state unchanged.
+                let mut next = *self;
+                next.step(sample, dt)?;
+                *self = next;
+            }
+            _ => {
+                self.initialise(sample)?;
+                self.status = StepStatus {
+                    t: sample.t,
+                    initialised: true,
+                    ..StepStatus::default()
+                };
+            }
+        }
+        Ok(&self.status)
+    }
+
+    fn nav_from_body(&self) -> Option<UnitQuaternion<T>> {
+        self.x.map(|x| x.nav_from_body)
+    }
+
+    fn attitude_covariance(&self) -> Option<Matrix3<T>> {
+        self.x
+            .map(|_| self.p.fixed_view::<3, 3>(ATT, ATT).into_owned())
+    }
+
+    fn gyro_bias(&self) -> Option<Vector3<T>> {
+        match self.config.propagation {
+            Propagation::Gyro => self.x.map(|x| x.bias),
+            Propagation::Triaid => None,
+        }
+    }
+
+    fn status(&self) -> &StepStatus<T> {
+        &self.status
+    }
+
+    fn uses_magnetometer(&self) -> bool {
+        true
+    }
+
+    fn reset(&mut self) {
+        *self = Self::new(self.config).expect("configuration was validated");
+    }
+}

@@ -1,0 +1,143 @@
+//! What a filter step did: fused, rejected and why.
+
+use nalgebra::Vector3;
+use triaid_measurement::{MeasurementError, Real};
+
+/// Why a sample was rejected as a whole (the filter state is then unchanged).
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum FilterError {
+    /// The sample itself is invalid (non-finite, zero vector, time not increasing, ...).
+    #[error(transparent)]
+    Measurement(#[from] MeasurementError),
+    /// A configuration value is out of range.
+    #[error("invalid configuration: {field} {reason}")]
+    InvalidConfig {
+        /// Name of the configuration field.
+        field: &'static str,
+        /// What is wrong with it.
+        reason: &'static str,
+    },
+    /// The filter needs a sample it cannot initialise without (for example the first sample
+    /// of a magnetometer-aided filter has no magnetometer value). The sample is ignored.
+    #[error("not initialised: {0}")]
+    NotInitialised(&'static str),
+    /// No filter variant has this name (see `VARIANT_NAMES`).
+    #[error("unknown filter variant")]
+    UnknownVariant,
+}
+
+/// Which observation or increment a fusion record is about.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[non_exhaustive]
+pub enum Fusion {
+    /// Propagation with gyro increments.
+    Gyro,
+    /// A TRIAID increment.
+    Triaid,
+    /// The accelerometer as a gravity (up) direction.
+    Gravity,
+    /// The magnetometer as a heading correction.
+    Heading,
+    /// A full TRIAD attitude.
+    Attitude,
+    /// A zero-rate update at rest.
+    ZeroRate,
+}
+
+/// Why an observation was not fused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[non_exhaustive]
+pub enum RejectReason {
+    /// The innovation test ratio exceeded its gate.
+    InnovationGate,
+    /// The accelerometer norm is too far from gravity, or the sensor is saturated.
+    AccelerationNorm,
+    /// External acceleration detected by other means.
+    ExternalAcceleration,
+    /// The magnetic field norm is too far from its reference.
+    FieldNorm,
+    /// The magnetic dip is too far from its reference.
+    FieldDip,
+    /// The observation geometry is degenerate (vectors nearly parallel).
+    Degenerate,
+    /// No fresh value at this sample.
+    Stale,
+}
+
+/// The outcome of one fusion attempt.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FusionOutcome<T: Real> {
+    /// Fused. `innovation` (rad or the observation's unit), its variance per axis, and the
+    /// normalised test ratio (squared Mahalanobis distance over its gate).
+    Fused {
+        /// Innovation vector (unused components zero).
+        innovation: Vector3<T>,
+        /// Diagonal of the innovation covariance.
+        innovation_variance: Vector3<T>,
+        /// Squared Mahalanobis distance divided by the gate (<= 1 passes).
+        test_ratio: T,
+    },
+    /// Not fused, with the reason and the test ratio when one was computed.
+    Rejected {
+        /// Why.
+        reason: RejectReason,
+        /// Test ratio, where one was computed.
+        test_ratio: Option<T>,
+    },
+}
+
+/// Status of the last step: one optional outcome per kind of fusion.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepStatus<T: Real> {
+    /// Sample time, s.
+    pub t: f64,
+    /// Whether the filter is initialised after this step.
+    pub initialised: bool,
+    /// Whether rest was detected at this step.
+    pub at_rest: bool,
+    /// Gyro propagation.
+    pub gyro: Option<FusionOutcome<T>>,
+    /// TRIAID increment.
+    pub triaid: Option<FusionOutcome<T>>,
+    /// Gravity observation.
+    pub gravity: Option<FusionOutcome<T>>,
+    /// Heading observation.
+    pub heading: Option<FusionOutcome<T>>,
+    /// Full attitude observation.
+    pub attitude: Option<FusionOutcome<T>>,
+    /// Zero-rate update.
+    pub zero_rate: Option<FusionOutcome<T>>,
+}
+
+impl<T: Real> Default for StepStatus<T> {
+    fn default() -> Self {
+        Self {
+            t: f64::NAN,
+            initialised: false,
+            at_rest: false,
+            gyro: None,
+            triaid: None,
+            gravity: None,
+            heading: None,
+            attitude: None,
+            zero_rate: None,
+        }
+    }
+}
+
+impl<T: Real> StepStatus<T> {
+    /// Iterates over the outcomes that are present, with their kind.
+    pub fn outcomes(&self) -> impl Iterator<Item = (Fusion, FusionOutcome<T>)> + '_ {
+        [
+            (Fusion::Gyro, self.gyro),
+            (Fusion::Triaid, self.triaid),
+            (Fusion::Gravity, self.gravity),
+            (Fusion::Heading, self.heading),
+            (Fusion::Attitude, self.attitude),
+            (Fusion::ZeroRate, self.zero_rate),
+        ]
+        .into_iter()
+        .filter_map(|(k, o)| o.map(|o| (k, o)))
+    }
+}

@@ -1,0 +1,40 @@
+//! The common face of every filter.
+
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use triaid_measurement::{ImuSample, Real};
+
+use crate::{FilterError, StepStatus};
+
+/// The common face of every attitude filter.
+///
+/// Time steps come from the samples' timestamps (s), so varying `dt` works. A sample that is
+/// rejected (`Err`) leaves the filter state unchanged; a sample that is accepted but whose
+/// observations were not fused (disturbance, innovation test) returns `Ok` and says so in its
+/// [`StepStatus`].
+pub trait AttitudeFilter<T: Real> {
+    /// Feeds one sample: propagates to its time with whatever increments the filter uses, then
+    /// corrects with the observations it uses. Returns the status of this step.
+    fn update(&mut self, sample: &ImuSample<T>) -> Result<&StepStatus<T>, FilterError>;
+
+    /// Current orientation estimate, body to nav (ENU); `None` until initialised.
+    fn nav_from_body(&self) -> Option<UnitQuaternion<T>>;
+
+    /// Covariance of the body-frame attitude error, rad², where the filter has one.
+    fn attitude_covariance(&self) -> Option<Matrix3<T>> {
+        None
+    }
+
+    /// Gyro bias estimate, rad/s, body frame, where the filter has one.
+    fn gyro_bias(&self) -> Option<Vector3<T>> {
+        None
+    }
+
+    /// Status of the last step (the same record `update` returned).
+    fn status(&self) -> &StepStatus<T>;
+
+    /// Whether the filter uses the magnetometer (and so estimates absolute heading).
+    fn uses_magnetometer(&self) -> bool;
+
+    /// Forgets all state; the next sample initialises the filter again.
+    fn reset(&mut self);
+}

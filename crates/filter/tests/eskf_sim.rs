@@ -1,0 +1,265 @@
+//! Behaviour of the ESKF on simulated data: zero innovation at the prediction, bias
+//! convergence, NEES consistency, magnetic disturbances.
+
+mod sim;
+
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use sim::{attitude_error, eskf_config, inclination_error, Sensors, Sim};
+use triaid_filter::measurement::ImuSample;
+use triaid_filter::{AttitudeFilter, Eskf, FusionOutcome, Variant};
+
+const ESKF_VARIANTS: [Variant; 4] = [
+    Variant::Eskf,
+    Variant::EskfGyroTriaid,
+    Variant::EskfGyroVector,
+    Variant::EskfTriaid,
+];
+
+/// Wilson-Hilferty approximation of the chi-square quantile with `k` degrees of freedom at
+/// the standard normal quantile `z`.
+fn chi2_quantile(k: f64, z: f64) -> f64 {
+    let a = 2.0 / (9.0 * k);
+    k * (1.0 - a + z * a.sqrt()).powi(3)
+}
+
+#[test]
+fn observation_equal_to_prediction_changes_nothing() {
+    let q = UnitQuaternion::from_euler_angles(0.7, -0.4, 2.1);
+    let dip = 65f64.to_radians();
+    let field = Vector3::new(0.0, dip.cos(), -dip.sin()) * 45.0;
+    let sample = |t: f64| {
+        ImuSample::new(
+            t,
+            Vector3::zeros(),
+            q.inverse_transform_vector(&Vector3::z()) * 9.81,
+            Some(q.inverse_transform_vector(&field)),
+        )
+    };
+    for v in ESKF_VARIANTS {
+        let mut f = Eskf::new(v.eskf_config::<f64>().unwrap()).unwrap();
+        f.update(&sample(0.0)).unwrap();
+        let q0 = f.nav_from_body().unwrap();
+        assert!(q0.angle_to(&q) < 1e-12, "{v}: TRIAD init");
+        for k in 1..200 {
+            let st = *f.update(&sample(k as f64 * 0.01)).unwrap();
+            for (kind, o) in st.outcomes() {
+                if let FusionOutcome::Fused { innovation, .. } = o {
+                    assert!(
+                        innovation.norm() < 1e-12,
+                        "{v}: {kind:?} innovation {innovation}"
+                    );
+                }
+            }
+            assert!(st.gravity.is_some() && st.heading.is_some() || v == Variant::EskfGyroTriaid);
+        }
+        let q1 = f.nav_from_body().unwrap();
+        assert!(
+            q1.angle_to(&q0) < 1e-12,
+            "{v}: attitude moved by {}",
+            q1.angle_to(&q0)
+        );
+        if let Some(b) = f.gyro_bias() {
+            assert!(b.norm() < 1e-12, "{v}: bias moved to {b}");
+        }
+    }
+}
+
+#[test]
+fn constant_bias_is_estimated_within_0_05_deg_per_s_after_60_s() {
+    let bias = Vector3::new(0.5, -0.5, 0.5).normalize() * 0.5f64.to_radians() * 3f64.sqrt();
+    // 0.5 deg/s on each axis.
+    assert!((bias.x.abs().to_degrees() - 0.5).abs() < 1e-12);
+    let s = Sensors {
+        bias,
+        ..Sensors::default()
+    };
+    for v in [
+        Variant::Eskf,
+        Variant::EskfGyroVector,
+        Variant::EskfGyroTriaid,
+    ] {
+        let mut sim = Sim::new(s, 7);
+        let mut f = Eskf::new(eskf_config(v, &s)).unwrap();
+        f.update(&sim.first().sample).unwrap();
+        while sim.advance_time() < 60.0 {
+            let st = sim.advance();
+            f.update(&st.sample).unwrap();
+        }
+        let err = (f.gyro_bias().unwrap() - bias).amax().to_degrees();
+        let sd = f
+            .covariance()
+            .fixed_view::<3, 3>(triaid_filter::eskf::BIAS, triaid_filter::eskf::BIAS)
+            .diagonal()
+            .map(f64::sqrt)
+            .amax()
+            .to_degrees();
+        // The tolerance is the issue's; the filter's own 4-sigma must be inside it too, so the
+        // pass is not luck.
+        assert!(err < 0.05, "{v}: bias error {err} deg/s");
+        assert!(4.0 * sd < 0.05, "{v}: bias sd {sd} deg/s");
+    }
+}
+
+fn nees_run(v: Variant, s: Sensors, seed: u64, times: &[f64]) -> Vec<f64> {
+    let mut sim = Sim::new(s, seed);
+    let mut c = eskf_config(v, &s);
+    if let Some(g) = c.gravity.as_mut() {
+        // The default low-passed gravity observation is correlated in time by design (it
+        // trades white-noise consistency for robustness to linear acceleration; with it the
+        // mean NEES here is about 7): consistency is checked with one raw sample per update,
+        // the observation the covariance model is exact for.
+        g.tau = None;
+    }
+    let mut f = Eskf::new(c).unwrap();
+    f.update(&sim.first().sample).unwrap();
+    let mut out = Vec::new();
+    for &t_end in times {
+        let mut last = None;
+        while sim.advance_time() < t_end {
+            let st = sim.advance();
+            f.update(&st.sample).unwrap();
+            last = Some(st.truth);
+        }
+        let e = attitude_error(&f.nav_from_body().unwrap(), &last.unwrap());
+        let p: Matrix3<f64> = f.attitude_covariance().unwrap();
+        out.push((e.transpose() * p.try_inverse().unwrap() * e)[(0, 0)]);
+    }
+    out
+}
+
+#[test]
+fn attitude_nees_is_consistent() {
+    const RUNS: usize = 50;
+    // Mean of RUNS independent chi-square(3) values: RUNS * mean ~ chi-square(3 RUNS).
+    let k = 3.0 * RUNS as f64;
+    let (lo, hi) = (
+        chi2_quantile(k, -1.959964) / RUNS as f64,
+        chi2_quantile(k, 1.959964) / RUNS as f64,
+    );
+    let s = Sensors {
+        bias: Vector3::new(0.3, -0.2, 0.4) * 1f64.to_radians(),
+        jitter: 0.3,
+        ..Sensors::default()
+    };
+    let times = [30.0];
+    for v in [Variant::Eskf, Variant::EskfGyroTriaid] {
+        let mut sum = vec![0.0; times.len()];
+        for run in 0..RUNS {
+            for (acc, x) in sum
+                .iter_mut()
+                .zip(nees_run(v, s, 1000 + run as u64, &times))
+            {
+                *acc += x;
+            }
+        }
+        for (t, x) in times.iter().zip(sum) {
+            let mean = x / RUNS as f64;
+            assert!(
+                lo < mean && mean < hi,
+                "{v}: mean NEES {mean} at {t} s outside [{lo}, {hi}]"
+            );
+        }
+    }
+}
+
+#[test]
+fn magnetic_disturbance_does_not_tilt() {
+    fn strong(t: f64) -> Vector3<f64> {
+        // A magnet nearby for 10 s: norm and dip change a lot (rejected).
+        if (20.0..30.0).contains(&t) {
+            Vector3::new(30.0, -10.0, 25.0)
+        } else {
+            Vector3::zeros()
+        }
+    }
+    fn subtle(t: f64) -> Vector3<f64> {
+        // The horizontal field turns by 20 deg with norm and dip kept (accepted: it can only
+        // pull the heading).
+        if (20.0..40.0).contains(&t) {
+            let dip = 68f64.to_radians();
+            let h = 45.0 * dip.cos();
+            let a = 20f64.to_radians();
+            Vector3::new(-h * a.sin(), h * a.cos() - h, 0.0)
+        } else {
+            Vector3::zeros()
+        }
+    }
+    let s = Sensors::default();
+    for v in [Variant::Eskf, Variant::EskfGyroVector] {
+        for d in [strong as fn(f64) -> Vector3<f64>, subtle] {
+            let mut clean = Sim::new(s, 3);
+            let mut dist = Sim::new(s, 3);
+            dist.disturbance = d;
+            let mut fc = Eskf::new(eskf_config(v, &s)).unwrap();
+            let mut fd = fc;
+            fc.update(&clean.first().sample).unwrap();
+            fd.update(&dist.first().sample).unwrap();
+            let mut worst = 0.0f64;
+            while clean.advance_time() < 60.0 {
+                let a = clean.advance();
+                let b = dist.advance();
+                fc.update(&a.sample).unwrap();
+                fd.update(&b.sample).unwrap();
+                let ic = inclination_error(&fc.nav_from_body().unwrap(), &a.truth);
+                let id = inclination_error(&fd.nav_from_body().unwrap(), &b.truth);
+                worst = worst.max((id - ic).abs());
+            }
+            assert!(
+                worst.to_degrees() < 0.5,
+                "{v}: inclination changed by {} deg",
+                worst.to_degrees()
+            );
+        }
+    }
+}
+
+#[test]
+fn triaid_propagation_covariance_is_exact_and_independent_is_not() {
+    use triaid_filter::TriaidCorrelation;
+    const RUNS: usize = 50;
+    let k = 3.0 * RUNS as f64;
+    let (lo, hi) = (
+        chi2_quantile(k, -1.959964) / RUNS as f64,
+        chi2_quantile(k, 1.959964) / RUNS as f64,
+    );
+    let s = Sensors::default();
+    let mut means = [0.0; 2];
+    for (i, corr) in [TriaidCorrelation::Exact, TriaidCorrelation::Independent]
+        .into_iter()
+        .enumerate()
+    {
+        let mut sum = 0.0;
+        for run in 0..RUNS {
+            let mut sim = Sim::new(s, 900 + run as u64);
+            let mut c = eskf_config(Variant::EskfTriaid, &s);
+            // TRIAID increments alone: the attitude is the latest TRIAD frame in disguise.
+            c.gravity = None;
+            c.heading = None;
+            c.triaid.as_mut().unwrap().correlation = corr;
+            let mut f = Eskf::new(c).unwrap();
+            f.update(&sim.first().sample).unwrap();
+            let mut last = None;
+            while sim.advance_time() < 20.0 {
+                let st = sim.advance();
+                f.update(&st.sample).unwrap();
+                last = Some(st.truth);
+            }
+            let e = attitude_error(&f.nav_from_body().unwrap(), &last.unwrap());
+            let p: Matrix3<f64> = f.attitude_covariance().unwrap();
+            sum += (e.transpose() * p.try_inverse().unwrap() * e)[(0, 0)];
+        }
+        means[i] = sum / RUNS as f64;
+    }
+    assert!(
+        lo < means[0] && means[0] < hi,
+        "exact: mean NEES {} outside [{lo}, {hi}]",
+        means[0]
+    );
+    // Summing the increments' covariances as if independent lets the covariance grow without
+    // bound while the error stays that of one frame.
+    assert!(
+        means[1] < lo,
+        "independent: mean NEES {} should be far below {lo}",
+        means[1]
+    );
+}

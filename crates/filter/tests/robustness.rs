@@ -1,0 +1,183 @@
+//! Bad input is rejected without touching the state; long runs stay finite and unit.
+
+mod sim;
+
+use nalgebra::Vector3;
+use sim::{Sensors, Sim};
+use triaid_filter::measurement::ImuSample;
+use triaid_filter::{AnyFilter, AttitudeFilter, FilterError, Variant, VARIANT_NAMES};
+
+#[test]
+fn names_round_trip() {
+    assert_eq!(VARIANT_NAMES.len(), Variant::ALL.len());
+    for (name, v) in VARIANT_NAMES.iter().zip(Variant::ALL) {
+        assert_eq!(name.parse::<Variant>().unwrap(), v);
+        assert_eq!(v.name(), *name);
+        assert_eq!(v.to_string(), *name);
+        let f = AnyFilter::<f32>::from_name(name).unwrap();
+        assert!(f.nav_from_body().is_none());
+        let g: AnyFilter<f64> = name.parse().unwrap();
+        assert!(g.status().gyro.is_none());
+    }
+    assert_eq!(
+        "kalman".parse::<Variant>().unwrap_err(),
+        FilterError::UnknownVariant
+    );
+}
+
+#[test]
+fn invalid_configurations_are_refused() {
+    let mut c = Variant::Eskf.eskf_config::<f64>().unwrap();
+    c.bias_random_walk = -1.0;
+    assert!(matches!(
+        triaid_filter::Eskf::new(c),
+        Err(FilterError::InvalidConfig { .. })
+    ));
+    let mut c = Variant::EskfGyroVector.eskf_config::<f64>().unwrap();
+    c.gravity.as_mut().unwrap().noise_std = f64::NAN;
+    assert!(triaid_filter::Eskf::new(c).is_err());
+    let mut c = Variant::EskfTriaid.eskf_config::<f64>().unwrap();
+    c.triaid = None;
+    assert!(triaid_filter::Eskf::new(c).is_err());
+    let c = triaid_filter::MadgwickConfig {
+        beta: -0.1,
+        ..Default::default()
+    };
+    assert!(triaid_filter::Madgwick::<f64>::new(c).is_err());
+}
+
+fn bad_samples(good: &ImuSample<f64>) -> Vec<(&'static str, ImuSample<f64>)> {
+    let t = good.t;
+    let with = |f: &dyn Fn(&mut ImuSample<f64>)| {
+        let mut s = *good;
+        f(&mut s);
+        s
+    };
+    vec![
+        ("nan gyro", with(&|s| s.gyro.x = f64::NAN)),
+        ("inf accel", with(&|s| s.accel.z = f64::INFINITY)),
+        (
+            "nan mag",
+            with(&|s| s.mag = Some(Vector3::new(f64::NAN, 1.0, 1.0))),
+        ),
+        ("zero accel", with(&|s| s.accel = Vector3::zeros())),
+        ("zero mag", with(&|s| s.mag = Some(Vector3::zeros()))),
+        ("nan time", with(&|s| s.t = f64::NAN)),
+        ("time backwards", with(&|s| s.t = t - 0.5)),
+        ("time repeated", with(&|s| s.t = t - 0.01)),
+    ]
+}
+
+#[test]
+fn bad_samples_are_rejected_and_leave_the_state_unchanged() {
+    let s = Sensors::default();
+    for v in Variant::ALL {
+        let mut sim = Sim::new(s, 11);
+        let mut f = v.build::<f64>().unwrap();
+        // Before initialisation too.
+        let first = sim.first().sample;
+        for (what, bad) in bad_samples(&ImuSample { t: 0.0, ..first }) {
+            if what.starts_with("time") {
+                continue;
+            }
+            // Debug text, since the status of an uninitialised filter holds t = NaN.
+            let before = format!("{f:?}");
+            assert!(f.update(&bad).is_err(), "{v}: {what} accepted before init");
+            assert_eq!(
+                format!("{f:?}"),
+                before,
+                "{v}: {what} changed the state before init"
+            );
+        }
+        f.update(&first).unwrap();
+        for _ in 0..300 {
+            let st = sim.advance();
+            f.update(&st.sample).unwrap();
+        }
+        let last = sim.advance().sample;
+        f.update(&last).unwrap();
+        let next = sim.advance().sample;
+        for (what, bad) in bad_samples(&ImuSample { t: next.t, ..next }) {
+            let bad = if what.starts_with("time") {
+                ImuSample {
+                    t: bad.t.min(last.t),
+                    ..bad
+                }
+            } else {
+                bad
+            };
+            let before = f;
+            let q = f.nav_from_body();
+            assert!(f.update(&bad).is_err(), "{v}: {what} accepted");
+            assert!(f == before, "{v}: {what} changed the state");
+            assert_eq!(f.nav_from_body(), q);
+        }
+        // And the filter carries on.
+        f.update(&next).unwrap();
+    }
+}
+
+fn check_state(f: &AnyFilter<f32>, v: Variant, k: usize) {
+    let q = f.nav_from_body().expect("initialised");
+    assert!(
+        q.coords.iter().all(|x| x.is_finite()),
+        "{v}: non-finite quaternion at step {k}"
+    );
+    let n = q.coords.norm();
+    assert!((n - 1.0).abs() < 1e-5, "{v}: |q| = {n} at step {k}");
+    if let Some(p) = f.attitude_covariance() {
+        assert!(
+            p.iter().all(|x| x.is_finite()),
+            "{v}: covariance at step {k}"
+        );
+        assert!(
+            p.diagonal().iter().all(|&x| x > 0.0),
+            "{v}: covariance diagonal at step {k}"
+        );
+    }
+    if let Some(b) = f.gyro_bias() {
+        assert!(b.iter().all(|x| x.is_finite()), "{v}: bias at step {k}");
+    }
+}
+
+fn long_run(v: Variant, steps: usize, s: Sensors) {
+    let mut sim = Sim::new(s, 5);
+    let mut f = v.build::<f32>().unwrap();
+    let to32 = |x: ImuSample<f64>| ImuSample {
+        t: x.t,
+        gyro: x.gyro.cast::<f32>(),
+        accel: x.accel.cast::<f32>(),
+        mag: x.mag.map(|m| m.cast::<f32>()),
+    };
+    f.update(&to32(sim.first().sample)).unwrap();
+    for k in 0..steps {
+        let st = sim.advance();
+        // Degenerate TRIAD frames and similar are reported in the status, never as NaN.
+        f.update(&to32(st.sample)).unwrap();
+        if k % 97 == 0 || k + 1 == steps {
+            check_state(&f, v, k);
+        }
+    }
+    check_state(&f, v, steps);
+}
+
+#[test]
+fn ten_million_f32_steps_of_eskf_stay_finite_and_unit() {
+    long_run(Variant::Eskf, 10_000_000, Sensors::default());
+}
+
+#[test]
+fn a_million_f32_steps_of_every_variant_stay_finite_and_unit() {
+    for v in Variant::ALL {
+        long_run(v, 1_000_000, Sensors::default());
+        // At rest too (zero-rate updates, rest detection).
+        long_run(
+            v,
+            200_000,
+            Sensors {
+                rate_amplitude: 0.0,
+                ..Sensors::default()
+            },
+        );
+    }
+}

@@ -1,0 +1,195 @@
+//! A small IMU simulation for the filter tests (the `sensors` crate is not a dependency of
+//! `filter`): smooth random rotation, white sensor noise, constant gyro bias, no linear
+//! acceleration unless asked for.
+#![allow(dead_code)]
+
+use nalgebra::{UnitQuaternion, Vector3};
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
+use rand_distr::{Distribution, Normal};
+use triaid_filter::eskf::EskfConfig;
+use triaid_filter::measurement::{ImuSample, VectorNoise};
+use triaid_filter::Variant;
+
+/// Sensor figures of the simulation (close to the BROAD IMU).
+#[derive(Clone, Copy, Debug)]
+pub struct Sensors {
+    /// Sample period, s.
+    pub dt: f64,
+    /// Relative timestamp jitter (uniform, ± this fraction of dt).
+    pub jitter: f64,
+    /// Gyro white noise density, rad/s/√Hz.
+    pub gyro_density: f64,
+    /// Gyro bias, rad/s, body frame.
+    pub bias: Vector3<f64>,
+    /// Accelerometer noise std per axis, m/s².
+    pub accel_std: f64,
+    /// Magnetometer noise std per axis, µT.
+    pub mag_std: f64,
+    /// Gravity, m/s².
+    pub g: f64,
+    /// Earth field, nav frame (ENU), µT.
+    pub field: Vector3<f64>,
+    /// Amplitude of each rate component, rad/s.
+    pub rate_amplitude: f64,
+}
+
+impl Default for Sensors {
+    fn default() -> Self {
+        let dip = 68f64.to_radians();
+        Self {
+            dt: 0.01,
+            jitter: 0.0,
+            gyro_density: 1e-4,
+            bias: Vector3::zeros(),
+            accel_std: 0.05,
+            mag_std: 0.7,
+            g: 9.81,
+            field: Vector3::new(0.0, dip.cos(), -dip.sin()) * 45.0,
+            rate_amplitude: 1.0,
+        }
+    }
+}
+
+/// One simulated step: the sample and the true orientation at its time.
+pub struct Step {
+    pub sample: ImuSample<f64>,
+    pub truth: UnitQuaternion<f64>,
+}
+
+/// A deterministic simulation run.
+pub struct Sim {
+    pub s: Sensors,
+    rng: StdRng,
+    t: f64,
+    q: UnitQuaternion<f64>,
+    freq: [f64; 3],
+    phase: [f64; 3],
+    /// Extra magnetic field in the nav frame, µT, as a function of time.
+    pub disturbance: fn(f64) -> Vector3<f64>,
+}
+
+fn no_disturbance(_: f64) -> Vector3<f64> {
+    Vector3::zeros()
+}
+
+impl Sim {
+    pub fn new(s: Sensors, seed: u64) -> Self {
+        let mut rng = StdRng::seed_from_u64(seed);
+        let q = UnitQuaternion::from_euler_angles(
+            rng.gen_range(-1.0..1.0),
+            rng.gen_range(-1.0..1.0),
+            rng.gen_range(-3.0..3.0),
+        );
+        let freq = [
+            rng.gen_range(0.1..0.5),
+            rng.gen_range(0.1..0.5),
+            rng.gen_range(0.1..0.5),
+        ];
+        let phase = [
+            rng.gen_range(0.0..6.3),
+            rng.gen_range(0.0..6.3),
+            rng.gen_range(0.0..6.3),
+        ];
+        Self {
+            s,
+            rng,
+            t: 0.0,
+            q,
+            freq,
+            phase,
+            disturbance: no_disturbance,
+        }
+    }
+
+    fn rate(&self, t: f64) -> Vector3<f64> {
+        let a = self.s.rate_amplitude;
+        Vector3::from_fn(|i, _| {
+            a * (std::f64::consts::TAU * self.freq[i] * t + self.phase[i]).sin()
+        })
+    }
+
+    fn noise(&mut self, std: f64) -> Vector3<f64> {
+        let n = Normal::new(0.0, std.max(1e-300)).expect("valid std");
+        Vector3::from_fn(|_, _| n.sample(&mut self.rng))
+    }
+
+    fn step_inner(&mut self) -> Step {
+        let omega = self.rate(self.t);
+        let gyro_std = self.s.gyro_density / self.s.dt.sqrt();
+        let gyro = omega + self.s.bias + self.noise(gyro_std);
+        let up_body = self.q.inverse_transform_vector(&Vector3::z()) * self.s.g;
+        let accel = up_body + self.noise(self.s.accel_std);
+        let field = self.s.field + (self.disturbance)(self.t);
+        let mag = self.q.inverse_transform_vector(&field) + self.noise(self.s.mag_std);
+        Step {
+            sample: ImuSample::new(self.t, gyro, accel, Some(mag)),
+            truth: self.q,
+        }
+    }
+
+    /// Advances time and the truth by one (possibly jittered) step and returns that sample.
+    pub fn advance(&mut self) -> Step {
+        let j = if self.s.jitter > 0.0 {
+            self.rng.gen_range(-self.s.jitter..self.s.jitter)
+        } else {
+            0.0
+        };
+        let dt = self.s.dt * (1.0 + j);
+        self.t += dt;
+        let omega = self.rate(self.t);
+        self.q *= UnitQuaternion::from_scaled_axis(omega * dt);
+        self.q = UnitQuaternion::new_normalize(self.q.into_inner());
+        self.step_inner()
+    }
+
+    /// Current simulation time, s.
+    pub fn advance_time(&self) -> f64 {
+        self.t
+    }
+
+    /// The sample at the current time without advancing (use once, for t = 0).
+    pub fn first(&mut self) -> Step {
+        self.step_inner()
+    }
+}
+
+/// The default ESKF configuration of `variant` with its noise figures set to the simulation's
+/// (what a user with a calibrated sensor would do); everything else stays at its default.
+pub fn eskf_config(variant: Variant, s: &Sensors) -> EskfConfig<f64> {
+    let mut c = variant.eskf_config::<f64>().expect("an ESKF variant");
+    let split = if c.triaid.is_some() && c.heading.is_some() {
+        2f64.sqrt()
+    } else {
+        1.0
+    };
+    c.gyro.noise_density = s.gyro_density;
+    c.bias_random_walk = 1e-7;
+    c.initial_bias_std = 1f64.to_radians();
+    c.anchor_heading_std = 0.0;
+    c.init.accel_noise = VectorNoise::white(s.accel_std);
+    c.init.mag_noise = VectorNoise::white(s.mag_std);
+    if let Some(t) = c.triaid.as_mut() {
+        t.triad.accel_noise = VectorNoise::white(s.accel_std);
+        t.triad.mag_noise = VectorNoise::white(s.mag_std);
+    }
+    if let Some(h) = c.heading.as_mut() {
+        h.mag_noise_std = s.mag_std * split;
+        h.noise_floor = 0.0;
+    }
+    if let Some(g) = c.gravity.as_mut() {
+        g.noise_std = s.accel_std / s.g * split;
+    }
+    c
+}
+
+/// BROAD's inclination error, rad: the angle between the true and estimated up directions.
+pub fn inclination_error(est: &UnitQuaternion<f64>, truth: &UnitQuaternion<f64>) -> f64 {
+    let e = est * truth.inverse();
+    2.0 * (e.w * e.w + e.k * e.k).sqrt().min(1.0).acos()
+}
+
+/// Body-frame attitude error `Log(est⁻¹ truth)`, rad.
+pub fn attitude_error(est: &UnitQuaternion<f64>, truth: &UnitQuaternion<f64>) -> Vector3<f64> {
+    (est.inverse() * truth).scaled_axis()
+}
