@@ -97,7 +97,13 @@ impl Variant {
                 ..base
             }),
             Variant::EskfGyroTriaid => Some(EskfConfig {
-                triaid: Some(triaid),
+                // Its only tilt reference is the raw accelerometer in the frames: leave out the
+                // frames whose accelerometer is more than 1.5 deg (about 5 standard deviations
+                // of the direction noise) away from the low-passed one.
+                triaid: Some(TriaidFusionConfig {
+                    max_accel_deviation: Some(T::lit(1.5f64.to_radians())),
+                    ..triaid
+                }),
                 gravity: None,
                 heading: None,
                 ..base

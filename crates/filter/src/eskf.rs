@@ -75,6 +75,9 @@ pub const ANCHOR: usize = 6;
 pub const FRAME: usize = 9;
 
 type Cov<T> = SMatrix<T, N, N>;
+
+/// Time constant of the accelerometer low-pass when the gravity observation does not set one, s.
+const DEFAULT_ACCEL_TAU: f64 = 3.0;
 type StateVec<T> = SVector<T, N>;
 
 /// Which increments propagate the nominal state.
@@ -126,6 +129,11 @@ pub struct TriaidFusionConfig<T> {
     /// Chi-square gate on the 3-D frame innovation (squared Mahalanobis distance); `None`
     /// disables it. Default 16.3 (99.9 % for 3 degrees of freedom).
     pub gate: Option<T>,
+    /// External-acceleration test: a frame is not fused when its accelerometer direction is
+    /// more than this angle (rad) away from the low-passed accelerometer (rotated into the
+    /// same body frame by the gyro). Sensor data against sensor data, so the test does not
+    /// depend on the estimate. `None` disables it. Default `None`.
+    pub max_accel_deviation: Option<T>,
 }
 
 impl<T: Real> Default for TriaidFusionConfig<T> {
@@ -135,6 +143,7 @@ impl<T: Real> Default for TriaidFusionConfig<T> {
             correlation: TriaidCorrelation::Exact,
             noise_scale: T::one(),
             gate: Some(T::lit(16.27)),
+            max_accel_deviation: None,
         }
     }
 }
@@ -475,6 +484,11 @@ impl<T: Real> Eskf<T> {
     /// initialised.
     pub fn nav_from_triad(&self) -> Option<Rotation3<T>> {
         self.x.map(|x| x.nav_from_triad)
+    }
+
+    /// The magnetic field reference (norm, dip) learned so far, if any.
+    pub fn field_reference(&self) -> Option<crate::FieldReference<T>> {
+        self.mag_gate.reference
     }
 
     /// Initialises from one sample (TRIAD); any previous state is replaced.
@@ -921,6 +935,32 @@ impl<T: Real> Eskf<T> {
             let tau = cfg.gravity.map_or(1.0, |g| g.acceleration_tau);
             self.lin_acc2 += (lin.norm_squared() - self.lin_acc2) * lowpass_alpha::<T>(dt, tau);
         }
+        // The accelerometer low-passed in the gyro-rotated body frame, kept whatever is
+        // fused (the gravity observation and the TRIAID external-acceleration test use it).
+        {
+            let tau = cfg.gravity.and_then(|g| g.tau).unwrap_or(DEFAULT_ACCEL_TAU);
+            let g = self.gravity;
+            let norm_ok = cfg
+                .gravity
+                .and_then(|gc| gc.norm_gate)
+                .is_none_or(|gate| ((sample.accel.norm() - g) / g).abs() <= gate);
+            let prev = self.accel_lp.unwrap_or(sample.accel);
+            let rotated = body_change.inverse_transform_vector(&prev);
+            let keep = if norm_ok {
+                T::one() - lowpass_alpha::<T>(dt, tau)
+            } else {
+                T::one()
+            };
+            // The past samples were rotated with the bias estimate: with the true bias b + db
+            // each step rotates by -db dt more, so d lp / d db follows
+            // D <- keep (dAᵀ D - dt [dAᵀ lp_prev]x).
+            if cfg.propagation == Propagation::Gyro {
+                let da_t = rot(&body_change).transpose();
+                self.accel_lp_bias =
+                    (da_t * self.accel_lp_bias - so3::skew(&rotated) * dt_t) * keep;
+            }
+            self.accel_lp = Some(rotated * keep + sample.accel * (T::one() - keep));
+        }
         // Gravity.
         if let Some(gc) = &cfg.gravity {
             let g = self.gravity;
@@ -928,26 +968,7 @@ impl<T: Real> Eskf<T> {
                 .norm_gate
                 .is_none_or(|gate| ((sample.accel.norm() - g) / g).abs() <= gate);
             let observed = match gc.tau {
-                Some(tau) => {
-                    let prev = self.accel_lp.unwrap_or(sample.accel);
-                    let rotated = body_change.inverse_transform_vector(&prev);
-                    let keep = if norm_ok {
-                        T::one() - lowpass_alpha::<T>(dt, tau)
-                    } else {
-                        T::one()
-                    };
-                    let lp = rotated * keep + sample.accel * (T::one() - keep);
-                    // The past samples were rotated with the bias estimate: with the true bias
-                    // b + db each step rotates by -db dt more, so d lp / d db follows
-                    // D <- keep (dAᵀ D - dt [dAᵀ lp_prev]x).
-                    if cfg.propagation == Propagation::Gyro {
-                        let da_t = rot(&body_change).transpose();
-                        self.accel_lp_bias =
-                            (da_t * self.accel_lp_bias - so3::skew(&rotated) * dt_t) * keep;
-                    }
-                    self.accel_lp = Some(lp);
-                    Some(lp)
-                }
+                Some(_) => self.accel_lp,
                 None => norm_ok.then_some(sample.accel),
             };
             status.gravity = Some(match observed {
@@ -985,11 +1006,19 @@ impl<T: Real> Eskf<T> {
         if let (Some(c), Some(m), Propagation::Gyro) = (&cfg.triaid, sample.mag, cfg.propagation) {
             if frame.is_some() {
                 let triad = c.triad;
+                let accelerated = match (c.max_accel_deviation, self.accel_lp) {
+                    (Some(max), Some(lp)) => !(sample.accel.angle(&lp) <= max),
+                    _ => false,
+                };
                 status.triaid = Some(
                     match (
                         mag_ok,
                         ObservationFrame::from_vectors(&sample.accel, &m, &triad, sample.t),
                     ) {
+                        (Ok(()), Ok(_)) if accelerated => FusionOutcome::Rejected {
+                            reason: RejectReason::ExternalAcceleration,
+                            test_ratio: None,
+                        },
                         (Ok(()), Ok(f)) => self.correct_frame(&f, c.noise_scale, c.gate),
                         (Err(reason), _) => FusionOutcome::Rejected {
                             reason,

@@ -7,6 +7,21 @@
 //! ENU navigation frame, `nav_from_body` Hamilton quaternions, body-frame attitude errors.
 //!
 //! `no_std` (enable `libm` without `std`), allocation-free per sample, `f32` and `f64`.
+//!
+//! Every variant is selectable by name ([`VARIANT_NAMES`], [`Variant`], [`AnyFilter::from_name`])
+//! with its default configuration; configurations are plain structs with documented defaults
+//! (serde behind the `serde` feature), validated by each filter's `new`.
+//!
+//! ```
+//! use triaid_filter::{AnyFilter, AttitudeFilter};
+//! use triaid_filter::measurement::{nalgebra::Vector3, ImuSample};
+//!
+//! let mut f: AnyFilter<f32> = "eskf".parse().unwrap();
+//! let s = ImuSample::new(0.0, Vector3::zeros(), Vector3::new(0.0, 0.0, 9.81),
+//!                        Some(Vector3::new(0.0, 20.0, -40.0)));
+//! f.update(&s).unwrap();
+//! assert!(f.nav_from_body().unwrap().angle() < 1e-5);
+//! ```
 #![cfg_attr(not(feature = "std"), no_std)]
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]

@@ -216,11 +216,15 @@ fn magnetic_disturbance_does_not_tilt() {
 #[test]
 fn triaid_propagation_covariance_is_exact_and_independent_is_not() {
     use triaid_filter::TriaidCorrelation;
+    // With TRIAID increments alone the attitude error is the latest frame's error, which is
+    // independent from sample to sample: the NEES is averaged over the last 5 s (500 samples)
+    // of each run and over the runs, RUNS * 500 independent chi-square(3) values.
     const RUNS: usize = 50;
-    let k = 3.0 * RUNS as f64;
+    const LAST: usize = 500;
+    let m = (RUNS * LAST) as f64;
     let (lo, hi) = (
-        chi2_quantile(k, -1.959964) / RUNS as f64,
-        chi2_quantile(k, 1.959964) / RUNS as f64,
+        chi2_quantile(3.0 * m, -1.959964) / m,
+        chi2_quantile(3.0 * m, 1.959964) / m,
     );
     let s = Sensors::default();
     let mut means = [0.0; 2];
@@ -238,17 +242,17 @@ fn triaid_propagation_covariance_is_exact_and_independent_is_not() {
             c.triaid.as_mut().unwrap().correlation = corr;
             let mut f = Eskf::new(c).unwrap();
             f.update(&sim.first().sample).unwrap();
-            let mut last = None;
-            while sim.advance_time() < 20.0 {
+            for k in 0..2000 {
                 let st = sim.advance();
                 f.update(&st.sample).unwrap();
-                last = Some(st.truth);
+                if k >= 2000 - LAST {
+                    let e = attitude_error(&f.nav_from_body().unwrap(), &st.truth);
+                    let p: Matrix3<f64> = f.attitude_covariance().unwrap();
+                    sum += (e.transpose() * p.try_inverse().unwrap() * e)[(0, 0)];
+                }
             }
-            let e = attitude_error(&f.nav_from_body().unwrap(), &last.unwrap());
-            let p: Matrix3<f64> = f.attitude_covariance().unwrap();
-            sum += (e.transpose() * p.try_inverse().unwrap() * e)[(0, 0)];
         }
-        means[i] = sum / RUNS as f64;
+        means[i] = sum / m;
     }
     assert!(
         lo < means[0] && means[0] < hi,
