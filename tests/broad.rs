@@ -1,0 +1,181 @@
+//! Every filter variant on real recordings with optical ground truth (BROAD, CC BY 4.0: D.
+//! Laidig, M. Caruso, A. Cereatti, T. Seel, "BROAD—A Benchmark for Robust Inertial
+//! Orientation Estimation", Data 6(7):72, 2021, https://doi.org/10.3390/data6070072; files
+//! converted to CSV, see tests/data/README.md).
+//!
+//! Two kinds of bound:
+//! - **Against the best peer, measured in the same run:** `eskf` must score a lower total RMSE
+//!   than VQF (`vqf-rs` with its default parameters) on every vendored trial and, over the 15
+//!   public trials, also below VQF's published 2.84 deg.
+//! - **Regression bounds for every variant:** the figures the README reports, plus 10 %.
+//!   They catch a change that makes a filter worse; they are not a claim of quality.
+//!
+//! The two vendored trials (one undisturbed, one disturbed) run always; the check over all
+//! 15 trials needs `../shared/data/broad` and is run by `.ci/run` with `--ignored`.
+
+use std::path::{Path, PathBuf};
+
+use triaid::filter::VARIANT_NAMES;
+use triaid_eval::evaluate::{evaluate_files, find_recordings, Evaluation};
+use triaid_eval::filters::build_filter;
+
+/// Headroom of the regression bounds over the reported figures.
+const HEADROOM: f64 = 1.10;
+
+/// (variant, total, inclination) RMSE in deg, as reported in the README.
+type Row = (&'static str, f64, f64);
+
+/// Per vendored trial: trial 05 (undisturbed, slow rotation with breaks).
+const TRIAL_05: &[Row] = &[
+    ("gyro", 2.07, 2.01),
+    ("triad", 9.96, 4.25),
+    ("triaid", 10.06, 4.27),
+    ("madgwick", 2.66, 0.57),
+    ("mahony", 1.21, 0.53),
+    ("eskf", 0.80, 0.35),
+    ("eskf-gyro-triaid", 3.17, 0.42),
+    ("eskf-gyro-vector", 0.80, 0.35),
+    ("eskf-triaid", 10.08, 4.27),
+];
+
+/// Trial 28 (disturbed: passes near a stationary magnet).
+const TRIAL_28: &[Row] = &[
+    ("gyro", 9.86, 7.32),
+    ("triad", 76.30, 37.21),
+    ("triaid", 76.22, 37.27),
+    ("madgwick", 4.57, 2.26),
+    ("mahony", 46.23, 15.72),
+    ("eskf", 2.95, 1.47),
+    ("eskf-gyro-triaid", 9.87, 7.44),
+    ("eskf-gyro-vector", 2.56, 1.47),
+    ("eskf-triaid", 76.19, 37.19),
+];
+
+/// Means over the 15 public trials.
+const ALL_TRIALS: &[Row] = &[
+    ("gyro", 5.59, 2.98),
+    ("triad", 42.36, 18.98),
+    ("triaid", 42.26, 19.08),
+    ("madgwick", 7.31, 1.88),
+    ("mahony", 30.56, 6.74),
+    ("eskf", 2.04, 0.68),
+    ("eskf-gyro-triaid", 4.95, 1.83),
+    ("eskf-gyro-vector", 2.10, 0.68),
+    ("eskf-triaid", 42.28, 18.82),
+];
+
+/// VQF's published mean total RMSE on these 15 trials (research/peers.md).
+const VQF_PUBLISHED_TOTAL: f64 = 2.84;
+
+fn filters() -> Vec<String> {
+    VARIANT_NAMES
+        .iter()
+        .map(|s| s.to_string())
+        .chain(["peer-vqf".to_string()])
+        .collect()
+}
+
+fn evaluate(paths: &[PathBuf]) -> Evaluation {
+    let files = find_recordings(paths).expect("recordings");
+    evaluate_files(&files, &filters(), build_filter, || {}).expect("evaluation")
+}
+
+fn check(label: &str, total: f64, inclination: f64, row: &Row) -> Vec<String> {
+    let (name, t, i) = *row;
+    let mut failures = Vec::new();
+    if !(total <= t * HEADROOM) {
+        failures.push(format!(
+            "{label} {name}: total {total:.3} deg > bound {:.3}",
+            t * HEADROOM
+        ));
+    }
+    if !(inclination <= i * HEADROOM) {
+        failures.push(format!(
+            "{label} {name}: inclination {inclination:.3} deg > bound {:.3}",
+            i * HEADROOM
+        ));
+    }
+    failures
+}
+
+#[test]
+fn vendored_trials_stay_within_bounds_and_eskf_beats_vqf() {
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
+    let eval = evaluate(&[data]);
+    let mut failures = Vec::new();
+    for (stem, rows) in [
+        ("05_undisturbed_slow_rotation_with_breaks_B", TRIAL_05),
+        ("28_disturbed_stationary_magnet_A", TRIAL_28),
+    ] {
+        let of = |filter: &str| {
+            eval.results
+                .iter()
+                .find(|r| r.filter == filter && r.file.contains(stem))
+                .unwrap_or_else(|| panic!("{filter} on {stem}"))
+        };
+        for row in rows {
+            let r = of(row.0);
+            assert!(
+                r.scores.scored_samples > 10_000,
+                "{stem}: {} scored",
+                r.scores.scored_samples
+            );
+            failures.extend(check(
+                stem,
+                r.scores.total_rmse_deg,
+                r.scores.inclination_rmse_deg,
+                row,
+            ));
+        }
+        let (eskf, vqf) = (
+            of("eskf").scores.total_rmse_deg,
+            of("peer-vqf").scores.total_rmse_deg,
+        );
+        if !(eskf < vqf) {
+            failures.push(format!(
+                "{stem}: eskf total {eskf:.3} deg not below VQF's {vqf:.3}"
+            ));
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+fn shared_broad() -> Option<PathBuf> {
+    let dir = std::env::var_os("TRIAID_SHARED")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared"))
+        .join("data/broad");
+    dir.is_dir().then_some(dir)
+}
+
+#[test]
+#[ignore = "needs ../shared/data/broad; run by .ci/run"]
+fn all_public_trials_meet_the_reported_figures() {
+    let dir = shared_broad().expect("../shared/data/broad must exist for this check");
+    let eval = evaluate(&[dir]);
+    assert_eq!(
+        eval.results.len(),
+        15 * filters().len(),
+        "15 trials x filters"
+    );
+    let mut failures = Vec::new();
+    for row in ALL_TRIALS {
+        let m = eval.mean_of(row.0).expect("mean").scores.clone();
+        let total = m.total_rmse_deg.unwrap_or(f64::NAN);
+        failures.extend(check("mean of 15", total, m.inclination_rmse_deg, row));
+    }
+    let eskf = eval.mean_of("eskf").unwrap().scores.total_rmse_deg.unwrap();
+    let vqf = eval
+        .mean_of("peer-vqf")
+        .unwrap()
+        .scores
+        .total_rmse_deg
+        .unwrap();
+    println!("mean total RMSE over 15 trials: eskf {eskf:.3} deg, VQF (vqf-rs) {vqf:.3} deg");
+    if !(eskf < vqf && eskf <= VQF_PUBLISHED_TOTAL) {
+        failures.push(format!(
+            "eskf mean total {eskf:.3} deg not below VQF ({vqf:.3} measured, {VQF_PUBLISHED_TOTAL} published)"
+        ));
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
