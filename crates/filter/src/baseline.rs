@@ -96,13 +96,27 @@ pub struct GyroFilterConfig<T> {
     pub gyro: GyroConfig<T>,
     /// Initialisation.
     pub init: InitConfig<T>,
-    /// Bias from the initial rest: while the gyro rate stays below `rest_rate` from the first
-    /// sample on, for at most this long (s), the mean rate is taken as the bias and the
-    /// attitude is re-initialised from the mean accelerometer and magnetometer vectors.
-    /// `None`: no bias, attitude from the first sample. Default 20 s.
+    /// Bias from the initial rest: when the sensor is detected at rest from the first sample
+    /// on (see the `rest_*` fields) for at least `min_rest`, the mean rate is taken as the
+    /// bias and the attitude is re-initialised from the mean accelerometer and magnetometer
+    /// vectors, refined while the rest lasts, for at most this long (s). Without such a rest
+    /// (motion from the start) the bias stays zero and the attitude is the first sample's:
+    /// a bias is never estimated from motion. `None`: no bias. Default 20 s.
     pub initial_rest: Option<f64>,
-    /// Largest rate (norm), rad/s, counted as rest for `initial_rest`. Default 5 deg/s.
+    /// Largest rate (norm), rad/s, counted as rest. Default 5 deg/s.
     pub rest_rate: T,
+    /// Shortest initial rest from which the bias is taken, s. Default 1 s.
+    pub min_rest: f64,
+    /// At rest every rate stays within this distance (norm, rad/s) of the mean rate of the
+    /// rest so far (a steady rate: the bias plus noise). Default 1.5 deg/s.
+    pub rest_gyro_tolerance: T,
+    /// At rest every specific force stays within this distance (norm, m/s²) of the mean of
+    /// the rest so far. Default 0.5 m/s² (about 3 deg of tilt).
+    pub rest_accel_tolerance: T,
+    /// At rest every fresh magnetometer value stays within this fraction of the field norm
+    /// of the mean of the rest so far (unitless). Default 0.15 (about 9 deg: single values are
+    /// noisy, and the early means average few of them; 0.05 ended BROAD's rests early).
+    pub rest_mag_tolerance: T,
 }
 
 impl<T: Real> Default for GyroFilterConfig<T> {
@@ -112,6 +126,10 @@ impl<T: Real> Default for GyroFilterConfig<T> {
             init: InitConfig::default(),
             initial_rest: Some(20.0),
             rest_rate: T::lit(5f64.to_radians()),
+            min_rest: 1.0,
+            rest_gyro_tolerance: T::lit(1.5f64.to_radians()),
+            rest_accel_tolerance: T::lit(0.5),
+            rest_mag_tolerance: T::lit(0.15),
         }
     }
 }
@@ -145,6 +163,15 @@ impl<T: Real> GyroFilter<T> {
         config.init.validate()?;
         check_max_dt(config.gyro.max_dt)?;
         check_positive(config.rest_rate, "rest_rate")?;
+        if !(config.min_rest >= 0.0 && config.min_rest.is_finite()) {
+            return Err(crate::common::invalid(
+                "min_rest",
+                "must be finite and >= 0",
+            ));
+        }
+        check_positive(config.rest_gyro_tolerance, "rest_gyro_tolerance")?;
+        check_positive(config.rest_accel_tolerance, "rest_accel_tolerance")?;
+        check_positive(config.rest_mag_tolerance, "rest_mag_tolerance")?;
         if let Some(r) = config.initial_rest {
             check_positive(r, "initial_rest")?;
         }
@@ -187,9 +214,26 @@ impl<T: Real> AttitudeFilter<T> for GyroFilter<T> {
         let inc = self.source.push(sample)?;
         self.last_t = Some(sample.t);
         self.status = fresh_status(sample.t);
-        // Initial rest: average, re-initialise, take the bias.
+        // Initial rest: average while the sensor is still; once the rest has lasted
+        // `min_rest`, take the bias and re-initialise. Motion ends it for good.
         if let (Some(r), Some(window)) = (self.rest.as_mut(), self.config.initial_rest) {
-            if sample.t - r.start <= window && sample.gyro.norm() < self.config.rest_rate {
+            let c = &self.config;
+            let n = T::lit(r.n as f64);
+            let mag_still = match (sample.mag, r.mag_n) {
+                (Some(m), k) if k > 0 => {
+                    let mean = r.mag / T::lit(k as f64);
+                    (m - mean).norm() < c.rest_mag_tolerance * mean.norm()
+                }
+                _ => true,
+            };
+            let still = sample.t - r.start <= window
+                && sample.gyro.norm() < c.rest_rate
+                && (sample.gyro - r.gyro / n).norm() < c.rest_gyro_tolerance
+                && (sample.accel - r.accel / n).norm() < c.rest_accel_tolerance
+                && mag_still;
+            if !still {
+                self.rest = None;
+            } else {
                 r.n += 1;
                 r.gyro += sample.gyro;
                 r.accel += sample.accel;
@@ -197,21 +241,21 @@ impl<T: Real> AttitudeFilter<T> for GyroFilter<T> {
                     r.mag_n += 1;
                     r.mag += m;
                 }
-                let n = T::lit(r.n as f64);
-                self.bias = r.gyro / n;
-                let mean = ImuSample {
-                    t: sample.t,
-                    gyro: Vector3::zeros(),
-                    accel: r.accel / n,
-                    mag: (r.mag_n > 0).then(|| r.mag / T::lit(r.mag_n as f64)),
-                };
-                if let Ok(q0) = self.config.init.initial(&mean) {
-                    self.q = Some(q0);
-                    self.status.at_rest = true;
-                    return Ok(&self.status);
+                if sample.t - r.start >= c.min_rest {
+                    let n = T::lit(r.n as f64);
+                    let mean = ImuSample {
+                        t: sample.t,
+                        gyro: Vector3::zeros(),
+                        accel: r.accel / n,
+                        mag: (r.mag_n > 0).then(|| r.mag / T::lit(r.mag_n as f64)),
+                    };
+                    if let Ok(q0) = c.init.initial(&mean) {
+                        self.bias = r.gyro / n;
+                        self.q = Some(q0);
+                        self.status.at_rest = true;
+                        return Ok(&self.status);
+                    }
                 }
-            } else {
-                self.rest = None;
             }
         }
         if let Some(inc) = inc {

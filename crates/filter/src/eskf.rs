@@ -37,10 +37,20 @@
 //! and a bias correction re-expresses the filtered vector. Optional, off by default because
 //! they made BROAD worse: a norm gate on the samples fed to the low-pass (leaving samples out
 //! breaks the averaging: on the fast-translation trial a 0.3 gate gave 34.7 deg inclination RMSE
-//! instead of 0.5), and a noise that grows with the recent linear acceleration. The filtered
-//! observation is correlated in time, so the covariance is optimistic with it (a mean NEES of
-//! about 7 instead of 3 on a simulation without linear acceleration); with `tau: None` (one raw
-//! sample per update) the filter is consistent.
+//! instead of 0.5), and a noise that grows with the recent linear acceleration.
+//!
+//! The filtered vector is fused every sample although its noise is correlated in time, so each
+//! update uses the *white-equivalent* variance of that noise: for a first-order low-pass with
+//! retention `k` per step, whose noise has variance `v` (in units of one raw sample's), the
+//! error shared by consecutive updates is counted once when the update's variance is
+//! `v (1 + k) / (1 - k)` raw-sample variances (the variance of the mean of `n` samples of such
+//! a process is that over `n`). `v` is tracked from the start, `v <- k² v + (1 - k)²`, from 1
+//! (the low-pass starts at the first sample). Once the low-pass has filled (a few `tau`)
+//! the factor is 1 and the update weighs like one raw sample; right after the start it is
+//! about `2 tau / dt`: the first sample's noise stays in the filtered vector for `tau`, and
+//! fusing it hundreds of times at the raw variance made the filter overconfident (a mean NEES
+//! of 7 instead of 3 after 30 s on the consistency test, 19 without TRIAID, and a bias NEES
+//! of 38; with the factor 2.6 and 2.7, bias 2.7).
 //!
 //! # Magnetometer
 //! Heading only: the innovation is the angle, about the nav vertical, between the measured field
@@ -393,10 +403,16 @@ pub struct Eskf<T: Real> {
     triaid: Option<Triaid<T>>,
     x: Option<Nominal<T>>,
     p: Cov<T>,
+    /// Number of active error-state components: the leading slices that the configuration
+    /// uses ([`ATT`], [`BIAS`]; [`ANCHOR`] with TRIAID frames; all with TRIAID propagation).
+    /// The rows and columns beyond stay zero, so the covariance arithmetic skips them.
+    n: usize,
     /// Low-passed specific force, body frame, m/s².
     accel_lp: Option<Vector3<T>>,
     /// Sensitivity of `accel_lp` to the bias error, `d accel_lp / d db`, (m/s²)/(rad/s).
     accel_lp_bias: Matrix3<T>,
+    /// Variance of the white sensor noise left in `accel_lp`, in units of one sample's.
+    accel_lp_var: T,
     /// Low-passed squared linear acceleration, (m/s²)².
     lin_acc2: T,
     /// Gravity magnitude learned at rest, m/s².
@@ -430,6 +446,18 @@ fn project_heading_gain<T: Real, const M: usize>(
     k.fixed_view_mut::<3, 1>(FRAME, col).fill(T::zero());
 }
 
+/// An increment the filter can propagate with: positive duration, finite rotation.
+fn check_increment<T: Real>(inc: &AngularIncrement<T>) -> Result<(), FilterError> {
+    if !(inc.dt > T::zero()) || !inc.dtheta.iter().all(|v| v.is_finite()) {
+        return Err(MeasurementError::NonFinite {
+            field: triaid_measurement::SampleField::Gyro,
+            t: inc.t,
+        }
+        .into());
+    }
+    Ok(())
+}
+
 fn wrap_pi<T: Real>(a: T) -> T {
     let mut a = a;
     while a > T::pi() {
@@ -459,8 +487,14 @@ impl<T: Real> Eskf<T> {
             triaid,
             x: None,
             p: Cov::zeros(),
+            n: match (config.propagation, config.triaid) {
+                (Propagation::Triaid, _) => N,
+                (Propagation::Gyro, Some(_)) => FRAME,
+                (Propagation::Gyro, None) => ANCHOR,
+            },
             accel_lp: None,
             accel_lp_bias: Matrix3::zeros(),
+            accel_lp_var: T::one(),
             lin_acc2: T::zero(),
             gravity: T::lit(9.81),
             mag_gate: MagGate::new(),
@@ -514,10 +548,14 @@ impl<T: Real> Eskf<T> {
         let rt_pcc = r.transpose() * pcc;
         p.fixed_view_mut::<3, 3>(ATT, ATT)
             .copy_from(&(p0 + rt_pcc * r));
-        p.fixed_view_mut::<3, 3>(ATT, ANCHOR).copy_from(&rt_pcc);
-        p.fixed_view_mut::<3, 3>(ANCHOR, ATT)
-            .copy_from(&rt_pcc.transpose());
-        p.fixed_view_mut::<3, 3>(ANCHOR, ANCHOR).copy_from(&pcc);
+        if self.n > ANCHOR {
+            // Without TRIAID frames nothing observes the anchor: it is left out of the state
+            // (its correlation with the attitude would change no estimate).
+            p.fixed_view_mut::<3, 3>(ATT, ANCHOR).copy_from(&rt_pcc);
+            p.fixed_view_mut::<3, 3>(ANCHOR, ATT)
+                .copy_from(&rt_pcc.transpose());
+            p.fixed_view_mut::<3, 3>(ANCHOR, ANCHOR).copy_from(&pcc);
+        }
         let sb = self.config.initial_bias_std;
         p.fixed_view_mut::<3, 3>(BIAS, BIAS)
             .copy_from(&Matrix3::from_diagonal_element(sb * sb));
@@ -547,6 +585,7 @@ impl<T: Real> Eskf<T> {
         self.gyro = gyro;
         self.accel_lp = Some(sample.accel);
         self.accel_lp_bias = Matrix3::zeros();
+        self.accel_lp_var = T::one();
         self.lin_acc2 = T::zero();
         self.gravity = sample.accel.norm();
         self.mag_gate = gate;
@@ -555,27 +594,24 @@ impl<T: Real> Eskf<T> {
         Ok(())
     }
 
-    fn symmetrise(&mut self) {
-        self.p = (self.p + self.p.transpose()) * T::lit(0.5);
-    }
-
     /// Propagates with one angular increment from any [`IncrementSource`]: a gyro increment
     /// (`endpoints: None`, white noise; the bias estimate is subtracted), or a TRIAID
     /// increment (`endpoints: Some`, the shared frame error is handled exactly unless the
     /// configuration says independent; no bias is subtracted).
     pub fn predict(&mut self, inc: &AngularIncrement<T>) -> Result<(), FilterError> {
-        let Some(mut x) = self.x else {
+        if self.x.is_none() {
             return Err(FilterError::NotInitialised(
                 "predict before the first sample",
             ));
-        };
-        if !(inc.dt > T::zero()) || !inc.dtheta.iter().all(|v| v.is_finite()) {
-            return Err(MeasurementError::NonFinite {
-                field: triaid_measurement::SampleField::Gyro,
-                t: inc.t,
-            }
-            .into());
         }
+        check_increment(inc)?;
+        self.apply_increment(inc);
+        Ok(())
+    }
+
+    /// [`Self::predict`] with a checked increment, on an initialised filter.
+    fn apply_increment(&mut self, inc: &AngularIncrement<T>) {
+        let Some(mut x) = self.x else { return };
         let dt = inc.dt;
         match (inc.endpoints, self.config.triaid.map(|c| c.correlation)) {
             (Some(e), Some(TriaidCorrelation::Exact)) => {
@@ -599,7 +635,7 @@ impl<T: Real> Eskf<T> {
                 for i in 0..3 {
                     p[(ATT + i, ATT + i)] += jitter;
                 }
-                self.p = p;
+                self.p = (p + p.transpose()) * T::lit(0.5);
             }
             (Some(_), _) => {
                 // Independent (for comparison): white noise with the eq. 14 covariance.
@@ -614,54 +650,115 @@ impl<T: Real> Eskf<T> {
                 let step = so3::exp(&dtheta);
                 x.nav_from_body *= step;
                 let phi = rot(&step).transpose();
-                // Rows, then columns, of F = [[phi, -I dt], [0, I]] (other blocks identity).
-                let p = &mut self.p;
-                let bias_rows = p.fixed_rows::<3>(BIAS).into_owned();
-                let att_rows = p.fixed_rows::<3>(ATT).into_owned();
-                p.fixed_rows_mut::<3>(ATT)
-                    .copy_from(&(phi * att_rows - bias_rows * dt));
-                let bias_cols = p.fixed_columns::<3>(BIAS).into_owned();
-                let att_cols = p.fixed_columns::<3>(ATT).into_owned();
-                p.fixed_columns_mut::<3>(ATT)
-                    .copy_from(&(att_cols * phi.transpose() - bias_cols * dt));
+                // F = [[phi, -I dt], [0, I]] on (ATT, BIAS), the identity elsewhere: only the
+                // ATT rows of F P differ from P, and only the ATT block of F P Fᵀ needs F
+                // again.
+                let rows = phi * self.p.fixed_rows::<3>(ATT) - self.p.fixed_rows::<3>(BIAS) * dt;
                 let scale = self.config.gyro_scale_std * dtheta.norm();
-                let mut v = p.fixed_view_mut::<3, 3>(ATT, ATT);
-                v += inc.covariance + Matrix3::from_diagonal_element(scale * scale);
+                let aa = rows.fixed_columns::<3>(ATT) * phi.transpose()
+                    - rows.fixed_columns::<3>(BIAS) * dt
+                    + inc.covariance
+                    + Matrix3::from_diagonal_element(scale * scale);
+                self.set_block_rows(ATT, &rows, &aa);
                 let k2 = self.config.bias_random_walk * self.config.bias_random_walk * dt;
-                let mut v = p.fixed_view_mut::<3, 3>(BIAS, BIAS);
-                v += Matrix3::from_diagonal_element(k2);
+                for i in BIAS..BIAS + 3 {
+                    self.p[(i, i)] += k2;
+                }
             }
         }
-        let rw = self.config.anchor_heading_random_walk;
-        self.p[(ANCHOR + 2, ANCHOR + 2)] += rw * rw * dt;
+        if self.n > ANCHOR {
+            let rw = self.config.anchor_heading_random_walk;
+            self.p[(ANCHOR + 2, ANCHOR + 2)] += rw * rw * dt;
+        }
         x.nav_from_body = UnitQuaternion::new_normalize(x.nav_from_body.into_inner());
         self.x = Some(x);
-        self.symmetrise();
-        Ok(())
+    }
+
+    /// Writes new rows `i..i+3` of a symmetric `P` (`rows`, 3 x N) and their transpose as the
+    /// columns, with the diagonal block replaced by the symmetric part of `diag`.
+    fn set_block_rows(&mut self, i: usize, rows: &SMatrix<T, 3, N>, diag: &Matrix3<T>) {
+        let n = self.n.min(N);
+        for j in (0..i).chain(i + 3..n) {
+            for r in 0..3 {
+                let v = rows[(r, j)];
+                self.p[(i + r, j)] = v;
+                self.p[(j, i + r)] = v;
+            }
+        }
+        let half = T::lit(0.5);
+        for r in 0..3 {
+            for c in 0..3 {
+                self.p[(i + r, i + c)] = (diag[(r, c)] + diag[(c, r)]) * half;
+            }
+        }
+    }
+
+    /// `P <- G P Gᵀ` with `G` the identity except `I - [a]x` in the 3x3 block at `(i, i)`:
+    /// `G v = v - a x v` for each column of the block rows, then for each row of the new
+    /// diagonal block (the reset Jacobian, without forming the matrix product).
+    fn reset_block(&mut self, i: usize, a: &Vector3<T>) {
+        let n = self.n.min(N);
+        let turn = |v: Vector3<T>| v - a.cross(&v);
+        for j in (0..i).chain(i + 3..n) {
+            let v = turn(Vector3::new(
+                self.p[(i, j)],
+                self.p[(i + 1, j)],
+                self.p[(i + 2, j)],
+            ));
+            for r in 0..3 {
+                self.p[(i + r, j)] = v[r];
+                self.p[(j, i + r)] = v[r];
+            }
+        }
+        // The diagonal block: G Pᵢᵢ Gᵀ, columns then rows, then its symmetric part.
+        let mut d = Matrix3::zeros();
+        for c in 0..3 {
+            let v = turn(Vector3::new(
+                self.p[(i, i + c)],
+                self.p[(i + 1, i + c)],
+                self.p[(i + 2, i + c)],
+            ));
+            d.set_column(c, &v);
+        }
+        for r in 0..3 {
+            let v = turn(d.row(r).transpose());
+            d.set_row(r, &v.transpose());
+        }
+        let half = T::lit(0.5);
+        for r in 0..3 {
+            for c in 0..3 {
+                self.p[(i + r, i + c)] = (d[(r, c)] + d[(c, r)]) * half;
+            }
+        }
     }
 
     /// `P <- B P Bᵀ` where `B` is the identity except the 3x3 block `m` at `(i, i)`.
     fn rotate_block(&mut self, i: usize, m: &Matrix3<T>) {
-        let rows = self.p.fixed_rows::<3>(i).into_owned();
-        self.p.fixed_rows_mut::<3>(i).copy_from(&(m * rows));
-        let cols = self.p.fixed_columns::<3>(i).into_owned();
-        self.p
-            .fixed_columns_mut::<3>(i)
-            .copy_from(&(cols * m.transpose()));
+        let rows = m * self.p.fixed_rows::<3>(i);
+        let diag = rows.fixed_columns::<3>(i) * m.transpose();
+        self.set_block_rows(i, &rows, &diag);
     }
 
-    /// The Kalman update with innovation `y`, Jacobian `h` and noise `r`; `project` may
+    /// The Kalman update with innovation `y`, Jacobian `H` given by its nonzero 3-column blocks
+    /// (`(first state index, block)`; the rest of `H` is zero) and noise `r`; `project` may
     /// modify the gain (the Joseph form keeps the covariance right for any gain).
     fn fuse<const M: usize>(
         &mut self,
         y: &SVector<T, M>,
-        h: &SMatrix<T, M, N>,
+        h: &[(usize, SMatrix<T, M, 3>)],
         r: &SMatrix<T, M, M>,
         gate: Option<T>,
         project: impl FnOnce(&mut SMatrix<T, N, M>),
     ) -> FusionOutcome<T> {
-        let ph = self.p * h.transpose();
-        let s = h * ph + r;
+        // U = P Hᵀ and S = H P Hᵀ + R from the blocks of H.
+        let mut u = SMatrix::<T, N, M>::zeros();
+        for (b, hb) in h {
+            u += self.p.fixed_columns::<3>(*b) * hb.transpose();
+        }
+        let mut s = *r;
+        for (b, hb) in h {
+            s += hb * u.fixed_rows::<3>(*b);
+        }
         let mut pad = Vector3::zeros();
         let mut var = Vector3::zeros();
         for i in 0..M.min(3) {
@@ -682,14 +779,29 @@ impl<T: Real> Eskf<T> {
                 test_ratio: Some(ratio),
             };
         }
-        let mut k = ph * s_inv;
+        let mut k = u * s_inv;
         project(&mut k);
         let dx: StateVec<T> = k * y;
-        // Joseph form, factored: A = (I - K H) P; P' = A (I - K H)ᵀ + K R Kᵀ.
-        let a = self.p - k * (h * self.p);
-        self.p = a - (a * h.transpose()) * k.transpose() + k * r * k.transpose();
+        // Joseph form, (I - K H) P (I - K H)ᵀ + K R Kᵀ, multiplied out:
+        //   P - K Uᵀ - U Kᵀ + K S Kᵀ = P + V Kᵀ - K Uᵀ,  V = K S - U,
+        // the same expression for any gain (V = 0 for the optimal one; not for the projected
+        // heading gain). Each term is an outer product of N x M factors, so the update costs
+        // O(n² M) instead of the O(N³) of forming I - K H; it is computed on the upper
+        // triangle of the active block and mirrored, so P stays exactly symmetric.
+        let v = k * s - u;
+        let n = self.n.min(N);
+        for j in 0..n {
+            for i in 0..=j {
+                let mut d = T::zero();
+                for m in 0..M {
+                    d += v[(i, m)] * k[(j, m)] - k[(i, m)] * u[(j, m)];
+                }
+                let e = self.p[(i, j)] + d;
+                self.p[(i, j)] = e;
+                self.p[(j, i)] = e;
+            }
+        }
         self.inject(&dx);
-        self.symmetrise();
         FusionOutcome::Fused {
             innovation: pad,
             innovation_variance: var,
@@ -710,13 +822,18 @@ impl<T: Real> Eskf<T> {
         if let Some(lp) = self.accel_lp.as_mut() {
             *lp += self.accel_lp_bias * db;
         }
-        x.nav_from_triad =
-            Rotation3::from_matrix_unchecked(rot(&so3::exp(&dc)) * x.nav_from_triad.into_inner());
+        if self.n > ANCHOR {
+            x.nav_from_triad = Rotation3::from_matrix_unchecked(
+                rot(&so3::exp(&dc)) * x.nav_from_triad.into_inner(),
+            );
+        }
         self.x = Some(x);
         // Reset Jacobian: body-frame error G = I - [dth/2]x; nav-frame anchor G = I + [dc/2]x.
         let half = T::lit(0.5);
-        self.rotate_block(ATT, &(Matrix3::identity() - so3::skew(&(dth * half))));
-        self.rotate_block(ANCHOR, &(Matrix3::identity() + so3::skew(&(dc * half))));
+        self.reset_block(ATT, &(dth * half));
+        if self.n > ANCHOR {
+            self.reset_block(ANCHOR, &(-dc * half));
+        }
     }
 
     /// Fuses a specific force (body frame, any length) as an observation of the up
@@ -754,19 +871,13 @@ impl<T: Real> Eskf<T> {
         let e1 = up.cross(&helper).normalize();
         let e2 = up.cross(&e1);
         let y = Vector2::new(e1.dot(&meas), e2.dot(&meas));
-        let sk = so3::skew(&up);
-        let mut h = SMatrix::<T, 2, N>::zeros();
-        h.fixed_view_mut::<1, 3>(0, ATT)
-            .copy_from(&(e1.transpose() * sk));
-        h.fixed_view_mut::<1, 3>(1, ATT)
-            .copy_from(&(e2.transpose() * sk));
+        // d up / d dtheta = [up]x, and with e2 = up x e1: e1ᵀ [up]x = -e2ᵀ, e2ᵀ [up]x = e1ᵀ.
+        let h_att = SMatrix::<T, 2, 3>::from_rows(&[-e2.transpose(), e1.transpose()]);
         // unit(accel) = u_true - (I - u uᵀ) D db / |accel|.
-        h.fixed_view_mut::<1, 3>(0, BIAS)
-            .copy_from(&(-(e1.transpose() * bias_sensitivity) / n));
-        h.fixed_view_mut::<1, 3>(1, BIAS)
-            .copy_from(&(-(e2.transpose() * bias_sensitivity) / n));
+        let basis = SMatrix::<T, 2, 3>::from_rows(&[e1.transpose(), e2.transpose()]);
+        let h_bias = basis * bias_sensitivity * (-T::one() / n);
         let r = Matrix2::from_diagonal_element(noise_std * noise_std);
-        self.fuse(&y, &h, &r, gate, |_| {})
+        self.fuse(&y, &[(ATT, h_att), (BIAS, h_bias)], &r, gate, |_| {})
     }
 
     /// Fuses a fresh magnetometer value (body frame) as a heading observation, after the
@@ -790,8 +901,7 @@ impl<T: Real> Eskf<T> {
         let north = T::frac_pi_2() - self.config.declination;
         let y = SVector::<T, 1>::new(wrap_pi(north - h_nav.y.atan2(h_nav.x)));
         let up = x.nav_from_body.inverse_transform_vector(&Vector3::z());
-        let mut h = SMatrix::<T, 1, N>::zeros();
-        h.fixed_view_mut::<1, 3>(0, ATT).copy_from(&up.transpose());
+        let h = [(ATT, up.transpose())];
         let var = cfg.mag_noise_std * cfg.mag_noise_std / hor2 + cfg.noise_floor * cfg.noise_floor;
         let r = SMatrix::<T, 1, 1>::new(var);
         self.fuse(&y, &h, &r, cfg.gate, |k| project_heading_gain(k, 0, &up))
@@ -813,11 +923,6 @@ impl<T: Real> Eskf<T> {
         let r_hat = rot(&x.nav_from_body);
         let predicted = r_hat.transpose() * x.nav_from_triad.into_inner();
         let y = so3::log_matrix(&(frame.matrix * predicted.transpose()));
-        let mut h = SMatrix::<T, 3, N>::zeros();
-        h.fixed_view_mut::<3, 3>(0, ATT)
-            .copy_from(&(-Matrix3::identity()));
-        h.fixed_view_mut::<3, 3>(0, ANCHOR)
-            .copy_from(&r_hat.transpose());
         // Express the innovation in the basis (up, e1, e2) of the predicted body frame: the
         // component about up is the magnetometer's (heading); it may only turn the estimate
         // about the vertical, like the heading observation, so a magnetic disturbance that
@@ -832,7 +937,8 @@ impl<T: Real> Eskf<T> {
         let e2 = up.cross(&e1);
         let b = Matrix3::from_rows(&[up.transpose(), e1.transpose(), e2.transpose()]);
         let y = b * y;
-        let h = b * h;
+        // H = B [-I at ATT, R̂ᵀ at ANCHOR].
+        let h = [(ATT, -b), (ANCHOR, b * r_hat.transpose())];
         let r = b * frame.covariance * b.transpose() * noise_scale;
         self.fuse(&y, &h, &r, gate, |k| project_heading_gain(k, 0, &up))
     }
@@ -846,9 +952,7 @@ impl<T: Real> Eskf<T> {
             };
         };
         let y = rate - x.bias;
-        let mut h = SMatrix::<T, 3, N>::zeros();
-        h.fixed_view_mut::<3, 3>(0, BIAS)
-            .copy_from(&Matrix3::identity());
+        let h = [(BIAS, Matrix3::identity())];
         let nd = self.config.gyro.noise_density;
         let r = Matrix3::from_diagonal_element(nd * nd / dt);
         self.fuse(&y, &h, &r, None, |_| {})
@@ -880,32 +984,32 @@ impl<T: Real> Eskf<T> {
             _ => None,
         };
         let x_before = self.x.expect("initialised");
-        // Propagation.
-        let gyro_inc = self.gyro.push(sample)?;
-        match cfg.propagation {
-            Propagation::Gyro => {
-                if let Some(inc) = gyro_inc {
-                    self.predict(&inc)?;
-                    status.gyro = Some(FusionOutcome::Fused {
-                        innovation: Vector3::zeros(),
-                        innovation_variance: inc.covariance.diagonal(),
-                        test_ratio: T::zero(),
-                    });
-                }
-            }
-            Propagation::Triaid => {
-                if frame.is_some() {
-                    let mut src = self.triaid.expect("validated");
-                    if let Some(inc) = src.push(sample)? {
-                        self.predict(&inc)?;
-                        status.triaid = Some(FusionOutcome::Fused {
-                            innovation: Vector3::zeros(),
-                            innovation_variance: inc.covariance.diagonal(),
-                            test_ratio: T::zero(),
-                        });
-                    }
-                    self.triaid = Some(src);
-                }
+        // Propagation: everything that can fail happens before the state changes.
+        let mut gyro = self.gyro;
+        let gyro_inc = gyro.push(sample)?;
+        let mut triaid = self.triaid;
+        let inc = match cfg.propagation {
+            Propagation::Gyro => gyro_inc,
+            Propagation::Triaid => match (frame.is_some(), triaid.as_mut()) {
+                (true, Some(src)) => src.push(sample)?,
+                _ => None,
+            },
+        };
+        if let Some(inc) = &inc {
+            check_increment(inc)?;
+        }
+        self.gyro = gyro;
+        self.triaid = triaid;
+        if let Some(inc) = inc {
+            self.apply_increment(&inc);
+            let fused = Some(FusionOutcome::Fused {
+                innovation: Vector3::zeros(),
+                innovation_variance: inc.covariance.diagonal(),
+                test_ratio: T::zero(),
+            });
+            match cfg.propagation {
+                Propagation::Gyro => status.gyro = fused,
+                Propagation::Triaid => status.triaid = fused,
             }
         }
         let x = self.x.expect("initialised");
@@ -935,6 +1039,7 @@ impl<T: Real> Eskf<T> {
             let tau = cfg.gravity.map_or(1.0, |g| g.acceleration_tau);
             self.lin_acc2 += (lin.norm_squared() - self.lin_acc2) * lowpass_alpha::<T>(dt, tau);
         }
+        let lp_white_factor;
         // The accelerometer low-passed in the gyro-rotated body frame, kept whatever is
         // fused (the gravity observation and the TRIAID external-acceleration test use it).
         {
@@ -960,6 +1065,10 @@ impl<T: Real> Eskf<T> {
                     (da_t * self.accel_lp_bias - so3::skew(&rotated) * dt_t) * keep;
             }
             self.accel_lp = Some(rotated * keep + sample.accel * (T::one() - keep));
+            self.accel_lp_var =
+                self.accel_lp_var * keep * keep + (T::one() - keep) * (T::one() - keep);
+            let k_nom = T::one() - lowpass_alpha::<T>(dt, tau);
+            lp_white_factor = self.accel_lp_var * (T::one() + k_nom) / (T::one() - k_nom);
         }
         // Gravity.
         if let Some(gc) = &cfg.gravity {
@@ -973,7 +1082,10 @@ impl<T: Real> Eskf<T> {
             };
             status.gravity = Some(match observed {
                 Some(v) => {
-                    let sd = gc.noise_std + gc.acceleration_gain * self.lin_acc2.sqrt() / g;
+                    let mut sd = gc.noise_std + gc.acceleration_gain * self.lin_acc2.sqrt() / g;
+                    if gc.tau.is_some() {
+                        sd *= lp_white_factor.sqrt();
+                    }
                     let d = if gc.tau.is_some() {
                         self.accel_lp_bias
                     } else {
@@ -1003,33 +1115,23 @@ impl<T: Real> Eskf<T> {
         // TRIAID as a measurement. (Growing the frame's accelerometer noise with the recent
         // linear acceleration was tried: the estimate of that acceleration includes the tilt
         // error, so a tilted estimate stops being corrected; on BROAD it ran away.)
-        if let (Some(c), Some(m), Propagation::Gyro) = (&cfg.triaid, sample.mag, cfg.propagation) {
-            if frame.is_some() {
-                let triad = c.triad;
+        if let (Some(c), Some(f), Propagation::Gyro) = (&cfg.triaid, &frame, cfg.propagation) {
+            {
                 let accelerated = match (c.max_accel_deviation, self.accel_lp) {
                     (Some(max), Some(lp)) => !(sample.accel.angle(&lp) <= max),
                     _ => false,
                 };
-                status.triaid = Some(
-                    match (
-                        mag_ok,
-                        ObservationFrame::from_vectors(&sample.accel, &m, &triad, sample.t),
-                    ) {
-                        (Ok(()), Ok(_)) if accelerated => FusionOutcome::Rejected {
-                            reason: RejectReason::ExternalAcceleration,
-                            test_ratio: None,
-                        },
-                        (Ok(()), Ok(f)) => self.correct_frame(&f, c.noise_scale, c.gate),
-                        (Err(reason), _) => FusionOutcome::Rejected {
-                            reason,
-                            test_ratio: None,
-                        },
-                        (_, Err(_)) => FusionOutcome::Rejected {
-                            reason: RejectReason::Degenerate,
-                            test_ratio: None,
-                        },
+                status.triaid = Some(match mag_ok {
+                    Ok(()) if accelerated => FusionOutcome::Rejected {
+                        reason: RejectReason::ExternalAcceleration,
+                        test_ratio: None,
                     },
-                );
+                    Ok(()) => self.correct_frame(f, c.noise_scale, c.gate),
+                    Err(reason) => FusionOutcome::Rejected {
+                        reason,
+                        test_ratio: None,
+                    },
+                });
             }
         }
         // Heading.
@@ -1053,10 +1155,8 @@ impl<T: Real> AttitudeFilter<T> for Eskf<T> {
         let dt = check_sample(sample, self.last_t, self.config.gyro.max_dt)?;
         match (self.x, dt) {
             (Some(_), Some(dt)) => {
-                // Work on a copy so that an error leaves the state unchanged.
-                let mut next = *self;
-                next.step(sample, dt)?;
-                *self = next;
+                // `step` fails only before it changes the state.
+                self.step(sample, dt)?;
             }
             _ => {
                 self.initialise(sample)?;

@@ -102,14 +102,10 @@ fn constant_bias_is_estimated_within_0_05_deg_per_s_after_60_s() {
 
 fn nees_run(v: Variant, s: Sensors, seed: u64, times: &[f64]) -> Vec<f64> {
     let mut sim = Sim::new(s, seed);
-    let mut c = eskf_config(v, &s);
-    if let Some(g) = c.gravity.as_mut() {
-        // The default low-passed gravity observation is correlated in time by design (it
-        // trades white-noise consistency for robustness to linear acceleration; with it the
-        // mean NEES here is about 7): consistency is checked with one raw sample per update,
-        // the observation the covariance model is exact for.
-        g.tau = None;
-    }
+    // The variants as shipped: the default low-passed gravity observation (its correlated
+    // noise is fused with the white-equivalent variance, see `eskf`).
+    let c = eskf_config(v, &s);
+    assert!(c.gravity.is_none() || c.gravity.unwrap().tau.is_some());
     let mut f = Eskf::new(c).unwrap();
     f.update(&sim.first().sample).unwrap();
     let mut out = Vec::new();
@@ -142,7 +138,11 @@ fn attitude_nees_is_consistent() {
         ..Sensors::default()
     };
     let times = [30.0];
-    for v in [Variant::Eskf, Variant::EskfGyroTriaid] {
+    for v in [
+        Variant::Eskf,
+        Variant::EskfGyroTriaid,
+        Variant::EskfGyroVector,
+    ] {
         let mut sum = vec![0.0; times.len()];
         for run in 0..RUNS {
             for (acc, x) in sum
