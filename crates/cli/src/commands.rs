@@ -53,9 +53,13 @@ pub fn eval(filter_list: Option<&str>, json: bool, paths: &[PathBuf]) -> Result<
 
 /// `triaid demo`.
 pub fn demo(out: &Path) -> Result<()> {
-    eprintln!("simulating the AH100B on the built-in flight and running every filter...");
+    // A note while it runs, for people at a terminal (on error, stderr holds one line).
+    if std::io::stderr().is_terminal() {
+        eprintln!("simulating the AH100B on the built-in flight and running every filter...");
+    }
     let report = triaid_eval::demo::run_demo(out)?;
     print!("{}", report.table);
+    print!("\n{}", report.explanation);
     println!(
         "\n{} samples, {} filters, {:.1} s. Wrote:",
         report.samples,
@@ -76,17 +80,27 @@ pub fn simulate(
     format: Format,
     out: &Path,
 ) -> Result<()> {
-    if out
+    // Gzip by the name's extension, as `triaid_sensors::recording::create_recording` does
+    // (readers detect gzip by its magic bytes).
+    let gzip = out
         .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("gz"))
-    {
+        .is_some_and(|e| e.eq_ignore_ascii_case("gz"));
+    if gzip && format == Format::Ah100b {
         return Err(EvalError::Invalid(format!(
-            "{}: gzip output is not supported; write plain CSV (and compress it afterwards)",
+            "{}: gzip output is for CSV recordings; AH100B captures are read as plain bytes \
+             (drop the `.gz`)",
             out.display()
         )));
     }
     let mut sim = triaid_eval::scenario::scenario(scenario, duration, seed)?.simulation(seed)?;
     triaid_eval::output::write_atomically(out, |w| match format {
+        Format::Csv if gzip => {
+            let z = flate2::write::GzEncoder::new(w, flate2::Compression::default());
+            sim.write_recording(z)
+                .map_err(std::io::Error::other)?
+                .finish()
+                .map(|_| ())
+        }
         Format::Csv => sim
             .write_recording(w)
             .map(|_| ())

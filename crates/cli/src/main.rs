@@ -16,6 +16,11 @@ use clap::{Parser, Subcommand, ValueEnum};
 ///
 /// Start with `triaid demo`: it simulates a RION AH100B on a two-minute flight, runs every
 /// filter variant, prints their errors and cost, and writes plots.
+///
+/// Units: files hold SI units (s, rad/s, m/s², µT; quaternions `nav_from_body`, ENU);
+/// reports give angles in degrees and cost in nanoseconds per sample. On bad input every
+/// command prints one line `triaid: error: ...` and exits with status 1 (2 for bad
+/// arguments), leaving no file half-written.
 #[derive(Debug, Parser)]
 #[command(name = "triaid", version, about, long_about)]
 struct Cli {
@@ -26,89 +31,137 @@ struct Cli {
 /// Input/output format of sample files.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum Format {
-    /// Recording CSV: `t,gx,gy,gz,ax,ay,az,mx,my,mz[,qw,qx,qy,qz][,moving]` (SI units), gzip
-    /// when the name ends in `.gz`.
+    /// Recording CSV: `t,gx,gy,gz,ax,ay,az,mx,my,mz[,qw,qx,qy,qz][,moving]` (s, rad/s, m/s²,
+    /// µT), gzip-compressed when the name ends in `.gz`.
     Csv,
-    /// The AH100B's binary stream (57-byte `TM` frames).
+    /// The AH100B's binary stream (57-byte `TM` frames, 100 Hz).
     Ah100b,
+}
+
+/// The filter names of this build, for the help.
+fn filter_help(what: &str) -> String {
+    let mut s = format!(
+        "{what}: {}",
+        triaid_eval::filters::filter_names().join(", ")
+    );
+    if !cfg!(feature = "peers") {
+        s.push_str(" (peer-vqf, peer-madgwick, peer-mahony with `--features peers`)");
+    }
+    s
+}
+
+/// `--duration`: a positive, finite number of seconds.
+fn parse_duration(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(d) if d.is_finite() && d > 0.0 => Ok(d),
+        _ => Err("must be a positive number of seconds".into()),
+    }
+}
+
+/// `--seed`: an unsigned 64-bit integer.
+fn parse_seed(text: &str) -> Result<u64, String> {
+    text.trim()
+        .parse::<u64>()
+        .map_err(|_| format!("must be a whole number from 0 to {}", u64::MAX))
 }
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// Simulate the AH100B on a built-in ~2 min flight (fixed seed), run every filter
-    /// variant, print errors and cost per sample, and write plots.
+    /// Simulate the AH100B on a built-in 120 s flight (seed 2018), run every filter variant,
+    /// print their errors and cost, explain where the errors were made, and write plots.
+    ///
+    /// Prints a table of total / heading / inclination RMSE (deg), ns per sample and rejected
+    /// samples, then the flight's phases from the truth (steady, accelerating, turning) and
+    /// each filter's inclination RMSE per phase. Writes `errors.png`, `inclination.png`,
+    /// `increments.png`, `errors.csv`, `increments.csv` and `summary.md` (the printed text).
     Demo {
-        /// Folder for the plots and CSV files.
-        #[arg(long, default_value = "triaid-demo")]
+        /// Folder for the plots, CSV files and summary (created if missing).
+        #[arg(long, value_name = "DIR", default_value = "triaid-demo")]
         out: PathBuf,
     },
-    /// Simulate the AH100B on a scenario and write the samples (with truth for CSV).
+    /// Simulate the AH100B on a scenario and write the samples (CSV with truth and
+    /// `moving`, or the AH100B byte stream).
     Simulate {
         /// Scenario: static, constant-rate, paper-ramp, random, flight, magnetic-disturbance.
-        #[arg(long)]
+        #[arg(long, value_name = "NAME")]
         scenario: String,
-        /// Duration, s (default: the scenario's own).
-        #[arg(long)]
+        /// Duration, s (positive; default: the scenario's own, 60 s for static and
+        /// constant-rate, 120 s for random, flight and magnetic-disturbance, the ramp's
+        /// length for paper-ramp).
+        #[arg(long, value_name = "S", allow_negative_numbers = true, value_parser = parse_duration)]
         duration: Option<f64>,
-        /// Random seed.
-        #[arg(long, default_value_t = 1)]
+        /// Random seed of the sensor noise and of the `random` motion (0 to 2^64 - 1).
+        #[arg(long, value_name = "N", default_value_t = 1, allow_negative_numbers = true,
+              value_parser = parse_seed)]
         seed: u64,
         /// Output format.
         #[arg(long, value_enum, default_value_t = Format::Csv)]
         format: Format,
-        /// Output file.
-        #[arg(long)]
+        /// Output file; CSV is gzip-compressed when the name ends in `.gz`.
+        #[arg(long, value_name = "FILE")]
         out: PathBuf,
     },
     /// Run one filter over a file (or a serial port) and write its estimates.
     ///
-    /// Writes `t,qw,qx,qy,qz` and, where the filter has them, the gyro bias
-    /// (`bx,by,bz`, rad/s) and the attitude standard deviation (`sx,sy,sz`, rad, body
-    /// frame); prints the samples read, fused and rejected (by reason) to stderr.
+    /// Writes `t,qw,qx,qy,qz` (s; quaternion `nav_from_body`, ENU) and, where the filter has
+    /// them, the gyro bias (`bx,by,bz`, rad/s) and the attitude standard deviation
+    /// (`sx,sy,sz`, rad, body frame); prints the samples read, fused and rejected (by reason)
+    /// to stderr.
     Run {
-        /// Filter name (see `triaid eval --help` for the list).
-        #[arg(long)]
+        #[arg(long, value_name = "NAME", help = filter_help("Filter"))]
         filter: String,
-        /// Filter configuration (TOML; keys of the filter's config, unknown keys rejected).
-        #[arg(long)]
+        /// Filter configuration (TOML): keys of the filter's configuration type in SI units
+        /// (s, rad, rad/s, m/s², µT), laid over its defaults; unknown keys are rejected.
+        #[arg(long, value_name = "FILE.toml")]
         config: Option<PathBuf>,
-        /// Input file.
-        #[arg(long, required_unless_present = "serial", conflicts_with = "serial")]
+        /// Input file: a recording CSV (gzipped or not) or an AH100B capture.
+        #[arg(
+            long,
+            value_name = "FILE",
+            required_unless_present = "serial",
+            conflicts_with = "serial"
+        )]
         input: Option<PathBuf>,
-        /// Read an AH100B from this serial port instead (needs the sensors' `serial` feature).
-        #[arg(long)]
+        /// Read an AH100B from this serial port instead, 115200 baud (needs a build with
+        /// `--features serial`).
+        #[arg(long, value_name = "PORT")]
         serial: Option<String>,
         /// Input format (default: from the file name; `.ah100b`/`.bin` = AH100B, else CSV).
         #[arg(long, value_enum)]
         format: Option<Format>,
         /// Output CSV file (default: stdout).
-        #[arg(long)]
+        #[arg(long, value_name = "FILE")]
         out: Option<PathBuf>,
     },
     /// Score filters on recordings with ground truth (BROAD's metric).
     ///
-    /// PATH is a recording (`.csv`, `.csv.gz`) or a folder of them. Prints a markdown table
-    /// (files x filters, total / heading / inclination RMSE in degrees, plus the mean row),
-    /// or with `--json` exactly one JSON object: {"results":[...],"mean":[...]}.
+    /// PATH is a recording (`.csv`, `.csv.gz`) or a folder of them. Scores are RMSE over the
+    /// `moving` samples, in degrees; filters without a magnetometer are scored on
+    /// inclination only. Prints a markdown table (files x filters, total / heading /
+    /// inclination, the mean row over files with equal weight, and for BROAD trials the
+    /// means of the undisturbed and the disturbed trials), then ns per sample and rejected
+    /// samples per filter; or with `--json` exactly one JSON object:
+    /// {"results":[...],"mean":[...]}.
     Eval {
-        /// Comma-separated filter names (default: every variant).
-        #[arg(long)]
+        #[arg(long, value_name = "LIST", help = filter_help(
+            "Comma-separated filter names (default: all)"
+        ))]
         filters: Option<String>,
         /// Print one JSON object instead of markdown.
         #[arg(long)]
         json: bool,
         /// Recordings or folders of recordings.
-        #[arg(required = true)]
+        #[arg(value_name = "PATH", required = true)]
         paths: Vec<PathBuf>,
     },
     /// Reproduce a figure of Zhu et al. 2018 on the AH100B model (CSV + PNG).
     Paper {
-        /// Figure: 3 (increment error vs size), 4 (vs noise), 5 (TRIAID vs gyro
-        /// increments), 6 (integrated gyro vs TRIAID vs truth).
-        #[arg(long, value_parser = clap::value_parser!(u8).range(3..=6))]
+        /// Figure: 3 (increment error vs increment size), 4 (vs noise level), 5 (TRIAID vs
+        /// gyro increments, with their lag), 6 (integrated gyro vs TRIAID vs truth).
+        #[arg(long, value_name = "N", value_parser = clap::value_parser!(u8).range(3..=6))]
         figure: u8,
-        /// Output folder.
-        #[arg(long, default_value = "triaid-paper")]
+        /// Output folder for `figN.csv` and `figN.png` (created if missing).
+        #[arg(long, value_name = "DIR", default_value = "triaid-paper")]
         out: PathBuf,
     },
 }

@@ -286,6 +286,12 @@ fn bad_input_fails_with_one_line_naming_file_line_and_field() {
     let o = triaid(&["eval", "--json", p(&broken)]);
     assert!(!o.status.success());
     assert!(o.stdout.is_empty());
+    // A folder with no recording in it (an index file is not one), a config that is not text.
+    let empty = dir.path().join("no-recordings");
+    std::fs::create_dir(&empty).unwrap();
+    std::fs::write(empty.join("trials.csv"), "name,kind\n").unwrap();
+    let not_utf8 = dir.path().join("binary.toml");
+    std::fs::write(&not_utf8, [0xff, 0xfe, 0x00, 0x41]).unwrap();
     for args in [
         vec!["eval", "--filters", "kalman", p(&file)],
         vec!["eval", p(&dir.path().join("missing.csv"))],
@@ -298,17 +304,215 @@ fn bad_input_fails_with_one_line_naming_file_line_and_field() {
             "--out",
             p(&out),
         ],
+        vec![
+            "simulate",
+            "--scenario",
+            "static",
+            "--duration",
+            "-1",
+            "--out",
+            p(&out),
+        ],
+        vec![
+            "simulate",
+            "--scenario",
+            "static",
+            "--duration",
+            "1e308",
+            "--out",
+            p(&out),
+        ],
+        vec![
+            "simulate",
+            "--scenario",
+            "static",
+            "--seed",
+            "-3",
+            "--out",
+            p(&out),
+        ],
+        vec![
+            "simulate",
+            "--scenario",
+            "static",
+            "--seed",
+            "x",
+            "--out",
+            p(&out),
+        ],
         vec!["paper", "--figure", "7"],
         vec!["eval"],
+        vec!["eval", p(&empty)],
         vec!["run", "--filter", "nope", "--input", p(&file)],
+        vec![
+            "run",
+            "--filter",
+            "gyro",
+            "--input",
+            p(&dir.path().join("missing.csv")),
+        ],
+        vec![
+            "run",
+            "--filter",
+            "gyro",
+            "--config",
+            p(&dir.path().join("missing.toml")),
+            "--input",
+            p(&file),
+        ],
+        vec![
+            "run",
+            "--filter",
+            "gyro",
+            "--config",
+            p(&empty),
+            "--input",
+            p(&file),
+        ],
+        vec![
+            "run",
+            "--filter",
+            "gyro",
+            "--config",
+            p(&not_utf8),
+            "--input",
+            p(&file),
+        ],
+        vec!["demo", "--out", p(&file.join("under-a-file"))],
     ] {
         let o = triaid(&args);
         assert!(!o.status.success(), "{args:?}");
         let err = String::from_utf8(o.stderr).unwrap();
         assert_eq!(err.lines().count(), 1, "{args:?}: {err}");
         assert!(err.starts_with("triaid: error: "), "{err}");
+        assert!(o.stdout.is_empty(), "{args:?}");
     }
     assert!(!out.exists());
+    // The messages say what is wrong, not how the parser fell over.
+    let err = |args: &[&str]| String::from_utf8(triaid(args).stderr).unwrap();
+    let sim = ["simulate", "--scenario", "static", "--out", p(&out)];
+    let e = err(&[&sim[..], &["--duration", "-1"]].concat());
+    assert!(
+        e.contains("--duration") && e.contains("positive number of seconds"),
+        "{e}"
+    );
+    let e = err(&[&sim[..], &["--seed", "-3"]].concat());
+    assert!(e.contains("--seed") && e.contains("whole number"), "{e}");
+    let e = err(&["eval", p(&empty)]);
+    assert!(
+        e.contains("no-recordings") && e.contains("no recordings found"),
+        "{e}"
+    );
+    let e = err(&[
+        "run",
+        "--filter",
+        "gyro",
+        "--input",
+        p(&dir.path().join("missing.csv")),
+    ]);
+    assert!(e.contains("missing.csv") && !e.contains("line 0"), "{e}");
+    let e = err(&[
+        "run",
+        "--filter",
+        "gyro",
+        "--config",
+        p(&not_utf8),
+        "--input",
+        p(&file),
+    ]);
+    assert!(e.contains("binary.toml"), "{e}");
+}
+
+#[test]
+fn simulate_writes_gzip_by_name_and_eval_reads_it_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let args = |out: &Path| {
+        vec![
+            "simulate".to_string(),
+            "--scenario".into(),
+            "flight".into(),
+            "--duration".into(),
+            "20".into(),
+            "--seed".into(),
+            "3".into(),
+            "--out".into(),
+            p(out).into(),
+        ]
+    };
+    let plain = dir.path().join("flight.csv");
+    let gz = dir.path().join("flight.csv.gz");
+    for out in [&plain, &gz] {
+        let a = args(out);
+        ok(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    }
+    let bytes = std::fs::read(&gz).unwrap();
+    assert_eq!(&bytes[..2], &[0x1f, 0x8b], "gzip magic");
+    let plain_len = std::fs::metadata(&plain).unwrap().len();
+    assert!((bytes.len() as u64) < plain_len / 2, "compressed");
+    // The same data: the same scores, sample for sample.
+    let a = eval_json(&["--filters", "eskf,gyro", p(&plain)]);
+    let b = eval_json(&["--filters", "eskf,gyro", p(&gz)]);
+    for f in ["eskf", "gyro"] {
+        let (ra, rb) = (result(&a, f), result(&b, f));
+        assert_eq!(ra["samples"], 2001);
+        for k in [
+            "samples",
+            "rejected",
+            "total_rmse_deg",
+            "heading_rmse_deg",
+            "inclination_rmse_deg",
+        ] {
+            assert_eq!(ra[k], rb[k], "{f} {k}");
+        }
+    }
+    // A folder with both finds both.
+    let both = eval_json(&["--filters", "gyro", p(dir.path())]);
+    assert_eq!(both["results"].as_array().unwrap().len(), 2);
+    // The AH100B stream is read as plain bytes: no gzip for it.
+    let o = triaid(&[
+        "simulate",
+        "--scenario",
+        "static",
+        "--format",
+        "ah100b",
+        "--out",
+        p(&dir.path().join("s.ah100b.gz")),
+    ]);
+    assert!(!o.status.success());
+    assert!(!dir.path().join("s.ah100b.gz").exists());
+}
+
+/// Outputs get the mode `File::create` gives under the caller's umask, not a temporary
+/// file's 0600: run under two umasks through the shell.
+#[cfg(unix)]
+#[test]
+fn outputs_get_the_usual_mode_under_the_umask() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = tempfile::tempdir().unwrap();
+    for (umask, mode) in [("022", 0o644), ("027", 0o640), ("002", 0o664)] {
+        let out = dir.path().join(format!("u{umask}.csv.gz"));
+        let demo = dir.path().join(format!("demo{umask}"));
+        let script = format!(
+            "umask {umask} && \"$0\" simulate --scenario static --duration 1 --out \"$1\" \
+             && \"$0\" demo --out \"$2\""
+        );
+        let o = Command::new("sh")
+            .args([
+                "-c",
+                &script,
+                env!("CARGO_BIN_EXE_triaid"),
+                p(&out),
+                p(&demo),
+            ])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let got = |f: &Path| std::fs::metadata(f).unwrap().permissions().mode() & 0o7777;
+        assert_eq!(got(&out), mode, "umask {umask}: {:o}", got(&out));
+        for f in ["summary.md", "errors.csv", "errors.png"] {
+            assert_eq!(got(&demo.join(f)), mode, "umask {umask}: {f}");
+        }
+    }
 }
 
 #[test]
@@ -340,6 +544,19 @@ fn demo_prints_every_variant_and_writes_plots() {
     }
     let png = std::fs::read(out.join("errors.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
+    // Under the table: why the accelerometer-aided filters tilt, with the truth's numbers,
+    // and the inclination per phase; the same in summary.md.
+    assert!(table.contains("bank up to 13."), "{table}");
+    assert!(table.contains("| P1 | 0.0–"), "{table}");
+    let phase_rows = table
+        .lines()
+        .filter(|l| l.starts_with("| eskf |"))
+        .collect::<Vec<_>>();
+    assert_eq!(phase_rows.len(), 2, "main table and per-phase table");
+    let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(summary.contains("Inclination RMSE by phase"));
+    assert!(table.contains(summary.lines().last().unwrap()));
+    assert!(o.stderr.is_empty(), "no note when stderr is not a terminal");
 }
 
 fn read_csv(path: &Path) -> Vec<Vec<f64>> {

@@ -9,6 +9,9 @@ use triaid_measurement::TriaidConfig;
 use crate::filters::{build_filter, filter_names};
 use crate::increments::{gyro_increments, triaid_increments};
 use crate::output::write_atomically;
+use crate::phases::{
+    combined_rmse, inclination_by_phase, phase_report, phases, seconds_in, Motion, Phase,
+};
 use crate::plot::{self, Chart, Line};
 use crate::runner::{run_filter, Run, RunOptions};
 use crate::scenario::{demo_flight, Scenario};
@@ -23,6 +26,11 @@ pub struct DemoReport {
     pub runs: Vec<(String, Run)>,
     /// The table printed by the CLI (markdown).
     pub table: String,
+    /// The flight's phases, from the truth ([`crate::phases`]).
+    pub phases: Vec<Phase>,
+    /// What the table does not show (markdown, printed under it): where the specific force
+    /// leaves the vertical, and each filter's inclination RMSE per phase.
+    pub explanation: String,
     /// Files written.
     pub files: Vec<PathBuf>,
     /// Samples simulated.
@@ -31,14 +39,29 @@ pub struct DemoReport {
     pub seconds: f64,
 }
 
-/// Simulates the demo flight (AH100B defaults, [`DEMO_SEED`]).
-pub fn demo_records() -> Result<Vec<Record<f64>>, EvalError> {
-    let scenario = Scenario {
+/// The demo's scenario: the AH100B model with its defaults on [`demo_flight`] at Changchun.
+pub fn demo_scenario() -> Scenario {
+    Scenario {
         trajectory: Box::new(demo_flight()),
         environment: triaid_sensors::Environment::changchun(),
         model: triaid_sensors::Ah100b::default(),
-    };
-    Ok(scenario.simulation(DEMO_SEED)?.collect())
+    }
+}
+
+/// Simulates the demo flight (AH100B defaults, [`DEMO_SEED`]).
+pub fn demo_records() -> Result<Vec<Record<f64>>, EvalError> {
+    Ok(demo_scenario().simulation(DEMO_SEED)?.collect())
+}
+
+/// The phases of the demo flight at the times of `records` (see [`crate::phases`]).
+pub fn demo_phases(records: &[Record<f64>]) -> Vec<Phase> {
+    let scenario = demo_scenario();
+    let times: Vec<f64> = records.iter().map(|r| r.sample.t).collect();
+    phases(
+        scenario.trajectory.as_ref(),
+        scenario.environment.gravity,
+        &times,
+    )
 }
 
 /// Runs the demo and writes into `out`: `errors.png` (total attitude error over time per
@@ -92,6 +115,10 @@ pub fn run_demo(out: &Path) -> Result<DemoReport, EvalError> {
             run.tally.rejected_samples
         );
     }
+
+    // Where the errors were made.
+    let phases = demo_phases(&records);
+    let explanation = explain(&records, &phases, &runs);
 
     // Error plots.
     let series_lines = |pick: fn(&crate::AttitudeError) -> f64| -> Vec<Line> {
@@ -230,13 +257,118 @@ pub fn run_demo(out: &Path) -> Result<DemoReport, EvalError> {
     })?;
     files.push(inc_csv);
     let summary = out.join("summary.md");
-    crate::output::write_bytes(&summary, table.as_bytes())?;
+    crate::output::write_bytes(&summary, format!("{table}\n{explanation}").as_bytes())?;
     files.push(summary);
     Ok(DemoReport {
         runs,
         table,
+        phases,
+        explanation,
         files,
         samples: records.len(),
         seconds: start.elapsed().as_secs_f64(),
     })
+}
+
+/// The text under the demo's table: where the specific force leaves the vertical on this
+/// flight, the spread of the filters' inclination RMSE while turning against the steady
+/// start, and the inclination RMSE per phase. Every number comes from the truth or the runs.
+fn explain(records: &[Record<f64>], phases: &[Phase], runs: &[(String, Run)]) -> String {
+    use crate::phases::PHASE_THRESHOLD_DEG as THRESHOLD;
+    let mut s = String::new();
+    let largest = |m: Motion, f: fn(&Phase) -> f64| {
+        phases
+            .iter()
+            .filter(|p| p.motion == m)
+            .map(f)
+            .fold(0.0, f64::max)
+    };
+    let (turning, accelerating) = (
+        seconds_in(phases, Motion::Turning),
+        seconds_in(phases, Motion::Accelerating),
+    );
+    let total = match (records.first(), records.last()) {
+        (Some(a), Some(b)) => b.sample.t - a.sample.t,
+        _ => 0.0,
+    };
+    let _ = write!(
+        s,
+        "Reading the table: an accelerometer measures the specific force, which is gravity \
+         only while the body does not accelerate. In this flight's truth the specific force is \
+         {THRESHOLD:.0} deg or more off the vertical for {:.1} s of {total:.1} s: {turning:.1} s \
+         turning (bank up to {:.1} deg; in a coordinated turn the specific force lies along the \
+         body's vertical axis) and {accelerating:.1} s accelerating on a straight path (up to \
+         {:.1} deg). A filter that takes the accelerometer as its vertical tilts with it there.",
+        turning + accelerating,
+        largest(Motion::Turning, |p| p.max_bank_deg),
+        largest(Motion::Accelerating, |p| p.max_tilt_deg),
+    );
+    // The spread over the filters, turning against the first steady phase.
+    let spread = |keep: &dyn Fn(usize, &Phase) -> bool| -> Option<(f64, f64)> {
+        let per_run: Vec<f64> = runs
+            .iter()
+            .filter_map(|(_, run)| {
+                let scores = inclination_by_phase(run.series.as_ref()?, phases);
+                let kept: Vec<_> = scores
+                    .into_iter()
+                    .enumerate()
+                    .filter(|(i, _)| keep(*i, &phases[*i]))
+                    .map(|(_, sc)| sc)
+                    .collect();
+                Some(combined_rmse(&kept)).filter(|x| x.is_finite())
+            })
+            .collect();
+        let lo = per_run.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = per_run.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        (!per_run.is_empty()).then_some((lo, hi))
+    };
+    if let (Some(turn), Some(first)) = (
+        spread(&|_, p| p.motion == Motion::Turning),
+        spread(&|i, p| i == 0 && p.motion == Motion::Steady),
+    ) {
+        let _ = write!(
+            s,
+            " Inclination RMSE over the {} filters: {:.1}–{:.1} deg while turning, against \
+             {:.1}–{:.1} deg in P1 (steady, before any acceleration).",
+            runs.len(),
+            turn.0,
+            turn.1,
+            first.0,
+            first.1
+        );
+    }
+    let mut s = wrap(&s, 96);
+    s.push_str("\n\n");
+    let table: Vec<(&str, &crate::ErrorSeries, f64)> = runs
+        .iter()
+        .filter_map(|(name, run)| {
+            Some((
+                name.as_str(),
+                run.series.as_ref()?,
+                run.scores.inclination_rmse_deg,
+            ))
+        })
+        .collect();
+    s.push_str(&phase_report(phases, &table));
+    s
+}
+
+/// `text` with its spaces turned into line breaks so that lines stay within `width` characters
+/// where the words allow (for the terminal; markdown reads it as one paragraph).
+fn wrap(text: &str, width: usize) -> String {
+    let mut out = String::with_capacity(text.len() + text.len() / width);
+    let mut line = 0;
+    for word in text.split(' ').filter(|w| !w.is_empty()) {
+        let n = word.chars().count();
+        if line > 0 && line + 1 + n > width {
+            out.push('\n');
+            line = 0;
+        } else if line > 0 {
+            out.push(' ');
+            line += 1;
+        }
+        out.push_str(word);
+        line += n;
+    }
+    out
 }

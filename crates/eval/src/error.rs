@@ -48,7 +48,10 @@ pub enum EvalError {
         message: String,
     },
     /// A path given for evaluation holds no recording.
-    #[error("{}: no recordings found (expected .csv, .csv.gz or .ah100b files)", path.display())]
+    #[error(
+        "{}: no recordings found (expected .csv or .csv.gz files with a recording header)",
+        path.display()
+    )]
     NoRecordings {
         /// The path.
         path: PathBuf,

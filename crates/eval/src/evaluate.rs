@@ -17,6 +17,7 @@ pub type DynFilter = Box<dyn AttitudeFilter<f64> + Send>;
 
 /// Converts a recording error into this crate's (the message names file, line and field).
 pub fn recording_error(path: &Path, e: RecordingError) -> EvalError {
+    let no_line = e.location().line == 0;
     let message = e.to_string();
     let shown = path.display().to_string();
     // The recording error already starts with the path where it knows it.
@@ -24,6 +25,11 @@ pub fn recording_error(path: &Path, e: RecordingError) -> EvalError {
         .strip_prefix(&shown)
         .map(|m| m.trim_start_matches(':').trim_start().to_string())
         .unwrap_or(message);
+    // An error not tied to a line (opening the file) has no line to name.
+    let message = match message.strip_prefix("line 0: ") {
+        Some(rest) if no_line => rest.to_string(),
+        _ => message,
+    };
     EvalError::Recording {
         path: path.to_path_buf(),
         message,

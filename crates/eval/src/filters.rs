@@ -1,7 +1,12 @@
 //! Filters by name: every variant of `triaid-filter` ([`VARIANT_NAMES`]) and, with the
 //! `peers` feature, the peer filters (`peer-vqf`, `peer-madgwick`, `peer-mahony`).
 
-use triaid_filter::{AnyFilter, FilterError, VARIANT_NAMES};
+use triaid_filter::{
+    AnyFilter, Eskf, EskfConfig, FilterError, GyroFilter, GyroFilterConfig, Madgwick,
+    MadgwickConfig, Mahony, MahonyConfig, TriadFilter, TriadFilterConfig, TriaidFilter,
+    TriaidFilterConfig, Variant, VARIANT_NAMES,
+};
+use triaid_measurement::VectorNoise;
 
 use crate::evaluate::DynFilter;
 use crate::EvalError;
@@ -78,20 +83,109 @@ fn build_peer(name: &str, _peer: &str) -> Result<DynFilter, EvalError> {
     Err(unknown(name))
 }
 
+/// A variant's configuration, of the variant's own configuration type.
+///
+/// [`VariantConfig::defaults`] is this crate's one statement of each variant's default
+/// configuration. All but one come from `triaid-filter`'s public API (`Default` of the
+/// configuration types, [`Variant::eskf_config`]); the exception is `triaid`, whose default
+/// `Variant::build` makes inside itself (the magnetometer noise below) with no public way to
+/// read it back. A test checks that every variant built from these defaults equals
+/// `Variant::build`'s.
+#[derive(Debug, Clone, Copy, PartialEq)]
+// Built once per filter and consumed at once, like `AnyFilter`: no box for the ESKF's.
+#[allow(clippy::large_enum_variant)]
+pub enum VariantConfig {
+    /// `gyro`.
+    Gyro(GyroFilterConfig<f64>),
+    /// `triad`.
+    Triad(TriadFilterConfig<f64>),
+    /// `triaid`.
+    Triaid(TriaidFilterConfig<f64>),
+    /// `madgwick`.
+    Madgwick(MadgwickConfig<f64>),
+    /// `mahony`.
+    Mahony(MahonyConfig<f64>),
+    /// The `eskf*` variants.
+    Eskf(EskfConfig<f64>),
+}
+
+/// White magnetometer noise (µT, per axis) of the `triaid` variant's TRIAD frames, as
+/// `Variant::build` sets it (BROAD-like; the TRIAD default is for a cleaner sensor).
+pub const TRIAID_MAG_NOISE_UT: f64 = 0.7;
+
+impl VariantConfig {
+    /// The default configuration of `variant` (the one `Variant::build` uses).
+    pub fn defaults(variant: Variant) -> Self {
+        match variant {
+            Variant::Gyro => Self::Gyro(GyroFilterConfig::default()),
+            Variant::Triad => Self::Triad(TriadFilterConfig::default()),
+            Variant::Triaid => {
+                let mut c = TriaidFilterConfig::default();
+                c.triaid.triad.mag_noise = VectorNoise::white(TRIAID_MAG_NOISE_UT);
+                Self::Triaid(c)
+            }
+            Variant::Madgwick => Self::Madgwick(MadgwickConfig::default()),
+            Variant::Mahony => Self::Mahony(MahonyConfig::default()),
+            v @ (Variant::Eskf
+            | Variant::EskfGyroTriaid
+            | Variant::EskfGyroVector
+            | Variant::EskfTriaid) => {
+                // `eskf_config` is `Some` for every ESKF variant (checked by the tests).
+                Self::Eskf(v.eskf_config().unwrap_or_default())
+            }
+        }
+    }
+
+    /// Builds the filter; fails on an invalid configuration.
+    pub fn build(self) -> Result<AnyFilter<f64>, FilterError> {
+        Ok(match self {
+            Self::Gyro(c) => AnyFilter::Gyro(GyroFilter::new(c)?),
+            Self::Triad(c) => AnyFilter::Triad(TriadFilter::new(c)?),
+            Self::Triaid(c) => AnyFilter::Triaid(TriaidFilter::new(c)?),
+            Self::Madgwick(c) => AnyFilter::Madgwick(Madgwick::new(c)?),
+            Self::Mahony(c) => AnyFilter::Mahony(Mahony::new(c)?),
+            Self::Eskf(c) => AnyFilter::Eskf(Eskf::new(c)?),
+        })
+    }
+
+    /// These settings with the keys of the TOML table `user` laid over them (`text` is the
+    /// table's source, used to name the line of an unknown key).
+    fn overlaid(
+        self,
+        user: toml::Table,
+        text: &str,
+        cfg_err: &dyn Fn(String) -> EvalError,
+    ) -> Result<Self, EvalError> {
+        Ok(match self {
+            Self::Gyro(c) => Self::Gyro(overlay(c, user, text, cfg_err)?),
+            Self::Triad(c) => Self::Triad(overlay(c, user, text, cfg_err)?),
+            Self::Triaid(c) => Self::Triaid(overlay(c, user, text, cfg_err)?),
+            Self::Madgwick(c) => Self::Madgwick(overlay(c, user, text, cfg_err)?),
+            Self::Mahony(c) => Self::Mahony(overlay(c, user, text, cfg_err)?),
+            Self::Eskf(c) => Self::Eskf(overlay(c, user, text, cfg_err)?),
+        })
+    }
+}
+
 /// Builds the filter `name` from the TOML configuration `text` (read from `path`, used in
 /// messages): the keys of the variant's configuration type (`EskfConfig` for the `eskf*`
 /// variants, `GyroFilterConfig`, `TriadFilterConfig`, `TriaidFilterConfig`,
-/// `MadgwickConfig`, `MahonyConfig`), laid over the variant's defaults. Unknown keys and
-/// out-of-range values are errors naming the key (and its line where it can be found).
+/// `MadgwickConfig`, `MahonyConfig`), laid over the variant's defaults
+/// ([`VariantConfig::defaults`]). Unknown keys and out-of-range values are errors naming the
+/// key (and its line where it can be found).
 pub fn build_filter_from_toml(
     name: &str,
     text: &str,
     path: &std::path::Path,
 ) -> Result<DynFilter, EvalError> {
-    use triaid_filter::{
-        Eskf, GyroFilter, GyroFilterConfig, Madgwick, MadgwickConfig, Mahony, MahonyConfig,
-        TriadFilter, TriadFilterConfig, TriaidFilter, TriaidFilterConfig, Variant,
-    };
+    Ok(Box::new(any_filter_from_toml(name, text, path)?))
+}
+
+fn any_filter_from_toml(
+    name: &str,
+    text: &str,
+    path: &std::path::Path,
+) -> Result<AnyFilter<f64>, EvalError> {
     let cfg_err = |message: String| EvalError::Config {
         path: path.to_path_buf(),
         message,
@@ -101,37 +195,10 @@ pub fn build_filter_from_toml(
     }
     let variant: Variant = name.parse().map_err(|_| unknown(name))?;
     let user: toml::Table = toml::from_str(text).map_err(|e| cfg_err(one_line(&e.to_string())))?;
-    let built = |e: FilterError| cfg_err(e.to_string());
-    let f: AnyFilter<f64> = match variant {
-        Variant::Gyro => AnyFilter::Gyro(
-            GyroFilter::new(overlay(GyroFilterConfig::default(), user, text, &cfg_err)?)
-                .map_err(built)?,
-        ),
-        Variant::Triad => AnyFilter::Triad(
-            TriadFilter::new(overlay(TriadFilterConfig::default(), user, text, &cfg_err)?)
-                .map_err(built)?,
-        ),
-        Variant::Triaid => {
-            // As `Variant::build`: the BROAD-like magnetometer noise.
-            let mut d = TriaidFilterConfig::default();
-            d.triaid.triad.mag_noise = triaid_measurement::VectorNoise::white(0.7);
-            AnyFilter::Triaid(TriaidFilter::new(overlay(d, user, text, &cfg_err)?).map_err(built)?)
-        }
-        Variant::Madgwick => AnyFilter::Madgwick(
-            Madgwick::new(overlay(MadgwickConfig::default(), user, text, &cfg_err)?)
-                .map_err(built)?,
-        ),
-        Variant::Mahony => AnyFilter::Mahony(
-            Mahony::new(overlay(MahonyConfig::default(), user, text, &cfg_err)?).map_err(built)?,
-        ),
-        v => {
-            let d = v
-                .eskf_config::<f64>()
-                .ok_or_else(|| cfg_err(format!("no configuration for `{name}`")))?;
-            AnyFilter::Eskf(Eskf::new(overlay(d, user, text, &cfg_err)?).map_err(built)?)
-        }
-    };
-    Ok(Box::new(f))
+    VariantConfig::defaults(variant)
+        .overlaid(user, text, &cfg_err)?
+        .build()
+        .map_err(|e| cfg_err(e.to_string()))
 }
 
 fn one_line(s: &str) -> String {
@@ -139,6 +206,12 @@ fn one_line(s: &str) -> String {
 }
 
 /// Lays the user's table over the serialised defaults and deserialises the result.
+///
+/// Done twice. Through TOML first, for errors that name the key (and its line). TOML has no
+/// null, so there a default of `None` (an observation a variant leaves out, say) is absent
+/// and would come back as the type's default, `Some(..)`; the configuration itself is
+/// therefore built through JSON, where `None` stays `null`. (JSON has no non-finite numbers:
+/// a default of NaN or infinity would fail here, which the tests would show.)
 fn overlay<C>(
     defaults: C,
     user: toml::Table,
@@ -152,7 +225,7 @@ where
         Ok(toml::Value::Table(t)) => t,
         _ => toml::Table::new(),
     };
-    merge(&mut base, user);
+    merge(&mut base, user.clone());
     toml::Value::Table(base).try_into::<C>().map_err(|e| {
         let msg = one_line(&e.to_string());
         // Name the line of an unknown key where it can be found.
@@ -168,7 +241,11 @@ where
             .map(|i| format!("line {}: ", i + 1))
             .unwrap_or_default();
         cfg_err(format!("{line}{msg}"))
-    })
+    })?;
+    let json_err = |e: serde_json::Error| cfg_err(one_line(&e.to_string()));
+    let mut base = serde_json::to_value(&defaults).map_err(json_err)?;
+    merge_json(&mut base, serde_json::to_value(&user).map_err(json_err)?);
+    serde_json::from_value(base).map_err(json_err)
 }
 
 fn merge(base: &mut toml::Table, user: toml::Table) {
@@ -179,5 +256,87 @@ fn merge(base: &mut toml::Table, user: toml::Table) {
                 base.insert(k, v);
             }
         }
+    }
+}
+
+fn merge_json(base: &mut serde_json::Value, user: serde_json::Value) {
+    match (base, user) {
+        (serde_json::Value::Object(b), serde_json::Value::Object(u)) => {
+            for (k, v) in u {
+                match b.get_mut(&k) {
+                    Some(slot) => merge_json(slot, v),
+                    None => {
+                        b.insert(k, v);
+                    }
+                }
+            }
+        }
+        (slot, v) => *slot = v,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::Path;
+
+    /// Same configuration and state. Compared through `Debug` (shortest round-trip floats),
+    /// as a fresh filter's status holds a NaN time, which `PartialEq` never finds equal.
+    fn assert_same(a: &AnyFilter<f64>, b: &AnyFilter<f64>, what: &str) {
+        assert_eq!(format!("{a:?}"), format!("{b:?}"), "{what}");
+    }
+
+    #[test]
+    fn local_defaults_build_the_filter_crates_variants() {
+        for v in Variant::ALL {
+            let ours = VariantConfig::defaults(v).build().unwrap();
+            assert_same(&ours, &v.build().unwrap(), v.name());
+        }
+    }
+
+    #[test]
+    fn an_empty_config_gives_the_default_filter() {
+        for v in Variant::ALL {
+            let from_toml = any_filter_from_toml(v.name(), "", Path::new("empty.toml")).unwrap();
+            assert_same(&from_toml, &v.build().unwrap(), v.name());
+        }
+    }
+
+    #[test]
+    fn a_config_keeps_the_observations_a_variant_leaves_out() {
+        // `eskf-gyro-triaid` has no gravity or heading observation; setting a key of the
+        // TRIAID frames must not bring them back.
+        let text = "[triaid]\nnoise_scale = 1.5\n";
+        let AnyFilter::Eskf(f) =
+            any_filter_from_toml("eskf-gyro-triaid", text, Path::new("e.toml")).unwrap()
+        else {
+            panic!("not an ESKF")
+        };
+        let c = f.config();
+        assert!(c.gravity.is_none() && c.heading.is_none(), "{c:?}");
+        assert_eq!(c.triaid.map(|t| t.noise_scale), Some(1.5));
+        // A sub-table given for an observation the variant leaves out turns it on, over the
+        // observation's own defaults.
+        let text = "[gravity]\ntau = 2.0\n";
+        let AnyFilter::Eskf(f) =
+            any_filter_from_toml("eskf-gyro-triaid", text, Path::new("e.toml")).unwrap()
+        else {
+            panic!("not an ESKF")
+        };
+        assert_eq!(f.config().gravity.and_then(|g| g.tau), Some(2.0));
+    }
+
+    #[test]
+    fn a_config_key_changes_only_that_setting() {
+        let text = "beta = 0.05\n";
+        let got = any_filter_from_toml("madgwick", text, Path::new("m.toml")).unwrap();
+        let want = Madgwick::new(MadgwickConfig {
+            beta: 0.05,
+            ..MadgwickConfig::default()
+        })
+        .unwrap();
+        assert_same(&got, &AnyFilter::Madgwick(want), "beta");
+        let err = any_filter_from_toml("triaid", "x = 1\n", Path::new("t.toml")).unwrap_err();
+        assert!(err.to_string().contains("t.toml: line 1"), "{err}");
     }
 }

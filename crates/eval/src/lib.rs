@@ -22,6 +22,7 @@ pub mod output;
 pub mod paper;
 #[cfg(feature = "peers")]
 pub mod peers;
+pub mod phases;
 pub mod plot;
 pub mod report;
 pub mod runner;

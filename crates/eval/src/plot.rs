@@ -197,12 +197,8 @@ pub fn save(chart: &Chart, path: &Path, size: (u32, u32)) -> Result<(), EvalErro
                 path: path.to_path_buf(),
                 source,
             };
-            std::fs::create_dir_all(dir).map_err(io_err)?;
-            let tmp = tempfile::Builder::new()
-                .prefix(".triaid-")
-                .suffix(".png")
-                .tempfile_in(dir)
-                .map_err(io_err)?;
+            crate::output::create_folder(dir)?;
+            let tmp = crate::output::temp_file_in(dir, ".png").map_err(io_err)?;
             draw(
                 BitMapBackend::new(tmp.path(), size).into_drawing_area(),
                 chart,

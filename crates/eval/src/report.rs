@@ -7,6 +7,7 @@ use std::path::Path;
 use serde::Serialize;
 
 use crate::evaluate::Evaluation;
+use crate::metric::mean_scores;
 
 /// The credit that must accompany results on BROAD files (CC BY 4.0).
 pub const BROAD_CREDIT: &str = "Data: BROAD (D. Laidig, M. Caruso, A. Cereatti, T. Seel, \
@@ -38,6 +39,30 @@ pub fn mentions_broad(eval: &Evaluation) -> bool {
         .any(|r| is_broad_path(Path::new(&r.file)))
 }
 
+/// BROAD's trial groups among `files`: `("undisturbed", files)` and `("disturbed", files)`
+/// for the files whose name contains `_undisturbed_` or `_disturbed_`, leaving out empty
+/// groups; nothing when no file belongs to either.
+pub fn broad_groups<'a>(files: &[&'a str]) -> Vec<(&'static str, Vec<&'a str>)> {
+    ["undisturbed", "disturbed"]
+        .into_iter()
+        .map(|group| {
+            let marker = format!("_{group}_");
+            let members = files
+                .iter()
+                .copied()
+                .filter(|f| {
+                    Path::new(f)
+                        .file_name()
+                        .and_then(|n| n.to_str())
+                        .is_some_and(|n| n.contains(&marker))
+                })
+                .collect::<Vec<_>>();
+            (group, members)
+        })
+        .filter(|(_, members)| !members.is_empty())
+        .collect()
+}
+
 fn num(x: f64) -> String {
     if x.is_finite() {
         format!("{x:.2}")
@@ -61,7 +86,8 @@ fn short_name(file: &str) -> String {
 }
 
 /// The markdown report: a table of files × filters with `total / heading / inclination` RMSE
-/// (deg) in each cell and the mean row, then a table of cost per sample and rejections per
+/// (deg) in each cell and the mean row (for BROAD trials also the means of the undisturbed
+/// and the disturbed trials, see [`broad_groups`]), then a table of cost per sample and rejections per
 /// filter, then the BROAD credit where BROAD files were scored.
 pub fn markdown(eval: &Evaluation) -> String {
     let filters: Vec<&str> = eval.mean.iter().map(|m| m.filter.as_str()).collect();
@@ -116,6 +142,29 @@ pub fn markdown(eval: &Evaluation) -> String {
         );
     }
     s.push('\n');
+    for (group, members) in broad_groups(&files) {
+        let _ = write!(s, "| **mean, {group}** ({} files) |", members.len());
+        for f in &filters {
+            let scores = eval
+                .results
+                .iter()
+                .filter(|r| &r.filter == f && members.contains(&r.file.as_str()))
+                .map(|r| &r.scores);
+            match mean_scores(scores) {
+                Some(m) => {
+                    let _ = write!(
+                        s,
+                        " **{} / {} / {}** |",
+                        opt(m.total_rmse_deg),
+                        opt(m.heading_rmse_deg),
+                        num(m.inclination_rmse_deg)
+                    );
+                }
+                None => s.push_str(" |"),
+            }
+        }
+        s.push('\n');
+    }
     let _ = writeln!(
         s,
         "\n| filter | ns/sample | samples | rejected | rejected % |\n|---|---:|---:|---:|---:|"
@@ -202,4 +251,117 @@ pub fn json(eval: &Evaluation) -> String {
     };
     // serde_json writes NaN and infinities as null.
     serde_json::to_string(&report).unwrap_or_else(|_| "{}".into())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::evaluate::FileResult;
+    use crate::metric::Scores;
+    use crate::runner::Tally;
+
+    fn result(file: &str, filter: &str, total: f64, heading: Option<f64>, incl: f64) -> FileResult {
+        FileResult {
+            file: file.into(),
+            filter: filter.into(),
+            scores: Scores {
+                total_rmse_deg: total,
+                heading_rmse_deg: heading,
+                inclination_rmse_deg: incl,
+                scored_samples: 100,
+            },
+            samples: 120,
+            rejected: 0,
+            ns_per_sample: 50.0,
+            tally: Tally::new(),
+            unestimated: 0,
+        }
+    }
+
+    fn broad_evaluation() -> Evaluation {
+        let files = [
+            "broad/01_undisturbed_slow_rotation_A.csv.gz",
+            "broad/02_undisturbed_fast_rotation_B.csv.gz",
+            "broad/30_disturbed_magnet_A.csv.gz",
+        ];
+        let mut results = Vec::new();
+        for (k, f) in files.iter().enumerate() {
+            let x = k as f64 + 1.0; // 1, 2, 3
+            results.push(result(f, "eskf", 2.0 * x, Some(x), 0.5 * x));
+            results.push(result(f, "gyro", 4.0 * x, None, x));
+        }
+        Evaluation::from_results(results, &["eskf".into(), "gyro".into()])
+    }
+
+    #[test]
+    fn broad_trials_get_group_means_after_the_mean_row() {
+        let md = markdown(&broad_evaluation());
+        let lines: Vec<&str> = md.lines().collect();
+        let at = |prefix: &str| {
+            lines
+                .iter()
+                .position(|l| l.starts_with(prefix))
+                .unwrap_or_else(|| panic!("no {prefix:?} in\n{md}"))
+        };
+        let mean = at("| **mean** (3 files) |");
+        assert_eq!(
+            lines[mean],
+            "| **mean** (3 files) | **4.00 / 2.00 / 1.00** | **- / - / 2.00** |"
+        );
+        // Undisturbed: files 1 and 2; disturbed: file 3 (`_undisturbed_` is not `_disturbed_`).
+        assert_eq!(at("| **mean, undisturbed**"), mean + 1);
+        assert_eq!(
+            lines[mean + 1],
+            "| **mean, undisturbed** (2 files) | **3.00 / 1.50 / 0.75** | **- / - / 1.50** |"
+        );
+        assert_eq!(
+            lines[mean + 2],
+            "| **mean, disturbed** (1 files) | **6.00 / 3.00 / 1.50** | **- / - / 3.00** |"
+        );
+        // Not for other files.
+        let plain = Evaluation::from_results(
+            vec![result("sim/flight.csv", "eskf", 1.0, Some(1.0), 1.0)],
+            &["eskf".into()],
+        );
+        assert!(!markdown(&plain).contains("mean, "));
+    }
+
+    #[test]
+    fn json_keeps_the_contract_shape_for_broad_trials() {
+        let v: serde_json::Value = serde_json::from_str(&json(&broad_evaluation())).unwrap();
+        let keys = |v: &serde_json::Value| -> Vec<String> {
+            v.as_object().unwrap().keys().cloned().collect()
+        };
+        assert_eq!(keys(&v), ["mean", "results"]);
+        assert_eq!(v["results"].as_array().unwrap().len(), 6);
+        for r in v["results"].as_array().unwrap() {
+            assert_eq!(
+                keys(r),
+                [
+                    "file",
+                    "filter",
+                    "heading_rmse_deg",
+                    "inclination_rmse_deg",
+                    "ns_per_sample",
+                    "rejected",
+                    "samples",
+                    "total_rmse_deg"
+                ]
+            );
+        }
+        let mean = v["mean"].as_array().unwrap();
+        assert_eq!(mean.len(), 2, "one mean per filter, no group entries");
+        for m in mean {
+            assert_eq!(
+                keys(m),
+                [
+                    "filter",
+                    "heading_rmse_deg",
+                    "inclination_rmse_deg",
+                    "total_rmse_deg"
+                ]
+            );
+        }
+        assert_eq!(mean[1]["total_rmse_deg"], serde_json::Value::Null);
+    }
 }

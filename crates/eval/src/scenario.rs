@@ -61,6 +61,17 @@ pub fn scenario(name: &str, duration: Option<f64>, seed: u64) -> Result<Scenario
     }
     let env = Environment::changchun();
     let model = Ah100b::default();
+    if let Some(d) = duration {
+        // The simulation counts `duration × rate` samples; beyond 2^53 that count is no
+        // longer exact in an f64 (and far beyond it overflows).
+        if d * model.output_rate_hz > 2f64.powi(53) {
+            return Err(EvalError::Invalid(format!(
+                "--duration: {d:e} s is too long (at most 2^53 samples, {:.1e} s at {} Hz)",
+                2f64.powi(53) / model.output_rate_hz,
+                model.output_rate_hz
+            )));
+        }
+    }
     let d = |default: f64| duration.unwrap_or(default);
     let trajectory: DynTrajectory = match name {
         "static" => Box::new(Static {

@@ -16,10 +16,18 @@ fn peers_score_sensibly_on_broad_when_present() {
         return;
     }
     let records = load_recording(&file).unwrap();
-    for (name, bound) in [("peer-vqf", 3.0), ("peer-madgwick", 5.0), ("peer-mahony", 15.0)] {
+    for (name, bound) in [
+        ("peer-vqf", 3.0),
+        ("peer-madgwick", 5.0),
+        ("peer-mahony", 15.0),
+    ] {
         let mut f = build_filter(name).unwrap();
         let r = evaluate_records("01", name, f.as_mut(), &records);
         assert!(r.scores.total_rmse_deg < bound, "{name}: {:?}", r.scores);
-        assert!(r.scores.inclination_rmse_deg < 2.0, "{name}: {:?}", r.scores);
+        assert!(
+            r.scores.inclination_rmse_deg < 2.0,
+            "{name}: {:?}",
+            r.scores
+        );
     }
 }
