@@ -66,9 +66,27 @@ impl<Tr: Trajectory, T: Real> Simulation<Tr, T> {
     ) -> Result<Self, ParamsError> {
         model.validate()?;
         let d = trajectory.duration();
-        let count = d
-            .is_finite()
-            .then(|| (d * model.output_rate_hz + 1e-9).floor().max(0.0) as u64 + 1);
+        let count = match d {
+            d if d.is_nan() || d < 0.0 => {
+                return Err(ParamsError::Invalid {
+                    field: "trajectory duration",
+                    reason: "must be non-negative",
+                })
+            }
+            d if d.is_infinite() => None,
+            d => {
+                let n = (d * model.output_rate_hz + 1e-9).floor();
+                // Beyond 2^53 samples the count is no longer exact in f64 (and the cast would
+                // saturate): refuse rather than silently truncate.
+                if n >= 9_007_199_254_740_992.0 {
+                    return Err(ParamsError::Invalid {
+                        field: "trajectory duration",
+                        reason: "gives more than 2^53 samples",
+                    });
+                }
+                Some(n as u64 + 1)
+            }
+        };
         Ok(Self {
             gyro: TriadSensor::new(model.gyro, seed, GYRO_STREAM)?,
             accel: TriadSensor::new(model.accel, seed, ACCEL_STREAM)?,
@@ -237,4 +255,27 @@ impl<Tr: Trajectory, T: Real> Iterator for Simulation<Tr, T> {
 /// counter-clockwise from east about ENU z) — a convenience for tests and examples.
 pub fn level(yaw: f64) -> UnitQuaternion<f64> {
     UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw)
+}
+
+#[cfg(test)]
+mod duration_tests {
+    use super::*;
+    use crate::trajectory::Static;
+
+    #[test]
+    fn absurd_durations_are_errors_not_wrapped_counts() {
+        let env = Environment::changchun();
+        let at = |d: f64| {
+            let traj = Static {
+                nav_from_body: UnitQuaternion::identity(),
+                duration: d,
+            };
+            Simulation::<_, f64>::new(traj, env.clone(), Ah100b::default(), 1).map(|s| s.count)
+        };
+        assert_eq!(at(1.0).unwrap(), Some(101));
+        assert_eq!(at(f64::INFINITY).unwrap(), None);
+        assert!(at(1e308).is_err());
+        assert!(at(-1.0).is_err());
+        assert!(at(f64::NAN).is_err());
+    }
 }
