@@ -250,6 +250,8 @@ impl<T: Real> Default for TriaidConfig<T> {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Triaid<T: Real> {
     config: TriaidConfig<T>,
+    /// `sin²` of the minimum angle, precomputed.
+    min_sin2: T,
     previous: Option<(f64, ObservationFrame<T>)>,
 }
 
@@ -259,6 +261,7 @@ impl<T: Real> Triaid<T> {
         config.triad.validate()?;
         validate_max_dt(config.max_dt)?;
         Ok(Self {
+            min_sin2: config.triad.min_sin2(),
             config,
             previous: None,
         })
@@ -286,8 +289,13 @@ impl<T: Real> IncrementSource<T> for Triaid<T> {
             sample.check_accel()?;
             return Ok(None);
         };
-        let frame =
-            ObservationFrame::from_vectors(&sample.accel, &mag, &self.config.triad, sample.t)?;
+        let frame = ObservationFrame::from_vectors_with(
+            &sample.accel,
+            &mag,
+            &self.config.triad,
+            self.min_sin2,
+            sample.t,
+        )?;
         let step = check_step(sample.t, self.previous.map(|p| p.0), self.config.max_dt)?;
         let previous = self.previous.replace((sample.t, frame));
         let (Some(dt), Some((_, start))) = (step, previous) else {

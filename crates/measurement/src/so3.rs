@@ -58,9 +58,17 @@ pub fn log_matrix<T: Real>(m: &Matrix3<T>) -> Vector3<T> {
         let half = T::lit(0.5);
         let s = a.norm() * half; // sin(angle)
         let c = (trace - T::one()) * half; // cos(angle)
-                                           // angle / (2 sin(angle)), with its series where sin(angle) is tiny.
-        let k = if s < T::lit(1e-4) {
-            half * (T::one() + s * s / T::lit(6.0))
+                                           // angle / (2 sin(angle)) = asin(s) / (2 s) here (c > 0). Below s = 0.02 (about 1.1 deg,
+                                           // the range of one gyro-rate increment at 100 Hz) its Taylor series to s^8 is exact
+                                           // to f64 rounding (the first omitted term, 63 s^10 / 2816, is below 2.3e-19) and
+                                           // cheaper than atan2.
+        let k = if s < T::lit(0.02) {
+            let s2 = s * s;
+            let series = T::lit(35.0 / 1152.0);
+            let series = series * s2 + T::lit(5.0 / 112.0);
+            let series = series * s2 + T::lit(3.0 / 40.0);
+            let series = series * s2 + T::lit(1.0 / 6.0);
+            half * (T::one() + s2 * series)
         } else {
             s.atan2(c) / (s + s)
         };

@@ -95,6 +95,12 @@ impl<T: Real> Default for TriadConfig<T> {
 }
 
 impl<T: Real> TriadConfig<T> {
+    /// `sin²(min_angle)`, the threshold on `|w1 x w2|²` below which a frame is refused.
+    pub fn min_sin2(&self) -> T {
+        let s = self.min_angle.sin();
+        s * s
+    }
+
     /// Checks every field.
     pub fn validate(&self) -> Result<(), MeasurementError> {
         if !(self.min_angle.is_finite()
@@ -131,6 +137,18 @@ impl<T: Real> ObservationFrame<T> {
         config: &TriadConfig<T>,
         t: f64,
     ) -> Result<Self, MeasurementError> {
+        Self::from_vectors_with(accel, mag, config, config.min_sin2(), t)
+    }
+
+    /// As [`from_vectors`](Self::from_vectors), with `sin²(config.min_angle)` precomputed
+    /// ([`TriadConfig::min_sin2`]) so that a per-sample caller does not evaluate a sine.
+    pub fn from_vectors_with(
+        accel: &Vector3<T>,
+        mag: &Vector3<T>,
+        config: &TriadConfig<T>,
+        min_sin2: T,
+        t: f64,
+    ) -> Result<Self, MeasurementError> {
         let na = check_direction(accel, SampleField::Accel, t)?;
         let nm = check_direction(mag, SampleField::Mag, t)?;
         let a = accel / na;
@@ -143,8 +161,7 @@ impl<T: Real> ObservationFrame<T> {
         };
         let c = w1.cross(&w2);
         let sin2 = c.norm_squared();
-        let min_sin = config.min_angle.sin();
-        if !(sin2 >= min_sin * min_sin) {
+        if !(sin2 >= min_sin2) {
             let angle = sin2.sqrt().min(T::one()).asin().to_f64();
             return Err(MeasurementError::NearlyParallel {
                 t,
@@ -215,6 +232,8 @@ pub struct Triad<T: Real> {
     references: References<T>,
     /// `M_ref = [r1 r2 r3]`, nav frame, precomputed.
     m_ref: Matrix3<T>,
+    /// `sin²(config.min_angle)`, precomputed.
+    min_sin2: T,
 }
 
 impl<T: Real> Triad<T> {
@@ -243,6 +262,7 @@ impl<T: Real> Triad<T> {
             })?
             .matrix;
         Ok(Self {
+            min_sin2: config.min_sin2(),
             config,
             references,
             m_ref,
@@ -266,7 +286,8 @@ impl<T: Real> Triad<T> {
         mag: &Vector3<T>,
         t: f64,
     ) -> Result<TriadSolution<T>, MeasurementError> {
-        let frame = ObservationFrame::from_vectors(accel, mag, &self.config, t)?;
+        let frame =
+            ObservationFrame::from_vectors_with(accel, mag, &self.config, self.min_sin2, t)?;
         Ok(self.solve_frame(&frame))
     }
 
