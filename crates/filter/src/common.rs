@@ -152,6 +152,13 @@ pub struct RestConfig<T> {
     pub min_duration: f64,
     /// Time constant of the low-pass filters, s. Default 0.5 s.
     pub tau: f64,
+    /// ESKF only: smallest rate, rad/s, that a zero-rate update may still take for the bias
+    /// (model mismatch: bias instability). A zero-rate update is not fused when the low-passed
+    /// bias-corrected rate is beyond the chi-square gate (99.9 %, 3 degrees of freedom) of the
+    /// bias covariance plus the low-passed gyro noise plus this floor squared: a slow rotation
+    /// below `gyro_threshold` (an aircraft rolling into a turn) is then not learnt as bias.
+    /// `None` fuses every sample at rest. Default 0.05 deg/s.
+    pub rate_floor: Option<T>,
 }
 
 impl<T: Real> Default for RestConfig<T> {
@@ -161,6 +168,7 @@ impl<T: Real> Default for RestConfig<T> {
             accel_threshold: T::lit(0.5),
             min_duration: 1.5,
             tau: 0.5,
+            rate_floor: Some(T::lit(0.05f64.to_radians())),
         }
     }
 }
@@ -170,6 +178,9 @@ impl<T: Real> RestConfig<T> {
         check_positive(self.gyro_threshold, "rest.gyro_threshold")?;
         check_positive(self.accel_threshold, "rest.accel_threshold")?;
         check_non_negative(self.min_duration, "rest.min_duration")?;
+        if let Some(x) = self.rate_floor {
+            check_non_negative(x, "rest.rate_floor")?;
+        }
         check_positive_f64(self.tau, "rest.tau")
     }
 }
@@ -184,6 +195,11 @@ pub(crate) struct RestDetector<T: Real> {
 }
 
 impl<T: Real> RestDetector<T> {
+    /// The low-passed bias-corrected rate, rad/s, once fed.
+    pub fn rate_lp(&self) -> Option<Vector3<T>> {
+        self.gyro_lp
+    }
+
     pub fn new() -> Self {
         Self {
             gyro_lp: None,

@@ -52,6 +52,13 @@
 //! of 7 instead of 3 after 30 s on the consistency test, 19 without TRIAID, and a bias NEES
 //! of 38; with the factor 2.6 and 2.7, bias 2.7).
 //!
+//! Sustained accelerations (an aircraft's take-off roll, a coordinated turn) outlast the
+//! low-pass; an opt-in detector ([`ExternalAccelerationConfig`]) compares the filtered
+//! direction with the gyro-propagated prediction and stops the update while they disagree.
+//! Zero-rate updates at rest are not fused when the low-passed rate shows a rotation beyond
+//! the bias uncertainty ([`RestConfig::rate_floor`]), so that a slow roll into a turn is not
+//! learnt as bias.
+//!
 //! # Magnetometer
 //! Heading only: the innovation is the angle, about the nav vertical, between the measured field
 //! rotated into the nav frame and magnetic north; the gain is projected so that the correction
@@ -190,6 +197,14 @@ pub struct GravityConfig<T> {
     pub norm_gate: Option<T>,
     /// Chi-square gate on the 2-D innovation; `None` disables it. Default `None`.
     pub gate: Option<T>,
+    /// Detection of sustained external acceleration (longer than the low-pass averages out),
+    /// only with a low-pass; `None` disables it. Default `None`: with
+    /// [`ExternalAccelerationConfig::default`] the simulated aircraft flight improves from 9.3
+    /// to 3.7 deg inclination RMSE, but on BROAD the real gyro-propagated tilt drifts faster
+    /// than the covariance says (scale errors, bias changes), the detector then mistakes the
+    /// drift for acceleration, and the mean inclination grows from 0.68 to 0.87 deg (trials
+    /// 15, 28, 30); a widening gate and a norm confirmation did not close the gap.
+    pub external_acceleration: Option<ExternalAccelerationConfig<T>>,
 }
 
 impl<T: Real> Default for GravityConfig<T> {
@@ -201,6 +216,67 @@ impl<T: Real> Default for GravityConfig<T> {
             acceleration_tau: 1.0,
             norm_gate: None,
             gate: None,
+            external_acceleration: None,
+        }
+    }
+}
+
+/// Sustained external acceleration (opt-in, see [`GravityConfig::external_acceleration`]):
+/// the low-passed accelerometer direction is compared with
+/// the up direction predicted by the gyro-propagated attitude, and the gravity observation
+/// (and the TRIAD frames) are not fused while the angle exceeds
+/// `floor + sigmas * sqrt(tilt variance of the prediction + noise left in the low-pass)`.
+/// An acceleration that lasts longer than the low-pass tilts the filtered vector by
+/// `atan(|a_lin| / g)` (9 deg at 1.6 m/s²; the bank angle in a coordinated turn), while the
+/// gyro keeps the prediction within a fraction of a degree per minute. The gate widens during
+/// a rejection by the unmodelled gyro errors (scale error times the rotation measured,
+/// bias instability times the time). The rejection is bounded in time so that a truly wrong
+/// attitude recovers. Rejections are reported as [`RejectReason::ExternalAcceleration`] (the
+/// TRIAD frames are rejected with it).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: serde::Serialize",
+        deserialize = "T: Real + serde::Deserialize<'de>"
+    ))
+)]
+pub struct ExternalAccelerationConfig<T> {
+    /// Angle always accepted (model mismatch: gyro scale errors, accelerations the low-pass
+    /// has not averaged out yet), rad. Default 2 deg.
+    pub floor: T,
+    /// Width of the statistical part of the gate, standard deviations (unitless). Default 3.
+    pub sigmas: T,
+    /// Longest continuous rejection, s: after it, the observation is fused again, without the
+    /// test, until the angle is back within the gate. Default 60 s.
+    pub max_rejection: f64,
+    /// Unmodelled relative rate error (scale factor, misalignment) allowed for in the gate,
+    /// unitless: the gate widens by this times the rotation angle the gyro has measured since
+    /// the observation was last fused, so that after fast rotations a drifted estimate is
+    /// corrected rather than taken for an acceleration. Default 0.02.
+    pub gyro_scale_error: T,
+    /// Unmodelled bias instability allowed for in the gate, rad/s: the gate widens by this
+    /// times the time since the observation was last fused. Default 0.05 deg/s.
+    pub bias_instability: T,
+    /// Confirmation by the norm: an angle beyond the gate counts as acceleration only when
+    /// the low-passed vector's norm is also more than this fraction away from the gravity
+    /// learned at rest (unitless; a coordinated turn at 12 deg bank gives 2.2 %, 1.6 m/s²
+    /// forward 1.3 %; a drifted attitude changes nothing); `None`: the angle alone decides.
+    /// Default `None`.
+    pub norm_tolerance: Option<T>,
+}
+
+impl<T: Real> Default for ExternalAccelerationConfig<T> {
+    fn default() -> Self {
+        Self {
+            floor: T::lit(2f64.to_radians()),
+            sigmas: T::lit(3.0),
+            max_rejection: 60.0,
+            gyro_scale_error: T::lit(0.02),
+            bias_instability: T::lit(0.05f64.to_radians()),
+            norm_tolerance: None,
         }
     }
 }
@@ -363,6 +439,25 @@ impl<T: Real> EskfConfig<T> {
             if let Some(x) = g.gate {
                 check_positive(x, "gravity.gate")?;
             }
+            if let Some(e) = &g.external_acceleration {
+                check_non_negative(e.floor, "gravity.external_acceleration.floor")?;
+                check_non_negative(e.sigmas, "gravity.external_acceleration.sigmas")?;
+                check_positive_f64(
+                    e.max_rejection,
+                    "gravity.external_acceleration.max_rejection",
+                )?;
+                check_non_negative(
+                    e.gyro_scale_error,
+                    "gravity.external_acceleration.gyro_scale_error",
+                )?;
+                check_non_negative(
+                    e.bias_instability,
+                    "gravity.external_acceleration.bias_instability",
+                )?;
+                if let Some(x) = e.norm_tolerance {
+                    check_positive(x, "gravity.external_acceleration.norm_tolerance")?;
+                }
+            }
         }
         if let Some(h) = &self.heading {
             check_non_negative(h.mag_noise_std, "heading.mag_noise_std")?;
@@ -417,6 +512,13 @@ pub struct Eskf<T: Real> {
     lin_acc2: T,
     /// Gravity magnitude learned at rest, m/s².
     gravity: T,
+    /// Start of the current continuous external-acceleration rejection, s.
+    accel_rejected_since: Option<f64>,
+    /// After a rejection timed out: fusing without the test until the angle is back inside
+    /// the gate.
+    accel_recovering: bool,
+    /// Rotation angle measured by the gyro during the current rejection, rad.
+    accel_rejected_rotation: T,
     mag_gate: MagGate<T>,
     rest: RestDetector<T>,
     last_t: Option<f64>,
@@ -497,6 +599,9 @@ impl<T: Real> Eskf<T> {
             accel_lp_var: T::one(),
             lin_acc2: T::zero(),
             gravity: T::lit(9.81),
+            accel_rejected_since: None,
+            accel_recovering: false,
+            accel_rejected_rotation: T::zero(),
             mag_gate: MagGate::new(),
             rest: RestDetector::new(),
             last_t: None,
@@ -588,6 +693,9 @@ impl<T: Real> Eskf<T> {
         self.accel_lp_var = T::one();
         self.lin_acc2 = T::zero();
         self.gravity = sample.accel.norm();
+        self.accel_rejected_since = None;
+        self.accel_recovering = false;
+        self.accel_rejected_rotation = T::zero();
         self.mag_gate = gate;
         self.rest = RestDetector::new();
         self.last_t = Some(sample.t);
@@ -880,6 +988,76 @@ impl<T: Real> Eskf<T> {
         self.fuse(&y, &[(ATT, h_att), (BIAS, h_bias)], &r, gate, |_| {})
     }
 
+    /// The sustained external-acceleration test of the low-passed accelerometer `lp` at time
+    /// `t` (see [`ExternalAccelerationConfig`]); `noise_std` is the gravity observation's per
+    /// raw sample. Returns the test ratio (angle over gate) when the observation must not be
+    /// fused, and keeps the rejection timer.
+    fn external_acceleration(
+        &mut self,
+        ec: &ExternalAccelerationConfig<T>,
+        lp: &Vector3<T>,
+        noise_std: T,
+        t: f64,
+    ) -> Option<T> {
+        let x = self.x?;
+        let n = lp.norm();
+        if !(n > T::zero()) {
+            return None;
+        }
+        let up = x.nav_from_body.inverse_transform_vector(&Vector3::z());
+        let cos = (up.dot(lp) / n).clamp(-T::one(), T::one());
+        let angle = cos.acos();
+        // Expected squared angle: the prediction's tilt variance (the attitude covariance off
+        // the up axis, trace minus the up-up part) plus the sensor noise left in the low-pass
+        // (two axes).
+        let pa = self.p.fixed_view::<3, 3>(ATT, ATT);
+        let tilt_var = pa.trace() - (up.transpose() * pa * up)[(0, 0)];
+        let var = tilt_var + T::lit(2.0) * noise_std * noise_std * self.accel_lp_var;
+        // Unmodelled gyro errors accumulated since the observation was last fused.
+        let drift = match self.accel_rejected_since {
+            Some(since) => {
+                ec.gyro_scale_error * self.accel_rejected_rotation
+                    + ec.bias_instability * T::lit(t - since)
+            }
+            None => T::zero(),
+        };
+        let gate = ec.floor + drift + ec.sigmas * var.max(T::zero()).sqrt();
+        // Confirmation by the norm: a sustained linear acceleration that tilts the filtered
+        // vector also changes its length, a drifted attitude does not.
+        let norm_off = ec
+            .norm_tolerance
+            .is_none_or(|tol| !(((n - self.gravity) / self.gravity).abs() <= tol));
+        let accelerated = !(angle <= gate) && norm_off;
+        let ratio = if gate > T::zero() {
+            angle / gate
+        } else {
+            T::zero()
+        };
+        if self.accel_recovering {
+            if !accelerated {
+                self.accel_recovering = false;
+            }
+            return None;
+        }
+        if !accelerated {
+            self.accel_rejected_since = None;
+            self.accel_rejected_rotation = T::zero();
+            return None;
+        }
+        if self.accel_rejected_since.is_none() {
+            self.accel_rejected_since = Some(t);
+            self.accel_rejected_rotation = T::zero();
+        }
+        let since = self.accel_rejected_since.unwrap_or(t);
+        if t - since > ec.max_rejection {
+            self.accel_rejected_since = None;
+            self.accel_rejected_rotation = T::zero();
+            self.accel_recovering = true;
+            return None;
+        }
+        Some(ratio)
+    }
+
     /// Fuses a fresh magnetometer value (body frame) as a heading observation, after the
     /// disturbance test. The correction turns the estimate only about the nav vertical.
     pub fn correct_heading(&mut self, mag: &Vector3<T>) -> FusionOutcome<T> {
@@ -941,6 +1119,23 @@ impl<T: Real> Eskf<T> {
         let h = [(ATT, -b), (ANCHOR, b * r_hat.transpose())];
         let r = b * frame.covariance * b.transpose() * noise_scale;
         self.fuse(&y, &h, &r, gate, |k| project_heading_gain(k, 0, &up))
+    }
+
+    /// The motion test of the zero-rate update (see [`RestConfig::rate_floor`]): the test
+    /// ratio when the low-passed bias-corrected rate shows a rotation.
+    fn zero_rate_motion(&self, rc: &RestConfig<T>) -> Option<T> {
+        let floor = rc.rate_floor?;
+        let y = self.rest.rate_lp()?;
+        let nd = self.config.gyro.noise_density;
+        // White rate noise of density nd through a first-order low-pass of time constant tau.
+        let lp_var = nd * nd / T::lit(2.0 * rc.tau);
+        let mut s: Matrix3<T> = self.p.fixed_view::<3, 3>(BIAS, BIAS).into_owned();
+        for i in 0..3 {
+            s[(i, i)] += lp_var + floor * floor;
+        }
+        let d2 = (y.transpose() * s.try_inverse()? * y)[(0, 0)];
+        let ratio = d2 / T::lit(16.27);
+        (ratio > T::one()).then_some(ratio)
     }
 
     /// Zero-rate update: at rest the gyro measures its bias. `rate` rad/s (raw), `dt` s.
@@ -1015,6 +1210,9 @@ impl<T: Real> Eskf<T> {
         let x = self.x.expect("initialised");
         // The rotation from the previous body frame to this one, for the low-passes.
         let body_change = x_before.nav_from_body.inverse() * x.nav_from_body;
+        if self.accel_rejected_since.is_some() {
+            self.accel_rejected_rotation += body_change.angle();
+        }
         // Rest detection and zero-rate updates (gyro only).
         if let (Some(rc), Propagation::Gyro) = (&cfg.zero_rate, cfg.propagation) {
             let at_rest =
@@ -1022,7 +1220,13 @@ impl<T: Real> Eskf<T> {
                     .update(rc, sample.t, dt, &(sample.gyro - x.bias), &sample.accel);
             status.at_rest = at_rest;
             if at_rest {
-                status.zero_rate = Some(self.correct_zero_rate(&sample.gyro, dt_t));
+                status.zero_rate = Some(match self.zero_rate_motion(rc) {
+                    Some(ratio) => FusionOutcome::Rejected {
+                        reason: RejectReason::InnovationGate,
+                        test_ratio: Some(ratio),
+                    },
+                    None => self.correct_zero_rate(&sample.gyro, dt_t),
+                });
                 let a = lowpass_alpha::<T>(dt, 10.0);
                 self.gravity += (sample.accel.norm() - self.gravity) * a;
             }
@@ -1071,7 +1275,15 @@ impl<T: Real> Eskf<T> {
             lp_white_factor = self.accel_lp_var * (T::one() + k_nom) / (T::one() - k_nom);
         }
         // Gravity.
+        let mut external_acceleration = false;
         if let Some(gc) = &cfg.gravity {
+            let ext = match (&gc.external_acceleration, gc.tau, self.accel_lp) {
+                (Some(ec), Some(_), Some(lp)) => {
+                    self.external_acceleration(ec, &lp, gc.noise_std, sample.t)
+                }
+                _ => None,
+            };
+            external_acceleration = ext.is_some();
             let g = self.gravity;
             let norm_ok = gc
                 .norm_gate
@@ -1081,6 +1293,10 @@ impl<T: Real> Eskf<T> {
                 None => norm_ok.then_some(sample.accel),
             };
             status.gravity = Some(match observed {
+                Some(_) if ext.is_some() => FusionOutcome::Rejected {
+                    reason: RejectReason::ExternalAcceleration,
+                    test_ratio: ext,
+                },
                 Some(v) => {
                     let mut sd = gc.noise_std + gc.acceleration_gain * self.lin_acc2.sqrt() / g;
                     if gc.tau.is_some() {
@@ -1120,7 +1336,7 @@ impl<T: Real> Eskf<T> {
                 let accelerated = match (c.max_accel_deviation, self.accel_lp) {
                     (Some(max), Some(lp)) => !(sample.accel.angle(&lp) <= max),
                     _ => false,
-                };
+                } || external_acceleration;
                 status.triaid = Some(match mag_ok {
                     Ok(()) if accelerated => FusionOutcome::Rejected {
                         reason: RejectReason::ExternalAcceleration,
