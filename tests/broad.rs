@@ -13,6 +13,9 @@
 //! The two vendored trials (one undisturbed, one disturbed) run always; the check over all
 //! 15 trials needs `../shared/data/broad` and is run by `.ci/run` with `--ignored`.
 
+// `!(x <= bound)` is used on purpose: a NaN score must fail.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use std::path::{Path, PathBuf};
 
 use triaid::filter::VARIANT_NAMES;
@@ -160,7 +163,7 @@ fn all_public_trials_meet_the_reported_figures() {
     );
     let mut failures = Vec::new();
     for row in ALL_TRIALS {
-        let m = eval.mean_of(row.0).expect("mean").scores.clone();
+        let m = eval.mean_of(row.0).expect("mean").scores;
         let total = m.total_rmse_deg.unwrap_or(f64::NAN);
         failures.extend(check("mean of 15", total, m.inclination_rmse_deg, row));
     }

@@ -1117,7 +1117,7 @@ impl<T: Real> Eskf<T> {
         let y = b * y;
         // H = B [-I at ATT, R̂ᵀ at ANCHOR].
         let h = [(ATT, -b), (ANCHOR, b * r_hat.transpose())];
-        let r = b * frame.covariance * b.transpose() * noise_scale;
+        let r = b * frame.covariance() * b.transpose() * noise_scale;
         self.fuse(&y, &h, &r, gate, |k| project_heading_gain(k, 0, &up))
     }
 

@@ -96,7 +96,7 @@ impl<T: Real> AttitudeObserver<T> for TiltCompass<T> {
         Ok(AttitudeObservation {
             t: sample.t,
             nav_from_body: self.angles_unchecked(&sample.accel, &mag).to_rotation(),
-            covariance: frame.covariance,
+            covariance: frame.covariance(),
         })
     }
 }

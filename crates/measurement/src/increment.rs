@@ -272,6 +272,45 @@ impl<T: Real> Triaid<T> {
         &self.config
     }
 
+    /// The increment from frame `start` to frame `end`, ending at `t` after `dt`.
+    #[inline]
+    fn increment(
+        &self,
+        t: f64,
+        dt: T,
+        start: &ObservationFrame<T>,
+        end: &ObservationFrame<T>,
+    ) -> AngularIncrement<T> {
+        let end_from_start = end.matrix * start.matrix.transpose();
+        let start_from_end = end_from_start.transpose();
+        let dtheta = match self.config.extraction {
+            TriaidExtraction::Exact => so3::log_matrix(&start_from_end),
+            TriaidExtraction::PaperSmallAngle => {
+                let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
+                    start_from_end,
+                ));
+                let e = EulerZyx::from_rotation(&q);
+                Vector3::new(e.roll, e.pitch, e.yaw)
+            }
+        };
+        // P_n + dA P_{n-1} dAᵀ, with dA P_{n-1} dAᵀ = M_n P_f^{n-1} M_nᵀ (see FrameCovariance).
+        let covariance = end
+            .frame_covariance
+            .plus(&start.frame_covariance)
+            .in_body(&end.matrix);
+        AngularIncrement {
+            t,
+            dt,
+            dtheta,
+            covariance,
+            endpoints: Some(EndpointNoise {
+                start_covariance: start.covariance(),
+                end_covariance: end.covariance(),
+                end_from_start,
+            }),
+        }
+    }
+
     /// The last accepted frame and its time, if any.
     pub fn last_frame(&self) -> Option<(f64, &ObservationFrame<T>)> {
         self.previous.as_ref().map(|(t, f)| (*t, f))
@@ -296,36 +335,21 @@ impl<T: Real> IncrementSource<T> for Triaid<T> {
             self.min_sin2,
             sample.t,
         )?;
-        let step = check_step(sample.t, self.previous.map(|p| p.0), self.config.max_dt)?;
-        let previous = self.previous.replace((sample.t, frame));
-        let (Some(dt), Some((_, start))) = (step, previous) else {
-            return Ok(None);
-        };
-        let end_from_start = frame.matrix * start.matrix.transpose();
-        let start_from_end = end_from_start.transpose();
-        let dtheta = match self.config.extraction {
-            TriaidExtraction::Exact => so3::log_matrix(&start_from_end),
-            TriaidExtraction::PaperSmallAngle => {
-                let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
-                    start_from_end,
-                ));
-                let e = EulerZyx::from_rotation(&q);
-                Vector3::new(e.roll, e.pitch, e.yaw)
+        let step = check_step(
+            sample.t,
+            self.previous.as_ref().map(|p| p.0),
+            self.config.max_dt,
+        )?;
+        // Read the previous frame in place and replace it last: these structs are a few
+        // hundred bytes, and moving them around was a fifth of the step's cost.
+        let increment = match (step, &self.previous) {
+            (Some(dt), Some((_, start))) => {
+                Some(self.increment(sample.t, T::lit(dt), start, &frame))
             }
+            _ => None,
         };
-        let covariance =
-            frame.covariance + end_from_start * start.covariance * end_from_start.transpose();
-        Ok(Some(AngularIncrement {
-            t: sample.t,
-            dt: T::lit(dt),
-            dtheta,
-            covariance,
-            endpoints: Some(EndpointNoise {
-                start_covariance: start.covariance,
-                end_covariance: frame.covariance,
-                end_from_start,
-            }),
-        }))
+        self.previous = Some((sample.t, frame));
+        Ok(increment)
     }
 
     fn reset(&mut self) {

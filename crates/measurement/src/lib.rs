@@ -47,7 +47,8 @@ pub use noise::VectorNoise;
 pub use real::Real;
 pub use sample::{AttitudeObservation, AttitudeObserver, ImuSample};
 pub use triad::{
-    triad_covariance, Anchor, ObservationFrame, References, Triad, TriadConfig, TriadSolution,
+    triad_covariance, Anchor, FrameCovariance, ObservationFrame, References, Triad, TriadConfig,
+    TriadSolution,
 };
 
 /// Re-export of the linear-algebra crate whose types appear in this crate's API.

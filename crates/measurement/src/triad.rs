@@ -123,11 +123,60 @@ pub struct ObservationFrame<T: Real> {
     /// `M_obs = [s1 s2 s3]` (columns): `s1 = w1`, `s2 = unit(w1 x w2)`, `s3 = s1 x s2`, with
     /// `w1` the anchor. It is `body_from_triad`, the triad frame seen in body axes.
     pub matrix: Matrix3<T>,
-    /// Covariance of the frame's body-frame error, rad² (eq. 15 with `|w1 x w2|²`).
-    pub covariance: Matrix3<T>,
+    /// Covariance of the frame's error in the frame's own axes, where it is sparse;
+    /// [`covariance`](Self::covariance) gives it in the body frame.
+    pub frame_covariance: FrameCovariance<T>,
+}
+
+/// The TRIAD covariance expressed in the axes `(s1, s2, s3)` of its own frame, rad².
+///
+/// There `w1 = s1` and `w2 = cos(a) s1 - sin(a) s3` (`a` the angle between them), so eq. 15
+/// has only three distinct entries: `P_f = iso I + extra e1 e1ᵀ + cross (e1 e3ᵀ + e3 e1ᵀ)`.
+/// In the body frame `P = M P_f Mᵀ = iso I + extra s1 s1ᵀ + cross (s1 s3ᵀ + s3 s1ᵀ)` (as
+/// `M Mᵀ = I`), and a frame error carried into another frame by the measured rotation
+/// between the two frames, `dA P dAᵀ` with `dA = M_n M_{n-1}ᵀ`, is `M_n P_f Mₙᵀ`: the
+/// eq. 14 covariance of a TRIAID increment is the sum of the two `P_f` seen through `M_n`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrameCovariance<T> {
+    /// `sigma1²`, the isotropic part, rad².
+    pub iso: T,
+    /// `(2 sigma1² cos² a + sigma2² - sigma1²) / sin² a`, added along the anchor `s1`, rad².
+    pub extra: T,
+    /// `-sigma1² cos a / sin a`, the `s1`-`s3` coupling, rad².
+    pub cross: T,
+}
+
+impl<T: Real> FrameCovariance<T> {
+    /// The body-frame matrix for a frame `m = [s1 s2 s3]`.
+    #[inline]
+    pub fn in_body(&self, m: &Matrix3<T>) -> Matrix3<T> {
+        let s1 = m.column(0);
+        let s3 = m.column(2);
+        let sym = s1 * s3.transpose();
+        Matrix3::from_diagonal_element(self.iso)
+            + s1 * s1.transpose() * self.extra
+            + (sym + sym.transpose()) * self.cross
+    }
+
+    /// The entry-wise sum (the covariance of the sum of two independent errors expressed in
+    /// the same frame axes).
+    #[inline]
+    pub fn plus(&self, other: &Self) -> Self {
+        Self {
+            iso: self.iso + other.iso,
+            extra: self.extra + other.extra,
+            cross: self.cross + other.cross,
+        }
+    }
 }
 
 impl<T: Real> ObservationFrame<T> {
+    /// Covariance of the frame's body-frame error, rad² (eq. 15 with `|w1 x w2|²`).
+    #[inline]
+    pub fn covariance(&self) -> Matrix3<T> {
+        self.frame_covariance.in_body(&self.matrix)
+    }
+
     /// Builds the frame from the accelerometer and magnetometer of one sample.
     ///
     /// `t` is only used in error messages.
@@ -169,30 +218,21 @@ impl<T: Real> ObservationFrame<T> {
                 min_angle_deg: config.min_angle.to_f64().to_degrees(),
             });
         }
-        let r2 = c / sin2.sqrt();
+        let sin = sin2.sqrt();
+        let r2 = c / sin;
         let r3 = w1.cross(&r2);
+        let (v1, v2) = (s1 * s1, s2 * s2);
+        let cos = w1.dot(&w2);
+        let frame_covariance = FrameCovariance {
+            iso: v1,
+            extra: (T::lit(2.0) * v1 * cos * cos + v2 - v1) / sin2,
+            cross: -(v1 * cos) / sin,
+        };
         Ok(Self {
             matrix: Matrix3::from_columns(&[w1, r2, r3]),
-            covariance: covariance_with_sin2(&w1, &w2, sin2, s1, s2),
+            frame_covariance,
         })
     }
-}
-
-#[inline]
-fn covariance_with_sin2<T: Real>(
-    w1: &Vector3<T>,
-    w2: &Vector3<T>,
-    sin2: T,
-    s1: T,
-    s2: T,
-) -> Matrix3<T> {
-    let v1 = s1 * s1;
-    let v2 = s2 * s2;
-    let dot = w1.dot(w2);
-    let k = T::one() / sin2;
-    let sym = w1 * w2.transpose();
-    let sym = sym + sym.transpose();
-    Matrix3::from_diagonal_element(v1) + (sym * (v1 * dot) + w1 * w1.transpose() * (v2 - v1)) * k
 }
 
 /// The TRIAD error covariance (Shuster and Oh; the paper's eq. 15 with its denominator
@@ -211,8 +251,14 @@ pub fn triad_covariance<T: Real>(
     sigma1: T,
     sigma2: T,
 ) -> Matrix3<T> {
-    let sin2 = w1.cross(w2).norm_squared();
-    covariance_with_sin2(w1, w2, sin2, sigma1, sigma2)
+    let v1 = sigma1 * sigma1;
+    let v2 = sigma2 * sigma2;
+    let dot = w1.dot(w2);
+    let k = T::one() / w1.cross(w2).norm_squared();
+    let sym = w1.as_ref() * w2.transpose();
+    let sym = sym + sym.transpose();
+    Matrix3::from_diagonal_element(v1)
+        + (sym * (v1 * dot) + w1.as_ref() * w1.transpose() * (v2 - v1)) * k
 }
 
 /// The result of TRIAD for one sample.
@@ -298,7 +344,7 @@ impl<T: Real> Triad<T> {
             nav_from_body: UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
                 nav_from_body,
             )),
-            covariance: frame.covariance,
+            covariance: frame.covariance(),
         }
     }
 }
@@ -315,5 +361,42 @@ impl<T: Real> AttitudeObserver<T> for Triad<T> {
             nav_from_body: s.nav_from_body,
             covariance: s.covariance,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frame_form_equals_eq_15() {
+        // The sparse frame-axis form and the printed (corrected) body-frame formula agree, for
+        // both anchors and angles from 10 to 170 deg.
+        for anchor in [Anchor::Accelerometer, Anchor::Magnetometer] {
+            for k in 1..=16 {
+                let a = (10.0 * k as f64).to_radians();
+                let accel = Vector3::new(0.1, -0.2, 9.8);
+                let axis = Vector3::new(0.3, 1.0, 0.2).cross(&accel).normalize();
+                let mag = Rotation3::from_axis_angle(&Unit::new_normalize(axis), a) * accel * 5.0;
+                let config = TriadConfig {
+                    anchor,
+                    ..TriadConfig::<f64>::default()
+                };
+                let f = ObservationFrame::from_vectors(&accel, &mag, &config, 0.0).unwrap();
+                let (ua, um) = (Unit::new_normalize(accel), Unit::new_normalize(mag));
+                let (sa, sm) = (
+                    config.accel_noise.angular_std(accel.norm()),
+                    config.mag_noise.angular_std(mag.norm()),
+                );
+                let p = match anchor {
+                    Anchor::Accelerometer => triad_covariance(&ua, &um, sa, sm),
+                    Anchor::Magnetometer => triad_covariance(&um, &ua, sm, sa),
+                };
+                assert!(
+                    (f.covariance() - p).norm() <= 1e-12 * p.norm(),
+                    "{anchor:?} {k}"
+                );
+            }
+        }
     }
 }
