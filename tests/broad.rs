@@ -28,7 +28,7 @@ const HEADROOM: f64 = 1.10;
 /// (variant, total, inclination) RMSE in deg, as reported in the README.
 type Row = (&'static str, f64, f64);
 
-/// Per vendored trial: trial 05 (undisturbed, slow rotation with breaks).
+/// Per vendored trial (also in `crates/filter/README.md`): trial 05 (undisturbed, slow rotation with breaks).
 const TRIAL_05: &[Row] = &[
     ("gyro", 2.07, 2.01),
     ("triad", 9.96, 4.25),
@@ -36,7 +36,7 @@ const TRIAL_05: &[Row] = &[
     ("madgwick", 2.66, 0.57),
     ("mahony", 1.21, 0.53),
     ("eskf", 0.80, 0.35),
-    ("eskf-gyro-triaid", 3.17, 0.42),
+    ("eskf-gyro-triaid", 3.17, 0.41),
     ("eskf-gyro-vector", 0.80, 0.35),
     ("eskf-triaid", 10.08, 4.27),
 ];
@@ -62,7 +62,7 @@ const ALL_TRIALS: &[Row] = &[
     ("madgwick", 7.31, 1.88),
     ("mahony", 30.56, 6.74),
     ("eskf", 2.04, 0.68),
-    ("eskf-gyro-triaid", 4.95, 1.83),
+    ("eskf-gyro-triaid", 4.93, 1.82),
     ("eskf-gyro-vector", 2.10, 0.68),
     ("eskf-triaid", 42.28, 18.82),
 ];
