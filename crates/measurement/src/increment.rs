@@ -273,7 +273,7 @@ impl<T: Real> Triaid<T> {
     }
 
     /// The increment from frame `start` to frame `end`, ending at `t` after `dt`.
-    #[inline]
+    #[inline(always)]
     fn increment(
         &self,
         t: f64,

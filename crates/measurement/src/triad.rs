@@ -200,13 +200,16 @@ impl<T: Real> ObservationFrame<T> {
     ) -> Result<Self, MeasurementError> {
         let na = check_direction(accel, SampleField::Accel, t)?;
         let nm = check_direction(mag, SampleField::Mag, t)?;
-        let a = accel / na;
-        let m = mag / nm;
-        let sa = config.accel_noise.angular_std(na);
-        let sm = config.mag_noise.angular_std(nm);
-        let (w1, w2, s1, s2) = match config.anchor {
-            Anchor::Accelerometer => (a, m, sa, sm),
-            Anchor::Magnetometer => (m, a, sm, sa),
+        // One division per vector, then products (the per-sample path).
+        let (ia, im) = (T::one() / na, T::one() / nm);
+        let a = accel * ia;
+        let m = mag * im;
+        // Angular variances sigma² = axis variance / |v|², no square roots needed.
+        let va = config.accel_noise.axis_variance() * ia * ia;
+        let vm = config.mag_noise.axis_variance() * im * im;
+        let (w1, w2, v1, v2) = match config.anchor {
+            Anchor::Accelerometer => (a, m, va, vm),
+            Anchor::Magnetometer => (m, a, vm, va),
         };
         let c = w1.cross(&w2);
         let sin2 = c.norm_squared();
@@ -218,15 +221,14 @@ impl<T: Real> ObservationFrame<T> {
                 min_angle_deg: config.min_angle.to_f64().to_degrees(),
             });
         }
-        let sin = sin2.sqrt();
-        let r2 = c / sin;
+        let inv_sin = T::one() / sin2.sqrt();
+        let r2 = c * inv_sin;
         let r3 = w1.cross(&r2);
-        let (v1, v2) = (s1 * s1, s2 * s2);
         let cos = w1.dot(&w2);
         let frame_covariance = FrameCovariance {
             iso: v1,
-            extra: (T::lit(2.0) * v1 * cos * cos + v2 - v1) / sin2,
-            cross: -(v1 * cos) / sin,
+            extra: (T::lit(2.0) * v1 * cos * cos + v2 - v1) * (inv_sin * inv_sin),
+            cross: -(v1 * cos) * inv_sin,
         };
         Ok(Self {
             matrix: Matrix3::from_columns(&[w1, r2, r3]),
