@@ -5,6 +5,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
 use nalgebra::{UnitQuaternion, Vector3};
+use triaid::filter::{AttitudeFilter, Variant};
 use triaid::measurement::{
     so3, AttitudeObserver, GyroConfig, GyroIncrements, ImuSample, IncrementSource, References,
     TiltCompass, Triad, TriadConfig, Triaid, TriaidConfig,
@@ -73,4 +74,23 @@ fn measurement_sources_do_not_allocate_per_sample() {
     });
     assert!(produced > 2000, "the loop really ran ({produced} outputs)");
     assert_eq!(n, 0, "{n} allocations in the per-sample path");
+}
+
+#[test]
+fn every_filter_variant_updates_without_allocating() {
+    let data = samples();
+    for variant in Variant::ALL {
+        let mut filter = variant.build::<f64>().unwrap();
+        let mut accepted = 0;
+        let n = allocations_during(|| {
+            for s in &data {
+                accepted += filter.update(s).is_ok() as usize;
+            }
+        });
+        assert!(
+            accepted > 900,
+            "{variant}: only {accepted} samples accepted"
+        );
+        assert_eq!(n, 0, "{variant}: {n} allocations in the per-sample path");
+    }
 }
