@@ -576,16 +576,14 @@ fn madgwick_gradient<T: Real>(
     let p = qc * Quaternion::from_imag(*d);
     let f = (p * q.quaternion()).imag() - s;
     let two = T::lit(2.0);
-    let z = T::zero();
-    let o = T::one();
-    let basis = [
-        Quaternion::new(o, z, z, z),
-        Quaternion::new(z, o, z, z),
-        Quaternion::new(z, z, o, z),
-        Quaternion::new(z, z, z, o),
-    ];
-    let g: [T; 4] = core::array::from_fn(|i| two * (p * basis[i]).imag().dot(&f));
-    Quaternion::new(g[0], g[1], g[2], g[3])
+    // vec(p e_i) for the basis quaternions 1, i, j, k, written out (the products with the
+    // basis' zeros and ones are exact, so this is the same arithmetic as the full products).
+    let (w, x, y, z) = (p.w, p.i, p.j, p.k);
+    let g0 = Vector3::new(x, y, z).dot(&f);
+    let g1 = Vector3::new(w, z, -y).dot(&f);
+    let g2 = Vector3::new(-z, w, x).dot(&f);
+    let g3 = Vector3::new(y, -x, w).dot(&f);
+    Quaternion::new(two * g0, two * g1, two * g2, two * g3)
 }
 
 /// Configuration of [`Madgwick`].
@@ -628,6 +626,11 @@ pub struct Madgwick<T: Real> {
     q: Option<UnitQuaternion<T>>,
     last_t: Option<f64>,
     status: StepStatus<T>,
+    /// Whether `status` already holds the record of a regular step (gyro and gravity fused,
+    /// nothing else but the heading), so that a step only rewrites `t` and the heading.
+    steady: bool,
+    /// Smallest gradient norm that is followed, `sqrt(eps)`.
+    min_gradient: T,
 }
 
 impl<T: Real> Madgwick<T> {
@@ -641,40 +644,72 @@ impl<T: Real> Madgwick<T> {
             q: None,
             last_t: None,
             status: StepStatus::default(),
+            steady: false,
+            min_gradient: T::default_epsilon().sqrt(),
         })
     }
 }
 
+/// Validates a sample like `check_sample` (same checks, same order, same errors) and returns
+/// the step and the accelerometer and magnetometer norms it computed on the way.
+#[inline]
+fn check_sample_norms<T: Real>(
+    sample: &ImuSample<T>,
+    previous_t: Option<f64>,
+    max_dt: Option<f64>,
+) -> Result<(Option<f64>, T, Option<T>), FilterError> {
+    sample.check_gyro()?;
+    let an = sample.check_accel()?;
+    let mn = match sample.mag {
+        Some(_) => Some(sample.check_mag()?.1),
+        None => None,
+    };
+    let dt = crate::common::check_time_step(sample.t, previous_t, max_dt)?;
+    Ok((dt, an, mn))
+}
+
 impl<T: Real> AttitudeFilter<T> for Madgwick<T> {
     fn update(&mut self, sample: &ImuSample<T>) -> Result<&StepStatus<T>, FilterError> {
-        let dt = check_sample(sample, self.last_t, self.config.max_dt)?;
+        let (dt, an, mn) = check_sample_norms(sample, self.last_t, self.config.max_dt)?;
         let (Some(q), Some(dt)) = (self.q, dt) else {
             self.q = Some(self.config.init.initial(sample)?);
             self.last_t = Some(sample.t);
             self.status = fresh_status(sample.t);
+            self.steady = false;
             return Ok(&self.status);
         };
-        self.status = fresh_status(sample.t);
-        let a = sample.accel.normalize();
+        if !self.steady {
+            self.status = fresh_status(sample.t);
+            self.status.gravity = Some(fused_zero());
+            self.status.gyro = Some(fused_zero());
+            self.steady = true;
+        }
+        self.status.t = sample.t;
+        // `v / |v|` with the norm the validation computed: the same as `normalize`.
+        let a = sample.accel / an;
         let mut grad = madgwick_gradient(&q, &Vector3::z(), &a);
-        self.status.gravity = Some(fused_zero());
-        if let (true, Some(m)) = (self.config.init.use_magnetometer, sample.mag) {
-            let m = m.normalize();
-            grad += madgwick_gradient(&q, &mag_reference(&q, &m), &m);
-            self.status.heading = Some(fused_zero());
+        let heading = match (self.config.init.use_magnetometer, sample.mag, mn) {
+            (true, Some(m), Some(n)) => {
+                let m = m / n;
+                grad += madgwick_gradient(&q, &mag_reference(&q, &m), &m);
+                true
+            }
+            _ => false,
+        };
+        if heading != self.status.heading.is_some() {
+            self.status.heading = heading.then(fused_zero);
         }
         let half = T::lit(0.5);
         let mut qdot = q.quaternion() * Quaternion::from_imag(sample.gyro) * half;
         let gn = grad.norm();
         // The step has the fixed size beta dt whatever the gradient's norm, so a gradient
         // made only of rounding (observation equal to prediction) must not be followed.
-        if gn > T::default_epsilon().sqrt() {
+        if gn > self.min_gradient {
             qdot -= grad * (self.config.beta / gn);
         }
         let qn = q.quaternion() + qdot * T::lit(dt);
         self.q = Some(UnitQuaternion::new_normalize(qn));
         self.last_t = Some(sample.t);
-        self.status.gyro = Some(fused_zero());
         Ok(&self.status)
     }
 

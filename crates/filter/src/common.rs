@@ -40,23 +40,25 @@ pub(crate) fn check_sample<T: Real>(
     max_dt: Option<f64>,
 ) -> Result<Option<f64>, FilterError> {
     sample.check_all()?;
+    check_time_step(sample.t, previous_t, max_dt)
+}
+
+/// The time part of [`check_sample`]: `t` against the previous accepted sample; returns the
+/// step `dt` (s) when there was a previous sample.
+#[inline]
+pub(crate) fn check_time_step(
+    t: f64,
+    previous_t: Option<f64>,
+    max_dt: Option<f64>,
+) -> Result<Option<f64>, FilterError> {
     let Some(p) = previous_t else { return Ok(None) };
-    let dt = sample.t - p;
+    let dt = t - p;
     if !(dt > 0.0) {
-        return Err(MeasurementError::NonIncreasingTime {
-            t: sample.t,
-            previous: p,
-        }
-        .into());
+        return Err(MeasurementError::NonIncreasingTime { t, previous: p }.into());
     }
     if let Some(m) = max_dt {
         if dt > m {
-            return Err(MeasurementError::TimeJump {
-                t: sample.t,
-                dt,
-                max_dt: m,
-            }
-            .into());
+            return Err(MeasurementError::TimeJump { t, dt, max_dt: m }.into());
         }
     }
     Ok(Some(dt))

@@ -758,16 +758,16 @@ impl<T: Real> Eskf<T> {
                 let step = so3::exp(&dtheta);
                 x.nav_from_body *= step;
                 let phi = rot(&step).transpose();
-                // F = [[phi, -I dt], [0, I]] on (ATT, BIAS), the identity elsewhere: only the
-                // ATT rows of F P differ from P, and only the ATT block of F P Fᵀ needs F
-                // again.
-                let rows = phi * self.p.fixed_rows::<3>(ATT) - self.p.fixed_rows::<3>(BIAS) * dt;
                 let scale = self.config.gyro_scale_std * dtheta.norm();
-                let aa = rows.fixed_columns::<3>(ATT) * phi.transpose()
-                    - rows.fixed_columns::<3>(BIAS) * dt
-                    + inc.covariance
-                    + Matrix3::from_diagonal_element(scale * scale);
-                self.set_block_rows(ATT, &rows, &aa);
+                let noise = (
+                    inc.covariance,
+                    Matrix3::from_diagonal_element(scale * scale),
+                );
+                match self.n {
+                    ANCHOR => self.propagate_gyro::<ANCHOR>(&phi, dt, &noise),
+                    FRAME => self.propagate_gyro::<FRAME>(&phi, dt, &noise),
+                    _ => self.propagate_gyro::<N>(&phi, dt, &noise),
+                }
                 let k2 = self.config.bias_random_walk * self.config.bias_random_walk * dt;
                 for i in BIAS..BIAS + 3 {
                     self.p[(i, i)] += k2;
@@ -782,10 +782,37 @@ impl<T: Real> Eskf<T> {
         self.x = Some(x);
     }
 
-    /// Writes new rows `i..i+3` of a symmetric `P` (`rows`, 3 x N) and their transpose as the
-    /// columns, with the diagonal block replaced by the symmetric part of `diag`.
-    fn set_block_rows(&mut self, i: usize, rows: &SMatrix<T, 3, N>, diag: &Matrix3<T>) {
-        let n = self.n.min(N);
+    /// The covariance part of a gyro propagation, on the `A` (`>= self.n`) leading states:
+    /// `phi` the transition of the attitude error, `dt` s, `noise` the attitude noise added
+    /// (the increment's, then the scale error's).
+    fn propagate_gyro<const A: usize>(
+        &mut self,
+        phi: &Matrix3<T>,
+        dt: T,
+        noise: &(Matrix3<T>, Matrix3<T>),
+    ) {
+        // F = [[phi, -I dt], [0, I]] on (ATT, BIAS), the identity elsewhere: only the
+        // ATT rows of F P differ from P, and only the ATT block of F P Fᵀ needs F
+        // again.
+        let rows =
+            phi * self.p.fixed_view::<3, A>(ATT, 0) - self.p.fixed_view::<3, A>(BIAS, 0) * dt;
+        let aa = rows.fixed_columns::<3>(ATT) * phi.transpose()
+            - rows.fixed_columns::<3>(BIAS) * dt
+            + noise.0
+            + noise.1;
+        self.set_block_rows(ATT, &rows, &aa);
+    }
+
+    /// Writes new rows `i..i+3` of a symmetric `P` (`rows`, 3 x A, `A >= self.n`) and their
+    /// transpose as the columns, with the diagonal block replaced by the symmetric part of
+    /// `diag`.
+    fn set_block_rows<const A: usize>(
+        &mut self,
+        i: usize,
+        rows: &SMatrix<T, 3, A>,
+        diag: &Matrix3<T>,
+    ) {
+        let n = self.n.min(A);
         for j in (0..i).chain(i + 3..n) {
             for r in 0..3 {
                 let v = rows[(r, j)];
@@ -807,25 +834,20 @@ impl<T: Real> Eskf<T> {
     fn reset_block(&mut self, i: usize, a: &Vector3<T>) {
         let n = self.n.min(N);
         let turn = |v: Vector3<T>| v - a.cross(&v);
+        // Column-major storage, `p[column][row]`: plain array indexing is much cheaper than
+        // nalgebra's checked (row, column) indexing or its generic copies.
+        let p = &mut self.p.data.0;
         for j in (0..i).chain(i + 3..n) {
-            let v = turn(Vector3::new(
-                self.p[(i, j)],
-                self.p[(i + 1, j)],
-                self.p[(i + 2, j)],
-            ));
+            let v = turn(Vector3::new(p[j][i], p[j][i + 1], p[j][i + 2]));
             for r in 0..3 {
-                self.p[(i + r, j)] = v[r];
-                self.p[(j, i + r)] = v[r];
+                p[j][i + r] = v[r];
+                p[i + r][j] = v[r];
             }
         }
         // The diagonal block: G Pᵢᵢ Gᵀ, columns then rows, then its symmetric part.
         let mut d = Matrix3::zeros();
         for c in 0..3 {
-            let v = turn(Vector3::new(
-                self.p[(i, i + c)],
-                self.p[(i + 1, i + c)],
-                self.p[(i + 2, i + c)],
-            ));
+            let v = turn(Vector3::new(p[i + c][i], p[i + c][i + 1], p[i + c][i + 2]));
             d.set_column(c, &v);
         }
         for r in 0..3 {
@@ -835,7 +857,7 @@ impl<T: Real> Eskf<T> {
         let half = T::lit(0.5);
         for r in 0..3 {
             for c in 0..3 {
-                self.p[(i + r, i + c)] = (d[(r, c)] + d[(c, r)]) * half;
+                p[i + c][i + r] = (d[(r, c)] + d[(c, r)]) * half;
             }
         }
     }
@@ -858,10 +880,32 @@ impl<T: Real> Eskf<T> {
         gate: Option<T>,
         project: impl FnOnce(&mut SMatrix<T, N, M>),
     ) -> FusionOutcome<T> {
+        // The rows of P beyond the active states are zero, so are those of U, K and V: the
+        // arithmetic is done on the active rows only (and the blocks of H), with the sizes
+        // known at compile time.
+        let rows = h.iter().fold(self.n, |a, (b, _)| a.max(b + 3));
+        if rows <= ANCHOR {
+            self.fuse_active::<ANCHOR, M>(y, h, r, gate, project)
+        } else if rows <= FRAME {
+            self.fuse_active::<FRAME, M>(y, h, r, gate, project)
+        } else {
+            self.fuse_active::<N, M>(y, h, r, gate, project)
+        }
+    }
+
+    /// [`Self::fuse`] on the `A` leading states (`A >= self.n`, every block of `H` within them).
+    fn fuse_active<const A: usize, const M: usize>(
+        &mut self,
+        y: &SVector<T, M>,
+        h: &[(usize, SMatrix<T, M, 3>)],
+        r: &SMatrix<T, M, M>,
+        gate: Option<T>,
+        project: impl FnOnce(&mut SMatrix<T, N, M>),
+    ) -> FusionOutcome<T> {
         // U = P Hᵀ and S = H P Hᵀ + R from the blocks of H.
-        let mut u = SMatrix::<T, N, M>::zeros();
+        let mut u = SMatrix::<T, A, M>::zeros();
         for (b, hb) in h {
-            u += self.p.fixed_columns::<3>(*b) * hb.transpose();
+            u += self.p.fixed_view::<A, 3>(0, *b) * hb.transpose();
         }
         let mut s = *r;
         for (b, hb) in h {
@@ -887,9 +931,12 @@ impl<T: Real> Eskf<T> {
                 test_ratio: Some(ratio),
             };
         }
-        let mut k = u * s_inv;
-        project(&mut k);
-        let dx: StateVec<T> = k * y;
+        let mut k_full = SMatrix::<T, N, M>::zeros();
+        k_full.fixed_rows_mut::<A>(0).copy_from(&(u * s_inv));
+        project(&mut k_full);
+        let k: SMatrix<T, A, M> = k_full.fixed_rows::<A>(0).into_owned();
+        let mut dx = StateVec::<T>::zeros();
+        dx.fixed_rows_mut::<A>(0).copy_from(&(k * y));
         // Joseph form, (I - K H) P (I - K H)ᵀ + K R Kᵀ, multiplied out:
         //   P - K Uᵀ - U Kᵀ + K S Kᵀ = P + V Kᵀ - K Uᵀ,  V = K S - U,
         // the same expression for any gain (V = 0 for the optimal one; not for the projected
@@ -897,16 +944,37 @@ impl<T: Real> Eskf<T> {
         // O(n² M) instead of the O(N³) of forming I - K H; it is computed on the upper
         // triangle of the active block and mirrored, so P stays exactly symmetric.
         let v = k * s - u;
-        let n = self.n.min(N);
-        for j in 0..n {
+        let n = self.n.min(A);
+        // The anchor's tilt has no variance (see `inject`): when its rows of U and K are
+        // zero (so V's too) its rows and columns of P get a zero correction and are left out.
+        // This changes no nonzero entry of P.
+        let zero_rows = |x: &SMatrix<T, A, M>| {
+            (0..M).all(|m| x[(ANCHOR, m)] == T::zero() && x[(ANCHOR + 1, m)] == T::zero())
+        };
+        let skip_tilt = A > ANCHOR + 1 && n > ANCHOR + 1 && zero_rows(&u) && zero_rows(&k);
+        let mut update = |i: usize, j: usize| {
+            let mut d = T::zero();
+            for m in 0..M {
+                d += v[(i, m)] * k[(j, m)] - k[(i, m)] * u[(j, m)];
+            }
+            let e = self.p[(i, j)] + d;
+            self.p[(i, j)] = e;
+            self.p[(j, i)] = e;
+        };
+        // The active states are `0..lo` and `hi..n` (all of them unless the tilt is skipped).
+        let (lo, hi) = if skip_tilt {
+            (ANCHOR, ANCHOR + 2)
+        } else {
+            (n, n)
+        };
+        for j in 0..lo {
             for i in 0..=j {
-                let mut d = T::zero();
-                for m in 0..M {
-                    d += v[(i, m)] * k[(j, m)] - k[(i, m)] * u[(j, m)];
-                }
-                let e = self.p[(i, j)] + d;
-                self.p[(i, j)] = e;
-                self.p[(j, i)] = e;
+                update(i, j);
+            }
+        }
+        for j in hi..n {
+            for i in (0..lo).chain(hi..=j) {
+                update(i, j);
             }
         }
         self.inject(&dx);
@@ -915,6 +983,13 @@ impl<T: Real> Eskf<T> {
             innovation_variance: var,
             test_ratio: ratio,
         }
+    }
+
+    /// Whether the anchor's tilt (rows `ANCHOR`, `ANCHOR + 1` of P) has zero variance and
+    /// correlation.
+    fn anchor_tilt_free(&self) -> bool {
+        let n = self.n.min(N);
+        (0..n).all(|j| self.p[(ANCHOR, j)] == T::zero() && self.p[(ANCHOR + 1, j)] == T::zero())
     }
 
     /// Injects the error estimate into the nominal state and resets the covariance.
@@ -939,7 +1014,11 @@ impl<T: Real> Eskf<T> {
         // Reset Jacobian: body-frame error G = I - [dth/2]x; nav-frame anchor G = I + [dc/2]x.
         let half = T::lit(0.5);
         self.reset_block(ATT, &(dth * half));
-        if self.n > ANCHOR {
+        // The anchor's reset turns its error about the correction's axis. A correction of the
+        // heading only (`dc` along nav z, which is all the anchor ever gets) while the anchor's
+        // tilt has no variance (its rows of P are zero, as they stay from the start) leaves P
+        // exactly as it is, so the reset is skipped then.
+        if self.n > ANCHOR && !(dc.x == T::zero() && dc.y == T::zero() && self.anchor_tilt_free()) {
             self.reset_block(ANCHOR, &(-dc * half));
         }
     }
