@@ -38,8 +38,16 @@ fn status(t: f64, initialised: bool) -> StepStatus<f64> {
     }
 }
 
-fn check(s: &ImuSample<f64>) -> Result<(), FilterError> {
+/// Checks the sample and that its time follows `last_t` (NaN before the first sample).
+fn check(s: &ImuSample<f64>, last_t: f64) -> Result<(), FilterError> {
     s.check_all()?;
+    if last_t.is_finite() && !(s.t > last_t) {
+        return Err(MeasurementError::NonIncreasingTime {
+            t: s.t,
+            previous: last_t,
+        }
+        .into());
+    }
     Ok(())
 }
 
@@ -86,14 +94,7 @@ impl Default for PeerVqf {
 
 impl AttitudeFilter<f64> for PeerVqf {
     fn update(&mut self, s: &ImuSample<f64>) -> Result<&StepStatus<f64>, FilterError> {
-        check(s)?;
-        if self.last_t.is_finite() && !(s.t > self.last_t) {
-            return Err(MeasurementError::NonIncreasingTime {
-                t: s.t,
-                previous: self.last_t,
-            }
-            .into());
-        }
+        check(s, self.last_t)?;
         match (self.vqf.is_some(), self.first) {
             (true, _) => self.feed(s),
             (false, None) => self.first = Some(*s),
@@ -187,14 +188,7 @@ impl AhrsPeer {
 impl AttitudeFilter<f64> for AhrsPeer {
     fn update(&mut self, s: &ImuSample<f64>) -> Result<&StepStatus<f64>, FilterError> {
         use ahrs::Ahrs;
-        check(s)?;
-        if self.last_t.is_finite() && !(s.t > self.last_t) {
-            return Err(MeasurementError::NonIncreasingTime {
-                t: s.t,
-                previous: self.last_t,
-            }
-            .into());
-        }
+        check(s, self.last_t)?;
         let dt = s.t - self.last_t;
         match self.inner.as_mut() {
             None => {

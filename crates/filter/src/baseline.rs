@@ -3,13 +3,11 @@
 
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 use triaid_measurement::{
-    so3, GyroConfig, GyroIncrements, ImuSample, IncrementSource, Real, Triad, TriadConfig, Triaid,
-    TriaidConfig,
+    so3, tilt_angles, GyroConfig, GyroIncrements, ImuSample, IncrementSource, Real, Triad,
+    TriadConfig, Triaid, TriaidConfig,
 };
 
-use crate::common::{
-    check_max_dt, check_positive, check_sample, initial_triad, tilt_from_accel, Initial,
-};
+use crate::common::{check_max_dt, check_positive, check_sample, initial_triad, Initial};
 use crate::{AttitudeFilter, FilterError, FusionOutcome, StepStatus};
 
 fn fused_zero<T: Real>() -> FusionOutcome<T> {
@@ -72,7 +70,7 @@ impl<T: Real> InitConfig<T> {
         if self.use_magnetometer {
             Ok(initial_triad(sample, &self.triad, self.declination)?.nav_from_body)
         } else {
-            Ok(tilt_from_accel(&sample.accel))
+            Ok(tilt_angles(&sample.accel).to_rotation())
         }
     }
 }

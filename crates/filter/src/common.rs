@@ -124,13 +124,6 @@ pub(crate) fn initial_triad<T: Real>(
     })
 }
 
-/// The tilt-only attitude from the accelerometer (zero yaw in the ZYX sense).
-pub(crate) fn tilt_from_accel<T: Real>(accel: &Vector3<T>) -> UnitQuaternion<T> {
-    let roll = accel.y.atan2(accel.z);
-    let pitch = (-accel.x).atan2((accel.y * accel.y + accel.z * accel.z).sqrt());
-    UnitQuaternion::from_euler_angles(roll, pitch, T::zero())
-}
-
 /// Rest detection (as VQF does it): the gyro rate stays below a threshold and the
 /// accelerometer stays close to its low-passed value, for a minimum time.
 #[derive(Debug, Clone, Copy, PartialEq)]

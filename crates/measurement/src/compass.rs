@@ -8,6 +8,19 @@ use crate::{
     TriadConfig,
 };
 
+/// Roll and pitch (rad) of `nav_from_body` from the accelerometer alone (eqs. 1-2 with
+/// `atan2`, ENU, specific force), with zero yaw: `roll = atan2(a_y, a_z)`,
+/// `pitch = atan2(-a_x, sqrt(a_y² + a_z²))`. The caller checks that `accel` is finite and
+/// non-zero ([`ImuSample::check_accel`]).
+pub fn tilt_angles<T: Real>(accel: &Vector3<T>) -> EulerZyx<T> {
+    let a = accel;
+    EulerZyx {
+        roll: a.y.atan2(a.z),
+        pitch: (-a.x).atan2((a.y * a.y + a.z * a.z).sqrt()),
+        yaw: T::zero(),
+    }
+}
+
 /// Roll and pitch from the accelerometer, then yaw from the magnetometer rotated into the
 /// horizontal plane (the paper's eqs. 1-3), in this project's frames: ENU navigation frame,
 /// specific force (pointing up at rest), `nav_from_body = Rz(yaw) Ry(pitch) Rx(roll)`:
@@ -67,8 +80,7 @@ impl<T: Real> TiltCompass<T> {
     }
 
     fn angles_unchecked(&self, a: &Vector3<T>, m: &Vector3<T>) -> EulerZyx<T> {
-        let roll = a.y.atan2(a.z);
-        let pitch = (-a.x).atan2((a.y * a.y + a.z * a.z).sqrt());
+        let EulerZyx { roll, pitch, .. } = tilt_angles(a);
         let (sr, cr) = roll.sin_cos();
         let (sp, cp) = pitch.sin_cos();
         // Rx(roll) m, then Ry(pitch) of that; only the horizontal components are needed.

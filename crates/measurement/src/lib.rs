@@ -36,7 +36,7 @@ mod sample;
 pub mod so3;
 mod triad;
 
-pub use compass::TiltCompass;
+pub use compass::{tilt_angles, TiltCompass};
 pub use error::{MeasurementError, SampleField};
 pub use frames::EulerZyx;
 pub use increment::{
