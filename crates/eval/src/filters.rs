@@ -1,12 +1,7 @@
 //! Filters by name: every variant of `triaid-filter` ([`VARIANT_NAMES`]) and, with the
 //! `peers` feature, the peer filters (`peer-vqf`, `peer-madgwick`, `peer-mahony`).
 
-use triaid_filter::{
-    AnyFilter, Eskf, EskfConfig, FilterError, GyroFilter, GyroFilterConfig, Madgwick,
-    MadgwickConfig, Mahony, MahonyConfig, TriadFilter, TriadFilterConfig, TriaidFilter,
-    TriaidFilterConfig, Variant, VARIANT_NAMES,
-};
-use triaid_measurement::VectorNoise;
+use triaid_filter::{AnyFilter, FilterError, Variant, VariantConfig, VARIANT_NAMES};
 
 use crate::evaluate::DynFilter;
 use crate::EvalError;
@@ -83,95 +78,29 @@ fn build_peer(name: &str, _peer: &str) -> Result<DynFilter, EvalError> {
     Err(unknown(name))
 }
 
-/// A variant's configuration, of the variant's own configuration type.
-///
-/// [`VariantConfig::defaults`] is this crate's one statement of each variant's default
-/// configuration. All but one come from `triaid-filter`'s public API (`Default` of the
-/// configuration types, [`Variant::eskf_config`]); the exception is `triaid`, whose default
-/// `Variant::build` makes inside itself (the magnetometer noise below) with no public way to
-/// read it back. A test checks that every variant built from these defaults equals
-/// `Variant::build`'s.
-#[derive(Debug, Clone, Copy, PartialEq)]
-// Built once per filter and consumed at once, like `AnyFilter`: no box for the ESKF's.
-#[allow(clippy::large_enum_variant)]
-pub enum VariantConfig {
-    /// `gyro`.
-    Gyro(GyroFilterConfig<f64>),
-    /// `triad`.
-    Triad(TriadFilterConfig<f64>),
-    /// `triaid`.
-    Triaid(TriaidFilterConfig<f64>),
-    /// `madgwick`.
-    Madgwick(MadgwickConfig<f64>),
-    /// `mahony`.
-    Mahony(MahonyConfig<f64>),
-    /// The `eskf*` variants.
-    Eskf(EskfConfig<f64>),
+/// The keys of the TOML table `user` laid over `config` (`text` is the table's source, used
+/// to name the line of an unknown key).
+fn overlaid(
+    config: VariantConfig<f64>,
+    user: toml::Table,
+    text: &str,
+    cfg_err: &dyn Fn(String) -> EvalError,
+) -> Result<VariantConfig<f64>, EvalError> {
+    use VariantConfig as V;
+    Ok(match config {
+        V::Gyro(c) => V::Gyro(overlay(c, user, text, cfg_err)?),
+        V::Triad(c) => V::Triad(overlay(c, user, text, cfg_err)?),
+        V::Triaid(c) => V::Triaid(overlay(c, user, text, cfg_err)?),
+        V::Madgwick(c) => V::Madgwick(overlay(c, user, text, cfg_err)?),
+        V::Mahony(c) => V::Mahony(overlay(c, user, text, cfg_err)?),
+        V::Eskf(c) => V::Eskf(overlay(c, user, text, cfg_err)?),
+    })
 }
-
-/// White magnetometer noise (µT, per axis) of the `triaid` variant's TRIAD frames, as
-/// `Variant::build` sets it (BROAD-like; the TRIAD default is for a cleaner sensor).
-pub const TRIAID_MAG_NOISE_UT: f64 = 0.7;
-
-impl VariantConfig {
-    /// The default configuration of `variant` (the one `Variant::build` uses).
-    pub fn defaults(variant: Variant) -> Self {
-        match variant {
-            Variant::Gyro => Self::Gyro(GyroFilterConfig::default()),
-            Variant::Triad => Self::Triad(TriadFilterConfig::default()),
-            Variant::Triaid => {
-                let mut c = TriaidFilterConfig::default();
-                c.triaid.triad.mag_noise = VectorNoise::white(TRIAID_MAG_NOISE_UT);
-                Self::Triaid(c)
-            }
-            Variant::Madgwick => Self::Madgwick(MadgwickConfig::default()),
-            Variant::Mahony => Self::Mahony(MahonyConfig::default()),
-            v @ (Variant::Eskf
-            | Variant::EskfGyroTriaid
-            | Variant::EskfGyroVector
-            | Variant::EskfTriaid) => {
-                // `eskf_config` is `Some` for every ESKF variant (checked by the tests).
-                Self::Eskf(v.eskf_config().unwrap_or_default())
-            }
-        }
-    }
-
-    /// Builds the filter; fails on an invalid configuration.
-    pub fn build(self) -> Result<AnyFilter<f64>, FilterError> {
-        Ok(match self {
-            Self::Gyro(c) => AnyFilter::Gyro(GyroFilter::new(c)?),
-            Self::Triad(c) => AnyFilter::Triad(TriadFilter::new(c)?),
-            Self::Triaid(c) => AnyFilter::Triaid(TriaidFilter::new(c)?),
-            Self::Madgwick(c) => AnyFilter::Madgwick(Madgwick::new(c)?),
-            Self::Mahony(c) => AnyFilter::Mahony(Mahony::new(c)?),
-            Self::Eskf(c) => AnyFilter::Eskf(Eskf::new(c)?),
-        })
-    }
-
-    /// These settings with the keys of the TOML table `user` laid over them (`text` is the
-    /// table's source, used to name the line of an unknown key).
-    fn overlaid(
-        self,
-        user: toml::Table,
-        text: &str,
-        cfg_err: &dyn Fn(String) -> EvalError,
-    ) -> Result<Self, EvalError> {
-        Ok(match self {
-            Self::Gyro(c) => Self::Gyro(overlay(c, user, text, cfg_err)?),
-            Self::Triad(c) => Self::Triad(overlay(c, user, text, cfg_err)?),
-            Self::Triaid(c) => Self::Triaid(overlay(c, user, text, cfg_err)?),
-            Self::Madgwick(c) => Self::Madgwick(overlay(c, user, text, cfg_err)?),
-            Self::Mahony(c) => Self::Mahony(overlay(c, user, text, cfg_err)?),
-            Self::Eskf(c) => Self::Eskf(overlay(c, user, text, cfg_err)?),
-        })
-    }
-}
-
 /// Builds the filter `name` from the TOML configuration `text` (read from `path`, used in
 /// messages): the keys of the variant's configuration type (`EskfConfig` for the `eskf*`
 /// variants, `GyroFilterConfig`, `TriadFilterConfig`, `TriaidFilterConfig`,
 /// `MadgwickConfig`, `MahonyConfig`), laid over the variant's defaults
-/// ([`VariantConfig::defaults`]). Unknown keys and out-of-range values are errors naming the
+/// ([`Variant::default_config`]). Unknown keys and out-of-range values are errors naming the
 /// key (and its line where it can be found).
 pub fn build_filter_from_toml(
     name: &str,
@@ -195,8 +124,7 @@ fn any_filter_from_toml(
     }
     let variant: Variant = name.parse().map_err(|_| unknown(name))?;
     let user: toml::Table = toml::from_str(text).map_err(|e| cfg_err(one_line(&e.to_string())))?;
-    VariantConfig::defaults(variant)
-        .overlaid(user, text, &cfg_err)?
+    overlaid(variant.default_config(), user, text, &cfg_err)?
         .build()
         .map_err(|e| cfg_err(e.to_string()))
 }
@@ -279,6 +207,7 @@ fn merge_json(base: &mut serde_json::Value, user: serde_json::Value) {
 mod tests {
     use super::*;
     use std::path::Path;
+    use triaid_filter::{Madgwick, MadgwickConfig};
 
     /// Same configuration and state. Compared through `Debug` (shortest round-trip floats),
     /// as a fresh filter's status holds a NaN time, which `PartialEq` never finds equal.
@@ -287,11 +216,17 @@ mod tests {
     }
 
     #[test]
-    fn local_defaults_build_the_filter_crates_variants() {
+    fn configs_start_from_the_filter_crates_defaults() {
+        // The defaults come from `Variant::default_config`, including the `triaid` variant's
+        // BROAD-like magnetometer noise, and build the same filter as `Variant::build`.
         for v in Variant::ALL {
-            let ours = VariantConfig::defaults(v).build().unwrap();
+            let ours = v.default_config::<f64>().build().unwrap();
             assert_same(&ours, &v.build().unwrap(), v.name());
         }
+        let VariantConfig::Triaid(c) = Variant::Triaid.default_config::<f64>() else {
+            panic!("triaid has a TriaidFilterConfig");
+        };
+        assert_eq!(c.triaid.triad.mag_noise.noise_std, 0.7);
     }
 
     #[test]

@@ -119,22 +119,60 @@ impl Variant {
         }
     }
 
-    /// Creates the variant with its default configuration.
-    pub fn build<T: Real>(self) -> Result<AnyFilter<T>, FilterError> {
-        let mag = VectorNoise::white(T::lit(0.7));
-        Ok(match self {
-            Variant::Gyro => AnyFilter::Gyro(GyroFilter::new(GyroFilterConfig::default())?),
-            Variant::Triad => AnyFilter::Triad(TriadFilter::new(TriadFilterConfig::default())?),
+    /// The default configuration of the variant, of the variant's own configuration type.
+    pub fn default_config<T: Real>(self) -> VariantConfig<T> {
+        match self {
+            Variant::Gyro => VariantConfig::Gyro(GyroFilterConfig::default()),
+            Variant::Triad => VariantConfig::Triad(TriadFilterConfig::default()),
             Variant::Triaid => {
                 let mut c = TriaidFilterConfig::default();
-                c.triaid.triad.mag_noise = mag;
-                AnyFilter::Triaid(TriaidFilter::new(c)?)
+                // BROAD-like magnetometer noise, µT per axis (the TRIAD default is for a
+                // cleaner sensor).
+                c.triaid.triad.mag_noise = VectorNoise::white(T::lit(0.7));
+                VariantConfig::Triaid(c)
             }
-            Variant::Madgwick => AnyFilter::Madgwick(Madgwick::new(MadgwickConfig::default())?),
-            Variant::Mahony => AnyFilter::Mahony(Mahony::new(MahonyConfig::default())?),
-            v => AnyFilter::Eskf(Eskf::new(
-                v.eskf_config().ok_or(FilterError::UnknownVariant)?,
-            )?),
+            Variant::Madgwick => VariantConfig::Madgwick(MadgwickConfig::default()),
+            Variant::Mahony => VariantConfig::Mahony(MahonyConfig::default()),
+            // `eskf_config` is `Some` for every ESKF variant (a test checks it).
+            v => VariantConfig::Eskf(v.eskf_config().unwrap_or_default()),
+        }
+    }
+
+    /// Creates the variant with its default configuration.
+    pub fn build<T: Real>(self) -> Result<AnyFilter<T>, FilterError> {
+        self.default_config().build()
+    }
+}
+
+/// The configuration of a variant, of the variant's own configuration type (see
+/// [`Variant::default_config`]); edit it, then [`build`](Self::build) the filter.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[allow(clippy::large_enum_variant)]
+pub enum VariantConfig<T: Real> {
+    /// `gyro`.
+    Gyro(GyroFilterConfig<T>),
+    /// `triad`.
+    Triad(TriadFilterConfig<T>),
+    /// `triaid`.
+    Triaid(TriaidFilterConfig<T>),
+    /// `madgwick`.
+    Madgwick(MadgwickConfig<T>),
+    /// `mahony`.
+    Mahony(MahonyConfig<T>),
+    /// The `eskf*` variants.
+    Eskf(EskfConfig<T>),
+}
+
+impl<T: Real> VariantConfig<T> {
+    /// Builds the filter; fails on an invalid configuration.
+    pub fn build(self) -> Result<AnyFilter<T>, FilterError> {
+        Ok(match self {
+            Self::Gyro(c) => AnyFilter::Gyro(GyroFilter::new(c)?),
+            Self::Triad(c) => AnyFilter::Triad(TriadFilter::new(c)?),
+            Self::Triaid(c) => AnyFilter::Triaid(TriaidFilter::new(c)?),
+            Self::Madgwick(c) => AnyFilter::Madgwick(Madgwick::new(c)?),
+            Self::Mahony(c) => AnyFilter::Mahony(Mahony::new(c)?),
+            Self::Eskf(c) => AnyFilter::Eskf(Eskf::new(c)?),
         })
     }
 }

@@ -35,7 +35,7 @@ pub mod eskf;
 mod status;
 mod traits;
 
-pub use any::{AnyFilter, Variant, VARIANT_NAMES};
+pub use any::{AnyFilter, Variant, VariantConfig, VARIANT_NAMES};
 pub use baseline::{
     GyroFilter, GyroFilterConfig, InitConfig, Madgwick, MadgwickConfig, Mahony, MahonyConfig,
     TriadFilter, TriadFilterConfig, TriaidFilter, TriaidFilterConfig,
