@@ -4,10 +4,22 @@
 //! - Nominal: `nav_from_body` (unit quaternion), gyro bias `b` (rad/s, body), and the anchor
 //!   `nav_from_triad` (the orientation of the TRIAD reference frame in the nav frame, see
 //!   below).
-//! - Error (12, with named slices [`ATT`], [`BIAS`], [`ANCHOR`], [`FRAME`]):
+//! - Error (10, with named slices [`ATT`], [`BIAS`], [`ANCHOR`], [`FRAME`]):
 //!   body-frame attitude error `q_true = q * Exp(dtheta)`, bias error `b_true = b + db`,
-//!   nav-frame anchor error `C_true = Exp(dc) C`, and the error of the last TRIAD frame used for
-//!   propagation (only with TRIAID propagation).
+//!   the anchor's heading error `C_true = Exp(dc z) C` (one component, rad, about the nav
+//!   vertical `z`: the anchor is initialised from a frame whose tilt is the attitude's own, so
+//!   only its heading is uncertain, and it is only ever corrected and randomly walked about
+//!   the vertical, so its tilt error stays exactly zero and is not carried), and the error of
+//!   the last TRIAD frame used for propagation (only with TRIAID propagation).
+//!
+//! # Updates
+//! The observations of one sample (zero rate, gravity, TRIAD frame, heading) are fused one
+//! after the other at the same linearisation point: each innovation is taken against the
+//! nominal state corrected by the error estimate so far (`y - H dx`), and the accumulated
+//! error estimate is injected once, with one reset Jacobian, at the end of the sample. (This
+//! is the batch update of the stacked observations; injecting after each of them moves the
+//! linearisation point by about 1e-4 rad per sample, a second-order difference.) The public
+//! `correct_*` methods inject at once.
 //!
 //! # TRIAID increments and their correlation
 //! A TRIAD frame at sample `n` is `M_n = R_nᵀ C` (`R_n = nav_from_body`, `C = nav_from_triad`)
@@ -81,15 +93,16 @@ use crate::common::{
 use crate::{AttitudeFilter, FilterError, FusionOutcome, RejectReason, StepStatus};
 
 /// Number of error-state components.
-pub const N: usize = 12;
-/// Body-frame attitude error, rad.
+pub const N: usize = 10;
+/// Body-frame attitude error, rad (three components).
 pub const ATT: usize = 0;
-/// Gyro bias error, rad/s, body frame.
+/// Gyro bias error, rad/s, body frame (three components).
 pub const BIAS: usize = 3;
-/// Anchor (TRIAD reference frame) error, rad, nav frame.
+/// Anchor (TRIAD reference frame) heading error, rad, about the nav vertical (one component).
 pub const ANCHOR: usize = 6;
-/// Error of the last TRIAD frame used for propagation, rad, body frame at that frame.
-pub const FRAME: usize = 9;
+/// Error of the last TRIAD frame used for propagation, rad, body frame at that frame (three
+/// components).
+pub const FRAME: usize = 7;
 
 type Cov<T> = SMatrix<T, N, N>;
 
@@ -502,6 +515,8 @@ pub struct Eskf<T: Real> {
     /// uses ([`ATT`], [`BIAS`]; [`ANCHOR`] with TRIAID frames; all with TRIAID propagation).
     /// The rows and columns beyond stay zero, so the covariance arithmetic skips them.
     n: usize,
+    /// Error estimate fused in this sample and not yet injected (zero between samples).
+    pending: StateVec<T>,
     /// Low-passed specific force, body frame, m/s².
     accel_lp: Option<Vector3<T>>,
     /// Sensitivity of `accel_lp` to the bias error, `d accel_lp / d db`, (m/s²)/(rad/s).
@@ -529,25 +544,6 @@ fn rot<T: Real>(q: &UnitQuaternion<T>) -> Matrix3<T> {
     q.to_rotation_matrix().into_inner()
 }
 
-/// Restricts gain column `col` to heading: the attitude part keeps only its component along
-/// the body-frame up direction `up`, the anchor part only its nav-z component, the bias and
-/// frame parts nothing. (The Joseph form keeps the covariance right for such a gain.)
-fn project_heading_gain<T: Real, const M: usize>(
-    k: &mut SMatrix<T, N, M>,
-    col: usize,
-    up: &Vector3<T>,
-) {
-    let ka: Vector3<T> = k.fixed_view::<3, 1>(ATT, col).into_owned();
-    k.fixed_view_mut::<3, 1>(ATT, col)
-        .copy_from(&(up * up.dot(&ka)));
-    // The bias is left alone: a heading correction moving the bias, even only along the
-    // current vertical, would turn into tilt once the body rotates.
-    k.fixed_view_mut::<3, 1>(BIAS, col).fill(T::zero());
-    k[(ANCHOR, col)] = T::zero();
-    k[(ANCHOR + 1, col)] = T::zero();
-    k.fixed_view_mut::<3, 1>(FRAME, col).fill(T::zero());
-}
-
 /// An increment the filter can propagate with: positive duration, finite rotation.
 fn check_increment<T: Real>(inc: &AngularIncrement<T>) -> Result<(), FilterError> {
     if !(inc.dt > T::zero()) || !inc.dtheta.iter().all(|v| v.is_finite()) {
@@ -558,6 +554,19 @@ fn check_increment<T: Real>(inc: &AngularIncrement<T>) -> Result<(), FilterError
         .into());
     }
     Ok(())
+}
+
+/// Two unit vectors completing the unit vector `up` to a right-handed orthonormal basis
+/// `(up, e1, e2)`: the tangent plane of the up direction.
+fn tangent_basis<T: Real>(up: &Vector3<T>) -> (Vector3<T>, Vector3<T>) {
+    let helper = if up.x.abs() < T::lit(0.8) {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
+    let e1 = up.cross(&helper).normalize();
+    let e2 = up.cross(&e1);
+    (e1, e2)
 }
 
 fn wrap_pi<T: Real>(a: T) -> T {
@@ -589,6 +598,7 @@ impl<T: Real> Eskf<T> {
             triaid,
             x: None,
             p: Cov::zeros(),
+            pending: StateVec::zeros(),
             n: match (config.propagation, config.triaid) {
                 (Propagation::Triaid, _) => N,
                 (Propagation::Gyro, Some(_)) => FRAME,
@@ -647,19 +657,22 @@ impl<T: Real> Eskf<T> {
         let r = rot(&q);
         let c = r * init.frame.matrix;
         let mut p = Cov::zeros();
-        let sc = self.config.anchor_heading_std;
-        let pcc = Matrix3::from_diagonal(&Vector3::new(T::zero(), T::zero(), sc * sc));
+        // C = R M̃_0: the anchor's error is the frame's (already in the attitude's, `p0`) and
+        // the reference heading's, `sc` about the nav vertical; in the body frame that turn is
+        // about `up = Rᵀ z`.
+        let sc2 = self.config.anchor_heading_std * self.config.anchor_heading_std;
+        let up: Vector3<T> = r.row(2).transpose();
         let p0 = init.covariance;
-        let rt_pcc = r.transpose() * pcc;
         p.fixed_view_mut::<3, 3>(ATT, ATT)
-            .copy_from(&(p0 + rt_pcc * r));
+            .copy_from(&(p0 + up * up.transpose() * sc2));
         if self.n > ANCHOR {
             // Without TRIAID frames nothing observes the anchor: it is left out of the state
             // (its correlation with the attitude would change no estimate).
-            p.fixed_view_mut::<3, 3>(ATT, ANCHOR).copy_from(&rt_pcc);
-            p.fixed_view_mut::<3, 3>(ANCHOR, ATT)
-                .copy_from(&rt_pcc.transpose());
-            p.fixed_view_mut::<3, 3>(ANCHOR, ANCHOR).copy_from(&pcc);
+            for i in 0..3 {
+                p[(ATT + i, ANCHOR)] = up[i] * sc2;
+                p[(ANCHOR, ATT + i)] = up[i] * sc2;
+            }
+            p[(ANCHOR, ANCHOR)] = sc2;
         }
         let sb = self.config.initial_bias_std;
         p.fixed_view_mut::<3, 3>(BIAS, BIAS)
@@ -686,6 +699,7 @@ impl<T: Real> Eskf<T> {
             nav_from_triad: Rotation3::from_matrix_unchecked(c),
         });
         self.p = p;
+        self.pending = StateVec::zeros();
         self.triaid = triaid;
         self.gyro = gyro;
         self.accel_lp = Some(sample.accel);
@@ -759,10 +773,10 @@ impl<T: Real> Eskf<T> {
                 x.nav_from_body *= step;
                 let phi = rot(&step).transpose();
                 let scale = self.config.gyro_scale_std * dtheta.norm();
-                let noise = (
-                    inc.covariance,
-                    Matrix3::from_diagonal_element(scale * scale),
-                );
+                let mut noise = inc.covariance;
+                for i in 0..3 {
+                    noise[(i, i)] += scale * scale;
+                }
                 match self.n {
                     ANCHOR => self.propagate_gyro::<ANCHOR>(&phi, dt, &noise),
                     FRAME => self.propagate_gyro::<FRAME>(&phi, dt, &noise),
@@ -776,43 +790,55 @@ impl<T: Real> Eskf<T> {
         }
         if self.n > ANCHOR {
             let rw = self.config.anchor_heading_random_walk;
-            self.p[(ANCHOR + 2, ANCHOR + 2)] += rw * rw * dt;
+            self.p[(ANCHOR, ANCHOR)] += rw * rw * dt;
         }
         x.nav_from_body = UnitQuaternion::new_normalize(x.nav_from_body.into_inner());
         self.x = Some(x);
     }
 
     /// The covariance part of a gyro propagation, on the `A` (`>= self.n`) leading states:
-    /// `phi` the transition of the attitude error, `dt` s, `noise` the attitude noise added
-    /// (the increment's, then the scale error's).
-    fn propagate_gyro<const A: usize>(
-        &mut self,
-        phi: &Matrix3<T>,
-        dt: T,
-        noise: &(Matrix3<T>, Matrix3<T>),
-    ) {
-        // F = [[phi, -I dt], [0, I]] on (ATT, BIAS), the identity elsewhere: only the
-        // ATT rows of F P differ from P, and only the ATT block of F P Fᵀ needs F
-        // again.
-        let rows =
-            phi * self.p.fixed_view::<3, A>(ATT, 0) - self.p.fixed_view::<3, A>(BIAS, 0) * dt;
-        let aa = rows.fixed_columns::<3>(ATT) * phi.transpose()
-            - rows.fixed_columns::<3>(BIAS) * dt
-            + noise.0
-            + noise.1;
-        self.set_block_rows(ATT, &rows, &aa);
+    /// `phi` the transition of the attitude error, `dt` s, `q` the attitude noise added.
+    fn propagate_gyro<const A: usize>(&mut self, phi: &Matrix3<T>, dt: T, q: &Matrix3<T>) {
+        // F = [[phi, -I dt], [0, I]] on (ATT, BIAS), the identity elsewhere: only the ATT
+        // rows of F P differ from P, and only the ATT block of F P Fᵀ needs F again.
+        // Column-major storage, `p[column][row]`, and P symmetric: plain array indexing with
+        // sizes known at compile time (nalgebra's checked indexing and strided views cost
+        // several times more here).
+        let p = &mut self.p.data.0;
+        let f = &phi.data.0;
+        let n = self.n.min(A);
+        let mut rows = [[T::zero(); A]; 3];
+        for (j, pj) in p.iter().enumerate().take(n) {
+            for (r, row) in rows.iter_mut().enumerate() {
+                row[j] = f[0][r] * pj[0] + f[1][r] * pj[1] + f[2][r] * pj[2] - pj[BIAS + r] * dt;
+            }
+        }
+        let mut aa = [[T::zero(); 3]; 3];
+        for (r, row) in rows.iter().enumerate() {
+            for c in 0..3 {
+                aa[r][c] = row[0] * f[0][c] + row[1] * f[1][c] + row[2] * f[2][c]
+                    - row[BIAS + c] * dt
+                    + q[(r, c)];
+            }
+        }
+        for j in 3..n {
+            for r in 0..3 {
+                p[j][r] = rows[r][j];
+                p[r][j] = rows[r][j];
+            }
+        }
+        let half = T::lit(0.5);
+        for r in 0..3 {
+            for c in 0..3 {
+                p[c][r] = (aa[r][c] + aa[c][r]) * half;
+            }
+        }
     }
 
-    /// Writes new rows `i..i+3` of a symmetric `P` (`rows`, 3 x A, `A >= self.n`) and their
-    /// transpose as the columns, with the diagonal block replaced by the symmetric part of
-    /// `diag`.
-    fn set_block_rows<const A: usize>(
-        &mut self,
-        i: usize,
-        rows: &SMatrix<T, 3, A>,
-        diag: &Matrix3<T>,
-    ) {
-        let n = self.n.min(A);
+    /// Writes new rows `i..i+3` of a symmetric `P` (`rows`, 3 x N) and their transpose as the
+    /// columns, with the diagonal block replaced by the symmetric part of `diag`.
+    fn set_block_rows(&mut self, i: usize, rows: &SMatrix<T, 3, N>, diag: &Matrix3<T>) {
+        let n = self.n.min(N);
         for j in (0..i).chain(i + 3..n) {
             for r in 0..3 {
                 let v = rows[(r, j)];
@@ -828,36 +854,45 @@ impl<T: Real> Eskf<T> {
         }
     }
 
-    /// `P <- G P Gᵀ` with `G` the identity except `I - [a]x` in the 3x3 block at `(i, i)`:
-    /// `G v = v - a x v` for each column of the block rows, then for each row of the new
-    /// diagonal block (the reset Jacobian, without forming the matrix product).
-    fn reset_block(&mut self, i: usize, a: &Vector3<T>) {
+    /// `P <- G P Gᵀ` with `G` the identity except `I - [a]x` in the attitude block: `G v =
+    /// v - a x v` for each column of the attitude rows, then for each row of the new diagonal
+    /// block (the reset Jacobian, without forming the matrix product).
+    // Index loops over fixed sizes are the clearest form of this kernel (several arrays
+    // indexed together).
+    #[allow(clippy::needless_range_loop)]
+    fn reset_attitude(&mut self, a: &Vector3<T>) {
         let n = self.n.min(N);
-        let turn = |v: Vector3<T>| v - a.cross(&v);
-        // Column-major storage, `p[column][row]`: plain array indexing is much cheaper than
-        // nalgebra's checked (row, column) indexing or its generic copies.
+        let turn = |v: [T; 3]| {
+            [
+                v[0] - (a.y * v[2] - a.z * v[1]),
+                v[1] - (a.z * v[0] - a.x * v[2]),
+                v[2] - (a.x * v[1] - a.y * v[0]),
+            ]
+        };
         let p = &mut self.p.data.0;
-        for j in (0..i).chain(i + 3..n) {
-            let v = turn(Vector3::new(p[j][i], p[j][i + 1], p[j][i + 2]));
+        for j in ATT + 3..n {
+            let v = turn([p[j][0], p[j][1], p[j][2]]);
             for r in 0..3 {
-                p[j][i + r] = v[r];
-                p[i + r][j] = v[r];
+                p[j][r] = v[r];
+                p[r][j] = v[r];
             }
         }
-        // The diagonal block: G Pᵢᵢ Gᵀ, columns then rows, then its symmetric part.
-        let mut d = Matrix3::zeros();
+        // The diagonal block: G Pₐₐ Gᵀ, columns then rows, then its symmetric part.
+        let mut d = [[T::zero(); 3]; 3];
         for c in 0..3 {
-            let v = turn(Vector3::new(p[i + c][i], p[i + c][i + 1], p[i + c][i + 2]));
-            d.set_column(c, &v);
+            d[c] = turn([p[c][0], p[c][1], p[c][2]]);
         }
+        // d[c][r] now holds (G P)[r][c]; turn its rows.
         for r in 0..3 {
-            let v = turn(d.row(r).transpose());
-            d.set_row(r, &v.transpose());
+            let v = turn([d[0][r], d[1][r], d[2][r]]);
+            for c in 0..3 {
+                d[c][r] = v[c];
+            }
         }
         let half = T::lit(0.5);
         for r in 0..3 {
             for c in 0..3 {
-                p[i + c][i + r] = (d[(r, c)] + d[(c, r)]) * half;
+                p[c][r] = (d[c][r] + d[r][c]) * half;
             }
         }
     }
@@ -869,52 +904,74 @@ impl<T: Real> Eskf<T> {
         self.set_block_rows(i, &rows, &diag);
     }
 
-    /// The Kalman update with innovation `y`, Jacobian `H` given by its nonzero 3-column blocks
-    /// (`(first state index, block)`; the rest of `H` is zero) and noise `r`; `project` may
-    /// modify the gain (the Joseph form keeps the covariance right for any gain).
+    /// The Kalman update with innovation `y` (taken at the nominal state), Jacobian `h` (its
+    /// columns beyond the active states are ignored) and noise `r`. With `heading_up` (the
+    /// body-frame up direction) the gain of the first component is restricted to heading:
+    /// its attitude part keeps only its component along `up`, the bias and frame parts
+    /// nothing, the anchor heading its own (the Joseph form keeps the covariance right for
+    /// such a gain). The error estimate is accumulated in `pending`, not injected.
     fn fuse<const M: usize>(
         &mut self,
         y: &SVector<T, M>,
-        h: &[(usize, SMatrix<T, M, 3>)],
+        h: &SMatrix<T, M, N>,
         r: &SMatrix<T, M, M>,
         gate: Option<T>,
-        project: impl FnOnce(&mut SMatrix<T, N, M>),
+        heading_up: Option<&Vector3<T>>,
     ) -> FusionOutcome<T> {
         // The rows of P beyond the active states are zero, so are those of U, K and V: the
-        // arithmetic is done on the active rows only (and the blocks of H), with the sizes
-        // known at compile time.
-        let rows = h.iter().fold(self.n, |a, (b, _)| a.max(b + 3));
-        if rows <= ANCHOR {
-            self.fuse_active::<ANCHOR, M>(y, h, r, gate, project)
-        } else if rows <= FRAME {
-            self.fuse_active::<FRAME, M>(y, h, r, gate, project)
-        } else {
-            self.fuse_active::<N, M>(y, h, r, gate, project)
+        // arithmetic is done on the active states only, with sizes known at compile time.
+        match self.n {
+            ANCHOR => self.fuse_active::<ANCHOR, M>(y, h, r, gate, heading_up),
+            FRAME => self.fuse_active::<FRAME, M>(y, h, r, gate, heading_up),
+            _ => self.fuse_active::<N, M>(y, h, r, gate, heading_up),
         }
     }
 
-    /// [`Self::fuse`] on the `A` leading states (`A >= self.n`, every block of `H` within them).
+    /// [`Self::fuse`] on the `A` (`== self.n`) leading states.
+    // Index loops over fixed sizes are the clearest form of this kernel (several arrays
+    // indexed together).
+    #[allow(clippy::needless_range_loop)]
     fn fuse_active<const A: usize, const M: usize>(
         &mut self,
         y: &SVector<T, M>,
-        h: &[(usize, SMatrix<T, M, 3>)],
+        h: &SMatrix<T, M, N>,
         r: &SMatrix<T, M, M>,
         gate: Option<T>,
-        project: impl FnOnce(&mut SMatrix<T, N, M>),
+        heading_up: Option<&Vector3<T>>,
     ) -> FusionOutcome<T> {
-        // U = P Hᵀ and S = H P Hᵀ + R from the blocks of H.
-        let mut u = SMatrix::<T, A, M>::zeros();
-        for (b, hb) in h {
-            u += self.p.fixed_view::<A, 3>(0, *b) * hb.transpose();
+        // Column-major storage, `p[column][row]`; the factors below are kept as M rows of A
+        // entries, so that every inner loop runs over contiguous state indices.
+        let p = &self.p.data.0;
+        let hc = &h.data.0;
+        // The innovation against the nominal state corrected by the pending estimate, and
+        // U = P Hᵀ (M x A, skipping the zero columns of H) and S = H U + R.
+        // Every loop has bounds known at compile time, so that they unroll and vectorise
+        // (multiplying the zeros of H costs less than branching on them).
+        let mut ye = *y;
+        let mut u = [[T::zero(); A]; M];
+        for j in 0..A {
+            for m in 0..M {
+                let hmj = hc[j][m];
+                ye[m] -= hmj * self.pending[j];
+                for i in 0..A {
+                    u[m][i] += p[j][i] * hmj;
+                }
+            }
         }
         let mut s = *r;
-        for (b, hb) in h {
-            s += hb * u.fixed_rows::<3>(*b);
+        for m in 0..M {
+            for l in 0..M {
+                let mut acc = T::zero();
+                for i in 0..A {
+                    acc += hc[i][m] * u[l][i];
+                }
+                s[(m, l)] += acc;
+            }
         }
         let mut pad = Vector3::zeros();
         let mut var = Vector3::zeros();
         for i in 0..M.min(3) {
-            pad[i] = y[i];
+            pad[i] = ye[i];
             var[i] = s[(i, i)];
         }
         let Some(s_inv) = s.try_inverse() else {
@@ -923,7 +980,8 @@ impl<T: Real> Eskf<T> {
                 test_ratio: None,
             };
         };
-        let d2 = (y.transpose() * s_inv * y)[(0, 0)];
+        let w = s_inv * ye;
+        let d2 = ye.dot(&w);
         let ratio = gate.map_or(T::zero(), |g| d2 / g);
         if !(ratio <= T::one()) {
             return FusionOutcome::Rejected {
@@ -931,72 +989,84 @@ impl<T: Real> Eskf<T> {
                 test_ratio: Some(ratio),
             };
         }
-        let mut k_full = SMatrix::<T, N, M>::zeros();
-        k_full.fixed_rows_mut::<A>(0).copy_from(&(u * s_inv));
-        project(&mut k_full);
-        let k: SMatrix<T, A, M> = k_full.fixed_rows::<A>(0).into_owned();
-        let mut dx = StateVec::<T>::zeros();
-        dx.fixed_rows_mut::<A>(0).copy_from(&(k * y));
+        // K = U S⁻¹ (kept as Kᵀ, M x A).
+        let mut k = [[T::zero(); A]; M];
+        for (m, km) in k.iter_mut().enumerate() {
+            for (l, ul) in u.iter().enumerate() {
+                let c = s_inv[(l, m)];
+                for (kmi, uli) in km.iter_mut().zip(ul.iter()) {
+                    *kmi += *uli * c;
+                }
+            }
+        }
+        if let Some(up) = heading_up {
+            let k0 = &mut k[0];
+            let along = up.x * k0[ATT] + up.y * k0[ATT + 1] + up.z * k0[ATT + 2];
+            for i in 0..3 {
+                k0[ATT + i] = up[i] * along;
+                // The bias is left alone: a heading correction moving the bias, even only
+                // along the current vertical, would turn into tilt once the body rotates.
+                k0[BIAS + i] = T::zero();
+            }
+            for v in k0.iter_mut().skip(FRAME) {
+                *v = T::zero();
+            }
+        }
+        // dx = K (y - H dx_pending); with the optimal gain that is U S⁻¹ (...) = U w.
+        for (km, ym) in k.iter().zip(ye.iter()) {
+            for (d, kmi) in self.pending.iter_mut().zip(km.iter()) {
+                *d += *kmi * *ym;
+            }
+        }
         // Joseph form, (I - K H) P (I - K H)ᵀ + K R Kᵀ, multiplied out:
         //   P - K Uᵀ - U Kᵀ + K S Kᵀ = P + V Kᵀ - K Uᵀ,  V = K S - U,
         // the same expression for any gain (V = 0 for the optimal one; not for the projected
-        // heading gain). Each term is an outer product of N x M factors, so the update costs
-        // O(n² M) instead of the O(N³) of forming I - K H; it is computed on the upper
-        // triangle of the active block and mirrored, so P stays exactly symmetric.
-        let v = k * s - u;
-        let n = self.n.min(A);
-        // The anchor's tilt has no variance (see `inject`): when its rows of U and K are
-        // zero (so V's too) its rows and columns of P get a zero correction and are left out.
-        // This changes no nonzero entry of P.
-        let zero_rows = |x: &SMatrix<T, A, M>| {
-            (0..M).all(|m| x[(ANCHOR, m)] == T::zero() && x[(ANCHOR + 1, m)] == T::zero())
-        };
-        let skip_tilt = A > ANCHOR + 1 && n > ANCHOR + 1 && zero_rows(&u) && zero_rows(&k);
-        let mut update = |i: usize, j: usize| {
-            let mut d = T::zero();
+        // heading gain). Each term is an outer product of A x M factors, so the update costs
+        // O(A² M) instead of the O(A³) of forming I - K H; it is computed on the upper
+        // triangle and mirrored, so P stays exactly symmetric.
+        let mut v = [[T::zero(); A]; M];
+        for (m, vm) in v.iter_mut().enumerate() {
+            for (vmi, umi) in vm.iter_mut().zip(u[m].iter()) {
+                *vmi = -*umi;
+            }
+            for (l, kl) in k.iter().enumerate() {
+                let c = s[(l, m)];
+                for (vmi, kli) in vm.iter_mut().zip(kl.iter()) {
+                    *vmi += *kli * c;
+                }
+            }
+        }
+        // Whole columns (contiguous, fixed length), then the upper triangle mirrored so that
+        // P stays exactly symmetric.
+        let p = &mut self.p.data.0;
+        for j in 0..A {
             for m in 0..M {
-                d += v[(i, m)] * k[(j, m)] - k[(i, m)] * u[(j, m)];
-            }
-            let e = self.p[(i, j)] + d;
-            self.p[(i, j)] = e;
-            self.p[(j, i)] = e;
-        };
-        // The active states are `0..lo` and `hi..n` (all of them unless the tilt is skipped).
-        let (lo, hi) = if skip_tilt {
-            (ANCHOR, ANCHOR + 2)
-        } else {
-            (n, n)
-        };
-        for j in 0..lo {
-            for i in 0..=j {
-                update(i, j);
+                let (kmj, umj) = (k[m][j], u[m][j]);
+                for i in 0..A {
+                    p[j][i] += v[m][i] * kmj - k[m][i] * umj;
+                }
             }
         }
-        for j in hi..n {
-            for i in (0..lo).chain(hi..=j) {
-                update(i, j);
+        for j in 1..A {
+            for i in 0..j {
+                p[i][j] = p[j][i];
             }
         }
-        self.inject(&dx);
         FusionOutcome::Fused {
             innovation: pad,
             innovation_variance: var,
             test_ratio: ratio,
         }
     }
-
-    /// Whether the anchor's tilt (rows `ANCHOR`, `ANCHOR + 1` of P) has zero variance and
-    /// correlation.
-    fn anchor_tilt_free(&self) -> bool {
-        let n = self.n.min(N);
-        (0..n).all(|j| self.p[(ANCHOR, j)] == T::zero() && self.p[(ANCHOR + 1, j)] == T::zero())
-    }
-
-    /// Injects the error estimate into the nominal state and resets the covariance.
-    fn inject(&mut self, dx: &StateVec<T>) {
+    /// Injects the pending error estimate into the nominal state and resets the covariance.
+    fn inject(&mut self) {
+        let dx = self.pending;
+        self.pending = StateVec::zeros();
         let Some(mut x) = self.x else { return };
+        if dx.iter().all(|v| *v == T::zero()) {
+            return;
+        }
         let dth: Vector3<T> = dx.fixed_rows::<3>(ATT).into_owned();
-        let dc: Vector3<T> = dx.fixed_rows::<3>(ANCHOR).into_owned();
         x.nav_from_body =
             UnitQuaternion::new_normalize((x.nav_from_body * so3::exp(&dth)).into_inner());
         let db: Vector3<T> = dx.fixed_rows::<3>(BIAS).into_owned();
@@ -1006,21 +1076,27 @@ impl<T: Real> Eskf<T> {
             *lp += self.accel_lp_bias * db;
         }
         if self.n > ANCHOR {
-            x.nav_from_triad = Rotation3::from_matrix_unchecked(
-                rot(&so3::exp(&dc)) * x.nav_from_triad.into_inner(),
+            // C <- Rz(dc) C. A turn about the fixed nav vertical leaves the anchor's heading
+            // error as it is: no reset term.
+            let half_turn = so3::exp(&Vector3::new(T::zero(), T::zero(), dx[ANCHOR]));
+            let (w, s) = (half_turn.w, half_turn.k);
+            let (sin, cos) = (T::lit(2.0) * w * s, w * w - s * s);
+            let rz = Matrix3::new(
+                cos,
+                -sin,
+                T::zero(),
+                sin,
+                cos,
+                T::zero(),
+                T::zero(),
+                T::zero(),
+                T::one(),
             );
+            x.nav_from_triad = Rotation3::from_matrix_unchecked(rz * x.nav_from_triad.into_inner());
         }
         self.x = Some(x);
-        // Reset Jacobian: body-frame error G = I - [dth/2]x; nav-frame anchor G = I + [dc/2]x.
-        let half = T::lit(0.5);
-        self.reset_block(ATT, &(dth * half));
-        // The anchor's reset turns its error about the correction's axis. A correction of the
-        // heading only (`dc` along nav z, which is all the anchor ever gets) while the anchor's
-        // tilt has no variance (its rows of P are zero, as they stay from the start) leaves P
-        // exactly as it is, so the reset is skipped then.
-        if self.n > ANCHOR && !(dc.x == T::zero() && dc.y == T::zero() && self.anchor_tilt_free()) {
-            self.reset_block(ANCHOR, &(-dc * half));
-        }
+        // Reset Jacobian of the body-frame attitude error: G = I - [dth/2]x.
+        self.reset_attitude(&(dth * T::lit(0.5)));
     }
 
     /// Fuses a specific force (body frame, any length) as an observation of the up
@@ -1028,6 +1104,19 @@ impl<T: Real> Eskf<T> {
     /// rad. `bias_sensitivity` is `d accel / d db` ((m/s²)/(rad/s)): nonzero when `accel`
     /// was filtered with increments that depend on the bias estimate; zero for a raw sample.
     pub fn correct_gravity(
+        &mut self,
+        accel: &Vector3<T>,
+        bias_sensitivity: &Matrix3<T>,
+        noise_std: T,
+        gate: Option<T>,
+    ) -> FusionOutcome<T> {
+        let outcome = self.observe_gravity(accel, bias_sensitivity, noise_std, gate);
+        self.inject();
+        outcome
+    }
+
+    /// [`Self::correct_gravity`] without the injection.
+    fn observe_gravity(
         &mut self,
         accel: &Vector3<T>,
         bias_sensitivity: &Matrix3<T>,
@@ -1049,22 +1138,18 @@ impl<T: Real> Eskf<T> {
         }
         let meas = accel / n;
         let up = x.nav_from_body.inverse_transform_vector(&Vector3::z());
-        // Tangent basis at the predicted up direction.
-        let helper = if up.x.abs() < T::lit(0.8) {
-            Vector3::x()
-        } else {
-            Vector3::y()
-        };
-        let e1 = up.cross(&helper).normalize();
-        let e2 = up.cross(&e1);
+        let (e1, e2) = tangent_basis(&up);
         let y = Vector2::new(e1.dot(&meas), e2.dot(&meas));
         // d up / d dtheta = [up]x, and with e2 = up x e1: e1ᵀ [up]x = -e2ᵀ, e2ᵀ [up]x = e1ᵀ.
         let h_att = SMatrix::<T, 2, 3>::from_rows(&[-e2.transpose(), e1.transpose()]);
         // unit(accel) = u_true - (I - u uᵀ) D db / |accel|.
         let basis = SMatrix::<T, 2, 3>::from_rows(&[e1.transpose(), e2.transpose()]);
-        let h_bias = basis * bias_sensitivity * (-T::one() / n);
+        let mut h = SMatrix::<T, 2, N>::zeros();
+        h.fixed_view_mut::<2, 3>(0, ATT).copy_from(&h_att);
+        h.fixed_view_mut::<2, 3>(0, BIAS)
+            .copy_from(&(basis * bias_sensitivity * (-T::one() / n)));
         let r = Matrix2::from_diagonal_element(noise_std * noise_std);
-        self.fuse(&y, &[(ATT, h_att), (BIAS, h_bias)], &r, gate, |_| {})
+        self.fuse(&y, &h, &r, gate, None)
     }
 
     /// The sustained external-acceleration test of the low-passed accelerometer `lp` at time
@@ -1140,6 +1225,13 @@ impl<T: Real> Eskf<T> {
     /// Fuses a fresh magnetometer value (body frame) as a heading observation, after the
     /// disturbance test. The correction turns the estimate only about the nav vertical.
     pub fn correct_heading(&mut self, mag: &Vector3<T>) -> FusionOutcome<T> {
+        let outcome = self.observe_heading(mag);
+        self.inject();
+        outcome
+    }
+
+    /// [`Self::correct_heading`] without the injection.
+    fn observe_heading(&mut self, mag: &Vector3<T>) -> FusionOutcome<T> {
         let (Some(x), Some(cfg)) = (self.x, self.config.heading) else {
             return FusionOutcome::Rejected {
                 reason: RejectReason::Stale,
@@ -1158,14 +1250,27 @@ impl<T: Real> Eskf<T> {
         let north = T::frac_pi_2() - self.config.declination;
         let y = SVector::<T, 1>::new(wrap_pi(north - h_nav.y.atan2(h_nav.x)));
         let up = x.nav_from_body.inverse_transform_vector(&Vector3::z());
-        let h = [(ATT, up.transpose())];
+        let mut h = SMatrix::<T, 1, N>::zeros();
+        h.fixed_view_mut::<1, 3>(0, ATT).copy_from(&up.transpose());
         let var = cfg.mag_noise_std * cfg.mag_noise_std / hor2 + cfg.noise_floor * cfg.noise_floor;
         let r = SMatrix::<T, 1, 1>::new(var);
-        self.fuse(&y, &h, &r, cfg.gate, |k| project_heading_gain(k, 0, &up))
+        self.fuse(&y, &h, &r, cfg.gate, Some(&up))
     }
 
     /// Fuses a TRIAD frame (built from this sample) against the prediction `R̂ᵀ Ĉ`.
     pub fn correct_frame(
+        &mut self,
+        frame: &ObservationFrame<T>,
+        noise_scale: T,
+        gate: Option<T>,
+    ) -> FusionOutcome<T> {
+        let outcome = self.observe_frame(frame, noise_scale, gate);
+        self.inject();
+        outcome
+    }
+
+    /// [`Self::correct_frame`] without the injection.
+    fn observe_frame(
         &mut self,
         frame: &ObservationFrame<T>,
         noise_scale: T,
@@ -1184,20 +1289,17 @@ impl<T: Real> Eskf<T> {
         // component about up is the magnetometer's (heading); it may only turn the estimate
         // about the vertical, like the heading observation, so a magnetic disturbance that
         // passes the tests still cannot tilt the estimate.
-        let up = x.nav_from_body.inverse_transform_vector(&Vector3::z());
-        let helper = if up.x.abs() < T::lit(0.8) {
-            Vector3::x()
-        } else {
-            Vector3::y()
-        };
-        let e1 = up.cross(&helper).normalize();
-        let e2 = up.cross(&e1);
+        let up: Vector3<T> = r_hat.row(2).transpose();
+        let (e1, e2) = tangent_basis(&up);
         let b = Matrix3::from_rows(&[up.transpose(), e1.transpose(), e2.transpose()]);
         let y = b * y;
-        // H = B [-I at ATT, R̂ᵀ at ANCHOR].
-        let h = [(ATT, -b), (ANCHOR, b * r_hat.transpose())];
+        // H = B [-I at ATT, R̂ᵀ z at ANCHOR], and B R̂ᵀ z = B up = (1, 0, 0): the anchor's
+        // heading enters the heading component only.
+        let mut h = SMatrix::<T, 3, N>::zeros();
+        h.fixed_view_mut::<3, 3>(0, ATT).copy_from(&(-b));
+        h[(0, ANCHOR)] = T::one();
         let r = b * frame.covariance() * b.transpose() * noise_scale;
-        self.fuse(&y, &h, &r, gate, |k| project_heading_gain(k, 0, &up))
+        self.fuse(&y, &h, &r, gate, Some(&up))
     }
 
     /// The motion test of the zero-rate update (see [`RestConfig::rate_floor`]): the test
@@ -1219,6 +1321,13 @@ impl<T: Real> Eskf<T> {
 
     /// Zero-rate update: at rest the gyro measures its bias. `rate` rad/s (raw), `dt` s.
     pub fn correct_zero_rate(&mut self, rate: &Vector3<T>, dt: T) -> FusionOutcome<T> {
+        let outcome = self.observe_zero_rate(rate, dt);
+        self.inject();
+        outcome
+    }
+
+    /// [`Self::correct_zero_rate`] without the injection.
+    fn observe_zero_rate(&mut self, rate: &Vector3<T>, dt: T) -> FusionOutcome<T> {
         let Some(x) = self.x else {
             return FusionOutcome::Rejected {
                 reason: RejectReason::Stale,
@@ -1226,10 +1335,12 @@ impl<T: Real> Eskf<T> {
             };
         };
         let y = rate - x.bias;
-        let h = [(BIAS, Matrix3::identity())];
+        let mut h = SMatrix::<T, 3, N>::zeros();
+        h.fixed_view_mut::<3, 3>(0, BIAS)
+            .copy_from(&Matrix3::identity());
         let nd = self.config.gyro.noise_density;
         let r = Matrix3::from_diagonal_element(nd * nd / dt);
-        self.fuse(&y, &h, &r, None, |_| {})
+        self.fuse(&y, &h, &r, None, None)
     }
 
     fn step(&mut self, sample: &ImuSample<T>, dt: f64) -> Result<(), FilterError> {
@@ -1304,7 +1415,7 @@ impl<T: Real> Eskf<T> {
                         reason: RejectReason::InnovationGate,
                         test_ratio: Some(ratio),
                     },
-                    None => self.correct_zero_rate(&sample.gyro, dt_t),
+                    None => self.observe_zero_rate(&sample.gyro, dt_t),
                 });
                 let a = lowpass_alpha::<T>(dt, 10.0);
                 self.gravity += (sample.accel.norm() - self.gravity) * a;
@@ -1386,7 +1497,7 @@ impl<T: Real> Eskf<T> {
                     } else {
                         Matrix3::zeros()
                     };
-                    self.correct_gravity(&v, &d, sd, gc.gate)
+                    self.observe_gravity(&v, &d, sd, gc.gate)
                 }
                 None => FusionOutcome::Rejected {
                     reason: RejectReason::AccelerationNorm,
@@ -1398,8 +1509,10 @@ impl<T: Real> Eskf<T> {
         // corrected by gravity (so the dip is as clean as it gets).
         let mag_ok = match sample.mag {
             Some(m) if cfg.heading.is_some() || cfg.triaid.is_some() => {
+                // With the correction fused so far (not injected yet), to first order.
                 let xx = self.x.expect("initialised");
-                let h_nav = xx.nav_from_body.transform_vector(&m);
+                let dth: Vector3<T> = self.pending.fixed_rows::<3>(ATT).into_owned();
+                let h_nav = xx.nav_from_body.transform_vector(&(m + dth.cross(&m)));
                 let n = m.norm();
                 let dip = (-h_nav.z / n).clamp(-T::one(), T::one()).asin();
                 self.mag_gate
@@ -1421,7 +1534,7 @@ impl<T: Real> Eskf<T> {
                         reason: RejectReason::ExternalAcceleration,
                         test_ratio: None,
                     },
-                    Ok(()) => self.correct_frame(f, c.noise_scale, c.gate),
+                    Ok(()) => self.observe_frame(f, c.noise_scale, c.gate),
                     Err(reason) => FusionOutcome::Rejected {
                         reason,
                         test_ratio: None,
@@ -1432,13 +1545,14 @@ impl<T: Real> Eskf<T> {
         // Heading.
         if let (Some(_), Some(m)) = (&cfg.heading, sample.mag) {
             status.heading = Some(match mag_ok {
-                Ok(()) => self.correct_heading(&m),
+                Ok(()) => self.observe_heading(&m),
                 Err(reason) => FusionOutcome::Rejected {
                     reason,
                     test_ratio: None,
                 },
             });
         }
+        self.inject();
         self.status = status;
         self.last_t = Some(sample.t);
         Ok(())

@@ -13,9 +13,16 @@ pub fn exp<T: Real>(theta: &Vector3<T>) -> UnitQuaternion<T> {
     let half = T::lit(0.5);
     let a2 = theta.norm_squared();
     let a = a2.sqrt();
-    // sin(a/2)/a, with its series where the division would lose precision.
-    let (w, s) = if a < T::lit(1e-4) {
-        (T::one() - a2 / T::lit(8.0), half - a2 / T::lit(48.0))
+    // cos(a/2) and sin(a/2)/a. Below 0.05 rad (one sample of a 290 deg/s rotation at
+    // 100 Hz) their Taylor series to a^6 are exact to f64 rounding (the first omitted terms,
+    // a^8 / 10321920 and a^8 / 185794560, are below 4e-18) and much cheaper than `sin_cos`;
+    // they also avoid the division by a small `a`.
+    let (w, s) = if a < T::lit(0.05) {
+        let w =
+            T::one() - a2 * (T::lit(1.0 / 8.0) - a2 * (T::lit(1.0 / 384.0) - a2 / T::lit(46080.0)));
+        let s =
+            half - a2 * (T::lit(1.0 / 48.0) - a2 * (T::lit(1.0 / 3840.0) - a2 / T::lit(645120.0)));
+        (w, s)
     } else {
         let (sn, cs) = (a * half).sin_cos();
         (cs, sn / a)
