@@ -32,6 +32,10 @@ pub(crate) fn check_positive_f64(x: f64, field: &'static str) -> Result<(), Filt
     check_positive(x, field)
 }
 
+pub(crate) fn check_non_negative_f64(x: f64, field: &'static str) -> Result<(), FilterError> {
+    check_non_negative(x, field)
+}
+
 /// Validates a whole sample (every present field) and its time against the previous accepted
 /// sample; returns the step `dt` (s) when there was a previous sample.
 pub(crate) fn check_sample<T: Real>(
@@ -154,6 +158,11 @@ pub struct RestConfig<T> {
     /// below `gyro_threshold` (an aircraft rolling into a turn) is then not learnt as bias.
     /// `None` fuses every sample at rest. Default 0.05 deg/s.
     pub rate_floor: Option<T>,
+    /// ESKF only: time over which the raw rates at rest are averaged into one zero-rate
+    /// update, s (the mean over a time `T` measures the bias with variance `nd² / T`, the
+    /// information of the samples fused one by one, for a bias constant over `T`). 0 fuses
+    /// every sample. Default 0.1 s.
+    pub period: f64,
 }
 
 impl<T: Real> Default for RestConfig<T> {
@@ -164,6 +173,7 @@ impl<T: Real> Default for RestConfig<T> {
             min_duration: 1.5,
             tau: 0.5,
             rate_floor: Some(T::lit(0.05f64.to_radians())),
+            period: 0.1,
         }
     }
 }
@@ -173,6 +183,7 @@ impl<T: Real> RestConfig<T> {
         check_positive(self.gyro_threshold, "rest.gyro_threshold")?;
         check_positive(self.accel_threshold, "rest.accel_threshold")?;
         check_non_negative(self.min_duration, "rest.min_duration")?;
+        check_non_negative_f64(self.period, "rest.period")?;
         if let Some(x) = self.rate_floor {
             check_non_negative(x, "rest.rate_floor")?;
         }

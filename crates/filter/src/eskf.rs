@@ -87,8 +87,9 @@ use triaid_measurement::{
 };
 
 use crate::common::{
-    check_max_dt, check_non_negative, check_positive, check_positive_f64, check_sample, dip_angle,
-    initial_triad, invalid, lowpass_alpha, MagDisturbanceConfig, MagGate, RestConfig, RestDetector,
+    check_max_dt, check_non_negative, check_non_negative_f64, check_positive, check_positive_f64,
+    check_sample, dip_angle, initial_triad, invalid, lowpass_alpha, MagDisturbanceConfig, MagGate,
+    RestConfig, RestDetector,
 };
 use crate::{AttitudeFilter, FilterError, FusionOutcome, RejectReason, StepStatus};
 
@@ -210,6 +211,12 @@ pub struct GravityConfig<T> {
     pub norm_gate: Option<T>,
     /// Chi-square gate on the 2-D innovation; `None` disables it. Default `None`.
     pub gate: Option<T>,
+    /// Time between two updates with the low-passed vector, s (only with a low-pass): the
+    /// vector changes over `tau`, so fusing it at every sample adds no information over
+    /// fusing it every `period`, each update weighted as the samples since the previous one
+    /// (its white-equivalent variance divided by their number). 0 fuses every sample.
+    /// Default 0.1 s (30 updates per `tau`).
+    pub period: f64,
     /// Detection of sustained external acceleration (longer than the low-pass averages out),
     /// only with a low-pass; `None` disables it. Default `None`: with
     /// [`ExternalAccelerationConfig::default`] the simulated aircraft flight improves from 9.3
@@ -229,6 +236,7 @@ impl<T: Real> Default for GravityConfig<T> {
             acceleration_tau: 1.0,
             norm_gate: None,
             gate: None,
+            period: 0.1,
             external_acceleration: None,
         }
     }
@@ -452,6 +460,7 @@ impl<T: Real> EskfConfig<T> {
             if let Some(x) = g.gate {
                 check_positive(x, "gravity.gate")?;
             }
+            check_non_negative_f64(g.period, "gravity.period")?;
             if let Some(e) = &g.external_acceleration {
                 check_non_negative(e.floor, "gravity.external_acceleration.floor")?;
                 check_non_negative(e.sigmas, "gravity.external_acceleration.sigmas")?;
@@ -517,6 +526,8 @@ pub struct Eskf<T: Real> {
     n: usize,
     /// Error estimate fused in this sample and not yet injected (zero between samples).
     pending: StateVec<T>,
+    /// `sin²` of the TRIAD frames' smallest angle between the vectors (evaluated once).
+    frame_min_sin2: T,
     /// Low-passed specific force, body frame, m/s².
     accel_lp: Option<Vector3<T>>,
     /// Sensitivity of `accel_lp` to the bias error, `d accel_lp / d db`, (m/s²)/(rad/s).
@@ -525,6 +536,11 @@ pub struct Eskf<T: Real> {
     accel_lp_var: T,
     /// Low-passed squared linear acceleration, (m/s²)².
     lin_acc2: T,
+    /// Samples and time since the last gravity update (see [`GravityConfig::period`]).
+    gravity_wait: (u32, f64),
+    /// Raw gyro rates summed over the samples at rest since the last zero-rate update,
+    /// rad/s, and their duration, s (see [`RestConfig::period`]).
+    rest_sum: (Vector3<T>, f64),
     /// Gravity magnitude learned at rest, m/s².
     gravity: T,
     /// Start of the current continuous external-acceleration rejection, s.
@@ -599,6 +615,7 @@ impl<T: Real> Eskf<T> {
             x: None,
             p: Cov::zeros(),
             pending: StateVec::zeros(),
+            frame_min_sin2: config.triaid.map_or(T::zero(), |c| c.triad.min_sin2()),
             n: match (config.propagation, config.triaid) {
                 (Propagation::Triaid, _) => N,
                 (Propagation::Gyro, Some(_)) => FRAME,
@@ -608,6 +625,8 @@ impl<T: Real> Eskf<T> {
             accel_lp_bias: Matrix3::zeros(),
             accel_lp_var: T::one(),
             lin_acc2: T::zero(),
+            gravity_wait: (0, 0.0),
+            rest_sum: (Vector3::zeros(), 0.0),
             gravity: T::lit(9.81),
             accel_rejected_since: None,
             accel_recovering: false,
@@ -706,6 +725,8 @@ impl<T: Real> Eskf<T> {
         self.accel_lp_bias = Matrix3::zeros();
         self.accel_lp_var = T::one();
         self.lin_acc2 = T::zero();
+        self.gravity_wait = (0, 0.0);
+        self.rest_sum = (Vector3::zeros(), 0.0);
         self.gravity = sample.accel.norm();
         self.accel_rejected_since = None;
         self.accel_recovering = false;
@@ -1036,20 +1057,21 @@ impl<T: Real> Eskf<T> {
                 }
             }
         }
-        // Whole columns (contiguous, fixed length), then the upper triangle mirrored so that
-        // P stays exactly symmetric.
+        // The upper triangle, mirrored so that P stays exactly symmetric (the loops have
+        // fixed bounds, so that they unroll; the test `i <= j` is then resolved at compile
+        // time).
         let p = &mut self.p.data.0;
         for j in 0..A {
-            for m in 0..M {
-                let (kmj, umj) = (k[m][j], u[m][j]);
-                for i in 0..A {
-                    p[j][i] += v[m][i] * kmj - k[m][i] * umj;
+            for i in 0..A {
+                if i <= j {
+                    let mut d = T::zero();
+                    for m in 0..M {
+                        d += v[m][i] * k[m][j] - k[m][i] * u[m][j];
+                    }
+                    let e = p[j][i] + d;
+                    p[j][i] = e;
+                    p[i][j] = e;
                 }
-            }
-        }
-        for j in 1..A {
-            for i in 0..j {
-                p[i][j] = p[j][i];
             }
         }
         FusionOutcome::Fused {
@@ -1298,7 +1320,8 @@ impl<T: Real> Eskf<T> {
         let mut h = SMatrix::<T, 3, N>::zeros();
         h.fixed_view_mut::<3, 3>(0, ATT).copy_from(&(-b));
         h[(0, ANCHOR)] = T::one();
-        let r = b * frame.covariance() * b.transpose() * noise_scale;
+        // B P Bᵀ, with P in its frame's axes: the frame seen in the basis B is B M.
+        let r = frame.frame_covariance.in_body(&(b * frame.matrix)) * noise_scale;
         self.fuse(&y, &h, &r, gate, Some(&up))
     }
 
@@ -1354,7 +1377,13 @@ impl<T: Real> Eskf<T> {
         // Build the TRIAD frame first so that a degenerate frame does not change the state.
         let frame = match (&cfg.triaid, sample.mag) {
             (Some(c), Some(m)) => {
-                match ObservationFrame::from_vectors(&sample.accel, &m, &c.triad, sample.t) {
+                match ObservationFrame::from_vectors_with(
+                    &sample.accel,
+                    &m,
+                    &c.triad,
+                    self.frame_min_sin2,
+                    sample.t,
+                ) {
                     Ok(f) => Some(f),
                     Err(MeasurementError::NearlyParallel { .. }) => {
                         status.triaid = Some(FusionOutcome::Rejected {
@@ -1372,19 +1401,27 @@ impl<T: Real> Eskf<T> {
         // Propagation: everything that can fail happens before the state changes.
         let mut gyro = self.gyro;
         let gyro_inc = gyro.push(sample)?;
-        let mut triaid = self.triaid;
+        // (The TRIAID source is copied only when it propagates: it is not used otherwise.)
+        let mut triaid_after = None;
         let inc = match cfg.propagation {
             Propagation::Gyro => gyro_inc,
-            Propagation::Triaid => match (frame.is_some(), triaid.as_mut()) {
-                (true, Some(src)) => src.push(sample)?,
-                _ => None,
-            },
+            Propagation::Triaid => {
+                let mut triaid = self.triaid;
+                let inc = match (frame.is_some(), triaid.as_mut()) {
+                    (true, Some(src)) => src.push(sample)?,
+                    _ => None,
+                };
+                triaid_after = Some(triaid);
+                inc
+            }
         };
         if let Some(inc) = &inc {
             check_increment(inc)?;
         }
         self.gyro = gyro;
-        self.triaid = triaid;
+        if let Some(t) = triaid_after {
+            self.triaid = t;
+        }
         if let Some(inc) = inc {
             self.apply_increment(&inc);
             let fused = Some(FusionOutcome::Fused {
@@ -1410,15 +1447,29 @@ impl<T: Real> Eskf<T> {
                     .update(rc, sample.t, dt, &(sample.gyro - x.bias), &sample.accel);
             status.at_rest = at_rest;
             if at_rest {
-                status.zero_rate = Some(match self.zero_rate_motion(rc) {
-                    Some(ratio) => FusionOutcome::Rejected {
-                        reason: RejectReason::InnovationGate,
-                        test_ratio: Some(ratio),
-                    },
-                    None => self.observe_zero_rate(&sample.gyro, dt_t),
-                });
+                // The raw rates at rest, averaged over `rc.period`: the mean over a time `T`
+                // measures the bias with the variance `nd² / T`, the information of the
+                // samples one by one (the bias does not change over `T`).
+                let (sum, time) = &mut self.rest_sum;
+                *sum += sample.gyro * dt_t;
+                *time += dt;
+                // (Half a sample of slack, so that rounding in the sum of the steps does not
+                // cost a sample.)
+                if *time + 0.5 * dt >= rc.period {
+                    let (sum, time) =
+                        core::mem::replace(&mut self.rest_sum, (Vector3::zeros(), 0.0));
+                    status.zero_rate = Some(match self.zero_rate_motion(rc) {
+                        Some(ratio) => FusionOutcome::Rejected {
+                            reason: RejectReason::InnovationGate,
+                            test_ratio: Some(ratio),
+                        },
+                        None => self.observe_zero_rate(&(sum / T::lit(time)), T::lit(time)),
+                    });
+                }
                 let a = lowpass_alpha::<T>(dt, 10.0);
                 self.gravity += (sample.accel.norm() - self.gravity) * a;
+            } else {
+                self.rest_sum = (Vector3::zeros(), 0.0);
             }
         }
         // The recent linear acceleration: measured minus predicted specific force, squared
@@ -1482,7 +1533,17 @@ impl<T: Real> Eskf<T> {
                 Some(_) => self.accel_lp,
                 None => norm_ok.then_some(sample.accel),
             };
-            status.gravity = Some(match observed {
+            // The low-passed vector is fused every `period`, standing for the samples since
+            // the previous update; the raw one at every sample.
+            let (waited, time) = &mut self.gravity_wait;
+            *waited += 1;
+            *time += dt;
+            let due = gc.tau.is_none() || *time + 0.5 * dt >= gc.period;
+            let samples = T::lit(f64::from(*waited));
+            if due {
+                self.gravity_wait = (0, 0.0);
+            }
+            status.gravity = due.then(|| match observed {
                 Some(_) if ext.is_some() => FusionOutcome::Rejected {
                     reason: RejectReason::ExternalAcceleration,
                     test_ratio: ext,
@@ -1490,7 +1551,7 @@ impl<T: Real> Eskf<T> {
                 Some(v) => {
                     let mut sd = gc.noise_std + gc.acceleration_gain * self.lin_acc2.sqrt() / g;
                     if gc.tau.is_some() {
-                        sd *= lp_white_factor.sqrt();
+                        sd *= (lp_white_factor / samples).sqrt();
                     }
                     let d = if gc.tau.is_some() {
                         self.accel_lp_bias

@@ -40,6 +40,7 @@ fn observation_equal_to_prediction_changes_nothing() {
         f.update(&sample(0.0)).unwrap();
         let q0 = f.nav_from_body().unwrap();
         assert!(q0.angle_to(&q) < 1e-12, "{v}: TRIAD init");
+        let mut gravity_updates = 0;
         for k in 1..200 {
             let st = *f.update(&sample(k as f64 * 0.01)).unwrap();
             for (kind, o) in st.outcomes() {
@@ -50,7 +51,12 @@ fn observation_equal_to_prediction_changes_nothing() {
                     );
                 }
             }
-            assert!(st.gravity.is_some() && st.heading.is_some() || v == Variant::EskfGyroTriaid);
+            assert!(st.heading.is_some() || v == Variant::EskfGyroTriaid);
+            gravity_updates += usize::from(st.gravity.is_some());
+        }
+        // The low-passed gravity is fused every `period` (0.1 s): 19 times in 1.99 s.
+        if v != Variant::EskfGyroTriaid {
+            assert!(gravity_updates >= 19, "{v}: {gravity_updates} gravity updates");
         }
         let q1 = f.nav_from_body().unwrap();
         assert!(

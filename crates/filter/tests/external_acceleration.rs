@@ -15,13 +15,15 @@ use triaid_filter::{
 };
 
 /// Runs 10 s at rest, 25 s at 1.5 m/s² forward (body x), 15 s at rest again, at a fixed
-/// tilted attitude; returns the largest inclination error (deg) and the number of gravity
-/// rejections for external acceleration.
-fn run(v: Variant, detector: bool) -> (f64, usize) {
+/// tilted attitude; returns the largest inclination error (deg) and the time (s) for which
+/// the gravity observation was rejected for external acceleration.
+fn run(v: Variant, detector: bool) -> (f64, f64) {
     let s = Sensors::default();
     let mut cfg = eskf_config(v, &s);
     cfg.gravity.as_mut().unwrap().external_acceleration =
         detector.then(ExternalAccelerationConfig::default);
+    // Each gravity update stands for `period` of samples.
+    let period = cfg.gravity.unwrap().period.max(s.dt);
     let mut f = Eskf::new(cfg).unwrap();
     let q = UnitQuaternion::from_euler_angles(0.1, -0.05, 0.8);
     let mut rng = StdRng::seed_from_u64(7);
@@ -52,7 +54,7 @@ fn run(v: Variant, detector: bool) -> (f64, usize) {
             worst = worst.max(inclination_error(&f.nav_from_body().unwrap(), &q).to_degrees());
         }
     }
-    (worst, rejected)
+    (worst, rejected as f64 * period)
 }
 
 #[test]
@@ -67,7 +69,8 @@ fn sustained_acceleration_is_rejected_and_does_not_tilt() {
         let (worst, rejected) = run(v, true);
         let (worst_off, _) = run(v, false);
         assert!(worst < 2.6, "{v}: inclination error {worst} deg");
-        assert!(rejected > 1000, "{v}: {rejected} rejections");
+        // Rejected for most of the 25 s episode.
+        assert!(rejected > 10.0, "{v}: rejected for {rejected} s");
         assert!(worst_off > 5.0, "{v}: without the detector {worst_off} deg");
     }
 }
