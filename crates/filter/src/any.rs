@@ -9,7 +9,9 @@ use crate::baseline::{
     GyroFilter, GyroFilterConfig, Madgwick, MadgwickConfig, Mahony, MahonyConfig, TriadFilter,
     TriadFilterConfig, TriaidFilter, TriaidFilterConfig,
 };
-use crate::eskf::{Eskf, EskfConfig, HeadingConfig, Propagation, TriaidFusionConfig};
+use crate::eskf::{
+    Eskf, EskfConfig, FrameComponents, HeadingConfig, Propagation, TriaidFusionConfig,
+};
 use crate::{AttitudeFilter, FilterError, StepStatus};
 
 /// The names of all variants, in the order of [`Variant::ALL`].
@@ -84,10 +86,15 @@ impl Variant {
         };
         match self {
             Variant::Eskf => Some(EskfConfig {
-                // The same samples feed TRIAD frames and the vector observations: split the
-                // magnetometer's information between the two.
+                // The same samples feed TRIAD frames and the vector observations: the
+                // accelerometer enters once, as the low-passed gravity observation (the frames'
+                // tilt would be its raw direction again), and the magnetometer's information is
+                // split between the frames' heading and the heading observation.
                 triaid: Some(TriaidFusionConfig {
                     noise_scale: T::lit(2.0),
+                    components: FrameComponents::Heading,
+                    // 99.9 % for one degree of freedom.
+                    gate: Some(T::lit(10.83)),
                     ..triaid
                 }),
                 heading: base.heading.map(|h| HeadingConfig {

@@ -136,6 +136,23 @@ pub enum TriaidCorrelation {
     Independent,
 }
 
+/// Which components of a TRIAD frame innovation are fused (with gyro propagation).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+pub enum FrameComponents {
+    /// All three: the two tilt components (the accelerometer's direction) and the heading
+    /// about the vertical (the default; what a filter without a gravity observation needs).
+    #[default]
+    All,
+    /// The heading about the vertical only, with its marginal variance. For a filter that
+    /// also fuses the accelerometer as its (low-passed, acceleration-robust) gravity
+    /// observation: the frame's tilt is the raw accelerometer direction again, which would
+    /// count the accelerometer twice (on BROAD it changes no figure of `eskf` at two
+    /// decimals, and costs a 3-D update per sample instead of a 1-D one).
+    Heading,
+}
+
 /// TRIAID settings of the ESKF.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -157,9 +174,12 @@ pub struct TriaidFusionConfig<T> {
     /// also fused as gravity and heading observations, so that their information is not
     /// counted twice. Default 1.
     pub noise_scale: T,
-    /// Chi-square gate on the 3-D frame innovation (squared Mahalanobis distance); `None`
-    /// disables it. Default 16.3 (99.9 % for 3 degrees of freedom).
+    /// Chi-square gate on the fused components of the frame innovation (squared Mahalanobis
+    /// distance); `None` disables it. Default 16.3 (99.9 % for 3 degrees of freedom; 10.8 is
+    /// that for the heading alone).
     pub gate: Option<T>,
+    /// Which components of the frame innovation are fused. Default all.
+    pub components: FrameComponents,
     /// External-acceleration test: a frame is not fused when its accelerometer direction is
     /// more than this angle (rad) away from the low-passed accelerometer (rotated into the
     /// same body frame by the gyro). Sensor data against sensor data, so the test does not
@@ -174,6 +194,7 @@ impl<T: Real> Default for TriaidFusionConfig<T> {
             correlation: TriaidCorrelation::Exact,
             noise_scale: T::one(),
             gate: Some(T::lit(16.27)),
+            components: FrameComponents::All,
             max_accel_deviation: None,
         }
     }
@@ -528,6 +549,9 @@ pub struct Eskf<T: Real> {
     pending: StateVec<T>,
     /// `sin²` of the TRIAD frames' smallest angle between the vectors (evaluated once).
     frame_min_sin2: T,
+    /// Magnetic north in the nav frame, horizontal unit vector `(sin d, cos d)` for the
+    /// declination `d` (evaluated once).
+    north: (T, T),
     /// Low-passed specific force, body frame, m/s².
     accel_lp: Option<Vector3<T>>,
     /// Sensitivity of `accel_lp` to the bias error, `d accel_lp / d db`, (m/s²)/(rad/s).
@@ -585,15 +609,23 @@ fn tangent_basis<T: Real>(up: &Vector3<T>) -> (Vector3<T>, Vector3<T>) {
     (e1, e2)
 }
 
-fn wrap_pi<T: Real>(a: T) -> T {
-    let mut a = a;
-    while a > T::pi() {
-        a -= T::two_pi();
+/// `atan2(s, c)`, by the Taylor series of `atan(s / c)` when that ratio is below 0.05
+/// (`c > 0`; the heading innovations of a tracking filter), where the terms to the 11th
+/// power are exact to f64 rounding (the first omitted, `z^13 / 13`, is below 1e-18 of `z`),
+/// and by `atan2` otherwise.
+fn small_atan2<T: Real>(s: T, c: T) -> T {
+    if c > T::zero() && s.abs() <= T::lit(0.05) * c {
+        let z = s / c;
+        let z2 = z * z;
+        let series = T::lit(-1.0 / 11.0);
+        let series = series * z2 + T::lit(1.0 / 9.0);
+        let series = series * z2 - T::lit(1.0 / 7.0);
+        let series = series * z2 + T::lit(1.0 / 5.0);
+        let series = series * z2 - T::lit(1.0 / 3.0);
+        z + z * z2 * series
+    } else {
+        s.atan2(c)
     }
-    while a <= -T::pi() {
-        a += T::two_pi();
-    }
-    a
 }
 
 impl<T: Real> Eskf<T> {
@@ -616,6 +648,7 @@ impl<T: Real> Eskf<T> {
             p: Cov::zeros(),
             pending: StateVec::zeros(),
             frame_min_sin2: config.triaid.map_or(T::zero(), |c| c.triad.min_sin2()),
+            north: config.declination.sin_cos(),
             n: match (config.propagation, config.triaid) {
                 (Propagation::Triaid, _) => N,
                 (Propagation::Gyro, Some(_)) => FRAME,
@@ -817,7 +850,7 @@ impl<T: Real> Eskf<T> {
         self.x = Some(x);
     }
 
-    /// The covariance part of a gyro propagation, on the `A` (`>= self.n`) leading states:
+    /// The covariance part of a gyro propagation, on the `A` (`== self.n`) leading states:
     /// `phi` the transition of the attitude error, `dt` s, `q` the attitude noise added.
     fn propagate_gyro<const A: usize>(&mut self, phi: &Matrix3<T>, dt: T, q: &Matrix3<T>) {
         // F = [[phi, -I dt], [0, I]] on (ATT, BIAS), the identity elsewhere: only the ATT
@@ -827,9 +860,8 @@ impl<T: Real> Eskf<T> {
         // several times more here).
         let p = &mut self.p.data.0;
         let f = &phi.data.0;
-        let n = self.n.min(A);
         let mut rows = [[T::zero(); A]; 3];
-        for (j, pj) in p.iter().enumerate().take(n) {
+        for (j, pj) in p.iter().enumerate().take(A) {
             for (r, row) in rows.iter_mut().enumerate() {
                 row[j] = f[0][r] * pj[0] + f[1][r] * pj[1] + f[2][r] * pj[2] - pj[BIAS + r] * dt;
             }
@@ -842,7 +874,7 @@ impl<T: Real> Eskf<T> {
                     + q[(r, c)];
             }
         }
-        for j in 3..n {
+        for j in 3..A {
             for r in 0..3 {
                 p[j][r] = rows[r][j];
                 p[r][j] = rows[r][j];
@@ -877,12 +909,12 @@ impl<T: Real> Eskf<T> {
 
     /// `P <- G P Gᵀ` with `G` the identity except `I - [a]x` in the attitude block: `G v =
     /// v - a x v` for each column of the attitude rows, then for each row of the new diagonal
-    /// block (the reset Jacobian, without forming the matrix product).
+    /// block (the reset Jacobian, without forming the matrix product); on the `A`
+    /// (`== self.n`) leading states.
     // Index loops over fixed sizes are the clearest form of this kernel (several arrays
     // indexed together).
     #[allow(clippy::needless_range_loop)]
-    fn reset_attitude(&mut self, a: &Vector3<T>) {
-        let n = self.n.min(N);
+    fn reset_attitude<const A: usize>(&mut self, a: &Vector3<T>) {
         let turn = |v: [T; 3]| {
             [
                 v[0] - (a.y * v[2] - a.z * v[1]),
@@ -891,7 +923,7 @@ impl<T: Real> Eskf<T> {
             ]
         };
         let p = &mut self.p.data.0;
-        for j in ATT + 3..n {
+        for j in ATT + 3..A {
             let v = turn([p[j][0], p[j][1], p[j][2]]);
             for r in 0..3 {
                 p[j][r] = v[r];
@@ -1103,22 +1135,22 @@ impl<T: Real> Eskf<T> {
             let half_turn = so3::exp(&Vector3::new(T::zero(), T::zero(), dx[ANCHOR]));
             let (w, s) = (half_turn.w, half_turn.k);
             let (sin, cos) = (T::lit(2.0) * w * s, w * w - s * s);
-            let rz = Matrix3::new(
-                cos,
-                -sin,
-                T::zero(),
-                sin,
-                cos,
-                T::zero(),
-                T::zero(),
-                T::zero(),
-                T::one(),
-            );
-            x.nav_from_triad = Rotation3::from_matrix_unchecked(rz * x.nav_from_triad.into_inner());
+            let mut c = x.nav_from_triad.into_inner();
+            for col in 0..3 {
+                let (c0, c1) = (c[(0, col)], c[(1, col)]);
+                c[(0, col)] = cos * c0 - sin * c1;
+                c[(1, col)] = sin * c0 + cos * c1;
+            }
+            x.nav_from_triad = Rotation3::from_matrix_unchecked(c);
         }
         self.x = Some(x);
         // Reset Jacobian of the body-frame attitude error: G = I - [dth/2]x.
-        self.reset_attitude(&(dth * T::lit(0.5)));
+        let a = dth * T::lit(0.5);
+        match self.n {
+            ANCHOR => self.reset_attitude::<ANCHOR>(&a),
+            FRAME => self.reset_attitude::<FRAME>(&a),
+            _ => self.reset_attitude::<N>(&a),
+        }
     }
 
     /// Fuses a specific force (body frame, any length) as an observation of the up
@@ -1269,8 +1301,13 @@ impl<T: Real> Eskf<T> {
                 test_ratio: None,
             };
         }
-        let north = T::frac_pi_2() - self.config.declination;
-        let y = SVector::<T, 1>::new(wrap_pi(north - h_nav.y.atan2(h_nav.x)));
+        // The angle from the horizontal field to magnetic north (unit vector `n` in the nav
+        // horizontal plane), positive about nav z: atan2(h x n, h . n), within (-pi, pi].
+        let (nx, ny) = self.north;
+        let y = SVector::<T, 1>::new(small_atan2(
+            h_nav.x * ny - h_nav.y * nx,
+            h_nav.x * nx + h_nav.y * ny,
+        ));
         let up = x.nav_from_body.inverse_transform_vector(&Vector3::z());
         let mut h = SMatrix::<T, 1, N>::zeros();
         h.fixed_view_mut::<1, 3>(0, ATT).copy_from(&up.transpose());
@@ -1283,10 +1320,11 @@ impl<T: Real> Eskf<T> {
     pub fn correct_frame(
         &mut self,
         frame: &ObservationFrame<T>,
+        components: FrameComponents,
         noise_scale: T,
         gate: Option<T>,
     ) -> FusionOutcome<T> {
-        let outcome = self.observe_frame(frame, noise_scale, gate);
+        let outcome = self.observe_frame(frame, components, noise_scale, gate);
         self.inject();
         outcome
     }
@@ -1295,6 +1333,7 @@ impl<T: Real> Eskf<T> {
     fn observe_frame(
         &mut self,
         frame: &ObservationFrame<T>,
+        components: FrameComponents,
         noise_scale: T,
         gate: Option<T>,
     ) -> FusionOutcome<T> {
@@ -1312,6 +1351,26 @@ impl<T: Real> Eskf<T> {
         // about the vertical, like the heading observation, so a magnetic disturbance that
         // passes the tests still cannot tilt the estimate.
         let up: Vector3<T> = r_hat.row(2).transpose();
+        if components == FrameComponents::Heading {
+            // Only the first row of the basis B is needed: the heading innovation `upᵀ y`,
+            // its Jacobian `-upᵀ` on the attitude and 1 on the anchor, and its marginal
+            // variance, the (0, 0) entry of B P Bᵀ: with P in its frame's axes and
+            // `upᵀ M = (up.s1, up.s2, up.s3)`, that is `iso + extra (up.s1)² + 2 cross
+            // (up.s1) (up.s3)`.
+            let f = &frame.frame_covariance;
+            let (u1, u3) = (
+                up.dot(&frame.matrix.column(0)),
+                up.dot(&frame.matrix.column(2)),
+            );
+            let var = (f.iso + f.extra * u1 * u1 + T::lit(2.0) * f.cross * u1 * u3) * noise_scale;
+            let mut h = SMatrix::<T, 1, N>::zeros();
+            h.fixed_view_mut::<1, 3>(0, ATT)
+                .copy_from(&(-up.transpose()));
+            h[(0, ANCHOR)] = T::one();
+            let y = SVector::<T, 1>::new(up.dot(&y));
+            let r = SMatrix::<T, 1, 1>::new(var);
+            return self.fuse(&y, &h, &r, gate, Some(&up));
+        }
         let (e1, e2) = tangent_basis(&up);
         let b = Matrix3::from_rows(&[up.transpose(), e1.transpose(), e2.transpose()]);
         let y = b * y;
@@ -1367,15 +1426,13 @@ impl<T: Real> Eskf<T> {
     }
 
     fn step(&mut self, sample: &ImuSample<T>, dt: f64) -> Result<(), FilterError> {
-        let cfg = self.config;
+        // The parts of the configuration read here are copied one by one (copying it whole,
+        // half a kilobyte, was a noticeable part of a step).
+        let propagation = self.config.propagation;
         let dt_t = T::lit(dt);
-        let mut status = StepStatus {
-            t: sample.t,
-            initialised: true,
-            ..StepStatus::default()
-        };
+        let mut frame_outcome = None;
         // Build the TRIAD frame first so that a degenerate frame does not change the state.
-        let frame = match (&cfg.triaid, sample.mag) {
+        let frame = match (&self.config.triaid, sample.mag) {
             (Some(c), Some(m)) => {
                 match ObservationFrame::from_vectors_with(
                     &sample.accel,
@@ -1386,7 +1443,7 @@ impl<T: Real> Eskf<T> {
                 ) {
                     Ok(f) => Some(f),
                     Err(MeasurementError::NearlyParallel { .. }) => {
-                        status.triaid = Some(FusionOutcome::Rejected {
+                        frame_outcome = Some(FusionOutcome::Rejected {
                             reason: RejectReason::Degenerate,
                             test_ratio: None,
                         });
@@ -1403,7 +1460,7 @@ impl<T: Real> Eskf<T> {
         let gyro_inc = gyro.push(sample)?;
         // (The TRIAID source is copied only when it propagates: it is not used otherwise.)
         let mut triaid_after = None;
-        let inc = match cfg.propagation {
+        let inc = match propagation {
             Propagation::Gyro => gyro_inc,
             Propagation::Triaid => {
                 let mut triaid = self.triaid;
@@ -1422,6 +1479,13 @@ impl<T: Real> Eskf<T> {
         if let Some(t) = triaid_after {
             self.triaid = t;
         }
+        // Nothing fails from here on: the status is written in place.
+        self.status = StepStatus {
+            t: sample.t,
+            initialised: true,
+            triaid: frame_outcome,
+            ..StepStatus::default()
+        };
         if let Some(inc) = inc {
             self.apply_increment(&inc);
             let fused = Some(FusionOutcome::Fused {
@@ -1429,9 +1493,9 @@ impl<T: Real> Eskf<T> {
                 innovation_variance: inc.covariance.diagonal(),
                 test_ratio: T::zero(),
             });
-            match cfg.propagation {
-                Propagation::Gyro => status.gyro = fused,
-                Propagation::Triaid => status.triaid = fused,
+            match propagation {
+                Propagation::Gyro => self.status.gyro = fused,
+                Propagation::Triaid => self.status.triaid = fused,
             }
         }
         let x = self.x.expect("initialised");
@@ -1441,11 +1505,11 @@ impl<T: Real> Eskf<T> {
             self.accel_rejected_rotation += body_change.angle();
         }
         // Rest detection and zero-rate updates (gyro only).
-        if let (Some(rc), Propagation::Gyro) = (&cfg.zero_rate, cfg.propagation) {
+        if let (Some(rc), Propagation::Gyro) = (&self.config.zero_rate.clone(), propagation) {
             let at_rest =
                 self.rest
                     .update(rc, sample.t, dt, &(sample.gyro - x.bias), &sample.accel);
-            status.at_rest = at_rest;
+            self.status.at_rest = at_rest;
             if at_rest {
                 // The raw rates at rest, averaged over `rc.period`: the mean over a time `T`
                 // measures the bias with the variance `nd² / T`, the information of the
@@ -1458,7 +1522,7 @@ impl<T: Real> Eskf<T> {
                 if *time + 0.5 * dt >= rc.period {
                     let (sum, time) =
                         core::mem::replace(&mut self.rest_sum, (Vector3::zeros(), 0.0));
-                    status.zero_rate = Some(match self.zero_rate_motion(rc) {
+                    self.status.zero_rate = Some(match self.zero_rate_motion(rc) {
                         Some(ratio) => FusionOutcome::Rejected {
                             reason: RejectReason::InnovationGate,
                             test_ratio: Some(ratio),
@@ -1473,7 +1537,12 @@ impl<T: Real> Eskf<T> {
             }
         }
         // The recent linear acceleration: measured minus predicted specific force, squared
-        // norm low-passed, (m/s²)².
+        // norm low-passed, (m/s²)². Only tracked when it is used.
+        if let Some(tau) = self
+            .config
+            .gravity
+            .as_ref()
+            .and_then(|g| (g.acceleration_gain > T::zero()).then_some(g.acceleration_tau))
         {
             let up = self
                 .x
@@ -1481,17 +1550,23 @@ impl<T: Real> Eskf<T> {
                 .nav_from_body
                 .inverse_transform_vector(&Vector3::z());
             let lin = sample.accel - up * self.gravity;
-            let tau = cfg.gravity.map_or(1.0, |g| g.acceleration_tau);
             self.lin_acc2 += (lin.norm_squared() - self.lin_acc2) * lowpass_alpha::<T>(dt, tau);
         }
         let lp_white_factor;
         // The accelerometer low-passed in the gyro-rotated body frame, kept whatever is
         // fused (the gravity observation and the TRIAID external-acceleration test use it).
         {
-            let tau = cfg.gravity.and_then(|g| g.tau).unwrap_or(DEFAULT_ACCEL_TAU);
-            let g = self.gravity;
-            let norm_ok = cfg
+            let tau = self
+                .config
                 .gravity
+                .as_ref()
+                .and_then(|g| g.tau)
+                .unwrap_or(DEFAULT_ACCEL_TAU);
+            let g = self.gravity;
+            let norm_ok = self
+                .config
+                .gravity
+                .as_ref()
                 .and_then(|gc| gc.norm_gate)
                 .is_none_or(|gate| ((sample.accel.norm() - g) / g).abs() <= gate);
             let prev = self.accel_lp.unwrap_or(sample.accel);
@@ -1504,7 +1579,7 @@ impl<T: Real> Eskf<T> {
             // The past samples were rotated with the bias estimate: with the true bias b + db
             // each step rotates by -db dt more, so d lp / d db follows
             // D <- keep (dAᵀ D - dt [dAᵀ lp_prev]x).
-            if cfg.propagation == Propagation::Gyro {
+            if propagation == Propagation::Gyro {
                 let da_t = rot(&body_change).transpose();
                 self.accel_lp_bias =
                     (da_t * self.accel_lp_bias - so3::skew(&rotated) * dt_t) * keep;
@@ -1517,7 +1592,7 @@ impl<T: Real> Eskf<T> {
         }
         // Gravity.
         let mut external_acceleration = false;
-        if let Some(gc) = &cfg.gravity {
+        if let Some(gc) = &self.config.gravity.clone() {
             let ext = match (&gc.external_acceleration, gc.tau, self.accel_lp) {
                 (Some(ec), Some(_), Some(lp)) => {
                     self.external_acceleration(ec, &lp, gc.noise_std, sample.t)
@@ -1543,7 +1618,7 @@ impl<T: Real> Eskf<T> {
             if due {
                 self.gravity_wait = (0, 0.0);
             }
-            status.gravity = due.then(|| match observed {
+            self.status.gravity = due.then(|| match observed {
                 Some(_) if ext.is_some() => FusionOutcome::Rejected {
                     reason: RejectReason::ExternalAcceleration,
                     test_ratio: ext,
@@ -1569,7 +1644,7 @@ impl<T: Real> Eskf<T> {
         // The magnetic disturbance test, once per fresh value, against the attitude as
         // corrected by gravity (so the dip is as clean as it gets).
         let mag_ok = match sample.mag {
-            Some(m) if cfg.heading.is_some() || cfg.triaid.is_some() => {
+            Some(m) if self.config.heading.is_some() || self.config.triaid.is_some() => {
                 // With the correction fused so far (not injected yet), to first order.
                 let xx = self.x.expect("initialised");
                 let dth: Vector3<T> = self.pending.fixed_rows::<3>(ATT).into_owned();
@@ -1577,25 +1652,31 @@ impl<T: Real> Eskf<T> {
                 let n = m.norm();
                 let dip = (-h_nav.z / n).clamp(-T::one(), T::one()).asin();
                 self.mag_gate
-                    .test(&cfg.mag_disturbance, sample.t, n, dip, true)
+                    .test(&self.config.mag_disturbance, sample.t, n, dip, true)
             }
             _ => Ok(()),
         };
         // TRIAID as a measurement. (Growing the frame's accelerometer noise with the recent
         // linear acceleration was tried: the estimate of that acceleration includes the tilt
         // error, so a tilted estimate stops being corrected; on BROAD it ran away.)
-        if let (Some(c), Some(f), Propagation::Gyro) = (&cfg.triaid, &frame, cfg.propagation) {
+        let frame_fusion = self
+            .config
+            .triaid
+            .as_ref()
+            .map(|c| (c.max_accel_deviation, c.components, c.noise_scale, c.gate));
+        if let (Some(c), Some(f), Propagation::Gyro) = (frame_fusion, &frame, propagation) {
+            let (max_accel_deviation, components, noise_scale, gate) = c;
             {
-                let accelerated = match (c.max_accel_deviation, self.accel_lp) {
+                let accelerated = match (max_accel_deviation, self.accel_lp) {
                     (Some(max), Some(lp)) => !(sample.accel.angle(&lp) <= max),
                     _ => false,
                 } || external_acceleration;
-                status.triaid = Some(match mag_ok {
+                self.status.triaid = Some(match mag_ok {
                     Ok(()) if accelerated => FusionOutcome::Rejected {
                         reason: RejectReason::ExternalAcceleration,
                         test_ratio: None,
                     },
-                    Ok(()) => self.observe_frame(f, c.noise_scale, c.gate),
+                    Ok(()) => self.observe_frame(f, components, noise_scale, gate),
                     Err(reason) => FusionOutcome::Rejected {
                         reason,
                         test_ratio: None,
@@ -1604,8 +1685,8 @@ impl<T: Real> Eskf<T> {
             }
         }
         // Heading.
-        if let (Some(_), Some(m)) = (&cfg.heading, sample.mag) {
-            status.heading = Some(match mag_ok {
+        if let (true, Some(m)) = (self.config.heading.is_some(), sample.mag) {
+            self.status.heading = Some(match mag_ok {
                 Ok(()) => self.observe_heading(&m),
                 Err(reason) => FusionOutcome::Rejected {
                     reason,
@@ -1614,7 +1695,6 @@ impl<T: Real> Eskf<T> {
             });
         }
         self.inject();
-        self.status = status;
         self.last_t = Some(sample.t);
         Ok(())
     }

@@ -42,8 +42,8 @@ pub use baseline::{
 };
 pub use common::{FieldReference, MagDisturbanceConfig, RestConfig};
 pub use eskf::{
-    Eskf, EskfConfig, ExternalAccelerationConfig, GravityConfig, HeadingConfig, Propagation,
-    TriaidCorrelation, TriaidFusionConfig,
+    Eskf, EskfConfig, ExternalAccelerationConfig, FrameComponents, GravityConfig, HeadingConfig,
+    Propagation, TriaidCorrelation, TriaidFusionConfig,
 };
 pub use status::{FilterError, Fusion, FusionOutcome, RejectReason, StepStatus};
 pub use traits::AttitudeFilter;

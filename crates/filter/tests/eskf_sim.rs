@@ -56,7 +56,10 @@ fn observation_equal_to_prediction_changes_nothing() {
         }
         // The low-passed gravity is fused every `period` (0.1 s): 19 times in 1.99 s.
         if v != Variant::EskfGyroTriaid {
-            assert!(gravity_updates >= 19, "{v}: {gravity_updates} gravity updates");
+            assert!(
+                gravity_updates >= 19,
+                "{v}: {gravity_updates} gravity updates"
+            );
         }
         let q1 = f.nav_from_body().unwrap();
         assert!(

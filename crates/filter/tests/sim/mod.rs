@@ -9,7 +9,7 @@ use rand::{Rng, SeedableRng};
 use rand_distr::{Distribution, Normal};
 use triaid_filter::eskf::EskfConfig;
 use triaid_filter::measurement::{ImuSample, VectorNoise};
-use triaid_filter::Variant;
+use triaid_filter::{FrameComponents, Variant};
 
 /// Sensor figures of the simulation (close to the BROAD IMU).
 #[derive(Clone, Copy, Debug)]
@@ -177,8 +177,13 @@ pub fn eskf_config(variant: Variant, s: &Sensors) -> EskfConfig<f64> {
         h.mag_noise_std = s.mag_std * split;
         h.noise_floor = 0.0;
     }
+    // The accelerometer is split between gravity and the frames only when the frames fuse
+    // their tilt too.
+    let frames_tilt = c
+        .triaid
+        .is_some_and(|t| t.components == FrameComponents::All);
     if let Some(g) = c.gravity.as_mut() {
-        g.noise_std = s.accel_std / s.g * split;
+        g.noise_std = s.accel_std / s.g * if frames_tilt { split } else { 1.0 };
     }
     c
 }
