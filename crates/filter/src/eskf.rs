@@ -826,10 +826,12 @@ impl<T: Real> Eskf<T> {
                 let step = so3::exp(&dtheta);
                 x.nav_from_body *= step;
                 let phi = rot(&step).transpose();
-                let scale = self.config.gyro_scale_std * dtheta.norm();
                 let mut noise = inc.covariance;
-                for i in 0..3 {
-                    noise[(i, i)] += scale * scale;
+                if self.config.gyro_scale_std > T::zero() {
+                    let scale = self.config.gyro_scale_std * dtheta.norm();
+                    for i in 0..3 {
+                        noise[(i, i)] += scale * scale;
+                    }
                 }
                 match self.n {
                     ANCHOR => self.propagate_gyro::<ANCHOR>(&phi, dt, &noise),
@@ -860,10 +862,13 @@ impl<T: Real> Eskf<T> {
         // several times more here).
         let p = &mut self.p.data.0;
         let f = &phi.data.0;
+        // rows[r][j] = sum_k phi[r][k] P[k][j] - dt P[BIAS + r][j], read down the columns
+        // `p[k]` (P[k][j] = p[k][j] by symmetry), contiguous in j.
         let mut rows = [[T::zero(); A]; 3];
-        for (j, pj) in p.iter().enumerate().take(A) {
-            for (r, row) in rows.iter_mut().enumerate() {
-                row[j] = f[0][r] * pj[0] + f[1][r] * pj[1] + f[2][r] * pj[2] - pj[BIAS + r] * dt;
+        for (r, row) in rows.iter_mut().enumerate() {
+            for j in 0..A {
+                row[j] =
+                    f[0][r] * p[0][j] + f[1][r] * p[1][j] + f[2][r] * p[2][j] - p[BIAS + r][j] * dt;
             }
         }
         let mut aa = [[T::zero(); 3]; 3];
