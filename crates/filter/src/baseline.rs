@@ -510,7 +510,7 @@ impl<T: Real> AttitudeFilter<T> for TriaidFilter<T> {
                 (q * so3::exp(&inc.dtheta)).into_inner(),
             ));
             if let Some(e) = inc.endpoints {
-                self.covariance = e.end_covariance;
+                self.covariance = e.end_covariance();
             }
             self.status.triaid = Some(FusionOutcome::Fused {
                 innovation: Vector3::zeros(),

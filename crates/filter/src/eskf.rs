@@ -723,7 +723,7 @@ impl<T: Real> Eskf<T> {
         let dt = inc.dt;
         match (inc.endpoints, self.config.triaid.map(|c| c.correlation)) {
             (Some(e), Some(TriaidCorrelation::Exact)) => {
-                let da = e.end_from_start;
+                let da = e.end_from_start();
                 x.nav_from_body *= so3::exp(&inc.dtheta);
                 // dtheta' = dA dtheta - dA frame + delta_n; frame' = delta_n.
                 let mut phi = Cov::<T>::identity();
@@ -731,7 +731,7 @@ impl<T: Real> Eskf<T> {
                 phi.fixed_view_mut::<3, 3>(ATT, FRAME).copy_from(&(-da));
                 phi.fixed_view_mut::<3, 3>(FRAME, FRAME).fill(T::zero());
                 let mut p = phi * self.p * phi.transpose();
-                let pn = e.end_covariance;
+                let pn = e.end_covariance();
                 for (r, c) in [(ATT, ATT), (ATT, FRAME), (FRAME, ATT), (FRAME, FRAME)] {
                     let mut v = p.fixed_view_mut::<3, 3>(r, c);
                     v += pn;

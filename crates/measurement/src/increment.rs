@@ -2,7 +2,7 @@
 
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 
-use crate::triad::ObservationFrame;
+use crate::triad::{FrameCovariance, ObservationFrame};
 use crate::{so3, EulerZyx, ImuSample, MeasurementError, Real, TriadConfig};
 
 /// How the errors of an increment built from two noisy attitude frames decompose.
@@ -12,14 +12,87 @@ use crate::{so3, EulerZyx, ImuSample, MeasurementError, Real, TriadConfig};
 /// `eps_n = delta_n - dA_n delta_{n-1}`, where `dA_n = body_n_from_body_{n-1}`. Hence
 /// `Cov(eps_n) = P_n + dA_n P_{n-1} dA_nᵀ` (the paper's eq. 14) and consecutive increments
 /// are correlated: `Cov(eps_{n-1}, eps_n) = -P_{n-1} dA_nᵀ`.
+///
+/// It keeps the end frame `M_n` (with its covariance in its own axes), the start frame's
+/// covariance in the start frame's axes (three numbers, see [`FrameCovariance`]) and `dA_n`;
+/// the 3x3 covariances are computed on demand by the methods, which keeps the increment
+/// small to move around.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EndpointNoise<T: Real> {
+    /// `M_n`, the frame at the end of the interval, and `P_f^n`.
+    end: ObservationFrame<T>,
+    /// `P_f^{n-1}`, the start frame's covariance in the start frame's axes.
+    start_frame_covariance: FrameCovariance<T>,
+    /// `dA_n = M_n M_{n-1}ᵀ`.
+    end_from_start: Matrix3<T>,
+}
+
+impl<T: Real> EndpointNoise<T> {
+    /// The decomposition for an increment from frame `start` (sample `n-1`) to frame `end`
+    /// (sample `n`).
+    #[inline]
+    pub fn new(start: &ObservationFrame<T>, end: &ObservationFrame<T>) -> Self {
+        Self::with_end_from_start(start, end, mul_transpose(&end.matrix, &start.matrix))
+    }
+
+    /// As [`new`](Self::new), with `end_from_start = M_n M_{n-1}ᵀ` already computed.
+    #[inline(always)]
+    fn with_end_from_start(
+        start: &ObservationFrame<T>,
+        end: &ObservationFrame<T>,
+        end_from_start: Matrix3<T>,
+    ) -> Self {
+        Self {
+            end: *end,
+            start_frame_covariance: start.frame_covariance,
+            end_from_start,
+        }
+    }
+
     /// `P_{n-1}`: covariance of the start frame's error, rad², body frame at `n-1`.
-    pub start_covariance: Matrix3<T>,
+    ///
+    /// Computed from `P_f^{n-1}` and the start frame recovered as `M_{n-1} = dA_nᵀ M_n`
+    /// (equal to the frame itself up to rounding).
+    pub fn start_covariance(&self) -> Matrix3<T> {
+        let start = self.end_from_start.transpose() * self.end.matrix;
+        self.start_frame_covariance.in_body(&start)
+    }
+
     /// `P_n`: covariance of the end frame's error, rad², body frame at `n`.
-    pub end_covariance: Matrix3<T>,
-    /// `dA_n = body_n_from_body_{n-1}` (the measured one).
-    pub end_from_start: Matrix3<T>,
+    #[inline]
+    pub fn end_covariance(&self) -> Matrix3<T> {
+        self.end.covariance()
+    }
+
+    /// `dA_n = M_n M_{n-1}ᵀ = body_n_from_body_{n-1}` (the measured one): it maps coordinates
+    /// in the body frame at `n-1` to the body frame at `n`.
+    #[inline]
+    pub fn end_from_start(&self) -> Matrix3<T> {
+        self.end_from_start
+    }
+}
+
+/// `a bᵀ`, entry by entry (nalgebra's generic product is not inlined here and copies both
+/// operands; the sums are taken in the same order, so the values are the same).
+#[inline(always)]
+fn mul_transpose<T: Real>(a: &Matrix3<T>, b: &Matrix3<T>) -> Matrix3<T> {
+    Matrix3::new(
+        row_dot(a, b, 0, 0),
+        row_dot(a, b, 0, 1),
+        row_dot(a, b, 0, 2),
+        row_dot(a, b, 1, 0),
+        row_dot(a, b, 1, 1),
+        row_dot(a, b, 1, 2),
+        row_dot(a, b, 2, 0),
+        row_dot(a, b, 2, 1),
+        row_dot(a, b, 2, 2),
+    )
+}
+
+/// Row `i` of `a` dotted with row `j` of `b`.
+#[inline(always)]
+fn row_dot<T: Real>(a: &Matrix3<T>, b: &Matrix3<T>, i: usize, j: usize) -> T {
+    a[(i, 0)] * b[(j, 0)] + a[(i, 1)] * b[(j, 1)] + a[(i, 2)] * b[(j, 2)]
 }
 
 /// A body-frame angular increment over `(t - dt, t]`: `q(t) = q(t - dt) * Exp(dtheta)`.
@@ -45,7 +118,7 @@ impl<T: Real> AngularIncrement<T> {
     /// the same source, when the two share a frame; zero for independent increments.
     pub fn cross_covariance_with_previous(&self) -> Matrix3<T> {
         match &self.endpoints {
-            Some(e) => -(e.start_covariance * e.end_from_start.transpose()),
+            Some(e) => -(e.start_covariance() * e.end_from_start().transpose()),
             None => Matrix3::zeros(),
         }
     }
@@ -281,7 +354,7 @@ impl<T: Real> Triaid<T> {
         start: &ObservationFrame<T>,
         end: &ObservationFrame<T>,
     ) -> AngularIncrement<T> {
-        let end_from_start = end.matrix * start.matrix.transpose();
+        let end_from_start = mul_transpose(&end.matrix, &start.matrix);
         let start_from_end = end_from_start.transpose();
         let dtheta = match self.config.extraction {
             TriaidExtraction::Exact => so3::log_matrix(&start_from_end),
@@ -303,11 +376,11 @@ impl<T: Real> Triaid<T> {
             dt,
             dtheta,
             covariance,
-            endpoints: Some(EndpointNoise {
-                start_covariance: start.covariance(),
-                end_covariance: end.covariance(),
+            endpoints: Some(EndpointNoise::with_end_from_start(
+                start,
+                end,
                 end_from_start,
-            }),
+            )),
         }
     }
 
@@ -340,16 +413,15 @@ impl<T: Real> IncrementSource<T> for Triaid<T> {
             self.previous.as_ref().map(|p| p.0),
             self.config.max_dt,
         )?;
-        // Read the previous frame in place and replace it last: these structs are a few
-        // hundred bytes, and moving them around was a fifth of the step's cost.
-        let increment = match (step, &self.previous) {
-            (Some(dt), Some((_, start))) => {
-                Some(self.increment(sample.t, T::lit(dt), start, &frame))
-            }
+        // Take the previous frame out and store the new one before the increment's arithmetic:
+        // in the bench this is about 10 % faster than reading the previous frame in place and
+        // replacing it last (the next step reads the frame back from memory).
+        let start = match (step, &self.previous) {
+            (Some(dt), Some((_, start))) => Some((dt, *start)),
             _ => None,
         };
         self.previous = Some((sample.t, frame));
-        Ok(increment)
+        Ok(start.map(|(dt, start)| self.increment(sample.t, T::lit(dt), &start, &frame)))
     }
 
     fn reset(&mut self) {

@@ -46,7 +46,7 @@ pub fn log<T: Real>(q: &UnitQuaternion<T>) -> Vector3<T> {
 /// `a = (m32 - m23, m13 - m31, m21 - m12) = 2 sin(angle) axis`, which keeps full absolute
 /// precision near the identity and needs no quaternion; beyond, it goes through the
 /// quaternion.
-#[inline]
+#[inline(always)]
 pub fn log_matrix<T: Real>(m: &Matrix3<T>) -> Vector3<T> {
     let trace = m[(0, 0)] + m[(1, 1)] + m[(2, 2)];
     if trace > T::zero() {
@@ -56,20 +56,25 @@ pub fn log_matrix<T: Real>(m: &Matrix3<T>) -> Vector3<T> {
             m[(1, 0)] - m[(0, 1)],
         );
         let half = T::lit(0.5);
-        let s = a.norm() * half; // sin(angle)
-        let c = (trace - T::one()) * half; // cos(angle)
-                                           // angle / (2 sin(angle)) = asin(s) / (2 s) here (c > 0). Below s = 0.02 (about 1.1 deg,
-                                           // the range of one gyro-rate increment at 100 Hz) its Taylor series to s^8 is exact
-                                           // to f64 rounding (the first omitted term, 63 s^10 / 2816, is below 2.3e-19) and
-                                           // cheaper than atan2.
-        let k = if s < T::lit(0.02) {
-            let s2 = s * s;
-            let series = T::lit(35.0 / 1152.0);
-            let series = series * s2 + T::lit(5.0 / 112.0);
-            let series = series * s2 + T::lit(3.0 / 40.0);
-            let series = series * s2 + T::lit(1.0 / 6.0);
-            half * (T::one() + s2 * series)
+        // sin²(angle) = |a|² / 4: the common path needs no square root.
+        let s2 = a.norm_squared() * T::lit(0.25);
+        // angle / (2 sin(angle)) = asin(s) / (2 s), s = sin(angle), here (cos(angle) > 0).
+        // Below s = 0.1 (about 5.7 deg: one increment at 100 Hz up to 10 rad/s) its Taylor
+        // series to s^14 is exact to f64 rounding (the first omitted term,
+        // 6435 s^16 / 557056, is below 1.2e-18) and cheaper than atan2. The polynomial in s²,
+        // 1/6 + 3/40 s² + ... + 143/10240 s^12, is evaluated in pairs (Estrin's scheme) for
+        // a shorter chain of dependent operations than Horner's.
+        let k = if s2 < T::lit(0.01) {
+            let s4 = s2 * s2;
+            let s8 = s4 * s4;
+            let low = T::lit(1.0 / 6.0) + T::lit(3.0 / 40.0) * s2;
+            let low = low + (T::lit(5.0 / 112.0) + T::lit(35.0 / 1152.0) * s2) * s4;
+            let high = T::lit(63.0 / 2816.0) + T::lit(231.0 / 13312.0) * s2;
+            let high = high + T::lit(143.0 / 10240.0) * s4;
+            half * (T::one() + s2 * (low + high * s8))
         } else {
+            let s = s2.sqrt();
+            let c = (trace - T::one()) * half; // cos(angle)
             s.atan2(c) / (s + s)
         };
         return a * k;
@@ -107,6 +112,34 @@ mod tests {
                     (back - theta).norm()
                 );
             }
+        }
+    }
+
+    #[test]
+    fn log_matrix_series_matches_atan2_across_its_range() {
+        // The series branch (s < 0.1) against the closed form, densely, on both sides of the
+        // switch: the factor angle / (2 sin(angle)) agrees to rounding.
+        for k in 1..=4000 {
+            let angle = 0.12 * k as f64 / 4000.0;
+            let (s, c) = angle.sin_cos();
+            let reference = s.atan2(c) / (2.0 * s);
+            let axis = Vector3::new(0.3, -0.5, 0.81).normalize();
+            let m = Rotation3::from_scaled_axis(axis * angle).into_inner();
+            let back = log_matrix(&m);
+            let sin_from_matrix = Vector3::new(
+                m[(2, 1)] - m[(1, 2)],
+                m[(0, 2)] - m[(2, 0)],
+                m[(1, 0)] - m[(0, 1)],
+            ) * 0.5;
+            let factor = back.norm() / (2.0 * sin_from_matrix.norm());
+            assert!(
+                (factor - reference).abs() <= 4.0 * f64::EPSILON * reference,
+                "angle {angle}: {factor} vs {reference}"
+            );
+            assert!(
+                (back - axis * angle).norm() < 8.0 * f64::EPSILON,
+                "angle {angle}"
+            );
         }
     }
 }

@@ -148,14 +148,36 @@ pub struct FrameCovariance<T> {
 
 impl<T: Real> FrameCovariance<T> {
     /// The body-frame matrix for a frame `m = [s1 s2 s3]`.
-    #[inline]
+    ///
+    /// Entry by entry, `iso [i = j] + extra s1_i s1_j + cross (s1_i s3_j + s1_j s3_i)`: the
+    /// six distinct entries are computed once and mirrored, so the result is exactly
+    /// symmetric.
+    #[inline(always)]
     pub fn in_body(&self, m: &Matrix3<T>) -> Matrix3<T> {
-        let s1 = m.column(0);
-        let s3 = m.column(2);
-        let sym = s1 * s3.transpose();
-        Matrix3::from_diagonal_element(self.iso)
-            + s1 * s1.transpose() * self.extra
-            + (sym + sym.transpose()) * self.cross
+        let s1 = [m[(0, 0)], m[(1, 0)], m[(2, 0)]];
+        let s3 = [m[(0, 2)], m[(1, 2)], m[(2, 2)]];
+        let (a, c) = self.parts(&s1, &s3, 0, 0);
+        let d0 = self.iso + a + c;
+        let (a, c) = self.parts(&s1, &s3, 1, 1);
+        let d1 = self.iso + a + c;
+        let (a, c) = self.parts(&s1, &s3, 2, 2);
+        let d2 = self.iso + a + c;
+        let (a, c) = self.parts(&s1, &s3, 0, 1);
+        let e01 = a + c;
+        let (a, c) = self.parts(&s1, &s3, 0, 2);
+        let e02 = a + c;
+        let (a, c) = self.parts(&s1, &s3, 1, 2);
+        let e12 = a + c;
+        Matrix3::new(d0, e01, e02, e01, d1, e12, e02, e12, d2)
+    }
+
+    /// Entry `(i, j)` of `extra s1 s1ᵀ` and of `cross (s1 s3ᵀ + s3 s1ᵀ)`.
+    #[inline(always)]
+    fn parts(&self, s1: &[T; 3], s3: &[T; 3], i: usize, j: usize) -> (T, T) {
+        (
+            s1[i] * s1[j] * self.extra,
+            (s1[i] * s3[j] + s1[j] * s3[i]) * self.cross,
+        )
     }
 
     /// The entry-wise sum (the covariance of the sum of two independent errors expressed in
@@ -191,6 +213,7 @@ impl<T: Real> ObservationFrame<T> {
 
     /// As [`from_vectors`](Self::from_vectors), with `sin²(config.min_angle)` precomputed
     /// ([`TriadConfig::min_sin2`]) so that a per-sample caller does not evaluate a sine.
+    #[inline(always)]
     pub fn from_vectors_with(
         accel: &Vector3<T>,
         mag: &Vector3<T>,

@@ -7,8 +7,8 @@ use nalgebra::{UnitQuaternion, Vector3};
 use rand::rngs::StdRng;
 use rand::SeedableRng;
 use triaid_measurement::{
-    so3, GyroConfig, GyroIncrements, GyroIntegration, ImuSample, IncrementSource, Real, References,
-    Triaid, TriaidConfig, TriaidExtraction,
+    so3, EndpointNoise, GyroConfig, GyroIncrements, GyroIntegration, ImuSample, IncrementSource,
+    Real, References, Triaid, TriaidConfig, TriaidExtraction,
 };
 
 const G: f64 = 9.81;
@@ -71,6 +71,46 @@ fn exact_triaid_increments_equal_truth_f64() {
 #[test]
 fn exact_triaid_increments_equal_truth_f32() {
     exact_increments_equal_truth::<f32>(bound::<f32>(62f64.to_radians()));
+}
+
+/// The endpoint terms, computed on demand, are those of the two frames the increment joins:
+/// `P_{n-1}`, `P_n`, `dA_n = M_n M_{n-1}ᵀ`, and eq. 14 is `P_n + dA_n P_{n-1} dA_nᵀ`.
+fn endpoint_terms_are_the_frames<T: Real>() {
+    let mut rng = StdRng::seed_from_u64(7);
+    let refs = References::<f64>::from_inclination_declination(62f64.to_radians(), -0.17);
+    let mut q = random_rotation(&mut rng);
+    let mut src = Triaid::<T>::new(TriaidConfig::default()).unwrap();
+    src.push(&sample(0, &q, &Vector3::zeros(), &refs)).unwrap();
+    let tolerance = T::lit(64.0 * T::eps_f64());
+    let close =
+        |a: &nalgebra::Matrix3<T>, b: &nalgebra::Matrix3<T>| (a - b).norm() <= tolerance * b.norm();
+    for k in 1..200 {
+        let d = normal3(&mut rng) * 0.1;
+        q *= so3::exp(&d);
+        let start = *src.last_frame().unwrap().1;
+        let inc = src.push(&sample(k, &q, &(d / DT), &refs)).unwrap().unwrap();
+        let end = *src.last_frame().unwrap().1;
+        let e = inc.endpoints.unwrap();
+        assert_eq!(e, EndpointNoise::new(&start, &end));
+        assert_eq!(e.end_covariance(), end.covariance());
+        let da = end.matrix * start.matrix.transpose();
+        assert!(close(&e.end_from_start(), &da));
+        assert!(close(&e.start_covariance(), &start.covariance()), "{k}");
+        let eq14 = end.covariance() + da * start.covariance() * da.transpose();
+        assert!(close(&inc.covariance, &eq14), "{k}");
+        let cross = -(start.covariance() * da.transpose());
+        assert!(close(&inc.cross_covariance_with_previous(), &cross), "{k}");
+    }
+}
+
+#[test]
+fn endpoint_terms_are_the_frames_f64() {
+    endpoint_terms_are_the_frames::<f64>();
+}
+
+#[test]
+fn endpoint_terms_are_the_frames_f32() {
+    endpoint_terms_are_the_frames::<f32>();
 }
 
 fn same_sign_as_gyro<T: Real>() {
