@@ -596,6 +596,15 @@ fn check_increment<T: Real>(inc: &AngularIncrement<T>) -> Result<(), FilterError
     Ok(())
 }
 
+/// An observation Jacobian `H` (M x [`N`]) by its nonzero blocks: the columns of the
+/// attitude error and of the bias error (M x 3 each) and of the anchor's heading (M x 1);
+/// the frame error's columns are always zero. `None` blocks are zero.
+struct Jacobian<T: Real, const M: usize> {
+    att: Option<SMatrix<T, M, 3>>,
+    bias: Option<SMatrix<T, M, 3>>,
+    anchor: Option<SVector<T, M>>,
+}
+
 /// Two unit vectors completing the unit vector `up` to a right-handed orthonormal basis
 /// `(up, e1, e2)`: the tangent plane of the up direction.
 fn tangent_basis<T: Real>(up: &Vector3<T>) -> (Vector3<T>, Vector3<T>) {
@@ -962,8 +971,8 @@ impl<T: Real> Eskf<T> {
         self.set_block_rows(i, &rows, &diag);
     }
 
-    /// The Kalman update with innovation `y` (taken at the nominal state), Jacobian `h` (its
-    /// columns beyond the active states are ignored) and noise `r`. With `heading_up` (the
+    /// The Kalman update with innovation `y` (taken at the nominal state), Jacobian `h` and
+    /// noise `r`. With `heading_up` (the
     /// body-frame up direction) the gain of the first component is restricted to heading:
     /// its attitude part keeps only its component along `up`, the bias and frame parts
     /// nothing, the anchor heading its own (the Joseph form keeps the covariance right for
@@ -971,7 +980,7 @@ impl<T: Real> Eskf<T> {
     fn fuse<const M: usize>(
         &mut self,
         y: &SVector<T, M>,
-        h: &SMatrix<T, M, N>,
+        h: &Jacobian<T, M>,
         r: &SMatrix<T, M, M>,
         gate: Option<T>,
         heading_up: Option<&Vector3<T>>,
@@ -992,7 +1001,7 @@ impl<T: Real> Eskf<T> {
     fn fuse_active<const A: usize, const M: usize>(
         &mut self,
         y: &SVector<T, M>,
-        h: &SMatrix<T, M, N>,
+        h: &Jacobian<T, M>,
         r: &SMatrix<T, M, M>,
         gate: Option<T>,
         heading_up: Option<&Vector3<T>>,
@@ -1000,28 +1009,42 @@ impl<T: Real> Eskf<T> {
         // Column-major storage, `p[column][row]`; the factors below are kept as M rows of A
         // entries, so that every inner loop runs over contiguous state indices.
         let p = &self.p.data.0;
-        let hc = &h.data.0;
         // The innovation against the nominal state corrected by the pending estimate, and
-        // U = P Hᵀ (M x A, skipping the zero columns of H) and S = H U + R.
-        // Every loop has bounds known at compile time, so that they unroll and vectorise
-        // (multiplying the zeros of H costs less than branching on them).
+        // U = P Hᵀ (M x A) and S = H U + R, from the nonzero columns of H. Every loop has
+        // bounds known at compile time, so that they unroll and vectorise.
         let mut ye = *y;
         let mut u = [[T::zero(); A]; M];
-        for j in 0..A {
+        let mut column = |j: usize, hj: &SVector<T, M>| {
             for m in 0..M {
-                let hmj = hc[j][m];
-                ye[m] -= hmj * self.pending[j];
+                ye[m] -= hj[m] * self.pending[j];
                 for i in 0..A {
-                    u[m][i] += p[j][i] * hmj;
+                    u[m][i] += p[j][i] * hj[m];
                 }
             }
+        };
+        for (first, block) in [(ATT, &h.att), (BIAS, &h.bias)] {
+            if let Some(b) = block {
+                for k in 0..3 {
+                    column(first + k, &b.column(k).into_owned());
+                }
+            }
+        }
+        if let (Some(a), true) = (&h.anchor, A > ANCHOR) {
+            column(ANCHOR, a);
         }
         let mut s = *r;
         for m in 0..M {
             for l in 0..M {
                 let mut acc = T::zero();
-                for i in 0..A {
-                    acc += hc[i][m] * u[l][i];
+                for (first, block) in [(ATT, &h.att), (BIAS, &h.bias)] {
+                    if let Some(b) = block {
+                        for k in 0..3 {
+                            acc += b[(m, k)] * u[l][first + k];
+                        }
+                    }
+                }
+                if let (Some(a), true) = (&h.anchor, A > ANCHOR) {
+                    acc += a[m] * u[l][ANCHOR.min(A - 1)];
                 }
                 s[(m, l)] += acc;
             }
@@ -1203,10 +1226,11 @@ impl<T: Real> Eskf<T> {
         let h_att = SMatrix::<T, 2, 3>::from_rows(&[-e2.transpose(), e1.transpose()]);
         // unit(accel) = u_true - (I - u uᵀ) D db / |accel|.
         let basis = SMatrix::<T, 2, 3>::from_rows(&[e1.transpose(), e2.transpose()]);
-        let mut h = SMatrix::<T, 2, N>::zeros();
-        h.fixed_view_mut::<2, 3>(0, ATT).copy_from(&h_att);
-        h.fixed_view_mut::<2, 3>(0, BIAS)
-            .copy_from(&(basis * bias_sensitivity * (-T::one() / n)));
+        let h = Jacobian {
+            att: Some(h_att),
+            bias: Some(basis * bias_sensitivity * (-T::one() / n)),
+            anchor: None,
+        };
         let r = Matrix2::from_diagonal_element(noise_std * noise_std);
         self.fuse(&y, &h, &r, gate, None)
     }
@@ -1314,8 +1338,11 @@ impl<T: Real> Eskf<T> {
             h_nav.x * nx + h_nav.y * ny,
         ));
         let up = x.nav_from_body.inverse_transform_vector(&Vector3::z());
-        let mut h = SMatrix::<T, 1, N>::zeros();
-        h.fixed_view_mut::<1, 3>(0, ATT).copy_from(&up.transpose());
+        let h = Jacobian {
+            att: Some(up.transpose()),
+            bias: None,
+            anchor: None,
+        };
         let var = cfg.mag_noise_std * cfg.mag_noise_std / hor2 + cfg.noise_floor * cfg.noise_floor;
         let r = SMatrix::<T, 1, 1>::new(var);
         self.fuse(&y, &h, &r, cfg.gate, Some(&up))
@@ -1368,10 +1395,11 @@ impl<T: Real> Eskf<T> {
                 up.dot(&frame.matrix.column(2)),
             );
             let var = (f.iso + f.extra * u1 * u1 + T::lit(2.0) * f.cross * u1 * u3) * noise_scale;
-            let mut h = SMatrix::<T, 1, N>::zeros();
-            h.fixed_view_mut::<1, 3>(0, ATT)
-                .copy_from(&(-up.transpose()));
-            h[(0, ANCHOR)] = T::one();
+            let h = Jacobian {
+                att: Some(-up.transpose()),
+                bias: None,
+                anchor: Some(SVector::<T, 1>::new(T::one())),
+            };
             let y = SVector::<T, 1>::new(up.dot(&y));
             let r = SMatrix::<T, 1, 1>::new(var);
             return self.fuse(&y, &h, &r, gate, Some(&up));
@@ -1381,9 +1409,11 @@ impl<T: Real> Eskf<T> {
         let y = b * y;
         // H = B [-I at ATT, R̂ᵀ z at ANCHOR], and B R̂ᵀ z = B up = (1, 0, 0): the anchor's
         // heading enters the heading component only.
-        let mut h = SMatrix::<T, 3, N>::zeros();
-        h.fixed_view_mut::<3, 3>(0, ATT).copy_from(&(-b));
-        h[(0, ANCHOR)] = T::one();
+        let h = Jacobian {
+            att: Some(-b),
+            bias: None,
+            anchor: Some(Vector3::x()),
+        };
         // B P Bᵀ, with P in its frame's axes: the frame seen in the basis B is B M.
         let r = frame.frame_covariance.in_body(&(b * frame.matrix)) * noise_scale;
         self.fuse(&y, &h, &r, gate, Some(&up))
@@ -1422,9 +1452,11 @@ impl<T: Real> Eskf<T> {
             };
         };
         let y = rate - x.bias;
-        let mut h = SMatrix::<T, 3, N>::zeros();
-        h.fixed_view_mut::<3, 3>(0, BIAS)
-            .copy_from(&Matrix3::identity());
+        let h = Jacobian {
+            att: None,
+            bias: Some(Matrix3::identity()),
+            anchor: None,
+        };
         let nd = self.config.gyro.noise_density;
         let r = Matrix3::from_diagonal_element(nd * nd / dt);
         self.fuse(&y, &h, &r, None, None)

@@ -12,22 +12,35 @@ use crate::Real;
 pub fn exp<T: Real>(theta: &Vector3<T>) -> UnitQuaternion<T> {
     let half = T::lit(0.5);
     let a2 = theta.norm_squared();
-    let a = a2.sqrt();
-    // cos(a/2) and sin(a/2)/a. Below 0.05 rad (one sample of a 290 deg/s rotation at
-    // 100 Hz) their Taylor series to a^6 are exact to f64 rounding (the first omitted terms,
-    // a^8 / 10321920 and a^8 / 185794560, are below 4e-18) and much cheaper than `sin_cos`;
-    // they also avoid the division by a small `a`.
-    let (w, s) = if a < T::lit(0.05) {
-        let w =
-            T::one() - a2 * (T::lit(1.0 / 8.0) - a2 * (T::lit(1.0 / 384.0) - a2 / T::lit(46080.0)));
-        let s =
-            half - a2 * (T::lit(1.0 / 48.0) - a2 * (T::lit(1.0 / 3840.0) - a2 / T::lit(645120.0)));
+    // cos(a/2) and sin(a/2)/a, a = |theta|. Below a = 0.05 rad (one sample of a 290 deg/s
+    // rotation at 100 Hz) their Taylor series to a^6 are exact to f64 rounding (the first
+    // omitted terms, a^8 / 10321920 and a^8 / 185794560, are below 4e-18), much cheaper than
+    // `sin_cos`, and free of the division by a small `a`.
+    // (Multiplications by the reciprocals: no division, which the compiler would otherwise
+    // pack into one vector division with unused lanes.)
+    let (w, s) = if a2 < T::lit(0.0025) {
+        let w = T::one()
+            - a2 * (T::lit(1.0 / 8.0) - a2 * (T::lit(1.0 / 384.0) - a2 * T::lit(1.0 / 46080.0)));
+        let s = half
+            - a2 * (T::lit(1.0 / 48.0) - a2 * (T::lit(1.0 / 3840.0) - a2 * T::lit(1.0 / 645120.0)));
         (w, s)
     } else {
-        let (sn, cs) = (a * half).sin_cos();
-        (cs, sn / a)
+        exp_factors(a2)
     };
     UnitQuaternion::new_unchecked(Quaternion::new(w, theta.x * s, theta.y * s, theta.z * s))
+}
+
+/// `(cos(a/2), sin(a/2)/a)` for `a² = a2` beyond the series' range. Kept out of line: the
+/// compiler treats `sin` and `cos` as free of side effects and, inlined, evaluated them (and
+/// the division) on every call, whichever branch was taken; besides the wasted work, the
+/// division by a zero `a` raised floating-point flags and, in `f32`, the speculative
+/// arithmetic on tiny angles ran into subnormal-number slow paths (a 3x slower ESKF step).
+#[cold]
+#[inline(never)]
+fn exp_factors<T: Real>(a2: T) -> (T, T) {
+    let a = a2.sqrt();
+    let (sn, cs) = (a * T::lit(0.5)).sin_cos();
+    (cs, sn / a)
 }
 
 /// `Log(q)`: the rotation vector (rad) of `q`, with angle in `[0, pi]`.
