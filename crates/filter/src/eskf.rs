@@ -795,13 +795,19 @@ impl<T: Real> Eskf<T> {
     }
 
     /// [`Self::predict`] with a checked increment, on an initialised filter.
-    fn apply_increment(&mut self, inc: &AngularIncrement<T>) {
-        let Some(mut x) = self.x else { return };
+    ///
+    /// Returns the body-frame rotation of the step, `start_from_end`, and its matrix
+    /// transposed, `end_from_start` (coordinates in the previous body frame to the new one).
+    fn apply_increment(&mut self, inc: &AngularIncrement<T>) -> (UnitQuaternion<T>, Matrix3<T>) {
+        let Some(mut x) = self.x else {
+            return (UnitQuaternion::identity(), Matrix3::identity());
+        };
         let dt = inc.dt;
-        match (inc.endpoints, self.config.triaid.map(|c| c.correlation)) {
+        let turn = match (inc.endpoints, self.config.triaid.map(|c| c.correlation)) {
             (Some(e), Some(TriaidCorrelation::Exact)) => {
                 let da = e.end_from_start();
-                x.nav_from_body *= so3::exp(&inc.dtheta);
+                let step = so3::exp(&inc.dtheta);
+                x.nav_from_body *= step;
                 // dtheta' = dA dtheta - dA frame + delta_n; frame' = delta_n.
                 let mut phi = Cov::<T>::identity();
                 phi.fixed_view_mut::<3, 3>(ATT, ATT).copy_from(&da);
@@ -821,14 +827,17 @@ impl<T: Real> Eskf<T> {
                     p[(ATT + i, ATT + i)] += jitter;
                 }
                 self.p = (p + p.transpose()) * T::lit(0.5);
+                (step, rot(&step).transpose())
             }
             (Some(_), _) => {
                 // Independent (for comparison): white noise with the eq. 14 covariance.
-                x.nav_from_body *= so3::exp(&inc.dtheta);
-                let phi = rot(&so3::exp(&inc.dtheta)).transpose();
+                let step = so3::exp(&inc.dtheta);
+                x.nav_from_body *= step;
+                let phi = rot(&step).transpose();
                 self.rotate_block(ATT, &phi);
                 let mut v = self.p.fixed_view_mut::<3, 3>(ATT, ATT);
                 v += inc.covariance;
+                (step, phi)
             }
             (None, _) => {
                 let dtheta = inc.dtheta - x.bias * dt;
@@ -851,14 +860,16 @@ impl<T: Real> Eskf<T> {
                 for i in BIAS..BIAS + 3 {
                     self.p[(i, i)] += k2;
                 }
+                (step, phi)
             }
-        }
+        };
         if self.n > ANCHOR {
             let rw = self.config.anchor_heading_random_walk;
             self.p[(ANCHOR, ANCHOR)] += rw * rw * dt;
         }
         x.nav_from_body = UnitQuaternion::new_normalize(x.nav_from_body.into_inner());
         self.x = Some(x);
+        turn
     }
 
     /// The covariance part of a gyro propagation, on the `A` (`== self.n`) leading states:
@@ -1491,7 +1502,6 @@ impl<T: Real> Eskf<T> {
             }
             _ => None,
         };
-        let x_before = self.x.expect("initialised");
         // Propagation: everything that can fail happens before the state changes.
         let mut gyro = self.gyro;
         let gyro_inc = gyro.push(sample)?;
@@ -1523,8 +1533,11 @@ impl<T: Real> Eskf<T> {
             triaid: frame_outcome,
             ..StepStatus::default()
         };
+        // The rotation from the previous body frame to this one, for the low-passes: the
+        // step's quaternion and `end_from_start` matrix.
+        let mut body_change = (UnitQuaternion::identity(), Matrix3::identity());
         if let Some(inc) = inc {
-            self.apply_increment(&inc);
+            body_change = self.apply_increment(&inc);
             let fused = Some(FusionOutcome::Fused {
                 innovation: Vector3::zeros(),
                 innovation_variance: inc.covariance.diagonal(),
@@ -1536,10 +1549,8 @@ impl<T: Real> Eskf<T> {
             }
         }
         let x = self.x.expect("initialised");
-        // The rotation from the previous body frame to this one, for the low-passes.
-        let body_change = x_before.nav_from_body.inverse() * x.nav_from_body;
         if self.accel_rejected_since.is_some() {
-            self.accel_rejected_rotation += body_change.angle();
+            self.accel_rejected_rotation += body_change.0.angle();
         }
         // Rest detection and zero-rate updates (gyro only).
         if let (Some(rc), Propagation::Gyro) = (&self.config.zero_rate.clone(), propagation) {
@@ -1607,7 +1618,7 @@ impl<T: Real> Eskf<T> {
                 .and_then(|gc| gc.norm_gate)
                 .is_none_or(|gate| ((sample.accel.norm() - g) / g).abs() <= gate);
             let prev = self.accel_lp.unwrap_or(sample.accel);
-            let rotated = body_change.inverse_transform_vector(&prev);
+            let rotated = body_change.1 * prev;
             let keep = if norm_ok {
                 T::one() - lowpass_alpha::<T>(dt, tau)
             } else {
@@ -1617,7 +1628,7 @@ impl<T: Real> Eskf<T> {
             // each step rotates by -db dt more, so d lp / d db follows
             // D <- keep (dAᵀ D - dt [dAᵀ lp_prev]x).
             if propagation == Propagation::Gyro {
-                let da_t = rot(&body_change).transpose();
+                let da_t = body_change.1;
                 self.accel_lp_bias =
                     (da_t * self.accel_lp_bias - so3::skew(&rotated) * dt_t) * keep;
             }
