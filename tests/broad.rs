@@ -35,10 +35,10 @@ const TRIAL_05: &[Row] = &[
     ("triaid", 10.06, 4.27),
     ("madgwick", 2.66, 0.57),
     ("mahony", 1.21, 0.53),
-    ("eskf", 0.80, 0.35),
-    ("eskf-gyro-triaid", 3.17, 0.41),
-    ("eskf-gyro-vector", 0.80, 0.35),
-    ("eskf-triaid", 10.08, 4.27),
+    ("eskf", 0.78, 0.35),
+    ("eskf-gyro-triaid", 2.99, 0.42),
+    ("eskf-gyro-vector", 0.81, 0.35),
+    ("eskf-triaid", 10.07, 4.27),
 ];
 
 /// Trial 28 (disturbed: passes near a stationary magnet).
@@ -48,10 +48,10 @@ const TRIAL_28: &[Row] = &[
     ("triaid", 76.22, 37.27),
     ("madgwick", 4.57, 2.26),
     ("mahony", 46.23, 15.72),
-    ("eskf", 2.95, 1.47),
-    ("eskf-gyro-triaid", 9.87, 7.44),
+    ("eskf", 3.09, 1.47),
+    ("eskf-gyro-triaid", 9.88, 7.44),
     ("eskf-gyro-vector", 2.56, 1.47),
-    ("eskf-triaid", 76.19, 37.19),
+    ("eskf-triaid", 76.20, 37.19),
 ];
 
 /// Means over the 15 public trials.
@@ -61,8 +61,8 @@ const ALL_TRIALS: &[Row] = &[
     ("triaid", 42.26, 19.08),
     ("madgwick", 7.31, 1.88),
     ("mahony", 30.56, 6.74),
-    ("eskf", 2.04, 0.68),
-    ("eskf-gyro-triaid", 4.93, 1.82),
+    ("eskf", 2.03, 0.68),
+    ("eskf-gyro-triaid", 4.87, 1.80),
     ("eskf-gyro-vector", 2.10, 0.68),
     ("eskf-triaid", 42.28, 18.82),
 ];

@@ -32,7 +32,9 @@
 //!   frame `M̃_n` against the prediction `R̂_nᵀ Ĉ`, innovation `Log(M̃_n M̂_nᵀ) ≈ delta_n -
 //!   dtheta + R̂ᵀ dc`. Each frame's error is then white: no correlation is neglected. A small
 //!   random walk on the heading of `C` (`anchor_heading_random_walk`) lets TRIAID follow a field
-//!   whose direction changes for good.
+//!   whose direction changes for good. With [`FrameComponents::Heading`] (the `eskf` variant,
+//!   which also fuses the accelerometer as gravity) only the innovation's component about the
+//!   predicted vertical is fused, with its marginal variance.
 //! - **TRIAID as the propagation (no gyro).** The last frame's error is kept in the state
 //!   ([`FRAME`]): with `dA` the measured increment,
 //!   `dtheta_n = dA (dtheta_{n-1} - delta_{n-1}) + delta_n`, `delta_{n-1}` the [`FRAME`]
@@ -240,11 +242,11 @@ pub struct GravityConfig<T> {
     pub period: f64,
     /// Detection of sustained external acceleration (longer than the low-pass averages out),
     /// only with a low-pass; `None` disables it. Default `None`: with
-    /// [`ExternalAccelerationConfig::default`] the simulated aircraft flight improves from 9.3
-    /// to 3.7 deg inclination RMSE, but on BROAD the real gyro-propagated tilt drifts faster
-    /// than the covariance says (scale errors, bias changes), the detector then mistakes the
-    /// drift for acceleration, and the mean inclination grows from 0.68 to 0.87 deg (trials
-    /// 15, 28, 30); a widening gate and a norm confirmation did not close the gap.
+    /// [`ExternalAccelerationConfig::default`] the simulated aircraft flight of the demo
+    /// improves from 9.2 to 1.9 deg inclination RMSE, but on BROAD the real gyro-propagated
+    /// tilt drifts faster than the covariance says (scale errors, bias changes), the detector
+    /// then mistakes the drift for acceleration, and the mean inclination grows from 0.68 to
+    /// 0.88 deg; a widening gate and a norm confirmation did not close the gap.
     pub external_acceleration: Option<ExternalAccelerationConfig<T>>,
 }
 
