@@ -19,7 +19,12 @@
 //! error estimate is injected once, with one reset Jacobian, at the end of the sample. (This
 //! is the batch update of the stacked observations; injecting after each of them moves the
 //! linearisation point by about 1e-4 rad per sample, a second-order difference.) The public
-//! `correct_*` methods inject at once.
+//! `correct_*` methods inject at once. Slow or averaged quantities are fused every 0.1 s
+//! rather than every sample, each update weighted as the samples it stands for: the
+//! low-passed gravity ([`GravityConfig::period`]), the mean rate at rest
+//! ([`RestConfig::period`]), and the heading innovations of the magnetometer and of
+//! heading-only TRIAD frames, gathered by their information ([`HeadingConfig::period`]; the
+//! heading error is carried unchanged by the propagation).
 //!
 //! # TRIAID increments and their correlation
 //! A TRIAD frame at sample `n` is `M_n = R_nᵀ C` (`R_n = nav_from_body`, `C = nav_from_triad`)
@@ -182,6 +187,11 @@ pub struct TriaidFusionConfig<T> {
     pub gate: Option<T>,
     /// Which components of the frame innovation are fused. Default all.
     pub components: FrameComponents,
+    /// With [`FrameComponents::Heading`] (and gyro propagation): time over which the frames'
+    /// heading innovations are gathered into one update, s, as for
+    /// [`HeadingConfig::period`] (the gate then applies to their combination); 0 fuses each
+    /// frame. Default 0.1 s.
+    pub period: f64,
     /// External-acceleration test: a frame is not fused when its accelerometer direction is
     /// more than this angle (rad) away from the low-passed accelerometer (rotated into the
     /// same body frame by the gyro). Sensor data against sensor data, so the test does not
@@ -197,6 +207,7 @@ impl<T: Real> Default for TriaidFusionConfig<T> {
             noise_scale: T::one(),
             gate: Some(T::lit(16.27)),
             components: FrameComponents::All,
+            period: 0.1,
             max_accel_deviation: None,
         }
     }
@@ -344,6 +355,18 @@ pub struct HeadingConfig<T> {
     pub noise_floor: T,
     /// Chi-square gate on the 1-D innovation; `None` disables it. Default `None`.
     pub gate: Option<T>,
+    /// Time over which the heading innovations of the fresh values are gathered into one
+    /// update, s (with gyro propagation; 0 fuses each value). The heading error, the attitude
+    /// error's component about the vertical, is carried unchanged by the propagation (to the
+    /// gyro noise over the period), so the values of a period are independent measurements of
+    /// the same error: combined by their information (weighted mean, variance `1 / sum(1 /
+    /// var)`) they carry what fusing them one by one does, at the cost of one update (each
+    /// value still passes the gate on its own). The updates are not identical because the
+    /// heading-only gain is not the optimal one: on the simulated consistency runs the heading
+    /// variances differ by under 3 % after the start-up and the attitudes by under 0.05 of
+    /// their standard deviation (`tests/eskf_sim.rs`); BROAD is unchanged at two decimals.
+    /// Default 0.1 s.
+    pub period: f64,
 }
 
 impl<T: Real> Default for HeadingConfig<T> {
@@ -352,6 +375,7 @@ impl<T: Real> Default for HeadingConfig<T> {
             mag_noise_std: T::lit(0.7),
             noise_floor: T::lit(0.02),
             gate: None,
+            period: 0.1,
         }
     }
 }
@@ -461,6 +485,7 @@ impl<T: Real> EskfConfig<T> {
                 if let Some(g) = c.gate {
                     check_positive(g, "triaid.gate")?;
                 }
+                check_non_negative_f64(c.period, "triaid.period")?;
                 if c.correlation == TriaidCorrelation::Independent && p == Propagation::Gyro {
                     return Err(invalid(
                         "triaid.correlation",
@@ -513,6 +538,7 @@ impl<T: Real> EskfConfig<T> {
             if let Some(x) = h.gate {
                 check_positive(x, "heading.gate")?;
             }
+            check_non_negative_f64(h.period, "heading.period")?;
         }
         self.mag_disturbance.validate()?;
         if let Some(r) = &self.zero_rate {
@@ -564,6 +590,12 @@ pub struct Eskf<T: Real> {
     lin_acc2: T,
     /// Samples and time since the last gravity update (see [`GravityConfig::period`]).
     gravity_wait: (u32, f64),
+    /// Heading innovations gathered since the last heading update (see
+    /// [`HeadingConfig::period`]).
+    heading_mean: HeadingMean<T>,
+    /// Frame heading innovations gathered since the last frame update (see
+    /// [`TriaidFusionConfig::period`]).
+    frame_mean: HeadingMean<T>,
     /// Raw gyro rates summed over the samples at rest since the last zero-rate update,
     /// rad/s, and their duration, s (see [`RestConfig::period`]).
     rest_sum: (Vector3<T>, f64),
@@ -598,6 +630,53 @@ fn check_increment<T: Real>(inc: &AngularIncrement<T>) -> Result<(), FilterError
     Ok(())
 }
 
+/// Scalar heading innovations gathered between two updates (see [`HeadingConfig::period`]),
+/// combined by their information.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct HeadingMean<T: Real> {
+    /// `sum(1 / var_k)`, rad⁻².
+    information: T,
+    /// `sum(y_k / var_k)`, rad⁻¹.
+    weighted: T,
+    /// Time since the last update, s.
+    time: f64,
+}
+
+impl<T: Real> HeadingMean<T> {
+    fn new() -> Self {
+        Self {
+            information: T::zero(),
+            weighted: T::zero(),
+            time: 0.0,
+        }
+    }
+
+    /// Adds the innovation `y` (rad) of variance `var` (rad²).
+    fn add(&mut self, y: T, var: T) {
+        let w = T::one() / var;
+        self.information += w;
+        self.weighted += y * w;
+    }
+
+    /// The prediction moved by `d` rad in the innovations' sense (an injection): each gathered
+    /// innovation is now `y_k - d`.
+    fn shift(&mut self, d: T) {
+        self.weighted -= d * self.information;
+    }
+
+    /// The combined innovation and its variance, if anything was gathered; starts afresh.
+    fn take(&mut self) -> Option<(T, T)> {
+        let taken = (self.information > T::zero()).then(|| {
+            (
+                self.weighted / self.information,
+                T::one() / self.information,
+            )
+        });
+        *self = Self::new();
+        taken
+    }
+}
+
 /// An observation Jacobian `H` (M x [`N`]) by its nonzero blocks: the columns of the
 /// attitude error and of the bias error (M x 3 each) and of the anchor's heading (M x 1);
 /// the frame error's columns are always zero. `None` blocks are zero.
@@ -605,6 +684,25 @@ struct Jacobian<T: Real, const M: usize> {
     att: Option<SMatrix<T, M, 3>>,
     bias: Option<SMatrix<T, M, 3>>,
     anchor: Option<SVector<T, M>>,
+}
+
+/// The heading component of a TRIAD frame innovation `log(M̃ M̂ᵀ) = y` about the body-frame
+/// `up`, and its marginal variance: the (0, 0) entry of `B P Bᵀ` for the basis `B` whose
+/// first row is `upᵀ`; with `P` in the frame's axes and `upᵀ M = (up.s1, up.s2, up.s3)`, that
+/// is `iso + extra (up.s1)² + 2 cross (up.s1) (up.s3)`, times `noise_scale`.
+fn frame_heading<T: Real>(
+    frame: &ObservationFrame<T>,
+    y: &Vector3<T>,
+    up: &Vector3<T>,
+    noise_scale: T,
+) -> (T, T) {
+    let f = &frame.frame_covariance;
+    let (u1, u3) = (
+        up.dot(&frame.matrix.column(0)),
+        up.dot(&frame.matrix.column(2)),
+    );
+    let var = (f.iso + f.extra * u1 * u1 + T::lit(2.0) * f.cross * u1 * u3) * noise_scale;
+    (up.dot(y), var)
 }
 
 /// Two unit vectors completing the unit vector `up` to a right-handed orthonormal basis
@@ -670,6 +768,8 @@ impl<T: Real> Eskf<T> {
             accel_lp_var: T::one(),
             lin_acc2: T::zero(),
             gravity_wait: (0, 0.0),
+            heading_mean: HeadingMean::new(),
+            frame_mean: HeadingMean::new(),
             rest_sum: (Vector3::zeros(), 0.0),
             gravity: T::lit(9.81),
             accel_rejected_since: None,
@@ -770,6 +870,8 @@ impl<T: Real> Eskf<T> {
         self.accel_lp_var = T::one();
         self.lin_acc2 = T::zero();
         self.gravity_wait = (0, 0.0);
+        self.heading_mean = HeadingMean::new();
+        self.frame_mean = HeadingMean::new();
         self.rest_sum = (Vector3::zeros(), 0.0);
         self.gravity = sample.accel.norm();
         self.accel_rejected_since = None;
@@ -1153,6 +1255,53 @@ impl<T: Real> Eskf<T> {
             test_ratio: ratio,
         }
     }
+    /// Gathers a heading innovation (see [`Self::fuse_heading`] for `frame`) for the next
+    /// update, after its own chi-square test against the current prediction (so that an
+    /// outlier is left out alone, as when each value is fused); returns the rejection.
+    fn gather(
+        &mut self,
+        y: T,
+        var: T,
+        up: &Vector3<T>,
+        frame: bool,
+        gate: Option<T>,
+    ) -> Option<FusionOutcome<T>> {
+        // h = (±upᵀ on the attitude, 1 on the anchor for a frame): y - h dx_pending and
+        // h P hᵀ + var.
+        let sign = if frame { -T::one() } else { T::one() };
+        let pa = self.p.fixed_view::<3, 3>(ATT, ATT);
+        let mut s = (up.transpose() * pa * up)[(0, 0)] + var;
+        let mut ye = y - sign * up.dot(&self.pending.fixed_rows::<3>(ATT).into_owned());
+        if frame && self.n > ANCHOR {
+            let pac = self.p.fixed_view::<3, 1>(ATT, ANCHOR);
+            s += self.p[(ANCHOR, ANCHOR)] - T::lit(2.0) * up.dot(&pac.into_owned());
+            ye -= self.pending[ANCHOR];
+        }
+        if let Some(g) = gate {
+            let ratio = ye * ye / s / g;
+            if !(ratio <= T::one()) {
+                return Some(FusionOutcome::Rejected {
+                    reason: RejectReason::InnovationGate,
+                    test_ratio: Some(ratio),
+                });
+            }
+        }
+        let mean = if frame {
+            &mut self.frame_mean
+        } else {
+            &mut self.heading_mean
+        };
+        mean.add(y, var);
+        None
+    }
+
+    /// The body-frame up direction of the nominal attitude (`z` before initialisation).
+    fn predicted_up(&self) -> Vector3<T> {
+        self.x.as_ref().map_or(Vector3::z(), |x| {
+            x.nav_from_body.inverse_transform_vector(&Vector3::z())
+        })
+    }
+
     /// Injects the pending error estimate into the nominal state and resets the covariance.
     fn inject(&mut self) {
         let dx = self.pending;
@@ -1162,6 +1311,22 @@ impl<T: Real> Eskf<T> {
             return;
         }
         let dth: Vector3<T> = dx.fixed_rows::<3>(ATT).into_owned();
+        // Heading innovations gathered for a later update are relative to the prediction:
+        // this correction moves it by `H dx` (`up . dth` for the magnetometer, `-up . dth +
+        // dc` for the frames).
+        if self.heading_mean.information > T::zero() || self.frame_mean.information > T::zero() {
+            let along = x
+                .nav_from_body
+                .inverse_transform_vector(&Vector3::z())
+                .dot(&dth);
+            let dc = if self.n > ANCHOR {
+                dx[ANCHOR]
+            } else {
+                T::zero()
+            };
+            self.heading_mean.shift(along);
+            self.frame_mean.shift(dc - along);
+        }
         x.nav_from_body =
             UnitQuaternion::new_normalize((x.nav_from_body * so3::exp(&dth)).into_inner());
         let db: Vector3<T> = dx.fixed_rows::<3>(BIAS).into_owned();
@@ -1328,37 +1493,66 @@ impl<T: Real> Eskf<T> {
 
     /// [`Self::correct_heading`] without the injection.
     fn observe_heading(&mut self, mag: &Vector3<T>) -> FusionOutcome<T> {
-        let (Some(x), Some(cfg)) = (self.x, self.config.heading) else {
-            return FusionOutcome::Rejected {
+        match self.heading_innovation(mag) {
+            Ok((y, var, up)) => {
+                self.fuse_heading(y, var, &up, false, self.config.heading.and_then(|h| h.gate))
+            }
+            Err(rejected) => rejected,
+        }
+    }
+
+    /// The heading innovation of a fresh magnetometer value (body frame): the angle, rad,
+    /// from the measured horizontal field to magnetic north, its variance, rad², and the
+    /// body-frame up direction it was taken about.
+    fn heading_innovation(&self, mag: &Vector3<T>) -> Result<(T, T, Vector3<T>), FusionOutcome<T>> {
+        let (Some(x), Some(cfg)) = (self.x.as_ref(), self.config.heading.as_ref()) else {
+            return Err(FusionOutcome::Rejected {
                 reason: RejectReason::Stale,
                 test_ratio: None,
-            };
+            });
         };
         let norm = mag.norm();
         let h_nav = x.nav_from_body.transform_vector(mag);
         let hor2 = h_nav.x * h_nav.x + h_nav.y * h_nav.y;
         if !(hor2 > (norm * T::lit(0.1)) * (norm * T::lit(0.1))) {
-            return FusionOutcome::Rejected {
+            return Err(FusionOutcome::Rejected {
                 reason: RejectReason::Degenerate,
                 test_ratio: None,
-            };
+            });
         }
         // The angle from the horizontal field to magnetic north (unit vector `n` in the nav
         // horizontal plane), positive about nav z: atan2(h x n, h . n), within (-pi, pi].
         let (nx, ny) = self.north;
-        let y = SVector::<T, 1>::new(small_atan2(
-            h_nav.x * ny - h_nav.y * nx,
-            h_nav.x * nx + h_nav.y * ny,
-        ));
+        let y = small_atan2(h_nav.x * ny - h_nav.y * nx, h_nav.x * nx + h_nav.y * ny);
         let up = x.nav_from_body.inverse_transform_vector(&Vector3::z());
-        let h = Jacobian {
-            att: Some(up.transpose()),
-            bias: None,
-            anchor: None,
-        };
         let var = cfg.mag_noise_std * cfg.mag_noise_std / hor2 + cfg.noise_floor * cfg.noise_floor;
+        Ok((y, var, up))
+    }
+
+    /// Fuses a heading innovation `y` (rad, variance `var`) about the body-frame `up`: of the
+    /// magnetometer (Jacobian `upᵀ` on the attitude) or of a TRIAD frame (`-upᵀ` on the
+    /// attitude, 1 on the anchor).
+    fn fuse_heading(
+        &mut self,
+        y: T,
+        var: T,
+        up: &Vector3<T>,
+        frame: bool,
+        gate: Option<T>,
+    ) -> FusionOutcome<T> {
+        let (att, anchor) = if frame {
+            (-up.transpose(), Some(SVector::<T, 1>::new(T::one())))
+        } else {
+            (up.transpose(), None)
+        };
+        let h = Jacobian {
+            att: Some(att),
+            bias: None,
+            anchor,
+        };
+        let y = SVector::<T, 1>::new(y);
         let r = SMatrix::<T, 1, 1>::new(var);
-        self.fuse(&y, &h, &r, cfg.gate, Some(&up))
+        self.fuse(&y, &h, &r, gate, Some(up))
     }
 
     /// Fuses a TRIAD frame (built from this sample) against the prediction `R̂ᵀ Ĉ`.
@@ -1374,6 +1568,16 @@ impl<T: Real> Eskf<T> {
         outcome
     }
 
+    /// The innovation `log(M̃ M̂ᵀ)` of a TRIAD frame against the prediction `M̂ = R̂ᵀ Ĉ`, rad,
+    /// body frame, and the body-frame up direction; `None` before initialisation.
+    fn frame_innovation(&self, frame: &ObservationFrame<T>) -> Option<(Vector3<T>, Vector3<T>)> {
+        let x = self.x.as_ref()?;
+        let r_hat = rot(&x.nav_from_body);
+        let predicted = r_hat.transpose() * x.nav_from_triad.into_inner();
+        let y = so3::log_matrix(&(frame.matrix * predicted.transpose()));
+        Some((y, r_hat.row(2).transpose()))
+    }
+
     /// [`Self::correct_frame`] without the injection.
     fn observe_frame(
         &mut self,
@@ -1382,40 +1586,19 @@ impl<T: Real> Eskf<T> {
         noise_scale: T,
         gate: Option<T>,
     ) -> FusionOutcome<T> {
-        let Some(x) = self.x else {
+        let Some((y, up)) = self.frame_innovation(frame) else {
             return FusionOutcome::Rejected {
                 reason: RejectReason::Stale,
                 test_ratio: None,
             };
         };
-        let r_hat = rot(&x.nav_from_body);
-        let predicted = r_hat.transpose() * x.nav_from_triad.into_inner();
-        let y = so3::log_matrix(&(frame.matrix * predicted.transpose()));
         // Express the innovation in the basis (up, e1, e2) of the predicted body frame: the
         // component about up is the magnetometer's (heading); it may only turn the estimate
         // about the vertical, like the heading observation, so a magnetic disturbance that
         // passes the tests still cannot tilt the estimate.
-        let up: Vector3<T> = r_hat.row(2).transpose();
         if components == FrameComponents::Heading {
-            // Only the first row of the basis B is needed: the heading innovation `upᵀ y`,
-            // its Jacobian `-upᵀ` on the attitude and 1 on the anchor, and its marginal
-            // variance, the (0, 0) entry of B P Bᵀ: with P in its frame's axes and
-            // `upᵀ M = (up.s1, up.s2, up.s3)`, that is `iso + extra (up.s1)² + 2 cross
-            // (up.s1) (up.s3)`.
-            let f = &frame.frame_covariance;
-            let (u1, u3) = (
-                up.dot(&frame.matrix.column(0)),
-                up.dot(&frame.matrix.column(2)),
-            );
-            let var = (f.iso + f.extra * u1 * u1 + T::lit(2.0) * f.cross * u1 * u3) * noise_scale;
-            let h = Jacobian {
-                att: Some(-up.transpose()),
-                bias: None,
-                anchor: Some(SVector::<T, 1>::new(T::one())),
-            };
-            let y = SVector::<T, 1>::new(up.dot(&y));
-            let r = SMatrix::<T, 1, 1>::new(var);
-            return self.fuse(&y, &h, &r, gate, Some(&up));
+            let (y, var) = frame_heading(frame, &y, &up, noise_scale);
+            return self.fuse_heading(y, var, &up, true, gate);
         }
         let (e1, e2) = tangent_basis(&up);
         let b = Matrix3::from_rows(&[up.transpose(), e1.transpose(), e2.transpose()]);
@@ -1709,40 +1892,79 @@ impl<T: Real> Eskf<T> {
         // TRIAID as a measurement. (Growing the frame's accelerometer noise with the recent
         // linear acceleration was tried: the estimate of that acceleration includes the tilt
         // error, so a tilted estimate stops being corrected; on BROAD it ran away.)
-        let frame_fusion = self
-            .config
-            .triaid
-            .as_ref()
-            .map(|c| (c.max_accel_deviation, c.components, c.noise_scale, c.gate));
-        if let (Some(c), Some(f), Propagation::Gyro) = (frame_fusion, &frame, propagation) {
-            let (max_accel_deviation, components, noise_scale, gate) = c;
-            {
+        let frame_fusion = self.config.triaid.as_ref().map(|c| {
+            (
+                c.max_accel_deviation,
+                c.components,
+                c.noise_scale,
+                c.gate,
+                c.period,
+            )
+        });
+        if let (Some(c), Propagation::Gyro) = (frame_fusion, propagation) {
+            let (max_accel_deviation, components, noise_scale, gate, period) = c;
+            // Heading-only frames are gathered over `period` (see `TriaidFusionConfig`).
+            let gathered = components == FrameComponents::Heading && period > 0.0;
+            if let Some(f) = &frame {
                 let accelerated = match (max_accel_deviation, self.accel_lp) {
                     (Some(max), Some(lp)) => !(sample.accel.angle(&lp) <= max),
                     _ => false,
                 } || external_acceleration;
-                self.status.triaid = Some(match mag_ok {
-                    Ok(()) if accelerated => FusionOutcome::Rejected {
+                let outcome = match mag_ok {
+                    Ok(()) if accelerated => Some(FusionOutcome::Rejected {
                         reason: RejectReason::ExternalAcceleration,
                         test_ratio: None,
+                    }),
+                    Ok(()) if gathered => match self.frame_innovation(f) {
+                        Some((y, up)) => {
+                            let (y, var) = frame_heading(f, &y, &up, noise_scale);
+                            self.gather(y, var, &up, true, gate)
+                        }
+                        None => None,
                     },
-                    Ok(()) => self.observe_frame(f, components, noise_scale, gate),
-                    Err(reason) => FusionOutcome::Rejected {
+                    Ok(()) => Some(self.observe_frame(f, components, noise_scale, gate)),
+                    Err(reason) => Some(FusionOutcome::Rejected {
                         reason,
                         test_ratio: None,
-                    },
-                });
+                    }),
+                };
+                self.status.triaid = outcome;
+            }
+            if gathered {
+                self.frame_mean.time += dt;
+                if self.frame_mean.time + 0.5 * dt >= period {
+                    if let Some((y, var)) = self.frame_mean.take() {
+                        let up = self.predicted_up();
+                        self.status.triaid = Some(self.fuse_heading(y, var, &up, true, None));
+                    }
+                }
             }
         }
-        // Heading.
-        if let (true, Some(m)) = (self.config.heading.is_some(), sample.mag) {
-            self.status.heading = Some(match mag_ok {
-                Ok(()) => self.observe_heading(&m),
-                Err(reason) => FusionOutcome::Rejected {
-                    reason,
-                    test_ratio: None,
-                },
-            });
+        // Heading, gathered over `period` with gyro propagation.
+        if let Some((period, gate)) = self.config.heading.as_ref().map(|h| (h.period, h.gate)) {
+            let gathered = period > 0.0 && propagation == Propagation::Gyro;
+            if let Some(m) = sample.mag {
+                self.status.heading = match mag_ok {
+                    Ok(()) if gathered => match self.heading_innovation(&m) {
+                        Ok((y, var, up)) => self.gather(y, var, &up, false, gate),
+                        Err(rejected) => Some(rejected),
+                    },
+                    Ok(()) => Some(self.observe_heading(&m)),
+                    Err(reason) => Some(FusionOutcome::Rejected {
+                        reason,
+                        test_ratio: None,
+                    }),
+                };
+            }
+            if gathered {
+                self.heading_mean.time += dt;
+                if self.heading_mean.time + 0.5 * dt >= period {
+                    if let Some((y, var)) = self.heading_mean.take() {
+                        let up = self.predicted_up();
+                        self.status.heading = Some(self.fuse_heading(y, var, &up, false, None));
+                    }
+                }
+            }
         }
         self.inject();
         self.last_t = Some(sample.t);

@@ -40,7 +40,7 @@ fn observation_equal_to_prediction_changes_nothing() {
         f.update(&sample(0.0)).unwrap();
         let q0 = f.nav_from_body().unwrap();
         assert!(q0.angle_to(&q) < 1e-12, "{v}: TRIAD init");
-        let mut gravity_updates = 0;
+        let (mut gravity_updates, mut heading_updates) = (0, 0);
         for k in 1..200 {
             let st = *f.update(&sample(k as f64 * 0.01)).unwrap();
             for (kind, o) in st.outcomes() {
@@ -51,14 +51,19 @@ fn observation_equal_to_prediction_changes_nothing() {
                     );
                 }
             }
-            assert!(st.heading.is_some() || v == Variant::EskfGyroTriaid);
             gravity_updates += usize::from(st.gravity.is_some());
+            heading_updates += usize::from(st.heading.is_some());
         }
-        // The low-passed gravity is fused every `period` (0.1 s): 19 times in 1.99 s.
+        // The low-passed gravity and the heading are fused every `period` (0.1 s): 19 times
+        // in 1.99 s (the heading at every sample with TRIAID propagation).
         if v != Variant::EskfGyroTriaid {
             assert!(
                 gravity_updates >= 19,
                 "{v}: {gravity_updates} gravity updates"
+            );
+            assert!(
+                heading_updates >= 19,
+                "{v}: {heading_updates} heading updates"
             );
         }
         let q1 = f.nav_from_body().unwrap();
@@ -275,4 +280,65 @@ fn triaid_propagation_covariance_is_exact_and_independent_is_not() {
         "independent: mean NEES {} should be far below {lo}",
         means[1]
     );
+}
+
+#[test]
+fn gathered_heading_updates_match_fusing_each_value() {
+    // The heading error (about the vertical) is carried unchanged by the propagation, so the
+    // magnetometer and frame heading innovations of a 0.1 s period, combined by their
+    // information, carry what fusing them one by one does (the gyro noise of one period,
+    // 1e-4 rad/sqrt(s) over 0.1 s, is 1e-9 rad² against heading variances above 1e-6 rad²).
+    // With an optimal gain the two updates would be identical; the heading-only gain is not
+    // optimal (it leaves the bias alone), so the Joseph-form covariances of one update and of
+    // several differ a little, most while the filter converges. Asserted, right after a
+    // gathered update and once past the start-up (15 s): heading variances within 5 % (the
+    // information of the two within 5 %) and attitudes within a quarter of the heading
+    // standard deviation (a difference far inside the filter's own uncertainty).
+    let s = Sensors::default();
+    let (mut worst_var, mut worst_diff) = (0.0f64, 0.0f64);
+    for seed in 0..10 {
+        let gathered = eskf_config(Variant::Eskf, &s);
+        assert!(gathered.heading.unwrap().period > 0.0 && gathered.triaid.unwrap().period > 0.0);
+        let mut each = gathered;
+        each.heading.as_mut().unwrap().period = 0.0;
+        each.triaid.as_mut().unwrap().period = 0.0;
+        let mut sim = Sim::new(s, 500 + seed);
+        let mut a = Eskf::new(gathered).unwrap();
+        let mut b = Eskf::new(each).unwrap();
+        let first = sim.first().sample;
+        a.update(&first).unwrap();
+        b.update(&first).unwrap();
+        let mut compared = 0;
+        while sim.advance_time() < 30.0 {
+            let st = sim.advance();
+            let fused = matches!(
+                a.update(&st.sample).unwrap().heading,
+                Some(FusionOutcome::Fused { .. })
+            );
+            b.update(&st.sample).unwrap();
+            if fused && sim.advance_time() > 15.0 {
+                let qa = a.nav_from_body().unwrap();
+                let up = qa.inverse_transform_vector(&Vector3::z());
+                let var = |f: &Eskf<f64>| {
+                    let p = f.attitude_covariance().unwrap();
+                    (up.transpose() * p * up)[(0, 0)]
+                };
+                let (va, vb) = (var(&a), var(&b));
+                let diff = qa.angle_to(&b.nav_from_body().unwrap()) / vb.sqrt();
+                worst_var = worst_var.max((va / vb - 1.0).abs());
+                worst_diff = worst_diff.max(diff);
+                compared += 1;
+            }
+        }
+        // 15 s of updates every 0.1 s.
+        assert!(compared >= 140, "seed {seed}: {compared} comparisons");
+    }
+    println!(
+        "worst heading variance ratio - 1: {worst_var:.4}, attitude difference {worst_diff:.3} sd"
+    );
+    assert!(
+        worst_var < 0.05,
+        "heading variances {worst_var} apart (relative)"
+    );
+    assert!(worst_diff < 0.25, "attitudes {worst_diff} heading sd apart");
 }
