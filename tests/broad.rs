@@ -48,7 +48,7 @@ const TRIAL_28: &[Row] = &[
     ("triaid", 76.22, 37.27),
     ("madgwick", 4.57, 2.26),
     ("mahony", 46.23, 15.72),
-    ("eskf", 3.09, 1.47),
+    ("eskf", 3.10, 1.47),
     ("eskf-gyro-triaid", 9.88, 7.44),
     ("eskf-gyro-vector", 2.56, 1.47),
     ("eskf-triaid", 76.20, 37.19),
