@@ -705,6 +705,12 @@ fn frame_heading<T: Real>(
     (up.dot(y), var)
 }
 
+/// Whether `time` (s) accumulated step by step has reached `period` (s) at a step `dt` (s):
+/// half a step of slack, so that rounding in the sum of the steps does not cost a sample.
+fn period_elapsed(time: f64, dt: f64, period: f64) -> bool {
+    time + 0.5 * dt >= period
+}
+
 /// Two unit vectors completing the unit vector `up` to a right-handed orthonormal basis
 /// `(up, e1, e2)`: the tangent plane of the up direction.
 fn tangent_basis<T: Real>(up: &Vector3<T>) -> (Vector3<T>, Vector3<T>) {
@@ -931,7 +937,7 @@ impl<T: Real> Eskf<T> {
                     p[(ATT + i, ATT + i)] += jitter;
                 }
                 self.p = (p + p.transpose()) * T::lit(0.5);
-                (step, rot(&step).transpose())
+                (step, da)
             }
             (Some(_), _) => {
                 // Independent (for comparison): white noise with the eq. 14 covariance.
@@ -1315,10 +1321,7 @@ impl<T: Real> Eskf<T> {
         // this correction moves it by `H dx` (`up . dth` for the magnetometer, `-up . dth +
         // dc` for the frames).
         if self.heading_mean.information > T::zero() || self.frame_mean.information > T::zero() {
-            let along = x
-                .nav_from_body
-                .inverse_transform_vector(&Vector3::z())
-                .dot(&dth);
+            let along = self.predicted_up().dot(&dth);
             let dc = if self.n > ANCHOR {
                 dx[ANCHOR]
             } else {
@@ -1383,12 +1386,12 @@ impl<T: Real> Eskf<T> {
         noise_std: T,
         gate: Option<T>,
     ) -> FusionOutcome<T> {
-        let Some(x) = self.x else {
+        if self.x.is_none() {
             return FusionOutcome::Rejected {
                 reason: RejectReason::Stale,
                 test_ratio: None,
             };
-        };
+        }
         let n = accel.norm();
         if !(n > T::zero()) {
             return FusionOutcome::Rejected {
@@ -1397,7 +1400,7 @@ impl<T: Real> Eskf<T> {
             };
         }
         let meas = accel / n;
-        let up = x.nav_from_body.inverse_transform_vector(&Vector3::z());
+        let up = self.predicted_up();
         let (e1, e2) = tangent_basis(&up);
         let y = Vector2::new(e1.dot(&meas), e2.dot(&meas));
         // d up / d dtheta = [up]x, and with e2 = up x e1: e1ᵀ [up]x = -e2ᵀ, e2ᵀ [up]x = e1ᵀ.
@@ -1424,12 +1427,12 @@ impl<T: Real> Eskf<T> {
         noise_std: T,
         t: f64,
     ) -> Option<T> {
-        let x = self.x?;
+        self.x?;
         let n = lp.norm();
         if !(n > T::zero()) {
             return None;
         }
-        let up = x.nav_from_body.inverse_transform_vector(&Vector3::z());
+        let up = self.predicted_up();
         let cos = (up.dot(lp) / n).clamp(-T::one(), T::one());
         let angle = cos.acos();
         // Expected squared angle: the prediction's tilt variance (the attitude covariance off
@@ -1524,7 +1527,7 @@ impl<T: Real> Eskf<T> {
         // horizontal plane), positive about nav z: atan2(h x n, h . n), within (-pi, pi].
         let (nx, ny) = self.north;
         let y = small_atan2(h_nav.x * ny - h_nav.y * nx, h_nav.x * nx + h_nav.y * ny);
-        let up = x.nav_from_body.inverse_transform_vector(&Vector3::z());
+        let up = self.predicted_up();
         let var = cfg.mag_noise_std * cfg.mag_noise_std / hor2 + cfg.noise_floor * cfg.noise_floor;
         Ok((y, var, up))
     }
@@ -1687,13 +1690,17 @@ impl<T: Real> Eskf<T> {
             }
             _ => None,
         };
-        // Propagation: everything that can fail happens before the state changes.
-        let mut gyro = self.gyro;
-        let gyro_inc = gyro.push(sample)?;
-        // (The TRIAID source is copied only when it propagates: it is not used otherwise.)
+        // Propagation: everything that can fail happens before the state changes. (Each
+        // source is copied and pushed only when it propagates: the other is not used.)
+        let mut gyro_after = None;
         let mut triaid_after = None;
         let inc = match propagation {
-            Propagation::Gyro => gyro_inc,
+            Propagation::Gyro => {
+                let mut gyro = self.gyro;
+                let inc = gyro.push(sample)?;
+                gyro_after = Some(gyro);
+                inc
+            }
             Propagation::Triaid => {
                 let mut triaid = self.triaid;
                 let inc = match (frame.is_some(), triaid.as_mut()) {
@@ -1707,7 +1714,9 @@ impl<T: Real> Eskf<T> {
         if let Some(inc) = &inc {
             check_increment(inc)?;
         }
-        self.gyro = gyro;
+        if let Some(g) = gyro_after {
+            self.gyro = g;
+        }
         if let Some(t) = triaid_after {
             self.triaid = t;
         }
@@ -1738,7 +1747,7 @@ impl<T: Real> Eskf<T> {
             self.accel_rejected_rotation += body_change.0.angle();
         }
         // Rest detection and zero-rate updates (gyro only).
-        if let (Some(rc), Propagation::Gyro) = (&self.config.zero_rate.clone(), propagation) {
+        if let (Some(rc), Propagation::Gyro) = (&{ self.config.zero_rate }, propagation) {
             let at_rest =
                 self.rest
                     .update(rc, sample.t, dt, &(sample.gyro - x.bias), &sample.accel);
@@ -1750,9 +1759,7 @@ impl<T: Real> Eskf<T> {
                 let (sum, time) = &mut self.rest_sum;
                 *sum += sample.gyro * dt_t;
                 *time += dt;
-                // (Half a sample of slack, so that rounding in the sum of the steps does not
-                // cost a sample.)
-                if *time + 0.5 * dt >= rc.period {
+                if period_elapsed(*time, dt, rc.period) {
                     let (sum, time) =
                         core::mem::replace(&mut self.rest_sum, (Vector3::zeros(), 0.0));
                     self.status.zero_rate = Some(match self.zero_rate_motion(rc) {
@@ -1777,12 +1784,7 @@ impl<T: Real> Eskf<T> {
             .as_ref()
             .and_then(|g| (g.acceleration_gain > T::zero()).then_some(g.acceleration_tau))
         {
-            let up = self
-                .x
-                .expect("initialised")
-                .nav_from_body
-                .inverse_transform_vector(&Vector3::z());
-            let lin = sample.accel - up * self.gravity;
+            let lin = sample.accel - self.predicted_up() * self.gravity;
             self.lin_acc2 += (lin.norm_squared() - self.lin_acc2) * lowpass_alpha::<T>(dt, tau);
         }
         let lp_white_factor;
@@ -1804,11 +1806,8 @@ impl<T: Real> Eskf<T> {
                 .is_none_or(|gate| ((sample.accel.norm() - g) / g).abs() <= gate);
             let prev = self.accel_lp.unwrap_or(sample.accel);
             let rotated = body_change.1 * prev;
-            let keep = if norm_ok {
-                T::one() - lowpass_alpha::<T>(dt, tau)
-            } else {
-                T::one()
-            };
+            let k_nom = T::one() - lowpass_alpha::<T>(dt, tau);
+            let keep = if norm_ok { k_nom } else { T::one() };
             // The past samples were rotated with the bias estimate: with the true bias b + db
             // each step rotates by -db dt more, so d lp / d db follows
             // D <- keep (dAᵀ D - dt [dAᵀ lp_prev]x).
@@ -1820,12 +1819,11 @@ impl<T: Real> Eskf<T> {
             self.accel_lp = Some(rotated * keep + sample.accel * (T::one() - keep));
             self.accel_lp_var =
                 self.accel_lp_var * keep * keep + (T::one() - keep) * (T::one() - keep);
-            let k_nom = T::one() - lowpass_alpha::<T>(dt, tau);
             lp_white_factor = self.accel_lp_var * (T::one() + k_nom) / (T::one() - k_nom);
         }
         // Gravity.
         let mut external_acceleration = false;
-        if let Some(gc) = &self.config.gravity.clone() {
+        if let Some(gc) = &{ self.config.gravity } {
             let ext = match (&gc.external_acceleration, gc.tau, self.accel_lp) {
                 (Some(ec), Some(_), Some(lp)) => {
                     self.external_acceleration(ec, &lp, gc.noise_std, sample.t)
@@ -1846,7 +1844,7 @@ impl<T: Real> Eskf<T> {
             let (waited, time) = &mut self.gravity_wait;
             *waited += 1;
             *time += dt;
-            let due = gc.tau.is_none() || *time + 0.5 * dt >= gc.period;
+            let due = gc.tau.is_none() || period_elapsed(*time, dt, gc.period);
             let samples = T::lit(f64::from(*waited));
             if due {
                 self.gravity_wait = (0, 0.0);
@@ -1932,7 +1930,7 @@ impl<T: Real> Eskf<T> {
             }
             if gathered {
                 self.frame_mean.time += dt;
-                if self.frame_mean.time + 0.5 * dt >= period {
+                if period_elapsed(self.frame_mean.time, dt, period) {
                     if let Some((y, var)) = self.frame_mean.take() {
                         let up = self.predicted_up();
                         self.status.triaid = Some(self.fuse_heading(y, var, &up, true, None));
@@ -1958,7 +1956,7 @@ impl<T: Real> Eskf<T> {
             }
             if gathered {
                 self.heading_mean.time += dt;
-                if self.heading_mean.time + 0.5 * dt >= period {
+                if period_elapsed(self.heading_mean.time, dt, period) {
                     if let Some((y, var)) = self.heading_mean.take() {
                         let up = self.predicted_up();
                         self.status.heading = Some(self.fuse_heading(y, var, &up, false, None));
