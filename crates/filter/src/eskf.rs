@@ -705,6 +705,17 @@ fn frame_heading<T: Real>(
     (up.dot(y), var)
 }
 
+/// The observation row of a heading innovation about the body-frame `up`: its attitude part
+/// and its anchor entry; `upᵀ` and 0 for the magnetometer, `-upᵀ` and 1 for a TRIAD frame
+/// (whose heading is measured against the anchor).
+fn heading_row<T: Real>(up: &Vector3<T>, frame: bool) -> (Vector3<T>, T) {
+    if frame {
+        (-up, T::one())
+    } else {
+        (*up, T::zero())
+    }
+}
+
 /// Whether `time` (s) accumulated step by step has reached `period` (s) at a step `dt` (s):
 /// half a step of slack, so that rounding in the sum of the steps does not cost a sample.
 fn period_elapsed(time: f64, dt: f64, period: f64) -> bool {
@@ -1272,16 +1283,15 @@ impl<T: Real> Eskf<T> {
         frame: bool,
         gate: Option<T>,
     ) -> Option<FusionOutcome<T>> {
-        // h = (±upᵀ on the attitude, 1 on the anchor for a frame): y - h dx_pending and
-        // h P hᵀ + var.
-        let sign = if frame { -T::one() } else { T::one() };
+        // With the row h of `fuse_heading`: y - h dx_pending and h P hᵀ + var.
+        let (att, anchor) = heading_row(up, frame);
         let pa = self.p.fixed_view::<3, 3>(ATT, ATT);
-        let mut s = (up.transpose() * pa * up)[(0, 0)] + var;
-        let mut ye = y - sign * up.dot(&self.pending.fixed_rows::<3>(ATT).into_owned());
+        let mut s = (att.transpose() * pa * att)[(0, 0)] + var;
+        let mut ye = y - att.dot(&self.pending.fixed_rows::<3>(ATT).into_owned());
         if frame && self.n > ANCHOR {
-            let pac = self.p.fixed_view::<3, 1>(ATT, ANCHOR);
-            s += self.p[(ANCHOR, ANCHOR)] - T::lit(2.0) * up.dot(&pac.into_owned());
-            ye -= self.pending[ANCHOR];
+            let pac = self.p.fixed_view::<3, 1>(ATT, ANCHOR).into_owned();
+            s += anchor * anchor * self.p[(ANCHOR, ANCHOR)] + T::lit(2.0) * anchor * att.dot(&pac);
+            ye -= anchor * self.pending[ANCHOR];
         }
         if let Some(g) = gate {
             let ratio = ye * ye / s / g;
@@ -1321,14 +1331,19 @@ impl<T: Real> Eskf<T> {
         // this correction moves it by `H dx` (`up . dth` for the magnetometer, `-up . dth +
         // dc` for the frames).
         if self.heading_mean.information > T::zero() || self.frame_mean.information > T::zero() {
-            let along = self.predicted_up().dot(&dth);
+            let up = self.predicted_up();
             let dc = if self.n > ANCHOR {
                 dx[ANCHOR]
             } else {
                 T::zero()
             };
-            self.heading_mean.shift(along);
-            self.frame_mean.shift(dc - along);
+            for (mean, frame) in [
+                (&mut self.heading_mean, false),
+                (&mut self.frame_mean, true),
+            ] {
+                let (att, anchor) = heading_row(&up, frame);
+                mean.shift(att.dot(&dth) + anchor * dc);
+            }
         }
         x.nav_from_body =
             UnitQuaternion::new_normalize((x.nav_from_body * so3::exp(&dth)).into_inner());
@@ -1543,15 +1558,11 @@ impl<T: Real> Eskf<T> {
         frame: bool,
         gate: Option<T>,
     ) -> FusionOutcome<T> {
-        let (att, anchor) = if frame {
-            (-up.transpose(), Some(SVector::<T, 1>::new(T::one())))
-        } else {
-            (up.transpose(), None)
-        };
+        let (att, anchor) = heading_row(up, frame);
         let h = Jacobian {
-            att: Some(att),
+            att: Some(att.transpose()),
             bias: None,
-            anchor,
+            anchor: frame.then(|| SVector::<T, 1>::new(anchor)),
         };
         let y = SVector::<T, 1>::new(y);
         let r = SMatrix::<T, 1, 1>::new(var);
