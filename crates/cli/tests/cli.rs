@@ -621,15 +621,18 @@ fn paper_figures_reproduce_their_findings() {
     assert!(end[2] < 10.0, "TRIAID stays bounded {end:?}");
 }
 
-/// BROAD (when `../shared/data/broad` is present): every file is evaluated and the numbers
-/// are those the README states, to within a margin.
+/// BROAD (`../shared/data/broad`): every file is evaluated and the numbers are those the
+/// README states, to within a margin. Ignored (a fresh clone has no `../shared`); `.ci/run`
+/// runs it with `--ignored`, and it fails when the folder is missing.
 #[test]
-fn eval_on_broad_when_present() {
+#[ignore = "needs ../shared"]
+fn eval_on_broad() {
     let broad = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/broad");
-    if !broad.is_dir() {
-        eprintln!("skipped: {} not present", broad.display());
-        return;
-    }
+    assert!(
+        broad.is_dir(),
+        "BROAD data not found: {} is missing (this ignored test needs ../shared)",
+        broad.display()
+    );
     let json = eval_json(&["--filters", "eskf,triad", p(&broad)]);
     assert_eq!(json["results"].as_array().unwrap().len(), 30);
     let mean = |f: &str, k: &str| -> f64 {

@@ -1,5 +1,6 @@
-//! The peer filters' frames (with the `peers` feature): on a BROAD trial, when present,
-//! VQF lands near its published accuracy (a frame mistake would give tens of degrees).
+//! The peer filters' frames (with the `peers` feature): on a BROAD trial, VQF lands near its
+//! published accuracy (a frame mistake would give tens of degrees). Needs `../shared`, so it
+//! is `#[ignore]`d; `.ci/run` runs it with `--ignored`, and it fails when the file is missing.
 #![cfg(feature = "peers")]
 
 use std::path::Path;
@@ -8,13 +9,15 @@ use triaid_eval::evaluate::{evaluate_records, load_recording};
 use triaid_eval::filters::build_filter;
 
 #[test]
-fn peers_score_sensibly_on_broad_when_present() {
+#[ignore = "needs ../shared"]
+fn peers_score_sensibly_on_broad() {
     let file = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../../../shared/data/broad/01_undisturbed_slow_rotation_A.csv.gz");
-    if !file.is_file() {
-        eprintln!("skipped: {} not present", file.display());
-        return;
-    }
+    assert!(
+        file.is_file(),
+        "BROAD data not found: {} is missing (this ignored test needs ../shared)",
+        file.display()
+    );
     let records = load_recording(&file).unwrap();
     for (name, bound) in [
         ("peer-vqf", 3.0),

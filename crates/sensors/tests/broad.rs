@@ -1,5 +1,6 @@
-//! Reads the 15 BROAD recordings of `shared/data/broad` (skips when the folder is absent, as
-//! on a fresh clone without `shared/`).
+//! Reads the 15 BROAD recordings of `shared/data/broad`. The tests are `#[ignore]`d, since a
+//! fresh clone has no `shared/`; `.ci/run` runs them with `--ignored`, and they fail (never
+//! pass silently) when the folder is missing.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -7,14 +8,20 @@ use std::time::Instant;
 use triaid_sensors::recording::{open_recording, open_recording_with, MagFreshness, ReaderOptions};
 
 /// The folder of the BROAD files: `$TRIAID_SHARED/data/broad`, else
-/// `<workspace>/../shared/data/broad`.
-fn broad_dir() -> Option<PathBuf> {
+/// `<workspace>/../shared/data/broad`; panics when it has no `trials.csv`.
+fn broad_dir() -> PathBuf {
     let base = match std::env::var_os("TRIAID_SHARED") {
         Some(s) => PathBuf::from(s),
         None => PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared"),
     };
     let dir = base.join("data/broad");
-    dir.join("trials.csv").is_file().then_some(dir)
+    assert!(
+        dir.join("trials.csv").is_file(),
+        "BROAD data not found: {} has no trials.csv (this ignored test needs ../shared, or \
+         TRIAID_SHARED set to a folder with data/broad)",
+        dir.display()
+    );
+    dir
 }
 
 /// Row counts counted once with `zcat | wc -l` (minus the header).
@@ -40,11 +47,9 @@ const EXPECTED: [(&str, u64); 15] = [
 ];
 
 #[test]
+#[ignore = "needs ../shared"]
 fn all_broad_files_read_with_expected_row_counts() {
-    let Some(dir) = broad_dir() else {
-        eprintln!("note: shared/data/broad not found (set TRIAID_SHARED); BROAD test skipped");
-        return;
-    };
+    let dir = broad_dir();
     // The index gives duration and rate; rows = duration * rate, to within one row of rounding
     // of the printed duration (2 decimals = 0.005 s = 1.4 rows).
     let index = std::fs::read_to_string(dir.join("trials.csv")).unwrap();
@@ -95,11 +100,9 @@ fn all_broad_files_read_with_expected_row_counts() {
 }
 
 #[test]
+#[ignore = "needs ../shared"]
 fn broad_freshness_modes_differ_as_documented() {
-    let Some(dir) = broad_dir() else {
-        eprintln!("note: shared/data/broad not found; skipped");
-        return;
-    };
+    let dir = broad_dir();
     let path = dir.join(EXPECTED[0].0);
     let count = |m: MagFreshness| {
         open_recording_with::<f32>(&path, ReaderOptions { mag_freshness: m })
@@ -117,12 +120,10 @@ fn broad_freshness_modes_differ_as_documented() {
 }
 
 #[test]
+#[ignore = "needs ../shared"]
 fn replayed_broad_truth_matches_the_recorded_gyro() {
     use triaid_sensors::trajectory::{Replay, Trajectory};
-    let Some(dir) = broad_dir() else {
-        eprintln!("note: shared/data/broad not found; skipped");
-        return;
-    };
+    let dir = broad_dir();
     let recs = triaid_sensors::read_recording::<f64>(&dir.join(EXPECTED[0].0)).unwrap();
     let replay = Replay::from_records(&recs).unwrap();
     let t0 = recs.iter().find(|r| r.truth.is_some()).unwrap().sample.t;
