@@ -1,4 +1,6 @@
-//! The commands' bodies.
+//! The bodies of the subcommands (`eval`, `demo`, `simulate`, `run`, `paper`): opening the
+//! inputs (recording CSV, AH100B streams, a serial port), progress bars, writing the results,
+//! the one-line run summary. The arguments are declared in `main.rs`.
 
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};

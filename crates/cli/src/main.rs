@@ -3,6 +3,9 @@
 //!
 //! Every command writes its files whole or not at all, and on bad input prints one line
 //! naming the file, line and field, and exits with status 1.
+//!
+//! This file declares the arguments (clap) and dispatches; the commands' bodies are in
+//! `commands.rs`.
 #![forbid(unsafe_code)]
 
 mod commands;

@@ -1,4 +1,5 @@
-//! The error type of this crate.
+//! The error type of this crate, [`EvalError`]: one line naming the file (and line and field)
+//! at fault.
 
 use std::path::PathBuf;
 

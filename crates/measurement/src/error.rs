@@ -1,4 +1,6 @@
-//! The error type of this crate.
+//! The error type of this crate, [`MeasurementError`] (non-finite, zero or parallel vectors,
+//! time going backwards or jumping, a missing magnetometer, an invalid configuration), and
+//! [`SampleField`], the part of a sample it refers to.
 
 /// Which part of an [`ImuSample`](crate::ImuSample) an error refers to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
