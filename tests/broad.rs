@@ -35,9 +35,9 @@ const TRIAL_05: &[Row] = &[
     ("triaid", 10.06, 4.27),
     ("madgwick", 2.66, 0.57),
     ("mahony", 1.21, 0.53),
-    ("eskf", 0.78, 0.35),
-    ("eskf-gyro-triaid", 2.99, 0.42),
-    ("eskf-gyro-vector", 0.81, 0.35),
+    ("eskf", 0.79, 0.35),
+    ("eskf-gyro-triaid", 2.80, 0.41),
+    ("eskf-gyro-vector", 0.82, 0.35),
     ("eskf-triaid", 10.07, 4.27),
 ];
 
@@ -48,9 +48,9 @@ const TRIAL_28: &[Row] = &[
     ("triaid", 76.22, 37.27),
     ("madgwick", 4.57, 2.26),
     ("mahony", 46.23, 15.72),
-    ("eskf", 3.10, 1.47),
-    ("eskf-gyro-triaid", 9.88, 7.44),
-    ("eskf-gyro-vector", 2.56, 1.47),
+    ("eskf", 2.11, 1.30),
+    ("eskf-gyro-triaid", 9.85, 7.40),
+    ("eskf-gyro-vector", 1.91, 1.30),
     ("eskf-triaid", 76.20, 37.19),
 ];
 
@@ -61,9 +61,9 @@ const ALL_TRIALS: &[Row] = &[
     ("triaid", 42.26, 19.08),
     ("madgwick", 7.31, 1.88),
     ("mahony", 30.56, 6.74),
-    ("eskf", 2.03, 0.68),
-    ("eskf-gyro-triaid", 4.87, 1.80),
-    ("eskf-gyro-vector", 2.10, 0.68),
+    ("eskf", 1.98, 0.66),
+    ("eskf-gyro-triaid", 4.90, 1.79),
+    ("eskf-gyro-vector", 2.13, 0.66),
     ("eskf-triaid", 42.28, 18.82),
 ];
 
@@ -181,4 +181,36 @@ fn all_public_trials_meet_the_reported_figures() {
         ));
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// The generalisation protocol (issue #7): leave-one-kind-out cross-validation over the
+/// public trials of the candidate settings in `crates/eval/assets/cv-eskf.toml`. For each kind
+/// of motion the candidate best on the other kinds is scored on the held-out kind; a default
+/// whose cross-validated mean is more than 10 % above its own in-sample mean is fitted to the
+/// trials rather than chosen for the sensor.
+#[test]
+#[ignore = "needs ../shared/data/broad; run by .ci/run"]
+fn eskf_defaults_hold_under_leave_one_kind_out_cross_validation() {
+    use triaid_eval::crossval::{parse_candidates, score_candidates, Criterion};
+    let dir = shared_broad().expect("../shared/data/broad must exist for this check");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("crates/eval/assets/cv-eskf.toml");
+    let text = std::fs::read_to_string(&path).expect("candidates");
+    let candidates = parse_candidates(&text, &path).expect("candidates parse");
+    let files = find_recordings(&[dir]).expect("recordings");
+    let table = score_candidates(&files, "eskf", &candidates, Criterion::Total, || {})
+        .expect("cross-validation runs");
+    println!("{}", table.markdown());
+    let cv = table.cross_validate().expect("8 kinds");
+    assert_eq!(cv.folds.len(), 8, "kinds: {:?}", cv.folds);
+    let default = table
+        .candidates
+        .iter()
+        .position(|c| c == "default")
+        .expect("a `default` candidate");
+    let in_sample = table.mean(default);
+    assert!(
+        cv.cross_validated_mean <= 1.10 * in_sample,
+        "cross-validated {:.3} deg more than 10 % above the default's in-sample {in_sample:.3}",
+        cv.cross_validated_mean
+    );
 }

@@ -4,7 +4,7 @@ use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 
 use indicatif::{ProgressBar, ProgressStyle};
-use triaid_eval::{evaluate, filters, report, EvalError, Tally};
+use triaid_eval::{crossval, evaluate, filters, report, EvalError, Tally};
 use triaid_measurement::ImuSample;
 
 use crate::Format;
@@ -49,6 +49,41 @@ pub fn eval(filter_list: Option<&str>, json: bool, paths: &[PathBuf]) -> Result<
             path: PathBuf::from("<stdout>"),
             source,
         })
+}
+
+/// `triaid eval --cross-validate`.
+pub fn cross_validate(
+    filter_list: Option<&str>,
+    candidates: &Path,
+    paths: &[PathBuf],
+) -> Result<()> {
+    let names = filters::parse_filter_list(filter_list)?;
+    let [filter] = names.as_slice() else {
+        return Err(EvalError::Invalid(
+            "--cross-validate takes exactly one filter in --filters".into(),
+        ));
+    };
+    let text = std::fs::read_to_string(candidates).map_err(|source| EvalError::Io {
+        path: candidates.to_path_buf(),
+        source,
+    })?;
+    let candidates = crossval::parse_candidates(&text, candidates)?;
+    let files = evaluate::find_recordings(paths)?;
+    let bar = progress_bar((files.len() * candidates.len()) as u64, "cross-validate");
+    let table = crossval::score_candidates(
+        &files,
+        filter,
+        &candidates,
+        crossval::Criterion::Total,
+        || bar.inc(1),
+    );
+    bar.finish_and_clear();
+    let table = table?;
+    print!("{}", table.markdown());
+    if table.recordings.iter().any(|r| r.contains("disturbed_")) {
+        println!("\n{}", report::BROAD_CREDIT);
+    }
+    Ok(())
 }
 
 /// `triaid demo`.

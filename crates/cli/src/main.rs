@@ -150,6 +150,13 @@ enum Command {
         /// Print one JSON object instead of markdown.
         #[arg(long)]
         json: bool,
+        /// Leave-one-kind-out cross-validation of configuration candidates (TOML: one table
+        /// per candidate, its keys laid over the filter's defaults) for the one filter of
+        /// `--filters`: prints each candidate's mean per kind of recording (from the file
+        /// names: slow rotation, tapping, ...), then, per held-out kind, the candidate chosen
+        /// on the other kinds, and the cross-validated mean next to the in-sample best.
+        #[arg(long, value_name = "CANDIDATES.toml", conflicts_with = "json")]
+        cross_validate: Option<PathBuf>,
         /// Recordings or folders of recordings.
         #[arg(value_name = "PATH", required = true)]
         paths: Vec<PathBuf>,
@@ -219,8 +226,12 @@ fn main() -> ExitCode {
         Command::Eval {
             filters,
             json,
+            cross_validate,
             paths,
-        } => commands::eval(filters.as_deref(), json, &paths),
+        } => match cross_validate {
+            Some(c) => commands::cross_validate(filters.as_deref(), &c, &paths),
+            None => commands::eval(filters.as_deref(), json, &paths),
+        },
         Command::Paper { figure, out } => commands::paper(figure, &out),
     };
     match result {

@@ -13,6 +13,7 @@
 // `!(x > y)` is used on purpose: it is true for NaN, which must be rejected.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod crossval;
 pub mod demo;
 pub mod evaluate;
 pub mod filters;

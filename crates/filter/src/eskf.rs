@@ -114,6 +114,13 @@ pub const FRAME: usize = 7;
 
 type Cov<T> = SMatrix<T, N, N>;
 
+/// Rate-proportional gyro noise density of [`EskfConfig::gyro_rate_noise`], 1/√Hz. Chosen by
+/// leave-one-kind-out cross-validation over the public BROAD trials
+/// (`crates/eval/assets/cv-eskf.toml`): a relative rate error of about 1e-3 (scale factor and
+/// misalignment, from integrating the gyro alone against the optical truth) shows as
+/// `6e-5 * sqrt(286 Hz) = 1e-3` per BROAD sample.
+pub const DEFAULT_GYRO_RATE_NOISE: f64 = 6e-5;
+
 /// Time constant of the accelerometer low-pass when the gravity observation does not set one, s.
 const DEFAULT_ACCEL_TAU: f64 = 3.0;
 type StateVec<T> = SVector<T, N>;
@@ -403,6 +410,11 @@ pub struct EskfConfig<T> {
     /// gyro increment adds `(gyro_scale_std |dtheta|)²` rad² of attitude variance per axis, so
     /// fast rotations make the filter trust its vector observations sooner. Default 0.
     pub gyro_scale_std: T,
+    /// Rate-proportional gyro noise density (scale-factor and misalignment errors as a random
+    /// walk), 1/√Hz: each gyro step adds `gyro_rate_noise² |omega|² dt` rad² of attitude
+    /// variance per axis, independent of the sample rate. Default
+    /// [`DEFAULT_GYRO_RATE_NOISE`].
+    pub gyro_rate_noise: T,
     /// Initial bias standard deviation per axis, rad/s. Default 0.5 deg/s.
     pub initial_bias_std: T,
     /// Initial standard deviation of the TRIAD reference heading (the anchor), rad.
@@ -439,6 +451,7 @@ impl<T: Real> Default for EskfConfig<T> {
             },
             bias_random_walk: T::lit(2e-5),
             gyro_scale_std: T::zero(),
+            gyro_rate_noise: T::lit(DEFAULT_GYRO_RATE_NOISE),
             initial_bias_std: T::lit(0.5f64.to_radians()),
             anchor_heading_std: T::lit(0.05),
             anchor_heading_random_walk: T::zero(),
@@ -462,6 +475,7 @@ impl<T: Real> EskfConfig<T> {
         GyroIncrements::new(self.gyro)?;
         check_non_negative(self.bias_random_walk, "bias_random_walk")?;
         check_non_negative(self.gyro_scale_std, "gyro_scale_std")?;
+        check_non_negative(self.gyro_rate_noise, "gyro_rate_noise")?;
         check_non_negative(self.initial_bias_std, "initial_bias_std")?;
         check_non_negative(self.anchor_heading_std, "anchor_heading_std")?;
         check_non_negative(
@@ -966,6 +980,13 @@ impl<T: Real> Eskf<T> {
                 x.nav_from_body *= step;
                 let phi = rot(&step).transpose();
                 let mut noise = inc.covariance;
+                if self.config.gyro_rate_noise > T::zero() && dt > T::zero() {
+                    let r = self.config.gyro_rate_noise;
+                    let v = r * r * dtheta.norm_squared() / dt;
+                    for i in 0..3 {
+                        noise[(i, i)] += v;
+                    }
+                }
                 if self.config.gyro_scale_std > T::zero() {
                     let scale = self.config.gyro_scale_std * dtheta.norm();
                     for i in 0..3 {

@@ -165,6 +165,8 @@ pub fn eskf_config(variant: Variant, s: &Sensors) -> EskfConfig<f64> {
     };
     c.gyro.noise_density = s.gyro_density;
     c.bias_random_walk = 1e-7;
+    // The simulated gyro has no scale-factor or misalignment error.
+    c.gyro_rate_noise = 0.0;
     c.initial_bias_std = 1f64.to_radians();
     c.anchor_heading_std = 0.0;
     c.init.accel_noise = VectorNoise::white(s.accel_std);
