@@ -4,6 +4,7 @@ use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 
 use indicatif::{ProgressBar, ProgressStyle};
+use triaid_eval::faults::GyroFault;
 use triaid_eval::{crossval, evaluate, filters, report, EvalError, Tally};
 use triaid_measurement::ImuSample;
 
@@ -27,11 +28,20 @@ fn progress_bar(len: u64, what: &str) -> ProgressBar {
 }
 
 /// `triaid eval`.
-pub fn eval(filter_list: Option<&str>, json: bool, paths: &[PathBuf]) -> Result<()> {
+pub fn eval(
+    filter_list: Option<&str>,
+    json: bool,
+    inject: Option<&str>,
+    paths: &[PathBuf],
+) -> Result<()> {
     let names = filters::parse_filter_list(filter_list)?;
+    let fault = inject.map(str::parse::<GyroFault>).transpose()?;
     let files = evaluate::find_recordings(paths)?;
     let bar = progress_bar((files.len() * names.len()) as u64, "eval");
-    let result = evaluate::evaluate_files(&files, &names, filters::build_filter, || bar.inc(1));
+    let result =
+        evaluate::evaluate_files_with_fault(&files, &names, filters::build_filter, fault, || {
+            bar.inc(1)
+        });
     bar.finish_and_clear();
     let evaluation = result?;
     let mut out = std::io::stdout().lock();

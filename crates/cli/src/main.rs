@@ -157,6 +157,12 @@ enum Command {
         /// on the other kinds, and the cross-validated mean next to the in-sample best.
         #[arg(long, value_name = "CANDIDATES.toml", conflicts_with = "json")]
         cross_validate: Option<PathBuf>,
+        /// Gyro fault model applied to every recording after it is read, times from its first
+        /// row: `saturate:R` (each axis clipped to ±R deg/s), `freeze:P:L` (the value before
+        /// each window held for L s of every P s, windows from P/2), `bias-step:AXIS:DEG_S:T`,
+        /// `scale:S`.
+        #[arg(long, value_name = "MODEL", conflicts_with = "cross_validate")]
+        inject: Option<String>,
         /// Recordings or folders of recordings.
         #[arg(value_name = "PATH", required = true)]
         paths: Vec<PathBuf>,
@@ -227,10 +233,11 @@ fn main() -> ExitCode {
             filters,
             json,
             cross_validate,
+            inject,
             paths,
         } => match cross_validate {
             Some(c) => commands::cross_validate(filters.as_deref(), &c, &paths),
-            None => commands::eval(filters.as_deref(), json, &paths),
+            None => commands::eval(filters.as_deref(), json, inject.as_deref(), &paths),
         },
         Command::Paper { figure, out } => commands::paper(figure, &out),
     };

@@ -8,6 +8,7 @@ use serde::Serialize;
 use triaid_filter::AttitudeFilter;
 use triaid_sensors::recording::{open_recording, read_recording, RecordingError};
 
+use crate::faults::GyroFault;
 use crate::metric::{mean_scores, MeanScores, Scores};
 use crate::runner::{run_filter, RunOptions, Tally};
 use crate::{EvalError, Record};
@@ -214,6 +215,22 @@ where
     B: Fn(&str) -> Result<DynFilter, EvalError> + Sync,
     P: Fn() + Sync,
 {
+    evaluate_files_with_fault(files, filters, build, None, progress)
+}
+
+/// [`evaluate_files`] with a gyro fault model applied to every recording after it is read
+/// (see [`crate::faults`]).
+pub fn evaluate_files_with_fault<B, P>(
+    files: &[PathBuf],
+    filters: &[String],
+    build: B,
+    fault: Option<GyroFault>,
+    progress: P,
+) -> Result<Evaluation, EvalError>
+where
+    B: Fn(&str) -> Result<DynFilter, EvalError> + Sync,
+    P: Fn() + Sync,
+{
     // Fail on an unknown filter before reading any file.
     for f in filters {
         build(f)?;
@@ -221,7 +238,10 @@ where
     let per_file: Vec<Result<Vec<FileResult>, EvalError>> = files
         .par_iter()
         .map(|path| {
-            let records = load_recording(path)?;
+            let mut records = load_recording(path)?;
+            if let Some(f) = fault {
+                f.apply(&mut records);
+            }
             let label = path.display().to_string();
             filters
                 .iter()

@@ -16,6 +16,7 @@
 pub mod crossval;
 pub mod demo;
 pub mod evaluate;
+pub mod faults;
 pub mod filters;
 pub mod increments;
 pub mod metric;

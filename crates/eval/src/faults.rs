@@ -1,0 +1,284 @@
+//! Gyro fault models applied to recordings, so that fault handling can be measured on real
+//! data: saturation, a frozen output register, a bias step, a scale error.
+//!
+//! Times are measured from the recording's first row. Each model is exact and written as a
+//! short text (`saturate:500`), the same in `triaid eval --inject` and `triaid run --inject`,
+//! so that figures from different runs compare.
+
+use core::fmt;
+use core::str::FromStr;
+
+use triaid_sensors::recording::Record;
+
+use crate::EvalError;
+
+/// A gyro fault model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum GyroFault {
+    /// `saturate:R`: each gyro axis clipped to `[-R, R]` deg/s (the L3G4200D's full-scale
+    /// settings are 250, 500 and 2000 dps).
+    Saturate {
+        /// Full-scale range, deg/s (> 0).
+        range_dps: f64,
+    },
+    /// `freeze:P:L`: the gyro holds the value of the row before each window for `L` s of every
+    /// `P` s, the windows starting at `P/2`, `P/2 + P`, ... (a frozen output register).
+    Freeze {
+        /// Period of the windows, s (> 0).
+        period: f64,
+        /// Length of each window, s (0 < L < P).
+        length: f64,
+    },
+    /// `bias-step:AXIS:DEG_S:T`: from time `T` on, `DEG_S` deg/s added to axis `AXIS`
+    /// (`x`, `y` or `z`).
+    BiasStep {
+        /// Axis, 0 = x, 1 = y, 2 = z.
+        axis: usize,
+        /// Step, deg/s.
+        step_dps: f64,
+        /// Time of the step from the first row, s (>= 0).
+        at: f64,
+    },
+    /// `scale:S`: all axes multiplied by `S`.
+    Scale {
+        /// Factor (finite).
+        factor: f64,
+    },
+}
+
+fn bad(text: &str, why: &str) -> EvalError {
+    EvalError::Invalid(format!(
+        "fault model `{text}`: {why} (models: saturate:R, freeze:P:L, bias-step:AXIS:DEG_S:T, \
+         scale:S)"
+    ))
+}
+
+fn number(text: &str, field: &str, what: &str) -> Result<f64, EvalError> {
+    field
+        .parse::<f64>()
+        .ok()
+        .filter(|x| x.is_finite())
+        .ok_or_else(|| bad(text, &format!("{what} `{field}` is not a finite number")))
+}
+
+impl FromStr for GyroFault {
+    type Err = EvalError;
+
+    fn from_str(text: &str) -> Result<Self, EvalError> {
+        let parts: Vec<&str> = text.trim().split(':').collect();
+        let args = &parts[1..];
+        let arity = |n: usize| {
+            if args.len() == n {
+                Ok(())
+            } else {
+                Err(bad(text, &format!("`{}` takes {n} value(s)", parts[0])))
+            }
+        };
+        match parts[0] {
+            "saturate" => {
+                arity(1)?;
+                let range_dps = number(text, args[0], "range")?;
+                if !(range_dps > 0.0) {
+                    return Err(bad(text, "the range must be positive"));
+                }
+                Ok(Self::Saturate { range_dps })
+            }
+            "freeze" => {
+                arity(2)?;
+                let period = number(text, args[0], "period")?;
+                let length = number(text, args[1], "length")?;
+                if !(period > 0.0 && length > 0.0 && length < period) {
+                    return Err(bad(text, "needs 0 < length < period"));
+                }
+                Ok(Self::Freeze { period, length })
+            }
+            "bias-step" => {
+                arity(3)?;
+                let axis = match args[0] {
+                    "x" => 0,
+                    "y" => 1,
+                    "z" => 2,
+                    a => return Err(bad(text, &format!("axis `{a}` is not x, y or z"))),
+                };
+                let step_dps = number(text, args[1], "step")?;
+                let at = number(text, args[2], "time")?;
+                if !(at >= 0.0) {
+                    return Err(bad(text, "the time must not be negative"));
+                }
+                Ok(Self::BiasStep { axis, step_dps, at })
+            }
+            "scale" => {
+                arity(1)?;
+                Ok(Self::Scale {
+                    factor: number(text, args[0], "factor")?,
+                })
+            }
+            m => Err(bad(text, &format!("unknown model `{m}`"))),
+        }
+    }
+}
+
+impl fmt::Display for GyroFault {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Self::Saturate { range_dps } => write!(f, "saturate:{range_dps}"),
+            Self::Freeze { period, length } => write!(f, "freeze:{period}:{length}"),
+            Self::BiasStep { axis, step_dps, at } => {
+                write!(f, "bias-step:{}:{step_dps}:{at}", ["x", "y", "z"][axis])
+            }
+            Self::Scale { factor } => write!(f, "scale:{factor}"),
+        }
+    }
+}
+
+impl GyroFault {
+    /// Whether time `since_start` (s from the first row) lies in a fault window (always for
+    /// saturation and scale, from the step on for a bias step).
+    pub fn active(&self, since_start: f64) -> bool {
+        match *self {
+            Self::Freeze { period, length } => {
+                let s = since_start - period / 2.0;
+                s >= 0.0 && s.rem_euclid(period) < length
+            }
+            Self::BiasStep { at, .. } => since_start >= at,
+            Self::Saturate { .. } | Self::Scale { .. } => true,
+        }
+    }
+
+    /// Applies the fault to the gyro values of `records` (in order); returns the number of
+    /// rows whose gyro value changed.
+    pub fn apply(&self, records: &mut [Record<f64>]) -> usize {
+        let Some(t0) = records.first().map(|r| r.sample.t) else {
+            return 0;
+        };
+        let mut changed = 0;
+        let mut held = None;
+        for r in records.iter_mut() {
+            let before = r.sample.gyro;
+            let since = r.sample.t - t0;
+            match *self {
+                Self::Saturate { range_dps } => {
+                    let lim = range_dps.to_radians();
+                    r.sample.gyro = r.sample.gyro.map(|w| w.clamp(-lim, lim));
+                }
+                Self::Freeze { .. } => {
+                    if self.active(since) {
+                        if let Some(h) = held {
+                            r.sample.gyro = h;
+                        }
+                    } else {
+                        held = Some(r.sample.gyro);
+                    }
+                }
+                Self::BiasStep { axis, step_dps, .. } => {
+                    if self.active(since) {
+                        r.sample.gyro[axis] += step_dps.to_radians();
+                    }
+                }
+                Self::Scale { factor } => r.sample.gyro *= factor,
+            }
+            if r.sample.gyro != before {
+                changed += 1;
+            }
+        }
+        changed
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector3;
+    use triaid_measurement::ImuSample;
+
+    fn records(n: usize, dt: f64, rate: impl Fn(usize) -> Vector3<f64>) -> Vec<Record<f64>> {
+        (0..n)
+            .map(|i| Record {
+                sample: ImuSample {
+                    t: 100.0 + i as f64 * dt,
+                    gyro: rate(i),
+                    accel: Vector3::new(0.0, 0.0, 9.81),
+                    mag: None,
+                },
+                truth: None,
+                moving: None,
+                line: i as u64 + 2,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn models_parse_and_print_back() {
+        for text in [
+            "saturate:500",
+            "freeze:10:1",
+            "bias-step:y:2.5:30",
+            "scale:1.01",
+        ] {
+            let m: GyroFault = text.parse().unwrap();
+            assert_eq!(m.to_string(), text);
+        }
+        for text in [
+            "saturate:-1",
+            "saturate",
+            "freeze:1:2",
+            "freeze:10:nan",
+            "bias-step:w:1:0",
+            "bias-step:x:1:-1",
+            "drift:1",
+        ] {
+            let e = text.parse::<GyroFault>().unwrap_err().to_string();
+            assert!(e.contains(text), "{e}");
+        }
+    }
+
+    #[test]
+    fn saturation_clips_each_axis() {
+        let mut r = records(3, 0.01, |i| Vector3::new(10.0, -10.0, 0.1 * i as f64));
+        let n = GyroFault::Saturate { range_dps: 250.0 }.apply(&mut r);
+        let lim = 250f64.to_radians();
+        assert_eq!(n, 3);
+        for x in &r {
+            assert_eq!(x.sample.gyro.x, lim);
+            assert_eq!(x.sample.gyro.y, -lim);
+            assert!(x.sample.gyro.z.abs() <= lim);
+        }
+    }
+
+    /// At 128 Hz (times exact in binary), `freeze:10:1` over 30 s holds the value of the row
+    /// before t = 5 s, 15 s and 25 s for 128 rows each.
+    #[test]
+    fn freeze_holds_the_last_value_in_each_window() {
+        let mut r = records(30 * 128, 1.0 / 128.0, |i| Vector3::new(i as f64, 0.0, 0.0));
+        let n = GyroFault::Freeze {
+            period: 10.0,
+            length: 1.0,
+        }
+        .apply(&mut r);
+        assert_eq!(n, 3 * 128);
+        for (i, x) in r.iter().enumerate() {
+            let expected = match i {
+                640..=767 => 639.0,
+                1920..=2047 => 1919.0,
+                3200..=3327 => 3199.0,
+                _ => i as f64,
+            };
+            assert_eq!(x.sample.gyro.x, expected, "row {i}");
+        }
+    }
+
+    #[test]
+    fn bias_step_and_scale() {
+        let mut r = records(1000, 0.01, |_| Vector3::new(0.1, 0.2, 0.3));
+        GyroFault::BiasStep {
+            axis: 2,
+            step_dps: 1.0,
+            at: 5.0,
+        }
+        .apply(&mut r);
+        assert_eq!(r[499].sample.gyro.z, 0.3);
+        assert!((r[500].sample.gyro.z - 0.3 - 1f64.to_radians()).abs() < 1e-15);
+        GyroFault::Scale { factor: 2.0 }.apply(&mut r);
+        assert_eq!(r[0].sample.gyro, Vector3::new(0.2, 0.4, 0.6));
+    }
+}
