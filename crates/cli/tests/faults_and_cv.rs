@@ -1,0 +1,94 @@
+//! End-to-end tests of `triaid eval --inject` and `triaid eval --cross-validate` on the
+//! vendored BROAD trials (tests/data of the workspace; BROAD, CC BY 4.0, see its README).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn triaid(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_triaid"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn trial() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../tests/data/05_undisturbed_slow_rotation_with_breaks_B.csv.gz")
+}
+
+fn total(json: &str, filter: &str) -> f64 {
+    let v: serde_json::Value = serde_json::from_str(json).expect("one JSON object");
+    v["mean"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|m| m["filter"] == filter)
+        .unwrap()["total_rmse_deg"]
+        .as_f64()
+        .unwrap()
+}
+
+/// A frozen gyro makes gyro dead reckoning worse than the healthy gyro does, a scale of one
+/// changes nothing, and a bad model is one error line naming the model.
+#[test]
+fn injected_faults_change_the_scores_and_bad_models_are_refused() {
+    let t = trial();
+    let run = |inject: Option<&str>| {
+        let mut args = vec!["eval", "--json", "--filters", "gyro"];
+        if let Some(m) = inject {
+            args.extend(["--inject", m]);
+        }
+        args.push(t.to_str().unwrap());
+        let o = triaid(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        total(&String::from_utf8(o.stdout).unwrap(), "gyro")
+    };
+    let healthy = run(None);
+    assert_eq!(run(Some("scale:1")), healthy);
+    let frozen = run(Some("freeze:10:1"));
+    assert!(
+        frozen > 2.0 * healthy,
+        "frozen {frozen} vs healthy {healthy}"
+    );
+    let o = triaid(&["eval", "--inject", "saturate:-5", t.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("saturate:-5") && err.lines().count() == 1,
+        "{err}"
+    );
+}
+
+/// Cross-validation over two kinds of recordings: each kind is scored with the candidate
+/// chosen on the other.
+#[test]
+fn cross_validation_reports_in_sample_and_cross_validated_means() {
+    let dir = tempfile::tempdir().unwrap();
+    let cands = dir.path().join("c.toml");
+    std::fs::write(
+        &cands,
+        "[default]\n[no-heading]\nheading = { noise_floor = 1.0 }\n",
+    )
+    .unwrap();
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data");
+    let o = triaid(&[
+        "eval",
+        "--filters",
+        "eskf",
+        "--cross-validate",
+        cands.to_str().unwrap(),
+        data.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = String::from_utf8(o.stdout).unwrap();
+    assert!(out.contains("| slow_rotation | 1 |"), "{out}");
+    assert!(out.contains("| stationary_magnet | 1 |"), "{out}");
+    assert!(out.contains("cross-validated:"), "{out}");
+    let o = triaid(&[
+        "eval",
+        "--cross-validate",
+        cands.to_str().unwrap(),
+        data.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "needs exactly one filter");
+}
