@@ -6,7 +6,8 @@ use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 
 use indicatif::{ProgressBar, ProgressStyle};
-use triaid_eval::{evaluate, filters, report, EvalError, Tally};
+use triaid_eval::faults::GyroFault;
+use triaid_eval::{crossval, evaluate, filters, report, EvalError, Tally};
 use triaid_measurement::ImuSample;
 
 use crate::Format;
@@ -29,11 +30,20 @@ fn progress_bar(len: u64, what: &str) -> ProgressBar {
 }
 
 /// `triaid eval`.
-pub fn eval(filter_list: Option<&str>, json: bool, paths: &[PathBuf]) -> Result<()> {
+pub fn eval(
+    filter_list: Option<&str>,
+    json: bool,
+    inject: Option<&str>,
+    paths: &[PathBuf],
+) -> Result<()> {
     let names = filters::parse_filter_list(filter_list)?;
+    let fault = inject.map(str::parse::<GyroFault>).transpose()?;
     let files = evaluate::find_recordings(paths)?;
     let bar = progress_bar((files.len() * names.len()) as u64, "eval");
-    let result = evaluate::evaluate_files(&files, &names, filters::build_filter, || bar.inc(1));
+    let result =
+        evaluate::evaluate_files_with_fault(&files, &names, filters::build_filter, fault, || {
+            bar.inc(1)
+        });
     bar.finish_and_clear();
     let evaluation = result?;
     let mut out = std::io::stdout().lock();
@@ -51,6 +61,41 @@ pub fn eval(filter_list: Option<&str>, json: bool, paths: &[PathBuf]) -> Result<
             path: PathBuf::from("<stdout>"),
             source,
         })
+}
+
+/// `triaid eval --cross-validate`.
+pub fn cross_validate(
+    filter_list: Option<&str>,
+    candidates: &Path,
+    paths: &[PathBuf],
+) -> Result<()> {
+    let names = filters::parse_filter_list(filter_list)?;
+    let [filter] = names.as_slice() else {
+        return Err(EvalError::Invalid(
+            "--cross-validate takes exactly one filter in --filters".into(),
+        ));
+    };
+    let text = std::fs::read_to_string(candidates).map_err(|source| EvalError::Io {
+        path: candidates.to_path_buf(),
+        source,
+    })?;
+    let candidates = crossval::parse_candidates(&text, candidates)?;
+    let files = evaluate::find_recordings(paths)?;
+    let bar = progress_bar((files.len() * candidates.len()) as u64, "cross-validate");
+    let table = crossval::score_candidates(
+        &files,
+        filter,
+        &candidates,
+        crossval::Criterion::Total,
+        || bar.inc(1),
+    );
+    bar.finish_and_clear();
+    let table = table?;
+    print!("{}", table.markdown());
+    if table.recordings.iter().any(|r| r.contains("disturbed_")) {
+        println!("\n{}", report::BROAD_CREDIT);
+    }
+    Ok(())
 }
 
 /// `triaid demo`.
