@@ -110,20 +110,55 @@ pub fn build_filter_from_toml(
     Ok(Box::new(any_filter_from_toml(name, text, path)?))
 }
 
-fn any_filter_from_toml(
+/// As [`build_filter_from_toml`], returning the concrete [`AnyFilter`] (which can be copied,
+/// for example to restore a state).
+pub fn any_filter_from_toml(
     name: &str,
     text: &str,
     path: &std::path::Path,
 ) -> Result<AnyFilter<f64>, EvalError> {
-    let cfg_err = |message: String| EvalError::Config {
+    let variant = configurable_variant(name, path)?;
+    let user: toml::Table =
+        toml::from_str(text).map_err(|e| config_error(path, one_line(&e.to_string())))?;
+    build_overlaid(variant, user, text, path)
+}
+
+/// As [`any_filter_from_toml`], from a table already parsed or built in code (the Python
+/// bindings turn a dict into one). `origin` names the table's source in messages; errors name
+/// the key but no line.
+pub fn any_filter_from_table(
+    name: &str,
+    user: toml::Table,
+    origin: &std::path::Path,
+) -> Result<AnyFilter<f64>, EvalError> {
+    let variant = configurable_variant(name, origin)?;
+    build_overlaid(variant, user, "", origin)
+}
+
+fn config_error(path: &std::path::Path, message: String) -> EvalError {
+    EvalError::Config {
         path: path.to_path_buf(),
         message,
-    };
-    if name.starts_with("peer-") {
-        return Err(cfg_err(format!("filter `{name}` takes no configuration")));
     }
-    let variant: Variant = name.parse().map_err(|_| unknown(name))?;
-    let user: toml::Table = toml::from_str(text).map_err(|e| cfg_err(one_line(&e.to_string())))?;
+}
+
+fn configurable_variant(name: &str, path: &std::path::Path) -> Result<Variant, EvalError> {
+    if name.starts_with("peer-") {
+        return Err(config_error(
+            path,
+            format!("filter `{name}` takes no configuration"),
+        ));
+    }
+    name.parse().map_err(|_| unknown(name))
+}
+
+fn build_overlaid(
+    variant: Variant,
+    user: toml::Table,
+    text: &str,
+    path: &std::path::Path,
+) -> Result<AnyFilter<f64>, EvalError> {
+    let cfg_err = |message: String| config_error(path, message);
     overlaid(variant.default_config(), user, text, &cfg_err)?
         .build()
         .map_err(|e| cfg_err(e.to_string()))
@@ -273,5 +308,22 @@ mod tests {
         assert_same(&got, &AnyFilter::Madgwick(want), "beta");
         let err = any_filter_from_toml("triaid", "x = 1\n", Path::new("t.toml")).unwrap_err();
         assert!(err.to_string().contains("t.toml: line 1"), "{err}");
+    }
+
+    #[test]
+    fn a_table_overlays_like_its_toml_text() {
+        let text = "beta = 0.05\n[init]\nuse_magnetometer = false\n";
+        let table: toml::Table = toml::from_str(text).unwrap();
+        let from_table = any_filter_from_table("madgwick", table, Path::new("<dict>")).unwrap();
+        let from_text = any_filter_from_toml("madgwick", text, Path::new("m.toml")).unwrap();
+        assert_same(&from_table, &from_text, "table and text");
+        // Errors name the key and the origin, but no line (a table has none).
+        let mut bad = toml::Table::new();
+        bad.insert("x".into(), toml::Value::Integer(1));
+        let err = any_filter_from_table("triaid", bad, Path::new("<dict>")).unwrap_err();
+        let msg = err.to_string();
+        assert!(msg.starts_with("<dict>: unknown field `x`"), "{msg}");
+        let err = any_filter_from_table("nope", toml::Table::new(), Path::new("<dict>"));
+        assert!(matches!(err, Err(EvalError::UnknownFilter { .. })));
     }
 }

@@ -1,0 +1,113 @@
+//! `triaid.read_recording` and `triaid.evaluate`: recordings and the BROAD evaluation.
+
+use std::path::PathBuf;
+
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use triaid_eval::{evaluate, filters, report};
+use triaid_sensors::recording::{open_recording_with, MagFreshness, ReaderOptions};
+use triaid_sensors::RecordingError;
+
+use crate::arrays;
+use crate::errors::{eval_error, os_error, value_error};
+
+/// read_recording(path, *, mag_freshness="changed-not-interpolated") -> dict
+///
+/// Reads a recording CSV (`t,gx,gy,gz,ax,ay,az,mx,my,mz[,qw,qx,qy,qz][,moving]`, gzipped or
+/// not) into arrays: `t` (N,) s, `gyr` (N, 3) rad/s, `acc` (N, 3) m/s², `mag` (N, 3) µT with
+/// rows of NaN where the value is not fresh, and where the file has them `quat` (N, 4) truth
+/// `nav_from_body` w, x, y, z (ENU; NaN where missing) and `moving` (N,) bool. The arrays can
+/// be passed to `run` as they are. `mag_freshness`: which rows carry a fresh magnetometer
+/// value: "changed-not-interpolated" (the default of the Rust reader and of the `triaid`
+/// command: new values only, not BROAD's held or interpolated rows), "changed" or
+/// "every-row" (every row's value, as peers such as VQF take it). A file that cannot be
+/// opened raises `OSError`; a malformed one `ValueError` naming the file, line and field.
+#[pyfunction]
+#[pyo3(signature = (path, *, mag_freshness="changed-not-interpolated"))]
+pub fn read_recording<'py>(
+    py: Python<'py>,
+    path: PathBuf,
+    mag_freshness: &str,
+) -> PyResult<Bound<'py, PyDict>> {
+    let mag_freshness = match mag_freshness {
+        "changed-not-interpolated" => MagFreshness::ChangedNotInterpolated,
+        "changed" => MagFreshness::Changed,
+        "every-row" => MagFreshness::EveryRow,
+        other => {
+            return Err(value_error(format!(
+                "mag_freshness: expected \"changed-not-interpolated\", \"changed\" or \
+                 \"every-row\", got {other:?}"
+            )))
+        }
+    };
+    let options = ReaderOptions { mag_freshness };
+    let read: Result<_, RecordingError> = py.detach(|| {
+        let mut reader = open_recording_with::<f64>(&path, options)?;
+        let layout = reader.layout()?;
+        let records = reader.collect::<Result<Vec<_>, RecordingError>>()?;
+        Ok::<_, RecordingError>((layout, records))
+    });
+    let (layout, records) = read.map_err(|e| match &e {
+        RecordingError::Io { source, .. } if e.location().line == 0 => {
+            os_error(source.kind(), e.to_string())
+        }
+        _ => value_error(e.to_string()),
+    })?;
+    let n = records.len();
+    let (mut t, mut gyr, mut acc, mut mag): (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>) = (
+        Vec::with_capacity(n),
+        Vec::with_capacity(3 * n),
+        Vec::with_capacity(3 * n),
+        Vec::with_capacity(3 * n),
+    );
+    let (mut quat, mut moving): (Vec<f64>, Vec<bool>) = (Vec::new(), Vec::new());
+    for r in &records {
+        let s = &r.sample;
+        t.push(s.t);
+        gyr.extend(s.gyro.iter());
+        acc.extend(s.accel.iter());
+        match s.mag {
+            Some(m) => mag.extend(m.iter()),
+            None => mag.extend_from_slice(&[f64::NAN; 3]),
+        }
+        if layout.truth {
+            match r.truth {
+                Some(q) => quat.extend_from_slice(&[q.w, q.i, q.j, q.k]),
+                None => quat.extend_from_slice(&[f64::NAN; 4]),
+            }
+        }
+        if layout.moving {
+            moving.push(r.moving.unwrap_or(false));
+        }
+    }
+    let d = PyDict::new(py);
+    d.set_item("t", arrays::to_numpy(py, t, &[])?)?;
+    d.set_item("gyr", arrays::to_numpy(py, gyr, &[3])?)?;
+    d.set_item("acc", arrays::to_numpy(py, acc, &[3])?)?;
+    d.set_item("mag", arrays::to_numpy(py, mag, &[3])?)?;
+    if layout.truth {
+        d.set_item("quat", arrays::to_numpy(py, quat, &[4])?)?;
+    }
+    if layout.moving {
+        d.set_item("moving", arrays::to_numpy(py, moving, &[])?)?;
+    }
+    Ok(d)
+}
+
+/// The JSON text of `triaid eval --json` for these recordings (files or folders) and filters
+/// (None: every variant); `triaid.evaluate` parses it.
+#[pyfunction]
+#[pyo3(signature = (paths, filters=None))]
+pub fn evaluate_json(
+    py: Python<'_>,
+    paths: Vec<PathBuf>,
+    filters: Option<Vec<String>>,
+) -> PyResult<String> {
+    let list = filters.map(|f| f.join(","));
+    let names = filters::parse_filter_list(list.as_deref()).map_err(eval_error)?;
+    let files = evaluate::find_recordings(&paths).map_err(eval_error)?;
+    let evaluation = py
+        .detach(|| evaluate::evaluate_files(&files, &names, filters::build_filter, || ()))
+        .map_err(eval_error)?;
+    Ok(report::json(&evaluation))
+}
