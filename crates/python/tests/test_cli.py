@@ -1,0 +1,115 @@
+"""The Python results equal the `triaid` command's on the vendored BROAD trials: the same Rust
+code on the same samples, so the differences are those of the CLI's decimal output."""
+
+import json
+import re
+
+import numpy as np
+import pytest
+
+import triaid
+
+from conftest import TRIALS
+
+# The CLI prints shortest round-trip decimals, which parse back to the same f64: any
+# difference at all would be a different computation. 1e-9 is the contract's bound.
+TOL = 1e-9
+
+
+def cli_run(cli, tmp_path, trial_path, filter, config_text=None):
+    out = tmp_path / f"{filter}.csv"
+    args = ["run", "--filter", filter, "--input", trial_path, "--out", out]
+    if config_text is not None:
+        cfg = tmp_path / "config.toml"
+        cfg.write_text(config_text)
+        args += ["--config", cfg]
+    done = cli(*args)
+    header = out.read_text().split("\n", 1)[0].split(",")
+    table = np.loadtxt(out, delimiter=",", skiprows=1, ndmin=2)
+    return dict(zip(header, table.T)), done.stderr
+
+
+def assert_same_as_cli(res, trial, cols):
+    # The CLI writes a row only once the filter has an estimate.
+    rows = np.flatnonzero(res["initialised"])
+    assert len(rows) == len(cols["t"])
+    np.testing.assert_array_equal(trial["t"][rows], cols["t"])
+    q = np.stack([cols[k] for k in ("qw", "qx", "qy", "qz")], axis=1)
+    assert np.max(np.abs(res["quat"][rows] - q)) <= TOL
+    if "bx" in cols:
+        b = np.stack([cols[k] for k in ("bx", "by", "bz")], axis=1)
+        assert np.max(np.abs(res["bias"][rows] - b)) <= TOL
+    else:
+        assert np.isnan(res["bias"]).all()
+    if "sx" in cols:
+        s = np.stack([cols[k] for k in ("sx", "sy", "sz")], axis=1)
+        assert np.max(np.abs(res["std"][rows] - s)) <= TOL
+    else:
+        assert np.isnan(res["std"]).all()
+    # Before initialisation there is no estimate.
+    assert np.isnan(res["quat"][~res["initialised"]]).all()
+
+
+def summary_counts(stderr, filter):
+    m = re.search(rf"{filter}: read (\d+) samples, fused (\d+), rejected (\d+)", stderr)
+    assert m, stderr
+    return tuple(int(x) for x in m.groups())
+
+
+def test_run_equals_the_cli_on_a_broad_trial(cli, tmp_path, trial_path, trial):
+    res = triaid.run("eskf", trial["t"], trial["gyr"], trial["acc"], trial["mag"])
+    cols, stderr = cli_run(cli, tmp_path, trial_path, "eskf")
+    assert {"bx", "sx"} <= set(cols)
+    assert_same_as_cli(res, trial, cols)
+    # The per-sample status adds up to the CLI's summary (a sample is rejected when the
+    # filter refused it or rejected one of its observations for a reason other than stale).
+    n, fused, rejected = summary_counts(stderr, "eskf")
+    assert n == len(trial["t"])
+    assert fused == np.count_nonzero(res["fused"] > 0)
+    assert rejected == np.count_nonzero(~res["accepted"] | (res["rejected"] > 0))
+    assert rejected > 0, "the trial has rejections, so the counts are exercised"
+
+
+@pytest.mark.parametrize("filter", ["madgwick", "triad", "gyro"])
+def test_baselines_equal_the_cli(cli, tmp_path, trial_path, trial, filter):
+    res = triaid.run(filter, trial["t"], trial["gyr"], trial["acc"], trial["mag"])
+    cols, stderr = cli_run(cli, tmp_path, trial_path, filter)
+    assert_same_as_cli(res, trial, cols)
+    n, fused, rejected = summary_counts(stderr, filter)
+    assert fused == np.count_nonzero(res["fused"] > 0)
+    assert rejected == np.count_nonzero(~res["accepted"] | (res["rejected"] > 0))
+
+
+def test_a_config_is_laid_over_the_defaults_as_the_cli_does(cli, tmp_path, trial_path, trial):
+    text = "beta = 0.1\n[init]\nuse_magnetometer = false\n"
+    cols, _ = cli_run(cli, tmp_path, trial_path, "madgwick", text)
+    args = (trial["t"], trial["gyr"], trial["acc"], trial["mag"])
+    from_text = triaid.run("madgwick", *args, config=text)
+    from_dict = triaid.run(
+        "madgwick", *args, config={"beta": 0.1, "init": {"use_magnetometer": False}}
+    )
+    from_options = triaid.run("madgwick", *args, beta=0.1, init={"use_magnetometer": False})
+    for res in (from_text, from_dict, from_options):
+        assert_same_as_cli(res, trial, cols)
+    default = triaid.run("madgwick", *args)
+    assert np.nanmax(np.abs(default["quat"] - from_dict["quat"])) > 1e-3
+
+
+def test_evaluate_equals_eval_json(cli):
+    assert len(TRIALS) == 2, "tests/data holds the two vendored trials"
+    filters = ["eskf", "gyro", "madgwick"]
+    done = cli("eval", "--filters", ",".join(filters), "--json", *TRIALS)
+    want = json.loads(done.stdout)
+    got = triaid.evaluate([str(p) for p in TRIALS], filters)
+    # The cost per sample is a measurement, not a result.
+    for report in (want, got):
+        for r in report["results"]:
+            assert r.pop("ns_per_sample") > 0
+    assert got == want
+    # The same with a comma-separated list and a single path.
+    one = triaid.evaluate(TRIALS[0], "gyro")
+    assert [r["filter"] for r in one["results"]] == ["gyro"]
+    del one["results"][0]["ns_per_sample"]
+    assert one["results"][0] == next(
+        r for r in want["results"] if r["filter"] == "gyro" and r["file"] == str(TRIALS[0])
+    )
