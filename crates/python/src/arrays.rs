@@ -9,6 +9,7 @@ use std::borrow::Cow;
 use nalgebra::Vector3;
 use numpy::{AllowTypeChange, PyArray1, PyArrayLikeDyn, PyArrayMethods};
 use pyo3::prelude::*;
+use pyo3::types::{PyList, PyTuple};
 use triaid_measurement::{ImuSample, MeasurementError, SampleField};
 
 use crate::errors::value_error;
@@ -95,6 +96,22 @@ pub fn row3(v: &[f64], k: usize) -> [f64; 3] {
 
 /// One 3-vector (shape `(3,)`).
 pub fn vector(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<[f64; 3]> {
+    // Fast paths for the per-sample call: a float64 array of three (a row of an N x 3
+    // array), a list or tuple of three numbers.
+    if let Ok(a) = obj.cast::<PyArray1<f64>>() {
+        if let (Some(x), Some(y), Some(z), None) = (
+            a.get_owned([0]),
+            a.get_owned([1]),
+            a.get_owned([2]),
+            a.get_owned([3]),
+        ) {
+            return Ok([x, y, z]);
+        }
+    } else if obj.is_instance_of::<PyList>() || obj.is_instance_of::<PyTuple>() {
+        if let Ok(v) = obj.extract::<[f64; 3]>() {
+            return Ok(v);
+        }
+    }
     let a = float_array(obj, name)?;
     let view = a.as_array();
     if view.shape() != [3] {

@@ -1,5 +1,6 @@
 //! `triaid.Filter` and `triaid.run`: any filter variant over numpy arrays.
 
+use pyo3::intern;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 use triaid_eval::runner::{error_name, fusion_name, reason_name};
@@ -41,22 +42,33 @@ const OUTCOME_FUSED: i8 = 1;
 /// Outcome code of a reason not in `REASONS` (the enum is non-exhaustive).
 const OUTCOME_OTHER: i8 = 2 + REASONS.len() as i8;
 
-/// The Python key of a fusion kind (`zero-rate` -> `zero_rate`).
-fn fusion_key(kind: Fusion) -> String {
-    fusion_name(kind).replace('-', "_")
+/// The Python key of a fusion kind: its report name ([`fusion_name`]) with `_` for `-`.
+fn fusion_key(kind: Fusion) -> &'static str {
+    match fusion_name(kind) {
+        "zero-rate" => "zero_rate",
+        name => name,
+    }
 }
 
 /// `triaid.FUSIONS`: the fusion kinds, as the suffixes of the `outcome_*` arrays.
-pub fn fusion_keys() -> Vec<String> {
+pub fn fusion_keys() -> Vec<&'static str> {
     FUSIONS.iter().map(|k| fusion_key(*k)).collect()
+}
+
+/// The name of an outcome code (`triaid.OUTCOMES[code]`).
+fn outcome_name(code: i8) -> &'static str {
+    match code {
+        OUTCOME_NONE => "none",
+        OUTCOME_FUSED => "fused",
+        c => REASONS
+            .get((c - 2) as usize)
+            .map_or("other", |r| reason_name(*r)),
+    }
 }
 
 /// `triaid.OUTCOMES`: the name of each outcome code.
 pub fn outcome_names() -> Vec<&'static str> {
-    let mut v = vec!["none", "fused"];
-    v.extend(REASONS.iter().map(|r| reason_name(*r)));
-    v.push("other");
-    v
+    (0..=OUTCOME_OTHER).map(outcome_name).collect()
 }
 
 /// `triaid.SAMPLE_ERRORS`: the name of each code of the `error` array (code 0: none), the
@@ -299,12 +311,7 @@ pub struct Filter {
 impl Filter {
     /// Feeds `samples` (already validated): all of them, or in strict mode none if one is
     /// refused (the filter is restored and the row's error returned).
-    fn feed(
-        &mut self,
-        samples: &[ImuSample<f64>],
-        single: bool,
-        full_covariance: bool,
-    ) -> Result<Batch, PyErr> {
+    fn feed(&mut self, samples: &[ImuSample<f64>], full_covariance: bool) -> Result<Batch, PyErr> {
         let saved = self.strict.then_some(self.filter);
         let mut out = Batch::with_capacity(samples.len(), full_covariance);
         let mut last = self.last;
@@ -312,8 +319,7 @@ impl Filter {
             let result = self.filter.update(s).map(|_| ());
             if let (Err(e), Some(saved)) = (&result, saved) {
                 self.filter = saved;
-                let row = if single { Row::Single } else { Row::Batch(k) };
-                return Err(refusal(row, e));
+                return Err(refusal(Row::Batch(k), e));
             }
             out.push(&self.filter, result);
             last = Some(result);
@@ -329,52 +335,46 @@ impl Filter {
         let d = PyDict::new(py);
         let s = self.filter.status();
         let initialised = self.filter.nav_from_body().is_some();
-        d.set_item("t", self.last_t)?;
-        d.set_item("initialised", initialised)?;
+        d.set_item(intern!(py, "t"), self.last_t)?;
+        d.set_item(intern!(py, "initialised"), initialised)?;
         let outcomes = PyDict::new(py);
-        match self.last {
-            Some(Err(e)) => {
-                d.set_item("accepted", false)?;
-                d.set_item("error", error_name(&e))?;
-                d.set_item("message", e.to_string())?;
-                d.set_item("at_rest", false)?;
-                d.set_item("fused", 0)?;
-                d.set_item("rejected", 0)?;
-            }
-            last => {
-                let names = outcome_names();
-                let (fused, rejected) = counts(s);
-                d.set_item("accepted", last.is_some())?;
-                d.set_item("error", py.None())?;
-                d.set_item("message", py.None())?;
-                d.set_item("at_rest", s.at_rest)?;
-                d.set_item("fused", fused)?;
-                d.set_item("rejected", rejected)?;
-                for (kind, o) in s.outcomes() {
-                    let od = PyDict::new(py);
-                    od.set_item("outcome", names[outcome_code(&o) as usize])?;
-                    match o {
-                        FusionOutcome::Fused {
-                            innovation,
-                            innovation_variance,
-                            test_ratio,
-                        } => {
-                            od.set_item("innovation", vec3(py, innovation.into())?)?;
-                            od.set_item(
-                                "innovation_variance",
-                                vec3(py, innovation_variance.into())?,
-                            )?;
-                            od.set_item("test_ratio", test_ratio)?;
-                        }
-                        FusionOutcome::Rejected { test_ratio, .. } => {
-                            od.set_item("test_ratio", test_ratio)?;
-                        }
+        let (accepted, error, message) = match self.last {
+            Some(Err(e)) => (false, Some(error_name(&e)), Some(e.to_string())),
+            last => (last.is_some(), None, None),
+        };
+        d.set_item(intern!(py, "accepted"), accepted)?;
+        d.set_item(intern!(py, "error"), error)?;
+        d.set_item(intern!(py, "message"), message)?;
+        if error.is_some() {
+            d.set_item(intern!(py, "at_rest"), false)?;
+            d.set_item(intern!(py, "fused"), 0)?;
+            d.set_item(intern!(py, "rejected"), 0)?;
+        } else {
+            let (fused, rejected) = counts(s);
+            d.set_item(intern!(py, "at_rest"), s.at_rest)?;
+            d.set_item(intern!(py, "fused"), fused)?;
+            d.set_item(intern!(py, "rejected"), rejected)?;
+            for (kind, o) in s.outcomes() {
+                let od = PyDict::new(py);
+                od.set_item(intern!(py, "outcome"), outcome_name(outcome_code(&o)))?;
+                match o {
+                    FusionOutcome::Fused {
+                        innovation: i,
+                        innovation_variance: v,
+                        test_ratio,
+                    } => {
+                        od.set_item(intern!(py, "innovation"), (i.x, i.y, i.z))?;
+                        od.set_item(intern!(py, "innovation_variance"), (v.x, v.y, v.z))?;
+                        od.set_item(intern!(py, "test_ratio"), test_ratio)?;
                     }
-                    outcomes.set_item(fusion_key(kind), od)?;
+                    FusionOutcome::Rejected { test_ratio, .. } => {
+                        od.set_item(intern!(py, "test_ratio"), test_ratio)?;
+                    }
                 }
+                outcomes.set_item(fusion_key(kind), od)?;
             }
         }
-        d.set_item("outcomes", outcomes)?;
+        d.set_item(intern!(py, "outcomes"), outcomes)?;
         Ok(d)
     }
 
@@ -405,13 +405,9 @@ impl Filter {
             self.last_t,
             false,
         )?;
-        let out = py.detach(|| self.feed(&samples, false, full_covariance))?;
+        let out = py.detach(|| self.feed(&samples, full_covariance))?;
         out.into_dict(py)
     }
-}
-
-fn vec3(py: Python<'_>, v: [f64; 3]) -> PyResult<Bound<'_, PyAny>> {
-    arrays::to_numpy(py, v.to_vec(), &[]).map(|a| a.into_any())
 }
 
 #[pymethods]
@@ -440,19 +436,19 @@ impl Filter {
         })
     }
 
-    /// update(t, gyr, acc, mag=None) -> dict
+    /// update(t, gyr, acc, mag=None) -> bool
     ///
     /// Feeds one sample: `t` (s), `gyr` (3,) rad/s, `acc` (3,) m/s², `mag` (3,) µT or None
-    /// (or NaN) when the magnetometer has no fresh value. Returns the status (see `status`).
+    /// (or NaN) when the magnetometer has no fresh value. Returns whether the filter accepted
+    /// the sample; `status` says what it did with it.
     #[pyo3(signature = (t, gyr, acc, mag=None))]
     fn update<'py>(
         &mut self,
-        py: Python<'py>,
         t: f64,
         gyr: &Bound<'py, PyAny>,
         acc: &Bound<'py, PyAny>,
         mag: Option<&Bound<'py, PyAny>>,
-    ) -> PyResult<Bound<'py, PyDict>> {
+    ) -> PyResult<bool> {
         let g = arrays::vector(gyr, "gyr")?;
         let a = arrays::vector(acc, "acc")?;
         let m = match mag.filter(|m| !m.is_none()) {
@@ -467,8 +463,17 @@ impl Filter {
             self.last_t,
             true,
         )?;
-        self.feed(&samples, true, false)?;
-        self.status_dict(py)
+        let [sample] = samples[..] else {
+            return Err(value_error("one sample expected"));
+        };
+        let result = self.filter.update(&sample).map(|_| ());
+        if let (Err(e), true) = (&result, self.strict) {
+            return Err(refusal(Row::Single, e));
+        }
+        let accepted = result.is_ok();
+        self.last = Some(result);
+        self.last_t = Some(sample.t);
+        Ok(accepted)
     }
 
     /// update_batch(t, gyr, acc, mag=None, *, full_covariance=False) -> dict of arrays
@@ -528,8 +533,8 @@ impl Filter {
     /// `accepted`, `error` (a `triaid.SAMPLE_ERRORS` name or None), `message`,
     /// `initialised`, `at_rest`, `fused` and `rejected` counts, and `outcomes`: per fusion
     /// kind tried (`triaid.FUSIONS`), `outcome` (a `triaid.OUTCOMES` name), `test_ratio`
-    /// and, when fused, `innovation` and `innovation_variance` (rad or the observation's
-    /// unit).
+    /// and, when fused, `innovation` and `innovation_variance` (tuples of three; rad or the
+    /// observation's unit).
     #[getter]
     fn status<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         self.status_dict(py)

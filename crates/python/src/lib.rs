@@ -7,6 +7,9 @@
 //! is computed, so bad input is a `ValueError` naming the array, row and time, never a panic;
 //! batch calls run without the GIL.
 
+// `!(x > y)` is used on purpose: it is true for NaN, which must be rejected.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 mod arrays;
 mod config;
 mod errors;

@@ -40,7 +40,7 @@ impl TriadOptions<'_> {
             noise_std: std.unwrap_or(d.noise_std),
             quantisation_step: match step {
                 None => d.quantisation_step,
-                Some(q) if q == 0.0 => None,
+                Some(0.0) => None,
                 Some(q) => Some(q),
             },
         };

@@ -57,13 +57,15 @@ def test_update_loop_equals_run(part, name):
     quat, bias, std, accepted = [], [], [], []
     for k in range(N):
         mag = part["mag"][k]
-        status = f.update(part["t"][k], part["gyr"][k], part["acc"][k], mag)
-        accepted.append(status["accepted"])
+        ok = f.update(part["t"][k], part["gyr"][k], part["acc"][k], mag)
+        status = f.status
+        assert status["accepted"] is ok and status["t"] == part["t"][k]
+        accepted.append(ok)
         q, b, c = f.nav_from_body, f.bias, f.covariance
         quat.append(q if q is not None else np.full(4, np.nan))
         bias.append(b if b is not None else np.full(3, np.nan))
         std.append(np.sqrt(np.maximum(np.diag(c), 0)) if c is not None else np.full(3, np.nan))
-        same_status(status, f.status)
+        same_status(status, f.status)  # reading it twice gives the same
     np.testing.assert_array_equal(np.array(quat), want["quat"])
     np.testing.assert_array_equal(np.array(bias), want["bias"])
     np.testing.assert_array_equal(np.array(std), want["std"])
@@ -281,15 +283,19 @@ def test_strict_mode_raises_on_a_refused_sample_and_undoes_the_batch(part):
 
 def test_single_update_reports_refusals_in_its_status(part):
     f = triaid.Filter("eskf")
-    s = f.update(0.0, [0, 0, 0], [0, 0, 9.81], None)
+    assert f.update(0.0, [0, 0, 0], [0, 0, 9.81], None) is False
+    s = f.status
     assert s["accepted"] is False and s["error"] == "not-initialised"
     assert "not initialised" in s["message"]
-    s = f.update(0.01, [0, 0, 0], [0, 0, 9.81], [0, 20, -40])
+    assert f.update(0.01, (0, 0, 0), np.array([0, 0, 9.81]), [0, 20, -40]) is True
+    s = f.status
     assert s["accepted"] and s["error"] is None and s["initialised"]
     assert f.nav_from_body is not None and f.bias is not None
     assert set(s["outcomes"]) <= set(triaid.FUSIONS)
     for o in s["outcomes"].values():
         assert o["outcome"] in triaid.OUTCOMES
+        if o["outcome"] == "fused":
+            assert len(o["innovation"]) == 3 and len(o["innovation_variance"]) == 3
     f.reset()
     assert f.nav_from_body is None and f.status["t"] is None
 

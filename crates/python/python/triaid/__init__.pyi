@@ -51,11 +51,17 @@ class Filter:
     ) -> None: ...
     def update(
         self, t: float, gyr: ArrayLike, acc: ArrayLike, mag: Optional[ArrayLike] = None
-    ) -> Dict[str, Any]:
+    ) -> bool:
         """Feeds one sample: ``t`` s, ``gyr`` (3,) rad/s, ``acc`` (3,) m/s², ``mag`` (3,) µT
-        or None/NaN when not fresh. Returns the status (see ``status``)."""
+        or None/NaN when not fresh. Returns whether the filter accepted it (see ``status``)."""
     def update_batch(
-        self, t: ArrayLike, gyr: ArrayLike, acc: ArrayLike, mag: Optional[ArrayLike] = None
+        self,
+        t: ArrayLike,
+        gyr: ArrayLike,
+        acc: ArrayLike,
+        mag: Optional[ArrayLike] = None,
+        *,
+        full_covariance: bool = False,
     ) -> Dict[str, np.ndarray]:
         """Feeds N samples without holding the GIL; returns the same arrays as ``run``."""
     @property
@@ -72,7 +78,8 @@ class Filter:
         """The last update: ``t`` (s), ``accepted``, ``error`` (a ``SAMPLE_ERRORS`` name or
         None), ``message``, ``initialised``, ``at_rest``, ``fused``, ``rejected`` (counts;
         "stale" is not a rejection), ``outcomes``: {kind: {"outcome": an ``OUTCOMES`` name,
-        "test_ratio": float or None, and when fused "innovation", "innovation_variance"}}."""
+        "test_ratio": float or None, and when fused "innovation" and "innovation_variance",
+        tuples of three}}."""
     @property
     def name(self) -> str: ...
     @property
@@ -89,6 +96,7 @@ def run(
     config: Config = None,
     *,
     strict: bool = False,
+    full_covariance: bool = False,
     **options: Any,
 ) -> Dict[str, np.ndarray]:
     """Runs a fresh ``Filter(filter, config, strict=strict, **options)`` over N samples.
@@ -99,7 +107,8 @@ def run(
     - ``quat`` (N, 4): ``nav_from_body`` w, x, y, z (ENU); NaN before initialisation;
     - ``bias`` (N, 3): gyro bias, rad/s; NaN where the filter has none;
     - ``std`` (N, 3): attitude 1-sigma per body axis, rad (as ``triaid run`` writes);
-    - ``covariance`` (N, 3, 3): rad²; NaN where the filter has none;
+    - ``covariance`` (N, 3, 3), only with ``full_covariance=True``: rad²; NaN where the
+      filter has none;
     - ``accepted``, ``initialised``, ``at_rest``: bool;
     - ``error``: int8 codes of ``SAMPLE_ERRORS`` (0: accepted);
     - ``fused``, ``rejected``: uint8 counts of fused and rejected observations or increments;
@@ -120,6 +129,7 @@ def triad(
     inclination: Optional[float] = None,
     declination: float = 0.0,
     field: Optional[ArrayLike] = None,
+    degenerate: Literal["raise", "skip"] = "raise",
 ) -> Tuple[FloatArray, FloatArray]:
     """TRIAD per row with its covariance: ``(quat (N, 4), covariance (N, 3, 3))``.
 
@@ -129,7 +139,8 @@ def triad(
     ``min_angle`` rad (default 5 deg). Reference field: ``field`` (3,) ENU, or
     ``inclination`` (rad, positive down) and ``declination`` (rad, positive east); by default
     the dip measured at the first row with a magnetometer value. ``t`` only names times in
-    messages. Degenerate rows (zero or nearly parallel vectors) raise ``ValueError``.
+    messages. Degenerate rows (zero or nearly parallel vectors, which real recordings have a
+    few of) raise ``ValueError`` naming the row, or with ``degenerate="skip"`` give NaN rows.
     """
 
 def triaid_increments(
@@ -145,6 +156,7 @@ def triaid_increments(
     mag_quantisation: Optional[float] = None,
     extraction: Literal["exact", "paper-small-angle"] = "exact",
     max_dt: Optional[float] = 1.0,
+    degenerate: Literal["raise", "skip"] = "raise",
 ) -> Dict[str, np.ndarray]:
     """TRIAID increments between the TRIAD frames of consecutive rows with a magnetometer
     value (NaN rows are spanned), one row per increment:
@@ -156,6 +168,7 @@ def triaid_increments(
       NaN in the first row.
 
     ``max_dt``: longest span between two frames, s (None: no limit); longer raises.
+    ``degenerate="skip"`` spans rows with zero or nearly parallel vectors instead of raising.
     """
 
 def read_recording(
