@@ -33,6 +33,8 @@ def cli():
     .ci/run builds it first, so there this never skips)."""
     path = pathlib.Path(os.environ.get("TRIAID_CLI", REPO / "target" / "release" / "triaid"))
     if not path.exists():
+        if os.environ.get("CI"):
+            pytest.fail(f"{path} not found: .ci/run builds it before the Python tests")
         pytest.skip(
             f"{path} not found: build it with `cargo build --release -p triaid-cli` "
             "(or set TRIAID_CLI) to compare with the command line"
