@@ -17,14 +17,18 @@ was fed correctly. Prints a markdown table.
 """
 
 import argparse
+import os
 import pathlib
 import statistics
 import sys
 import time
 
-import numpy as np
+# No filter here uses BLAS; OpenBLAS's idle threads would only spin on the shared cores.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import triaid
+import numpy as np  # noqa: E402
+
+import triaid  # noqa: E402
 
 HERE = pathlib.Path(__file__).resolve()
 DEFAULT_TRIAL = (
