@@ -40,10 +40,10 @@ pub use baseline::{
     GyroFilter, GyroFilterConfig, InitConfig, Madgwick, MadgwickConfig, Mahony, MahonyConfig,
     TriadFilter, TriadFilterConfig, TriaidFilter, TriaidFilterConfig,
 };
-pub use common::{FieldReference, MagDisturbanceConfig, RestConfig};
 pub use eskf::{
-    Eskf, EskfConfig, ExternalAccelerationConfig, FrameComponents, GravityConfig, HeadingConfig,
-    Propagation, TriaidCorrelation, TriaidFusionConfig,
+    Eskf, EskfConfig, ExternalAccelerationConfig, FieldReference, FrameComponents, GravityConfig,
+    HeadingConfig, MagDisturbanceConfig, Propagation, RestConfig, TriaidCorrelation,
+    TriaidFusionConfig,
 };
 pub use status::{FilterError, Fusion, FusionOutcome, RejectReason, StepStatus};
 pub use traits::AttitudeFilter;

@@ -100,9 +100,8 @@ fn constant_bias_is_estimated_within_0_05_deg_per_s_after_60_s() {
             f.update(&st.sample).unwrap();
         }
         let err = (f.gyro_bias().unwrap() - bias).amax().to_degrees();
-        let sd = f
-            .covariance()
-            .fixed_view::<3, 3>(triaid_filter::eskf::BIAS, triaid_filter::eskf::BIAS)
+        let bias_slice = triaid_filter::eskf::BIAS;
+        let sd = triaid_filter::eskf::block(f.covariance(), bias_slice, bias_slice)
             .diagonal()
             .map(f64::sqrt)
             .amax()

@@ -1,0 +1,448 @@
+//! The ESKF's configuration: which increments propagate, the TRIAID, gravity, heading and
+//! external-acceleration settings, and [`EskfConfig`] with its validation.
+
+use triaid_measurement::{GyroConfig, GyroIncrements, Real, TriadConfig, VectorNoise};
+
+use super::heading::MagDisturbanceConfig;
+use super::zero_rate::RestConfig;
+use crate::common::{
+    check_max_dt, check_non_negative, check_non_negative_f64, check_positive, check_positive_f64,
+    invalid,
+};
+use crate::FilterError;
+
+/// Which increments propagate the nominal state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+pub enum Propagation {
+    /// Gyro increments (the default); TRIAID, if enabled, is a measurement.
+    #[default]
+    Gyro,
+    /// TRIAID increments (no gyro); the gyro is not used at all.
+    Triaid,
+}
+
+/// How consecutive TRIAID increments, which share a frame, are treated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+pub enum TriaidCorrelation {
+    /// Exactly: the shared frame error (or the anchor) is in the state (the default).
+    #[default]
+    Exact,
+    /// As if independent (only with TRIAID propagation): the covariance is overconfident.
+    /// For comparison only.
+    Independent,
+}
+
+/// Which components of a TRIAD frame innovation are fused (with gyro propagation).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+pub enum FrameComponents {
+    /// All three: the two tilt components (the accelerometer's direction) and the heading
+    /// about the vertical (the default; what a filter without a gravity observation needs).
+    #[default]
+    All,
+    /// The heading about the vertical only, with its marginal variance. For a filter that
+    /// also fuses the accelerometer as its (low-passed, acceleration-robust) gravity
+    /// observation: the frame's tilt is the raw accelerometer direction again, which would
+    /// count the accelerometer twice (on BROAD it changes no figure of `eskf` at two
+    /// decimals, and costs a 3-D update per sample instead of a 1-D one).
+    Heading,
+}
+
+/// TRIAID settings of the ESKF.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: serde::Serialize",
+        deserialize = "T: Real + serde::Deserialize<'de>"
+    ))
+)]
+pub struct TriaidFusionConfig<T> {
+    /// TRIAD frame construction (anchor, minimum angle, sensor noise). Default
+    /// [`TriadConfig::default`].
+    pub triad: TriadConfig<T>,
+    /// Treatment of the correlation. Default exact.
+    pub correlation: TriaidCorrelation,
+    /// Factor on each frame's covariance (unitless, >= 1). Use 2 when the same samples are
+    /// also fused as gravity and heading observations, so that their information is not
+    /// counted twice. Default 1.
+    pub noise_scale: T,
+    /// Chi-square gate on the fused components of the frame innovation (squared Mahalanobis
+    /// distance); `None` disables it. Default 16.3 (99.9 % for 3 degrees of freedom; 10.8 is
+    /// that for the heading alone).
+    pub gate: Option<T>,
+    /// Which components of the frame innovation are fused. Default all.
+    pub components: FrameComponents,
+    /// With [`FrameComponents::Heading`] (and gyro propagation): time over which the frames'
+    /// heading innovations are gathered into one update, s, as for
+    /// [`HeadingConfig::period`] (the gate then applies to their combination); 0 fuses each
+    /// frame. Default 0.1 s.
+    pub period: f64,
+    /// External-acceleration test: a frame is not fused when its accelerometer direction is
+    /// more than this angle (rad) away from the low-passed accelerometer (rotated into the
+    /// same body frame by the gyro). Sensor data against sensor data, so the test does not
+    /// depend on the estimate. `None` disables it. Default `None`.
+    pub max_accel_deviation: Option<T>,
+}
+
+impl<T: Real> Default for TriaidFusionConfig<T> {
+    fn default() -> Self {
+        Self {
+            triad: TriadConfig::default(),
+            correlation: TriaidCorrelation::Exact,
+            noise_scale: T::one(),
+            gate: Some(T::lit(16.27)),
+            components: FrameComponents::All,
+            period: 0.1,
+            max_accel_deviation: None,
+        }
+    }
+}
+
+/// Gravity (accelerometer) observation settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: serde::Serialize",
+        deserialize = "T: Real + serde::Deserialize<'de>"
+    ))
+)]
+pub struct GravityConfig<T> {
+    /// Time constant of the low-pass (in the gyro-rotated body frame), s; `None` fuses each
+    /// raw sample. Default 3 s (VQF's `tauAcc`).
+    pub tau: Option<f64>,
+    /// Standard deviation of the observed up direction per tilt axis, rad, for each fused
+    /// sample (sensor noise and model mismatch). Default 0.01 rad.
+    pub noise_std: T,
+    /// Growth of the noise with the recent linear acceleration: the standard deviation becomes
+    /// `noise_std + acceleration_gain * |a_lin| / g`, with `|a_lin|` the low-passed norm of the
+    /// measured minus the predicted specific force (unitless factor). Default 0 (the low-pass
+    /// already removes the linear acceleration; on BROAD any positive gain made it worse).
+    pub acceleration_gain: T,
+    /// Time constant of the linear-acceleration estimate, s. Default 1 s.
+    pub acceleration_tau: f64,
+    /// Samples with `||a| - g| / g` above this are not fed to the low-pass (unitless); `None`
+    /// feeds every sample. Default `None`: leaving samples out breaks the averaging of the
+    /// linear acceleration (on BROAD's fast translations a 0.3 gate makes the inclination error
+    /// 30 times worse), and short impacts average out anyway.
+    pub norm_gate: Option<T>,
+    /// Chi-square gate on the 2-D innovation; `None` disables it. Default `None`.
+    pub gate: Option<T>,
+    /// Time between two updates with the low-passed vector, s (only with a low-pass): the
+    /// vector changes over `tau`, so fusing it at every sample adds no information over
+    /// fusing it every `period`, each update weighted as the samples since the previous one
+    /// (its white-equivalent variance divided by their number). 0 fuses every sample.
+    /// Default 0.1 s (30 updates per `tau`).
+    pub period: f64,
+    /// Detection of sustained external acceleration (longer than the low-pass averages out),
+    /// only with a low-pass; `None` disables it. Default `None`: with
+    /// [`ExternalAccelerationConfig::default`] the simulated aircraft flight of the demo
+    /// improves from 9.2 to 1.9 deg inclination RMSE, but on BROAD the real gyro-propagated
+    /// tilt drifts faster than the covariance says (scale errors, bias changes), the detector
+    /// then mistakes the drift for acceleration, and the mean inclination grows from 0.68 to
+    /// 0.88 deg; a widening gate and a norm confirmation did not close the gap.
+    pub external_acceleration: Option<ExternalAccelerationConfig<T>>,
+}
+
+impl<T: Real> Default for GravityConfig<T> {
+    fn default() -> Self {
+        Self {
+            tau: Some(3.0),
+            noise_std: T::lit(0.01),
+            acceleration_gain: T::zero(),
+            acceleration_tau: 1.0,
+            norm_gate: None,
+            gate: None,
+            period: 0.1,
+            external_acceleration: None,
+        }
+    }
+}
+
+/// Sustained external acceleration (opt-in, see [`GravityConfig::external_acceleration`]):
+/// the low-passed accelerometer direction is compared with
+/// the up direction predicted by the gyro-propagated attitude, and the gravity observation
+/// (and the TRIAD frames) are not fused while the angle exceeds
+/// `floor + sigmas * sqrt(tilt variance of the prediction + noise left in the low-pass)`.
+/// An acceleration that lasts longer than the low-pass tilts the filtered vector by
+/// `atan(|a_lin| / g)` (9 deg at 1.6 m/s²; the bank angle in a coordinated turn), while the
+/// gyro keeps the prediction within a fraction of a degree per minute. The gate widens during
+/// a rejection by the unmodelled gyro errors (scale error times the rotation measured,
+/// bias instability times the time). The rejection is bounded in time so that a truly wrong
+/// attitude recovers. Rejections are reported as [`RejectReason::ExternalAcceleration`] (the
+/// TRIAD frames are rejected with it).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: serde::Serialize",
+        deserialize = "T: Real + serde::Deserialize<'de>"
+    ))
+)]
+pub struct ExternalAccelerationConfig<T> {
+    /// Angle always accepted (model mismatch: gyro scale errors, accelerations the low-pass
+    /// has not averaged out yet), rad. Default 2 deg.
+    pub floor: T,
+    /// Width of the statistical part of the gate, standard deviations (unitless). Default 3.
+    pub sigmas: T,
+    /// Longest continuous rejection, s: after it, the observation is fused again, without the
+    /// test, until the angle is back within the gate. Default 60 s.
+    pub max_rejection: f64,
+    /// Unmodelled relative rate error (scale factor, misalignment) allowed for in the gate,
+    /// unitless: the gate widens by this times the rotation angle the gyro has measured since
+    /// the observation was last fused, so that after fast rotations a drifted estimate is
+    /// corrected rather than taken for an acceleration. Default 0.02.
+    pub gyro_scale_error: T,
+    /// Unmodelled bias instability allowed for in the gate, rad/s: the gate widens by this
+    /// times the time since the observation was last fused. Default 0.05 deg/s.
+    pub bias_instability: T,
+    /// Confirmation by the norm: an angle beyond the gate counts as acceleration only when
+    /// the low-passed vector's norm is also more than this fraction away from the gravity
+    /// learned at rest (unitless; a coordinated turn at 12 deg bank gives 2.2 %, 1.6 m/s²
+    /// forward 1.3 %; a drifted attitude changes nothing); `None`: the angle alone decides.
+    /// Default `None`.
+    pub norm_tolerance: Option<T>,
+}
+
+impl<T: Real> Default for ExternalAccelerationConfig<T> {
+    fn default() -> Self {
+        Self {
+            floor: T::lit(2f64.to_radians()),
+            sigmas: T::lit(3.0),
+            max_rejection: 60.0,
+            gyro_scale_error: T::lit(0.02),
+            bias_instability: T::lit(0.05f64.to_radians()),
+            norm_tolerance: None,
+        }
+    }
+}
+
+/// Heading (magnetometer) observation settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: serde::Serialize",
+        deserialize = "T: Real + serde::Deserialize<'de>"
+    ))
+)]
+pub struct HeadingConfig<T> {
+    /// Magnetometer white noise, standard deviation per axis, magnetometer units (µT).
+    /// Default 0.7 µT.
+    pub mag_noise_std: T,
+    /// Extra heading noise (model mismatch), standard deviation, rad. Default 0.02 rad.
+    pub noise_floor: T,
+    /// Chi-square gate on the 1-D innovation; `None` disables it. Default `None`.
+    pub gate: Option<T>,
+    /// Time over which the heading innovations of the fresh values are gathered into one
+    /// update, s (with gyro propagation; 0 fuses each value). The heading error, the attitude
+    /// error's component about the vertical, is carried unchanged by the propagation (to the
+    /// gyro noise over the period), so the values of a period are independent measurements of
+    /// the same error: combined by their information (weighted mean, variance `1 / sum(1 /
+    /// var)`) they carry what fusing them one by one does, at the cost of one update (each
+    /// value still passes the gate on its own). The updates are not identical because the
+    /// heading-only gain is not the optimal one: on the simulated consistency runs the heading
+    /// variances differ by under 3 % after the start-up and the attitudes by under 0.05 of
+    /// their standard deviation (`tests/eskf_sim.rs`); BROAD is unchanged at two decimals.
+    /// Default 0.1 s.
+    pub period: f64,
+}
+
+impl<T: Real> Default for HeadingConfig<T> {
+    fn default() -> Self {
+        Self {
+            mag_noise_std: T::lit(0.7),
+            noise_floor: T::lit(0.02),
+            gate: None,
+            period: 0.1,
+        }
+    }
+}
+
+/// Configuration of [`Eskf`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: serde::Serialize",
+        deserialize = "T: Real + serde::Deserialize<'de>"
+    ))
+)]
+pub struct EskfConfig<T> {
+    /// Which increments propagate. Default gyro.
+    pub propagation: Propagation,
+    /// Gyro increments; `noise_density` is the angle random walk, rad/s/√Hz.
+    /// Default: rectangular, 0.01 deg/s/√Hz, longest step 1 s.
+    pub gyro: GyroConfig<T>,
+    /// Gyro bias random walk, rad/s²/√Hz. Default 2e-5.
+    pub bias_random_walk: T,
+    /// Relative rate error (scale factor and misalignment), standard deviation, unitless: each
+    /// gyro increment adds `(gyro_scale_std |dtheta|)²` rad² of attitude variance per axis, so
+    /// fast rotations make the filter trust its vector observations sooner. Default 0.
+    pub gyro_scale_std: T,
+    /// Initial bias standard deviation per axis, rad/s. Default 0.5 deg/s.
+    pub initial_bias_std: T,
+    /// Initial standard deviation of the TRIAD reference heading (the anchor), rad.
+    /// Default 0.05 rad.
+    pub anchor_heading_std: T,
+    /// Random walk of the anchor heading, rad/√s. Default 0.
+    pub anchor_heading_random_walk: T,
+    /// TRIAID: a measurement with gyro propagation, or the propagation source. `None` when not
+    /// used (only valid with gyro propagation). Default `None`.
+    pub triaid: Option<TriaidFusionConfig<T>>,
+    /// Gravity observation; `None` disables it. Default on.
+    pub gravity: Option<GravityConfig<T>>,
+    /// Heading observation; `None` disables it. Default on.
+    pub heading: Option<HeadingConfig<T>>,
+    /// Rest detection with zero-rate updates; `None` disables it. Default on.
+    pub zero_rate: Option<RestConfig<T>>,
+    /// Magnetic disturbance detection, applied to every fresh magnetometer value before it is
+    /// used (heading observation and TRIAID frames).
+    pub mag_disturbance: MagDisturbanceConfig<T>,
+    /// Magnetic declination, rad, positive east (0: `+y` is magnetic north). Default 0.
+    pub declination: T,
+    /// TRIAD settings of the initialisation. Default [`TriadConfig::default`] with the
+    /// magnetometer noise of `heading`.
+    pub init: TriadConfig<T>,
+}
+
+impl<T: Real> Default for EskfConfig<T> {
+    fn default() -> Self {
+        Self {
+            propagation: Propagation::Gyro,
+            gyro: GyroConfig {
+                noise_density: T::lit(0.01f64.to_radians()),
+                ..GyroConfig::default()
+            },
+            bias_random_walk: T::lit(2e-5),
+            gyro_scale_std: T::zero(),
+            initial_bias_std: T::lit(0.5f64.to_radians()),
+            anchor_heading_std: T::lit(0.05),
+            anchor_heading_random_walk: T::zero(),
+            triaid: None,
+            gravity: Some(GravityConfig::default()),
+            heading: Some(HeadingConfig::default()),
+            zero_rate: Some(RestConfig::default()),
+            mag_disturbance: MagDisturbanceConfig::default(),
+            declination: T::zero(),
+            init: TriadConfig {
+                mag_noise: VectorNoise::white(T::lit(0.7)),
+                ..TriadConfig::default()
+            },
+        }
+    }
+}
+
+impl<T: Real> EskfConfig<T> {
+    /// Checks every field.
+    pub fn validate(&self) -> Result<(), FilterError> {
+        GyroIncrements::new(self.gyro)?;
+        check_non_negative(self.bias_random_walk, "bias_random_walk")?;
+        check_non_negative(self.gyro_scale_std, "gyro_scale_std")?;
+        check_non_negative(self.initial_bias_std, "initial_bias_std")?;
+        check_non_negative(self.anchor_heading_std, "anchor_heading_std")?;
+        check_non_negative(
+            self.anchor_heading_random_walk,
+            "anchor_heading_random_walk",
+        )?;
+        check_max_dt(self.gyro.max_dt)?;
+        self.init.validate()?;
+        if !self.declination.is_finite() {
+            return Err(invalid("declination", "must be finite"));
+        }
+        match (&self.triaid, self.propagation) {
+            (None, Propagation::Triaid) => {
+                return Err(invalid("triaid", "is required for TRIAID propagation"))
+            }
+            (Some(c), p) => {
+                c.triad.validate()?;
+                if !(c.noise_scale.is_finite() && c.noise_scale >= T::one()) {
+                    return Err(invalid("triaid.noise_scale", "must be finite and >= 1"));
+                }
+                if let Some(g) = c.gate {
+                    check_positive(g, "triaid.gate")?;
+                }
+                check_non_negative_f64(c.period, "triaid.period")?;
+                if c.correlation == TriaidCorrelation::Independent && p == Propagation::Gyro {
+                    return Err(invalid(
+                        "triaid.correlation",
+                        "independent is only offered with TRIAID propagation",
+                    ));
+                }
+            }
+            _ => {}
+        }
+        if let Some(g) = &self.gravity {
+            if let Some(tau) = g.tau {
+                check_positive_f64(tau, "gravity.tau")?;
+            }
+            check_positive(g.noise_std, "gravity.noise_std")?;
+            check_non_negative(g.acceleration_gain, "gravity.acceleration_gain")?;
+            check_positive_f64(g.acceleration_tau, "gravity.acceleration_tau")?;
+            if let Some(x) = g.norm_gate {
+                check_positive(x, "gravity.norm_gate")?;
+            }
+            if let Some(x) = g.gate {
+                check_positive(x, "gravity.gate")?;
+            }
+            check_non_negative_f64(g.period, "gravity.period")?;
+            if let Some(e) = &g.external_acceleration {
+                check_non_negative(e.floor, "gravity.external_acceleration.floor")?;
+                check_non_negative(e.sigmas, "gravity.external_acceleration.sigmas")?;
+                check_positive_f64(
+                    e.max_rejection,
+                    "gravity.external_acceleration.max_rejection",
+                )?;
+                check_non_negative(
+                    e.gyro_scale_error,
+                    "gravity.external_acceleration.gyro_scale_error",
+                )?;
+                check_non_negative(
+                    e.bias_instability,
+                    "gravity.external_acceleration.bias_instability",
+                )?;
+                if let Some(x) = e.norm_tolerance {
+                    check_positive(x, "gravity.external_acceleration.norm_tolerance")?;
+                }
+            }
+        }
+        if let Some(h) = &self.heading {
+            check_non_negative(h.mag_noise_std, "heading.mag_noise_std")?;
+            check_non_negative(h.noise_floor, "heading.noise_floor")?;
+            if !(h.mag_noise_std > T::zero() || h.noise_floor > T::zero()) {
+                return Err(invalid("heading", "needs a positive noise"));
+            }
+            if let Some(x) = h.gate {
+                check_positive(x, "heading.gate")?;
+            }
+            check_non_negative_f64(h.period, "heading.period")?;
+        }
+        self.mag_disturbance.validate()?;
+        if let Some(r) = &self.zero_rate {
+            r.validate()?;
+            if !(self.gyro.noise_density > T::zero()) {
+                return Err(invalid(
+                    "gyro.noise_density",
+                    "must be positive for zero-rate updates",
+                ));
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,327 @@
+//! The gravity observation: the accelerometer low-passed in the gyro-rotated body frame (with
+//! its sensitivity to the bias estimate and the variance of the noise left in it), fused as
+//! a 2-D tilt observation every period with its white-equivalent variance, and the opt-in
+//! sustained external-acceleration test.
+
+use nalgebra::{Matrix2, Matrix3, SMatrix, UnitQuaternion, Vector2, Vector3};
+use triaid_measurement::{so3, ImuSample, Real};
+
+use super::config::{ExternalAccelerationConfig, Propagation};
+use super::kernels::Jacobian;
+use super::state::{block, ATT};
+use super::{period_elapsed, Eskf};
+use crate::common::lowpass_alpha;
+use crate::{FusionOutcome, RejectReason};
+
+/// Time constant of the accelerometer low-pass when the gravity observation does not set one, s.
+const DEFAULT_ACCEL_TAU: f64 = 3.0;
+
+/// The accelerometer low-pass and the gravity observation's running state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct GravityState<T: Real> {
+    /// Low-passed specific force, body frame, m/s².
+    pub accel_lp: Option<Vector3<T>>,
+    /// Sensitivity of `accel_lp` to the bias error, `d accel_lp / d db`, (m/s²)/(rad/s).
+    pub accel_lp_bias: Matrix3<T>,
+    /// Variance of the white sensor noise left in `accel_lp`, in units of one sample's.
+    pub accel_lp_var: T,
+    /// Low-passed squared linear acceleration, (m/s²)².
+    pub lin_acc2: T,
+    /// Samples and time since the last gravity update (see
+    /// [`GravityConfig::period`](super::GravityConfig::period)).
+    pub wait: (u32, f64),
+    /// Gravity magnitude learned at rest, m/s².
+    pub magnitude: T,
+    /// Start of the current continuous external-acceleration rejection, s.
+    pub rejected_since: Option<f64>,
+    /// After a rejection timed out: fusing without the test until the angle is back inside
+    /// the gate.
+    pub recovering: bool,
+    /// Rotation angle measured by the gyro during the current rejection, rad.
+    pub rejected_rotation: T,
+}
+
+impl<T: Real> GravityState<T> {
+    /// Before the first sample.
+    pub fn new() -> Self {
+        Self {
+            accel_lp: None,
+            accel_lp_bias: Matrix3::zeros(),
+            accel_lp_var: T::one(),
+            lin_acc2: T::zero(),
+            wait: (0, 0.0),
+            magnitude: T::lit(9.81),
+            rejected_since: None,
+            recovering: false,
+            rejected_rotation: T::zero(),
+        }
+    }
+
+    /// From the first sample's specific force `accel` (m/s², body frame).
+    pub fn started(accel: &Vector3<T>) -> Self {
+        Self {
+            accel_lp: Some(*accel),
+            magnitude: accel.norm(),
+            ..Self::new()
+        }
+    }
+}
+
+/// Two unit vectors completing the unit vector `up` to a right-handed orthonormal basis
+/// `(up, e1, e2)`: the tangent plane of the up direction.
+pub(super) fn tangent_basis<T: Real>(up: &Vector3<T>) -> (Vector3<T>, Vector3<T>) {
+    let helper = if up.x.abs() < T::lit(0.8) {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
+    let e1 = up.cross(&helper).normalize();
+    let e2 = up.cross(&e1);
+    (e1, e2)
+}
+
+impl<T: Real> Eskf<T> {
+    /// Fuses a specific force (body frame, any length) as an observation of the up
+    /// direction.  `noise_std` is the observation's angular standard deviation per tilt axis,
+    /// rad. `bias_sensitivity` is `d accel / d db` ((m/s²)/(rad/s)): nonzero when `accel`
+    /// was filtered with increments that depend on the bias estimate; zero for a raw sample.
+    pub fn correct_gravity(
+        &mut self,
+        accel: &Vector3<T>,
+        bias_sensitivity: &Matrix3<T>,
+        noise_std: T,
+        gate: Option<T>,
+    ) -> FusionOutcome<T> {
+        let outcome = self.observe_gravity(accel, bias_sensitivity, noise_std, gate);
+        self.inject();
+        outcome
+    }
+
+    /// The accelerometer's part of a sample after a step `dt` (s) that rotated the body by
+    /// `body_change` (the step's quaternion and its `end_from_start` matrix): the recent
+    /// linear acceleration, the low-pass, and the gravity update when one is due. Returns
+    /// whether a sustained external acceleration was detected (the TRIAD frames are then
+    /// not fused either).
+    pub(super) fn update_gravity(
+        &mut self,
+        sample: &ImuSample<T>,
+        dt: f64,
+        body_change: &(UnitQuaternion<T>, Matrix3<T>),
+    ) -> bool {
+        self.track_linear_acceleration(sample, dt);
+        let lp_white_factor = self.lowpass_accel(sample, dt, &body_change.1);
+        let Some(gc) = self.config.gravity else {
+            return false;
+        };
+        let gs = &self.state.gravity;
+        let ext = match (&gc.external_acceleration, gc.tau, gs.accel_lp) {
+            (Some(ec), Some(_), Some(lp)) => {
+                self.external_acceleration(ec, &lp, gc.noise_std, sample.t)
+            }
+            _ => None,
+        };
+        let gs = &mut self.state.gravity;
+        let g = gs.magnitude;
+        let norm_ok = gc
+            .norm_gate
+            .is_none_or(|gate| ((sample.accel.norm() - g) / g).abs() <= gate);
+        let observed = match gc.tau {
+            Some(_) => gs.accel_lp,
+            None => norm_ok.then_some(sample.accel),
+        };
+        // The low-passed vector is fused every `period`, standing for the samples since
+        // the previous update; the raw one at every sample.
+        let (waited, time) = &mut gs.wait;
+        *waited += 1;
+        *time += dt;
+        let due = gc.tau.is_none() || period_elapsed(*time, dt, gc.period);
+        let samples = T::lit(f64::from(*waited));
+        if due {
+            gs.wait = (0, 0.0);
+        }
+        self.status.gravity = if due {
+            Some(match observed {
+                Some(_) if ext.is_some() => FusionOutcome::Rejected {
+                    reason: RejectReason::ExternalAcceleration,
+                    test_ratio: ext,
+                },
+                Some(v) => {
+                    let gs = &self.state.gravity;
+                    let mut sd = gc.noise_std + gc.acceleration_gain * gs.lin_acc2.sqrt() / g;
+                    if gc.tau.is_some() {
+                        sd *= (lp_white_factor / samples).sqrt();
+                    }
+                    let d = if gc.tau.is_some() {
+                        gs.accel_lp_bias
+                    } else {
+                        Matrix3::zeros()
+                    };
+                    self.observe_gravity(&v, &d, sd, gc.gate)
+                }
+                None => FusionOutcome::Rejected {
+                    reason: RejectReason::AccelerationNorm,
+                    test_ratio: None,
+                },
+            })
+        } else {
+            None
+        };
+        ext.is_some()
+    }
+
+    /// The recent linear acceleration: measured minus predicted specific force, squared
+    /// norm low-passed, (m/s²)². Only tracked when it is used.
+    fn track_linear_acceleration(&mut self, sample: &ImuSample<T>, dt: f64) {
+        if let Some(tau) = self
+            .config
+            .gravity
+            .as_ref()
+            .and_then(|g| (g.acceleration_gain > T::zero()).then_some(g.acceleration_tau))
+        {
+            let lin = sample.accel - self.state.predicted_up() * self.state.gravity.magnitude;
+            let gs = &mut self.state.gravity;
+            gs.lin_acc2 += (lin.norm_squared() - gs.lin_acc2) * lowpass_alpha::<T>(dt, tau);
+        }
+    }
+
+    /// The accelerometer low-passed in the gyro-rotated body frame, kept whatever is fused
+    /// (the gravity observation and the TRIAID external-acceleration test use it), after a
+    /// step `dt` (s) whose body rotation is `end_from_start`. Returns the white-equivalent
+    /// variance factor of the noise left in it (see the module documentation of the ESKF).
+    fn lowpass_accel(&mut self, sample: &ImuSample<T>, dt: f64, end_from_start: &Matrix3<T>) -> T {
+        let tau = self
+            .config
+            .gravity
+            .as_ref()
+            .and_then(|g| g.tau)
+            .unwrap_or(DEFAULT_ACCEL_TAU);
+        let norm_gate = self.config.gravity.as_ref().and_then(|gc| gc.norm_gate);
+        let propagation = self.config.propagation;
+        let gs = &mut self.state.gravity;
+        let g = gs.magnitude;
+        let norm_ok = norm_gate.is_none_or(|gate| ((sample.accel.norm() - g) / g).abs() <= gate);
+        let prev = gs.accel_lp.unwrap_or(sample.accel);
+        let rotated = end_from_start * prev;
+        let k_nom = T::one() - lowpass_alpha::<T>(dt, tau);
+        let keep = if norm_ok { k_nom } else { T::one() };
+        // The past samples were rotated with the bias estimate: with the true bias b + db
+        // each step rotates by -db dt more, so d lp / d db follows
+        // D <- keep (dAᵀ D - dt [dAᵀ lp_prev]x).
+        if propagation == Propagation::Gyro {
+            gs.accel_lp_bias =
+                (end_from_start * gs.accel_lp_bias - so3::skew(&rotated) * T::lit(dt)) * keep;
+        }
+        gs.accel_lp = Some(rotated * keep + sample.accel * (T::one() - keep));
+        gs.accel_lp_var = gs.accel_lp_var * keep * keep + (T::one() - keep) * (T::one() - keep);
+        gs.accel_lp_var * (T::one() + k_nom) / (T::one() - k_nom)
+    }
+
+    /// [`Self::correct_gravity`] without the injection.
+    fn observe_gravity(
+        &mut self,
+        accel: &Vector3<T>,
+        bias_sensitivity: &Matrix3<T>,
+        noise_std: T,
+        gate: Option<T>,
+    ) -> FusionOutcome<T> {
+        if self.state.x.is_none() {
+            return FusionOutcome::Rejected {
+                reason: RejectReason::Stale,
+                test_ratio: None,
+            };
+        }
+        let n = accel.norm();
+        if !(n > T::zero()) {
+            return FusionOutcome::Rejected {
+                reason: RejectReason::AccelerationNorm,
+                test_ratio: None,
+            };
+        }
+        let meas = accel / n;
+        let up = self.state.predicted_up();
+        let (e1, e2) = tangent_basis(&up);
+        let y = Vector2::new(e1.dot(&meas), e2.dot(&meas));
+        // d up / d dtheta = [up]x, and with e2 = up x e1: e1ᵀ [up]x = -e2ᵀ, e2ᵀ [up]x = e1ᵀ.
+        let h_att = SMatrix::<T, 2, 3>::from_rows(&[-e2.transpose(), e1.transpose()]);
+        // unit(accel) = u_true - (I - u uᵀ) D db / |accel|.
+        let basis = SMatrix::<T, 2, 3>::from_rows(&[e1.transpose(), e2.transpose()]);
+        let h = Jacobian {
+            att: Some(h_att),
+            bias: Some(basis * bias_sensitivity * (-T::one() / n)),
+            anchor: None,
+        };
+        let r = Matrix2::from_diagonal_element(noise_std * noise_std);
+        self.fuse(&y, &h, &r, gate, None)
+    }
+
+    /// The sustained external-acceleration test of the low-passed accelerometer `lp` at time
+    /// `t` (see [`ExternalAccelerationConfig`]); `noise_std` is the gravity observation's per
+    /// raw sample. Returns the test ratio (angle over gate) when the observation must not be
+    /// fused, and keeps the rejection timer.
+    fn external_acceleration(
+        &mut self,
+        ec: &ExternalAccelerationConfig<T>,
+        lp: &Vector3<T>,
+        noise_std: T,
+        t: f64,
+    ) -> Option<T> {
+        self.state.x?;
+        let n = lp.norm();
+        if !(n > T::zero()) {
+            return None;
+        }
+        let up = self.state.predicted_up();
+        let cos = (up.dot(lp) / n).clamp(-T::one(), T::one());
+        let angle = cos.acos();
+        // Expected squared angle: the prediction's tilt variance (the attitude covariance off
+        // the up axis, trace minus the up-up part) plus the sensor noise left in the low-pass
+        // (two axes).
+        let pa = block(&self.state.p, ATT, ATT);
+        let tilt_var = pa.trace() - (up.transpose() * pa * up)[(0, 0)];
+        let gs = &mut self.state.gravity;
+        let var = tilt_var + T::lit(2.0) * noise_std * noise_std * gs.accel_lp_var;
+        // Unmodelled gyro errors accumulated since the observation was last fused.
+        let drift = match gs.rejected_since {
+            Some(since) => {
+                ec.gyro_scale_error * gs.rejected_rotation + ec.bias_instability * T::lit(t - since)
+            }
+            None => T::zero(),
+        };
+        let gate = ec.floor + drift + ec.sigmas * var.max(T::zero()).sqrt();
+        // Confirmation by the norm: a sustained linear acceleration that tilts the filtered
+        // vector also changes its length, a drifted attitude does not.
+        let g = gs.magnitude;
+        let norm_off = ec
+            .norm_tolerance
+            .is_none_or(|tol| !(((n - g) / g).abs() <= tol));
+        let accelerated = !(angle <= gate) && norm_off;
+        let ratio = if gate > T::zero() {
+            angle / gate
+        } else {
+            T::zero()
+        };
+        if gs.recovering {
+            if !accelerated {
+                gs.recovering = false;
+            }
+            return None;
+        }
+        if !accelerated {
+            gs.rejected_since = None;
+            gs.rejected_rotation = T::zero();
+            return None;
+        }
+        if gs.rejected_since.is_none() {
+            gs.rejected_since = Some(t);
+            gs.rejected_rotation = T::zero();
+        }
+        let since = gs.rejected_since.unwrap_or(t);
+        if t - since > ec.max_rejection {
+            gs.rejected_since = None;
+            gs.rejected_rotation = T::zero();
+            gs.recovering = true;
+            return None;
+        }
+        Some(ratio)
+    }
+}

@@ -1,0 +1,422 @@
+//! The heading observation: the magnetometer's disturbance test (field norm and dip against
+//! a learned reference, [`MagGate`]), the heading-only innovation of a fresh value, the
+//! heading-projected update, and the innovations gathered over a period by their
+//! information ([`HeadingMean`], also used by the TRIAD frames' heading).
+
+use nalgebra::{SMatrix, SVector, Vector3};
+use triaid_measurement::{ImuSample, Real};
+
+use super::kernels::Jacobian;
+use super::state::{block, ANCHOR, ATT};
+use super::{period_elapsed, Eskf};
+use crate::common::{check_positive, check_positive_f64, lowpass_alpha};
+use crate::{FilterError, FusionOutcome, RejectReason};
+
+/// Magnetic disturbance detection against a reference (norm and dip) learned while the field is
+/// undisturbed, re-learned when the field has changed for good.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: serde::Serialize",
+        deserialize = "T: Real + serde::Deserialize<'de>"
+    ))
+)]
+pub struct MagDisturbanceConfig<T> {
+    /// Largest relative deviation of the field norm from its reference (unitless, 0.05 = 5 %).
+    /// Default 0.05: about three standard deviations of the norm of one sample of a 45 µT
+    /// field with 0.7 µT noise per axis.
+    pub norm_tolerance: T,
+    /// Largest deviation of the dip from its reference, rad. Default 10 deg.
+    pub dip_tolerance: T,
+    /// Time constant with which the reference follows the undisturbed field, s. Default 20 s.
+    pub reference_tau: f64,
+    /// A new field that stays within the tolerances of itself (norm and dip) for this long,
+    /// s, while in motion, replaces the reference. `None`: never re-learn. Default 20 s.
+    pub relearn_after: Option<f64>,
+    /// Time constant of the candidate reference while disturbed, s. Default 1 s.
+    pub candidate_tau: f64,
+}
+
+impl<T: Real> Default for MagDisturbanceConfig<T> {
+    fn default() -> Self {
+        Self {
+            norm_tolerance: T::lit(0.05),
+            dip_tolerance: T::lit(10f64.to_radians()),
+            reference_tau: 20.0,
+            relearn_after: Some(20.0),
+            candidate_tau: 1.0,
+        }
+    }
+}
+
+impl<T: Real> MagDisturbanceConfig<T> {
+    pub(crate) fn validate(&self) -> Result<(), FilterError> {
+        check_positive(self.norm_tolerance, "mag_disturbance.norm_tolerance")?;
+        check_positive(self.dip_tolerance, "mag_disturbance.dip_tolerance")?;
+        check_positive_f64(self.reference_tau, "mag_disturbance.reference_tau")?;
+        check_positive_f64(self.candidate_tau, "mag_disturbance.candidate_tau")?;
+        if let Some(r) = self.relearn_after {
+            check_positive_f64(r, "mag_disturbance.relearn_after")?;
+        }
+        Ok(())
+    }
+}
+
+/// The learned field: norm (magnetometer units) and dip (rad).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FieldReference<T> {
+    /// Field norm, magnetometer units (µT or unitless).
+    pub norm: T,
+    /// Dip, rad, positive downwards.
+    pub dip: T,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct MagGate<T: Real> {
+    pub reference: Option<FieldReference<T>>,
+    candidate: Option<(FieldReference<T>, f64)>,
+    last_t: Option<f64>,
+}
+
+impl<T: Real> MagGate<T> {
+    pub fn new() -> Self {
+        Self {
+            reference: None,
+            candidate: None,
+            last_t: None,
+        }
+    }
+
+    fn within(
+        cfg: &MagDisturbanceConfig<T>,
+        r: &FieldReference<T>,
+        norm: T,
+        dip: T,
+    ) -> Result<(), RejectReason> {
+        if !((norm / r.norm - T::one()).abs() <= cfg.norm_tolerance) {
+            return Err(RejectReason::FieldNorm);
+        }
+        if !((dip - r.dip).abs() <= cfg.dip_tolerance) {
+            return Err(RejectReason::FieldDip);
+        }
+        Ok(())
+    }
+
+    /// Tests one fresh magnetometer value (norm, dip) at time `t`; `learn` allows the reference
+    /// to follow (pass false when the dip itself is unreliable, e.g. under acceleration).
+    pub fn test(
+        &mut self,
+        cfg: &MagDisturbanceConfig<T>,
+        t: f64,
+        norm: T,
+        dip: T,
+        learn: bool,
+    ) -> Result<(), RejectReason> {
+        let dt = self.last_t.map_or(0.0, |p| (t - p).max(0.0));
+        self.last_t = Some(t);
+        let Some(r) = self.reference else {
+            self.reference = Some(FieldReference { norm, dip });
+            return Ok(());
+        };
+        match Self::within(cfg, &r, norm, dip) {
+            Ok(()) => {
+                self.candidate = None;
+                if learn {
+                    let a = lowpass_alpha::<T>(dt, cfg.reference_tau);
+                    self.reference = Some(FieldReference {
+                        norm: r.norm + (norm - r.norm) * a,
+                        dip: r.dip + (dip - r.dip) * a,
+                    });
+                }
+                Ok(())
+            }
+            Err(reason) => {
+                if let Some(relearn) = cfg.relearn_after {
+                    match self.candidate {
+                        Some((c, since)) if Self::within(cfg, &c, norm, dip).is_ok() => {
+                            let a = lowpass_alpha::<T>(dt, cfg.candidate_tau);
+                            let c = FieldReference {
+                                norm: c.norm + (norm - c.norm) * a,
+                                dip: c.dip + (dip - c.dip) * a,
+                            };
+                            if t - since >= relearn {
+                                self.reference = Some(c);
+                                self.candidate = None;
+                                return Ok(());
+                            }
+                            self.candidate = Some((c, since));
+                        }
+                        _ => self.candidate = Some((FieldReference { norm, dip }, t)),
+                    }
+                }
+                Err(reason)
+            }
+        }
+    }
+}
+
+/// Scalar heading innovations gathered between two updates (see
+/// [`HeadingConfig::period`](super::HeadingConfig::period)), combined by their information.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct HeadingMean<T: Real> {
+    /// `sum(1 / var_k)`, rad⁻².
+    pub information: T,
+    /// `sum(y_k / var_k)`, rad⁻¹.
+    weighted: T,
+    /// Time since the last update, s.
+    pub time: f64,
+}
+
+impl<T: Real> HeadingMean<T> {
+    pub fn new() -> Self {
+        Self {
+            information: T::zero(),
+            weighted: T::zero(),
+            time: 0.0,
+        }
+    }
+
+    /// Adds the innovation `y` (rad) of variance `var` (rad²).
+    fn add(&mut self, y: T, var: T) {
+        let w = T::one() / var;
+        self.information += w;
+        self.weighted += y * w;
+    }
+
+    /// The prediction moved by `d` rad in the innovations' sense (an injection): each gathered
+    /// innovation is now `y_k - d`.
+    pub fn shift(&mut self, d: T) {
+        self.weighted -= d * self.information;
+    }
+
+    /// The combined innovation and its variance, if anything was gathered; starts afresh.
+    pub fn take(&mut self) -> Option<(T, T)> {
+        let taken = (self.information > T::zero()).then(|| {
+            (
+                self.weighted / self.information,
+                T::one() / self.information,
+            )
+        });
+        *self = Self::new();
+        taken
+    }
+}
+
+/// The magnetometer's running state: the disturbance test and the gathered innovations.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct HeadingState<T: Real> {
+    /// The learned field and the disturbance test.
+    pub gate: MagGate<T>,
+    /// Heading innovations gathered since the last heading update.
+    pub mean: HeadingMean<T>,
+}
+
+impl<T: Real> HeadingState<T> {
+    pub fn new() -> Self {
+        Self {
+            gate: MagGate::new(),
+            mean: HeadingMean::new(),
+        }
+    }
+}
+
+/// The observation row of a heading innovation about the body-frame `up`: its attitude part
+/// and its anchor entry; `upᵀ` and 0 for the magnetometer, `-upᵀ` and 1 for a TRIAD frame
+/// (whose heading is measured against the anchor).
+pub(super) fn heading_row<T: Real>(up: &Vector3<T>, frame: bool) -> (Vector3<T>, T) {
+    if frame {
+        (-up, T::one())
+    } else {
+        (*up, T::zero())
+    }
+}
+
+/// `atan2(s, c)`, by the Taylor series of `atan(s / c)` when that ratio is below 0.05
+/// (`c > 0`; the heading innovations of a tracking filter), where the terms to the 11th
+/// power are exact to f64 rounding (the first omitted, `z^13 / 13`, is below 1e-18 of `z`),
+/// and by `atan2` otherwise.
+fn small_atan2<T: Real>(s: T, c: T) -> T {
+    if c > T::zero() && s.abs() <= T::lit(0.05) * c {
+        let z = s / c;
+        let z2 = z * z;
+        let series = T::lit(-1.0 / 11.0);
+        let series = series * z2 + T::lit(1.0 / 9.0);
+        let series = series * z2 - T::lit(1.0 / 7.0);
+        let series = series * z2 + T::lit(1.0 / 5.0);
+        let series = series * z2 - T::lit(1.0 / 3.0);
+        z + z * z2 * series
+    } else {
+        s.atan2(c)
+    }
+}
+
+impl<T: Real> Eskf<T> {
+    /// Fuses a fresh magnetometer value (body frame) as a heading observation, after the
+    /// disturbance test. The correction turns the estimate only about the nav vertical.
+    pub fn correct_heading(&mut self, mag: &Vector3<T>) -> FusionOutcome<T> {
+        let outcome = self.observe_heading(mag);
+        self.inject();
+        outcome
+    }
+
+    /// The magnetic disturbance test, once per fresh value, against the attitude as
+    /// corrected by the observations fused so far (to first order, not injected yet; so
+    /// that the dip is as clean as it gets). `Ok` when there is nothing to test.
+    pub(super) fn test_mag(&mut self, sample: &ImuSample<T>) -> Result<(), RejectReason> {
+        let Some(m) = sample.mag else { return Ok(()) };
+        if self.config.heading.is_none() && self.config.triaid.is_none() {
+            return Ok(());
+        }
+        let Some(x) = self.state.x else { return Ok(()) };
+        let dth = ATT.of(&self.state.pending);
+        let h_nav = x.nav_from_body.transform_vector(&(m + dth.cross(&m)));
+        let n = m.norm();
+        let dip = (-h_nav.z / n).clamp(-T::one(), T::one()).asin();
+        self.state
+            .heading
+            .gate
+            .test(&self.config.mag_disturbance, sample.t, n, dip, true)
+    }
+
+    /// The heading observation of a sample after a step `dt` (s), `mag_ok` the disturbance
+    /// test of its magnetometer value: gathered over the period with gyro propagation, fused
+    /// at once otherwise.
+    pub(super) fn update_heading(
+        &mut self,
+        sample: &ImuSample<T>,
+        dt: f64,
+        mag_ok: Result<(), RejectReason>,
+    ) {
+        let Some((period, gate)) = self.config.heading.as_ref().map(|h| (h.period, h.gate)) else {
+            return;
+        };
+        let gathered = period > 0.0 && self.config.propagation == super::Propagation::Gyro;
+        if let Some(m) = sample.mag {
+            self.status.heading = match mag_ok {
+                Ok(()) if gathered => match self.heading_innovation(&m) {
+                    Ok((y, var, up)) => self.gather(y, var, &up, false, gate),
+                    Err(rejected) => Some(rejected),
+                },
+                Ok(()) => Some(self.observe_heading(&m)),
+                Err(reason) => Some(FusionOutcome::Rejected {
+                    reason,
+                    test_ratio: None,
+                }),
+            };
+        }
+        if gathered {
+            let mean = &mut self.state.heading.mean;
+            mean.time += dt;
+            if period_elapsed(mean.time, dt, period) {
+                if let Some((y, var)) = mean.take() {
+                    let up = self.state.predicted_up();
+                    self.status.heading = Some(self.fuse_heading(y, var, &up, false, None));
+                }
+            }
+        }
+    }
+
+    /// [`Self::correct_heading`] without the injection.
+    fn observe_heading(&mut self, mag: &Vector3<T>) -> FusionOutcome<T> {
+        match self.heading_innovation(mag) {
+            Ok((y, var, up)) => {
+                self.fuse_heading(y, var, &up, false, self.config.heading.and_then(|h| h.gate))
+            }
+            Err(rejected) => rejected,
+        }
+    }
+
+    /// The heading innovation of a fresh magnetometer value (body frame): the angle, rad,
+    /// from the measured horizontal field to magnetic north, its variance, rad², and the
+    /// body-frame up direction it was taken about.
+    fn heading_innovation(&self, mag: &Vector3<T>) -> Result<(T, T, Vector3<T>), FusionOutcome<T>> {
+        let (Some(x), Some(cfg)) = (self.state.x.as_ref(), self.config.heading.as_ref()) else {
+            return Err(FusionOutcome::Rejected {
+                reason: RejectReason::Stale,
+                test_ratio: None,
+            });
+        };
+        let norm = mag.norm();
+        let h_nav = x.nav_from_body.transform_vector(mag);
+        let hor2 = h_nav.x * h_nav.x + h_nav.y * h_nav.y;
+        if !(hor2 > (norm * T::lit(0.1)) * (norm * T::lit(0.1))) {
+            return Err(FusionOutcome::Rejected {
+                reason: RejectReason::Degenerate,
+                test_ratio: None,
+            });
+        }
+        // The angle from the horizontal field to magnetic north (unit vector `n` in the nav
+        // horizontal plane), positive about nav z: atan2(h x n, h . n), within (-pi, pi].
+        let (nx, ny) = self.coef.north;
+        let y = small_atan2(h_nav.x * ny - h_nav.y * nx, h_nav.x * nx + h_nav.y * ny);
+        let up = self.state.predicted_up();
+        let var = cfg.mag_noise_std * cfg.mag_noise_std / hor2 + cfg.noise_floor * cfg.noise_floor;
+        Ok((y, var, up))
+    }
+
+    /// Fuses a heading innovation `y` (rad, variance `var`) about the body-frame `up`: of the
+    /// magnetometer (Jacobian `upᵀ` on the attitude) or of a TRIAD frame (`-upᵀ` on the
+    /// attitude, 1 on the anchor).
+    pub(super) fn fuse_heading(
+        &mut self,
+        y: T,
+        var: T,
+        up: &Vector3<T>,
+        frame: bool,
+        gate: Option<T>,
+    ) -> FusionOutcome<T> {
+        let (att, anchor) = heading_row(up, frame);
+        let h = Jacobian {
+            att: Some(att.transpose()),
+            bias: None,
+            anchor: frame.then(|| SVector::<T, 1>::new(anchor)),
+        };
+        let y = SVector::<T, 1>::new(y);
+        let r = SMatrix::<T, 1, 1>::new(var);
+        self.fuse(&y, &h, &r, gate, Some(up))
+    }
+
+    /// Gathers a heading innovation (see [`Self::fuse_heading`] for `frame`) for the next
+    /// update, after its own chi-square test against the current prediction (so that an
+    /// outlier is left out alone, as when each value is fused); returns the rejection.
+    pub(super) fn gather(
+        &mut self,
+        y: T,
+        var: T,
+        up: &Vector3<T>,
+        frame: bool,
+        gate: Option<T>,
+    ) -> Option<FusionOutcome<T>> {
+        // With the row h of `fuse_heading`: y - h dx_pending and h P hᵀ + var.
+        let (att, anchor) = heading_row(up, frame);
+        let (p, pending) = (&self.state.p, &self.state.pending);
+        let pa = block(p, ATT, ATT);
+        let mut s = (att.transpose() * pa * att)[(0, 0)] + var;
+        let mut ye = y - att.dot(&ATT.of(pending));
+        if frame && self.coef.active.has(ANCHOR) {
+            let pac = block(p, ATT, ANCHOR).into_owned();
+            let c = ANCHOR.start;
+            s += anchor * anchor * p[(c, c)] + T::lit(2.0) * anchor * att.dot(&pac);
+            ye -= anchor * pending[c];
+        }
+        if let Some(g) = gate {
+            let ratio = ye * ye / s / g;
+            if !(ratio <= T::one()) {
+                return Some(FusionOutcome::Rejected {
+                    reason: RejectReason::InnovationGate,
+                    test_ratio: Some(ratio),
+                });
+            }
+        }
+        let mean = if frame {
+            &mut self.state.frame.mean
+        } else {
+            &mut self.state.heading.mean
+        };
+        mean.add(y, var);
+        None
+    }
+}

@@ -1,0 +1,319 @@
+//! The error-state Kalman filter.
+//!
+//! # State
+//! - Nominal: `nav_from_body` (unit quaternion), gyro bias `b` (rad/s, body), and the anchor
+//!   `nav_from_triad` (the orientation of the TRIAD reference frame in the nav frame, see
+//!   below).
+//! - Error (10, with named slices [`ATT`], [`BIAS`], [`ANCHOR`], [`FRAME`]):
+//!   body-frame attitude error `q_true = q * Exp(dtheta)`, bias error `b_true = b + db`,
+//!   the anchor's heading error `C_true = Exp(dc z) C` (one component, rad, about the nav
+//!   vertical `z`: the anchor is initialised from a frame whose tilt is the attitude's own, so
+//!   only its heading is uncertain, and it is only ever corrected and randomly walked about
+//!   the vertical, so its tilt error stays exactly zero and is not carried), and the error of
+//!   the last TRIAD frame used for propagation (only with TRIAID propagation).
+//!
+//! # Updates
+//! The observations of one sample (zero rate, gravity, TRIAD frame, heading) are fused one
+//! after the other at the same linearisation point: each innovation is taken against the
+//! nominal state corrected by the error estimate so far (`y - H dx`), and the accumulated
+//! error estimate is injected once, with one reset Jacobian, at the end of the sample. (This
+//! is the batch update of the stacked observations; injecting after each of them moves the
+//! linearisation point by about 1e-4 rad per sample, a second-order difference.) The public
+//! `correct_*` methods inject at once. Slow or averaged quantities are fused every 0.1 s
+//! rather than every sample, each update weighted as the samples it stands for: the
+//! low-passed gravity ([`GravityConfig::period`]), the mean rate at rest
+//! ([`RestConfig::period`]), and the heading innovations of the magnetometer and of
+//! heading-only TRIAD frames, gathered by their information ([`HeadingConfig::period`]; the
+//! heading error is carried unchanged by the propagation).
+//!
+//! # TRIAID increments and their correlation
+//! A TRIAD frame at sample `n` is `M_n = R_nᵀ C` (`R_n = nav_from_body`, `C = nav_from_triad`)
+//! observed with an independent error `delta_n` (`M̃_n = Exp(delta_n) M_n`). A TRIAID increment
+//! is `dA_n = M̃_n M̃_{n-1}ᵀ`: its error `delta_n - dA_n delta_{n-1}` shares `delta_{n-1}` with
+//! the previous increment. The filter treats this exactly, in two ways:
+//! - **TRIAID as a measurement (with gyro propagation).** The sequence of increments carries
+//!   exactly the information of the frames with `C` unknown. So the filter keeps `C` in the
+//!   state (initialised from the first frame, `C = R_0 M̃_0`, with its prior) and fuses each
+//!   frame `M̃_n` against the prediction `R̂_nᵀ Ĉ`, innovation `Log(M̃_n M̂_nᵀ) ≈ delta_n -
+//!   dtheta + R̂ᵀ dc`. Each frame's error is then white: no correlation is neglected. A small
+//!   random walk on the heading of `C` (`anchor_heading_random_walk`) lets TRIAID follow a field
+//!   whose direction changes for good. With [`FrameComponents::Heading`] (the `eskf` variant,
+//!   which also fuses the accelerometer as gravity) only the innovation's component about the
+//!   predicted vertical is fused, with its marginal variance.
+//! - **TRIAID as the propagation (no gyro).** The last frame's error is kept in the state
+//!   ([`FRAME`]): with `dA` the measured increment,
+//!   `dtheta_n = dA (dtheta_{n-1} - delta_{n-1}) + delta_n`, `delta_{n-1}` the [`FRAME`]
+//!   slice, and the new frame error `delta_n` enters both slices. [`TriaidCorrelation::Independent`] instead adds the increment's eq. 14
+//!   covariance as white process noise (overconfident; for comparison only).
+//!
+//! # Gravity
+//! The accelerometer is low-passed in the body frame, with the past samples rotated into the
+//! current body frame by the bias-corrected increments (equivalent to VQF's low-pass in an
+//! almost-inertial frame): linear accelerations average out over the time constant (velocity
+//! stays bounded), while rotations do not blur the vector. The direction of the filtered vector
+//! is fused as a 2-D tilt observation. Its dependence on the bias estimate (the past samples
+//! were rotated with it) is tracked as a 3x3 sensitivity and enters the observation Jacobian,
+//! and a bias correction re-expresses the filtered vector. Optional, off by default because
+//! they made BROAD worse: a norm gate on the samples fed to the low-pass (leaving samples out
+//! breaks the averaging: on the fast-translation trial a 0.3 gate gave 34.7 deg inclination RMSE
+//! instead of 0.5), and a noise that grows with the recent linear acceleration.
+//!
+//! The filtered vector is fused every sample although its noise is correlated in time, so each
+//! update uses the *white-equivalent* variance of that noise: for a first-order low-pass with
+//! retention `k` per step, whose noise has variance `v` (in units of one raw sample's), the
+//! error shared by consecutive updates is counted once when the update's variance is
+//! `v (1 + k) / (1 - k)` raw-sample variances (the variance of the mean of `n` samples of such
+//! a process is that over `n`). `v` is tracked from the start, `v <- k² v + (1 - k)²`, from 1
+//! (the low-pass starts at the first sample). Once the low-pass has filled (a few `tau`)
+//! the factor is 1 and the update weighs like one raw sample; right after the start it is
+//! about `2 tau / dt`: the first sample's noise stays in the filtered vector for `tau`, and
+//! fusing it hundreds of times at the raw variance made the filter overconfident (a mean NEES
+//! of 7 instead of 3 after 30 s on the consistency test, 19 without TRIAID, and a bias NEES
+//! of 38; with the factor 2.6 and 2.7, bias 2.7).
+//!
+//! Sustained accelerations (an aircraft's take-off roll, a coordinated turn) outlast the
+//! low-pass; an opt-in detector ([`ExternalAccelerationConfig`]) compares the filtered
+//! direction with the gyro-propagated prediction and stops the update while they disagree.
+//! Zero-rate updates at rest are not fused when the low-passed rate shows a rotation beyond
+//! the bias uncertainty ([`RestConfig::rate_floor`]), so that a slow roll into a turn is not
+//! learnt as bias.
+//!
+//! # Magnetometer
+//! Heading only: the innovation is the angle, about the nav vertical, between the measured field
+//! rotated into the nav frame and magnetic north; the gain is projected so that the correction
+//! rotates the estimate only about the vertical and leaves the bias alone, so a disturbance can
+//! never tilt it (the Joseph form keeps the covariance right for the projected gain). The same
+//! projection applies to the heading component of TRIAD frame innovations. Fresh values only. A disturbance is detected from the field
+//! norm and dip against a reference learned while undisturbed and re-learned when a new field
+//! stays stable (see [`MagDisturbanceConfig`]).
+
+mod config;
+mod frame;
+mod gravity;
+mod heading;
+mod kernels;
+mod propagate;
+mod state;
+mod update;
+mod zero_rate;
+
+use nalgebra::{Matrix3, Rotation3, SMatrix, UnitQuaternion, Vector3};
+use triaid_measurement::{GyroIncrements, ImuSample, IncrementSource, Real, Triaid, TriaidConfig};
+
+pub use config::{
+    EskfConfig, ExternalAccelerationConfig, FrameComponents, GravityConfig, HeadingConfig,
+    Propagation, TriaidCorrelation, TriaidFusionConfig,
+};
+pub use heading::{FieldReference, MagDisturbanceConfig};
+pub use state::{block, Slice, ANCHOR, ATT, BIAS, FRAME, N};
+pub use zero_rate::RestConfig;
+
+use crate::common::{check_sample, dip_angle, initial_triad};
+use crate::{AttitudeFilter, FilterError, StepStatus};
+use heading::MagGate;
+use state::{block_mut, rot, Coefficients, Cov, Nominal, State};
+
+/// The error-state Kalman filter (see the module documentation for the model).
+///
+/// Its parts: the configuration as given (the parameters), the [`Coefficients`] derived from
+/// it once, the evolving [`State`] (one reset: [`State::new`], used by [`Eskf::new`] and
+/// [`Eskf::initialise`]), and the status of the last step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Eskf<T: Real> {
+    config: EskfConfig<T>,
+    coef: Coefficients<T>,
+    state: State<T>,
+    status: StepStatus<T>,
+}
+
+/// Whether `time` (s) accumulated step by step has reached `period` (s) at a step `dt` (s):
+/// half a step of slack, so that rounding in the sum of the steps does not cost a sample.
+fn period_elapsed(time: f64, dt: f64, period: f64) -> bool {
+    time + 0.5 * dt >= period
+}
+
+impl<T: Real> Eskf<T> {
+    /// Creates the filter; fails on an invalid configuration.
+    pub fn new(config: EskfConfig<T>) -> Result<Self, FilterError> {
+        config.validate()?;
+        let triaid = match config.triaid {
+            Some(c) => Some(Triaid::new(TriaidConfig {
+                triad: c.triad,
+                max_dt: config.gyro.max_dt,
+                ..TriaidConfig::default()
+            })?),
+            None => None,
+        };
+        Ok(Self {
+            config,
+            coef: Coefficients::new(&config),
+            state: State::new(GyroIncrements::new(config.gyro)?, triaid),
+            status: StepStatus::default(),
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &EskfConfig<T> {
+        &self.config
+    }
+
+    /// The full error-state covariance (slices [`ATT`], [`BIAS`], [`ANCHOR`], [`FRAME`]; see
+    /// [`block`]).
+    pub fn covariance(&self) -> &SMatrix<T, N, N> {
+        &self.state.p
+    }
+
+    /// The anchor `nav_from_triad` (orientation of the TRIAD reference frame), once
+    /// initialised.
+    pub fn nav_from_triad(&self) -> Option<Rotation3<T>> {
+        self.state.x.map(|x| x.nav_from_triad)
+    }
+
+    /// The magnetic field reference (norm, dip) learned so far, if any.
+    pub fn field_reference(&self) -> Option<FieldReference<T>> {
+        self.state.heading.gate.reference
+    }
+
+    /// Initialises from one sample (TRIAD); any previous state is replaced.
+    pub fn initialise(&mut self, sample: &ImuSample<T>) -> Result<(), FilterError> {
+        sample.check_all()?;
+        let triad_cfg = self.config.triaid.map_or(self.config.init, |c| c.triad);
+        let init = initial_triad(sample, &triad_cfg, self.config.declination)?;
+        let mut triaid = self.state.triaid;
+        if let Some(s) = triaid.as_mut() {
+            s.reset();
+            s.push(sample)?;
+        }
+        let mut gyro = self.state.gyro;
+        gyro.reset();
+        gyro.push(sample)?;
+        let q = init.nav_from_body;
+        let r = rot(&q);
+        let c = r * init.frame.matrix;
+        let mut p = Cov::zeros();
+        // C = R M̃_0: the anchor's error is the frame's (already in the attitude's, `p0`) and
+        // the reference heading's, `sc` about the nav vertical; in the body frame that turn is
+        // about `up = Rᵀ z`.
+        let sc2 = self.config.anchor_heading_std * self.config.anchor_heading_std;
+        let up: Vector3<T> = r.row(2).transpose();
+        let p0 = init.covariance;
+        block_mut(&mut p, ATT, ATT).copy_from(&(p0 + up * up.transpose() * sc2));
+        if self.coef.active.has(ANCHOR) {
+            // Without TRIAID frames nothing observes the anchor: it is left out of the state
+            // (its correlation with the attitude would change no estimate).
+            block_mut(&mut p, ATT, ANCHOR).copy_from(&(up * sc2));
+            block_mut(&mut p, ANCHOR, ATT).copy_from(&(up * sc2).transpose());
+            block_mut(&mut p, ANCHOR, ANCHOR).fill(sc2);
+        }
+        let sb = self.config.initial_bias_std;
+        block_mut(&mut p, BIAS, BIAS).copy_from(&Matrix3::from_diagonal_element(sb * sb));
+        if self.config.propagation == Propagation::Triaid {
+            // The first frame's error is the start of the first increment.
+            block_mut(&mut p, FRAME, FRAME).copy_from(&p0);
+            block_mut(&mut p, ATT, FRAME).copy_from(&p0);
+            block_mut(&mut p, FRAME, ATT).copy_from(&p0);
+        }
+        let mag = sample.mag.expect("initial_triad checked the magnetometer");
+        let mut gate = MagGate::new();
+        // The first value is the first reference (the test cannot fail then).
+        let _ = gate.test(
+            &self.config.mag_disturbance,
+            sample.t,
+            mag.norm(),
+            dip_angle(&sample.accel, &mag),
+            true,
+        );
+        let mut state = State::new(gyro, triaid);
+        state.x = Some(Nominal {
+            nav_from_body: q,
+            bias: Vector3::zeros(),
+            nav_from_triad: Rotation3::from_matrix_unchecked(c),
+        });
+        state.p = p;
+        state.gravity = gravity::GravityState::started(&sample.accel);
+        state.heading.gate = gate;
+        state.last_t = Some(sample.t);
+        self.state = state;
+        Ok(())
+    }
+
+    /// One sample after the first, `dt` (s) after the previous one: the sequence of its
+    /// operations. Everything that can fail (the TRIAD frame, the increment) happens before
+    /// the state changes; the observations are fused at one linearisation point and injected
+    /// once, at the end.
+    fn step(&mut self, sample: &ImuSample<T>, dt: f64) -> Result<(), FilterError> {
+        let (frame, frame_outcome) = self.build_frame(sample)?;
+        let inc = self.next_increment(sample, frame.as_ref())?;
+        // Nothing fails from here on: the status is written in place.
+        self.status = StepStatus {
+            t: sample.t,
+            initialised: true,
+            triaid: frame_outcome,
+            ..StepStatus::default()
+        };
+        let body_change = self.propagate(inc);
+        let gyro_propagation = self.config.propagation == Propagation::Gyro;
+        if gyro_propagation {
+            self.update_rest(sample, dt);
+        }
+        let external_acceleration = self.update_gravity(sample, dt, &body_change);
+        let mag_ok = self.test_mag(sample);
+        if gyro_propagation {
+            self.update_frame(sample, dt, frame.as_ref(), mag_ok, external_acceleration);
+        }
+        self.update_heading(sample, dt, mag_ok);
+        self.inject();
+        self.state.last_t = Some(sample.t);
+        Ok(())
+    }
+}
+
+impl<T: Real> AttitudeFilter<T> for Eskf<T> {
+    fn update(&mut self, sample: &ImuSample<T>) -> Result<&StepStatus<T>, FilterError> {
+        let dt = check_sample(sample, self.state.last_t, self.config.gyro.max_dt)?;
+        match (self.state.x, dt) {
+            (Some(_), Some(dt)) => {
+                // `step` fails only before it changes the state.
+                self.step(sample, dt)?;
+            }
+            _ => {
+                self.initialise(sample)?;
+                self.status = StepStatus {
+                    t: sample.t,
+                    initialised: true,
+                    ..StepStatus::default()
+                };
+            }
+        }
+        Ok(&self.status)
+    }
+
+    fn nav_from_body(&self) -> Option<UnitQuaternion<T>> {
+        self.state.x.map(|x| x.nav_from_body)
+    }
+
+    fn attitude_covariance(&self) -> Option<Matrix3<T>> {
+        self.state
+            .x
+            .map(|_| block(&self.state.p, ATT, ATT).into_owned())
+    }
+
+    fn gyro_bias(&self) -> Option<Vector3<T>> {
+        match self.config.propagation {
+            Propagation::Gyro => self.state.x.map(|x| x.bias),
+            Propagation::Triaid => None,
+        }
+    }
+
+    fn status(&self) -> &StepStatus<T> {
+        &self.status
+    }
+
+    fn uses_magnetometer(&self) -> bool {
+        true
+    }
+
+    fn reset(&mut self) {
+        *self = Self::new(self.config).expect("configuration was validated");
+    }
+}

@@ -1,0 +1,239 @@
+//! The error state's layout (named slices that carry their start and length, the active
+//! leading states), the nominal state, the coefficients derived once from the configuration,
+//! and the evolving state of the filter with its one reset.
+
+use core::ops::Range;
+
+use nalgebra::{
+    Const, Matrix3, MatrixView, MatrixViewMut, Rotation3, SMatrix, SVector, UnitQuaternion,
+    Vector3, U1,
+};
+use triaid_measurement::{GyroIncrements, Real, Triaid};
+
+use super::config::{EskfConfig, Propagation};
+use super::frame::FrameState;
+use super::gravity::GravityState;
+use super::heading::HeadingState;
+use super::zero_rate::RestState;
+
+/// A named slice of the error state: `LEN` components from `start`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Slice<const LEN: usize> {
+    /// Index of the first component.
+    pub start: usize,
+}
+
+impl<const LEN: usize> Slice<LEN> {
+    /// Number of components.
+    pub const LEN: usize = LEN;
+
+    /// One past the last component.
+    pub const fn end(self) -> usize {
+        self.start + LEN
+    }
+
+    /// The indices of the slice.
+    pub const fn range(self) -> Range<usize> {
+        self.start..self.end()
+    }
+
+    /// Whether index `i` belongs to the slice.
+    pub const fn contains(self, i: usize) -> bool {
+        i >= self.start && i < self.end()
+    }
+
+    /// The slice that follows this one, of `L` components.
+    const fn next<const L: usize>(self) -> Slice<L> {
+        Slice { start: self.end() }
+    }
+
+    /// The slice's components of an error-state vector.
+    pub fn of<T: Real>(self, x: &SVector<T, N>) -> SVector<T, LEN> {
+        x.fixed_rows::<LEN>(self.start).into_owned()
+    }
+}
+
+/// Body-frame attitude error, rad (three components).
+pub const ATT: Slice<3> = Slice { start: 0 };
+/// Gyro bias error, rad/s, body frame (three components).
+pub const BIAS: Slice<3> = ATT.next();
+/// Anchor (TRIAD reference frame) heading error, rad, about the nav vertical (one component).
+pub const ANCHOR: Slice<1> = BIAS.next();
+/// Error of the last TRIAD frame used for propagation, rad, body frame at that frame (three
+/// components).
+pub const FRAME: Slice<3> = ANCHOR.next();
+/// Number of error-state components.
+pub const N: usize = FRAME.end();
+
+/// The error-state covariance.
+pub(crate) type Cov<T> = SMatrix<T, N, N>;
+/// An error-state vector.
+pub(crate) type StateVec<T> = SVector<T, N>;
+
+/// The block of a covariance `p` (such as [`Eskf::covariance`](super::Eskf::covariance)) at
+/// the rows of `rows` and the columns of `cols`.
+pub fn block<T: Real, const R: usize, const C: usize>(
+    p: &SMatrix<T, N, N>,
+    rows: Slice<R>,
+    cols: Slice<C>,
+) -> MatrixView<'_, T, Const<R>, Const<C>, U1, Const<N>> {
+    p.fixed_view::<R, C>(rows.start, cols.start)
+}
+
+/// [`block`], mutable.
+pub(crate) fn block_mut<T: Real, const R: usize, const C: usize>(
+    p: &mut Cov<T>,
+    rows: Slice<R>,
+    cols: Slice<C>,
+) -> MatrixViewMut<'_, T, Const<R>, Const<C>, U1, Const<N>> {
+    p.fixed_view_mut::<R, C>(rows.start, cols.start)
+}
+
+/// The leading error-state components that the configuration uses: [`ATT`] and [`BIAS`];
+/// [`ANCHOR`] as well with TRIAID frames; all with TRIAID propagation. The rows and columns
+/// beyond stay zero, so the covariance arithmetic skips them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Active {
+    /// [`ATT`] and [`BIAS`].
+    AttitudeBias,
+    /// Up to [`ANCHOR`].
+    Anchor,
+    /// Every component.
+    All,
+}
+
+impl Active {
+    /// The states a configuration uses.
+    pub fn of<T: Real>(config: &EskfConfig<T>) -> Self {
+        match (config.propagation, config.triaid) {
+            (Propagation::Triaid, _) => Active::All,
+            (Propagation::Gyro, Some(_)) => Active::Anchor,
+            (Propagation::Gyro, None) => Active::AttitudeBias,
+        }
+    }
+
+    /// Number of active leading components.
+    pub const fn len(self) -> usize {
+        match self {
+            Active::AttitudeBias => BIAS.end(),
+            Active::Anchor => ANCHOR.end(),
+            Active::All => N,
+        }
+    }
+
+    /// Whether the slice is active.
+    pub const fn has<const L: usize>(self, slice: Slice<L>) -> bool {
+        slice.end() <= self.len()
+    }
+}
+
+/// Evaluates `$body` with the constant `$a` set to the number of active states of `$active`
+/// (an [`Active`]), so that the covariance kernels run on sizes known at compile time.
+macro_rules! with_active {
+    ($active:expr, $a:ident => $body:expr) => {
+        match $active {
+            $crate::eskf::state::Active::AttitudeBias => {
+                const $a: usize = $crate::eskf::state::Active::AttitudeBias.len();
+                $body
+            }
+            $crate::eskf::state::Active::Anchor => {
+                const $a: usize = $crate::eskf::state::Active::Anchor.len();
+                $body
+            }
+            $crate::eskf::state::Active::All => {
+                const $a: usize = $crate::eskf::state::Active::All.len();
+                $body
+            }
+        }
+    };
+}
+pub(crate) use with_active;
+
+/// The nominal state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Nominal<T: Real> {
+    /// Orientation, body to nav.
+    pub nav_from_body: UnitQuaternion<T>,
+    /// Gyro bias, rad/s, body frame.
+    pub bias: Vector3<T>,
+    /// The anchor: orientation of the TRIAD reference frame in the nav frame.
+    pub nav_from_triad: Rotation3<T>,
+}
+
+/// What depends only on the configuration, evaluated once.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Coefficients<T: Real> {
+    /// The error-state components the configuration uses.
+    pub active: Active,
+    /// `sin²` of the TRIAD frames' smallest angle between the vectors.
+    pub frame_min_sin2: T,
+    /// Magnetic north in the nav frame, horizontal unit vector `(sin d, cos d)` for the
+    /// declination `d`.
+    pub north: (T, T),
+}
+
+impl<T: Real> Coefficients<T> {
+    pub fn new(config: &EskfConfig<T>) -> Self {
+        Self {
+            active: Active::of(config),
+            frame_min_sin2: config.triaid.map_or(T::zero(), |c| c.triad.min_sin2()),
+            north: config.declination.sin_cos(),
+        }
+    }
+}
+
+/// The evolving state of the filter.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct State<T: Real> {
+    /// Gyro increments (pushed only with gyro propagation).
+    pub gyro: GyroIncrements<T>,
+    /// TRIAID increments (pushed only with TRIAID propagation).
+    pub triaid: Option<Triaid<T>>,
+    /// The nominal state, once initialised.
+    pub x: Option<Nominal<T>>,
+    /// The error-state covariance (slices [`ATT`], [`BIAS`], [`ANCHOR`], [`FRAME`]).
+    pub p: Cov<T>,
+    /// Error estimate fused in this sample and not yet injected (zero between samples).
+    pub pending: StateVec<T>,
+    /// The accelerometer low-pass and the gravity observation's timers.
+    pub gravity: GravityState<T>,
+    /// The magnetometer's disturbance test and gathered heading innovations.
+    pub heading: HeadingState<T>,
+    /// Gathered TRIAD frame heading innovations.
+    pub frame: FrameState<T>,
+    /// Rest detection and the rates gathered at rest.
+    pub rest: RestState<T>,
+    /// Time of the last accepted sample, s.
+    pub last_t: Option<f64>,
+}
+
+impl<T: Real> State<T> {
+    /// The state before the first sample, around the increment sources `gyro` and `triaid`
+    /// (as given: reset them first for a fresh start).
+    pub fn new(gyro: GyroIncrements<T>, triaid: Option<Triaid<T>>) -> Self {
+        Self {
+            gyro,
+            triaid,
+            x: None,
+            p: Cov::zeros(),
+            pending: StateVec::zeros(),
+            gravity: GravityState::new(),
+            heading: HeadingState::new(),
+            frame: FrameState::new(),
+            rest: RestState::new(),
+            last_t: None,
+        }
+    }
+
+    /// The body-frame up direction of the nominal attitude (`z` before initialisation).
+    pub fn predicted_up(&self) -> Vector3<T> {
+        self.x.as_ref().map_or(Vector3::z(), |x| {
+            x.nav_from_body.inverse_transform_vector(&Vector3::z())
+        })
+    }
+}
+
+/// The rotation matrix of a unit quaternion.
+pub(crate) fn rot<T: Real>(q: &UnitQuaternion<T>) -> Matrix3<T> {
+    q.to_rotation_matrix().into_inner()
+}

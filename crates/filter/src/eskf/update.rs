@@ -1,0 +1,90 @@
+//! The update shared by every observation: fusing into the pending error estimate (the
+//! Joseph kernel on the active states) and injecting the estimate once, at the end of a
+//! sample, with the covariance reset.
+
+use nalgebra::{Rotation3, SMatrix, SVector, UnitQuaternion, Vector3};
+use triaid_measurement::{so3, Real};
+
+use super::heading::heading_row;
+use super::kernels::{self, Jacobian};
+use super::state::{with_active, StateVec, ANCHOR, ATT, BIAS};
+use super::Eskf;
+use crate::FusionOutcome;
+
+impl<T: Real> Eskf<T> {
+    /// The Kalman update with innovation `y` (taken at the nominal state), Jacobian `h` and
+    /// noise `r`, on the active states (see [`kernels::joseph_update`], also for
+    /// `heading_up`). The error estimate is accumulated in `pending`, not injected.
+    pub(super) fn fuse<const M: usize>(
+        &mut self,
+        y: &SVector<T, M>,
+        h: &Jacobian<T, M>,
+        r: &SMatrix<T, M, M>,
+        gate: Option<T>,
+        heading_up: Option<&Vector3<T>>,
+    ) -> FusionOutcome<T> {
+        // The rows of P beyond the active states are zero, so are those of U, K and V: the
+        // arithmetic is done on the active states only, with sizes known at compile time.
+        let s = &mut self.state;
+        with_active!(self.coef.active, A => kernels::joseph_update::<T, A, M>(
+            &mut s.p.data.0,
+            &mut s.pending,
+            y,
+            h,
+            r,
+            gate,
+            heading_up,
+        ))
+    }
+
+    /// Injects the pending error estimate into the nominal state and resets the covariance.
+    pub(super) fn inject(&mut self) {
+        let s = &mut self.state;
+        let dx = s.pending;
+        s.pending = StateVec::zeros();
+        let Some(mut x) = s.x else { return };
+        if dx.iter().all(|v| *v == T::zero()) {
+            return;
+        }
+        let anchor = self.coef.active.has(ANCHOR);
+        let dth = ATT.of(&dx);
+        // Heading innovations gathered for a later update are relative to the prediction:
+        // this correction moves it by `H dx` (`up . dth` for the magnetometer, `-up . dth +
+        // dc` for the frames).
+        if s.heading.mean.information > T::zero() || s.frame.mean.information > T::zero() {
+            let up = s.predicted_up();
+            let dc = if anchor { dx[ANCHOR.start] } else { T::zero() };
+            for (mean, frame) in [(&mut s.heading.mean, false), (&mut s.frame.mean, true)] {
+                let (att, anchor) = heading_row(&up, frame);
+                mean.shift(att.dot(&dth) + anchor * dc);
+            }
+        }
+        x.nav_from_body =
+            UnitQuaternion::new_normalize((x.nav_from_body * so3::exp(&dth)).into_inner());
+        let db = BIAS.of(&dx);
+        x.bias += db;
+        // Re-express the low-passed accelerometer as if it had been filtered with the new bias.
+        let g = &mut s.gravity;
+        if let Some(lp) = g.accel_lp.as_mut() {
+            *lp += g.accel_lp_bias * db;
+        }
+        if anchor {
+            // C <- Rz(dc) C. A turn about the fixed nav vertical leaves the anchor's heading
+            // error as it is: no reset term.
+            let half_turn = so3::exp(&Vector3::new(T::zero(), T::zero(), dx[ANCHOR.start]));
+            let (w, z) = (half_turn.w, half_turn.k);
+            let (sin, cos) = (T::lit(2.0) * w * z, w * w - z * z);
+            let mut c = x.nav_from_triad.into_inner();
+            for col in 0..3 {
+                let (c0, c1) = (c[(0, col)], c[(1, col)]);
+                c[(0, col)] = cos * c0 - sin * c1;
+                c[(1, col)] = sin * c0 + cos * c1;
+            }
+            x.nav_from_triad = Rotation3::from_matrix_unchecked(c);
+        }
+        s.x = Some(x);
+        // Reset Jacobian of the body-frame attitude error: G = I - [dth/2]x.
+        let a = dth * T::lit(0.5);
+        with_active!(self.coef.active, A => kernels::reset_attitude::<T, A>(&mut s.p.data.0, &a));
+    }
+}

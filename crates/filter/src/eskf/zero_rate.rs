@@ -1,0 +1,236 @@
+//! Rest detection and the zero-rate update: the rest detector (gyro and accelerometer quiet
+//! for a while, as VQF does it), the raw rates averaged at rest into one update per period,
+//! and the motion test that keeps slow rotations from being learnt as bias.
+
+use nalgebra::{Matrix3, Vector3};
+use triaid_measurement::{ImuSample, Real};
+
+use super::kernels::Jacobian;
+use super::state::{block, BIAS};
+use super::{period_elapsed, Eskf};
+use crate::common::{
+    check_non_negative, check_non_negative_f64, check_positive, check_positive_f64, lowpass_alpha,
+};
+use crate::{FilterError, FusionOutcome, RejectReason};
+
+/// Rest detection (as VQF does it): the gyro rate stays below a threshold and the
+/// accelerometer stays close to its low-passed value, for a minimum time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: serde::Serialize",
+        deserialize = "T: Real + serde::Deserialize<'de>"
+    ))
+)]
+pub struct RestConfig<T> {
+    /// Largest gyro rate at rest (norm of the low-passed rate minus the bias estimate), rad/s.
+    /// Default 2 deg/s.
+    pub gyro_threshold: T,
+    /// Largest deviation of the accelerometer from its low-passed value at rest, m/s².
+    /// Default 0.5 m/s².
+    pub accel_threshold: T,
+    /// Time the conditions must hold before rest is declared, s. Default 1.5 s.
+    pub min_duration: f64,
+    /// Time constant of the low-pass filters, s. Default 0.5 s.
+    pub tau: f64,
+    /// ESKF only: smallest rate, rad/s, that a zero-rate update may still take for the bias
+    /// (model mismatch: bias instability). A zero-rate update is not fused when the low-passed
+    /// bias-corrected rate is beyond the chi-square gate (99.9 %, 3 degrees of freedom) of the
+    /// bias covariance plus the low-passed gyro noise plus this floor squared: a slow rotation
+    /// below `gyro_threshold` (an aircraft rolling into a turn) is then not learnt as bias.
+    /// `None` fuses every sample at rest. Default 0.05 deg/s.
+    pub rate_floor: Option<T>,
+    /// ESKF only: time over which the raw rates at rest are averaged into one zero-rate
+    /// update, s (the mean over a time `T` measures the bias with variance `nd² / T`, the
+    /// information of the samples fused one by one, for a bias constant over `T`). 0 fuses
+    /// every sample. Default 0.1 s.
+    pub period: f64,
+}
+
+impl<T: Real> Default for RestConfig<T> {
+    fn default() -> Self {
+        Self {
+            gyro_threshold: T::lit(2f64.to_radians()),
+            accel_threshold: T::lit(0.5),
+            min_duration: 1.5,
+            tau: 0.5,
+            rate_floor: Some(T::lit(0.05f64.to_radians())),
+            period: 0.1,
+        }
+    }
+}
+
+impl<T: Real> RestConfig<T> {
+    pub(crate) fn validate(&self) -> Result<(), FilterError> {
+        check_positive(self.gyro_threshold, "rest.gyro_threshold")?;
+        check_positive(self.accel_threshold, "rest.accel_threshold")?;
+        check_non_negative(self.min_duration, "rest.min_duration")?;
+        check_non_negative_f64(self.period, "rest.period")?;
+        if let Some(x) = self.rate_floor {
+            check_non_negative(x, "rest.rate_floor")?;
+        }
+        check_positive_f64(self.tau, "rest.tau")
+    }
+}
+
+/// The running state of rest detection.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct RestDetector<T: Real> {
+    gyro_lp: Option<Vector3<T>>,
+    accel_lp: Option<Vector3<T>>,
+    since: Option<f64>,
+    pub at_rest: bool,
+}
+
+impl<T: Real> RestDetector<T> {
+    /// The low-passed bias-corrected rate, rad/s, once fed.
+    pub fn rate_lp(&self) -> Option<Vector3<T>> {
+        self.gyro_lp
+    }
+
+    pub fn new() -> Self {
+        Self {
+            gyro_lp: None,
+            accel_lp: None,
+            since: None,
+            at_rest: false,
+        }
+    }
+
+    /// Feeds the bias-corrected rate (rad/s) and the specific force (m/s²) at time `t` after a
+    /// step `dt` (s); returns whether the sensor is at rest.
+    pub fn update(
+        &mut self,
+        cfg: &RestConfig<T>,
+        t: f64,
+        dt: f64,
+        rate: &Vector3<T>,
+        accel: &Vector3<T>,
+    ) -> bool {
+        let a = lowpass_alpha::<T>(dt, cfg.tau);
+        let g = match self.gyro_lp {
+            Some(g) => g + (rate - g) * a,
+            None => *rate,
+        };
+        let f = match self.accel_lp {
+            Some(f) => f + (accel - f) * a,
+            None => *accel,
+        };
+        self.gyro_lp = Some(g);
+        self.accel_lp = Some(f);
+        let quiet = g.norm() < cfg.gyro_threshold
+            && rate.norm() < cfg.gyro_threshold * T::lit(2.0)
+            && (accel - f).norm() < cfg.accel_threshold;
+        if quiet {
+            let since = *self.since.get_or_insert(t);
+            self.at_rest = t - since >= cfg.min_duration;
+        } else {
+            self.since = None;
+            self.at_rest = false;
+        }
+        self.at_rest
+    }
+}
+
+/// The ESKF's rest state: the detector and the raw rates gathered at rest.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct RestState<T: Real> {
+    pub detector: RestDetector<T>,
+    /// Raw gyro rates summed over the samples at rest since the last zero-rate update,
+    /// rad/s, and their duration, s (see [`RestConfig::period`]).
+    pub sum: (Vector3<T>, f64),
+}
+
+impl<T: Real> RestState<T> {
+    pub fn new() -> Self {
+        Self {
+            detector: RestDetector::new(),
+            sum: (Vector3::zeros(), 0.0),
+        }
+    }
+}
+
+impl<T: Real> Eskf<T> {
+    /// Rest detection and the zero-rate update of a sample after a step `dt` (s), with gyro
+    /// propagation; at rest the gravity magnitude is learned as well.
+    pub(super) fn update_rest(&mut self, sample: &ImuSample<T>, dt: f64) {
+        let Some(rc) = self.config.zero_rate else {
+            return;
+        };
+        let Some(x) = self.state.x else { return };
+        let rest = &mut self.state.rest;
+        let at_rest =
+            rest.detector
+                .update(&rc, sample.t, dt, &(sample.gyro - x.bias), &sample.accel);
+        self.status.at_rest = at_rest;
+        if !at_rest {
+            rest.sum = (Vector3::zeros(), 0.0);
+            return;
+        }
+        // The raw rates at rest, averaged over `rc.period`: the mean over a time `T`
+        // measures the bias with the variance `nd² / T`, the information of the
+        // samples one by one (the bias does not change over `T`).
+        let (sum, time) = &mut rest.sum;
+        *sum += sample.gyro * T::lit(dt);
+        *time += dt;
+        if period_elapsed(*time, dt, rc.period) {
+            let (sum, time) = core::mem::replace(&mut rest.sum, (Vector3::zeros(), 0.0));
+            self.status.zero_rate = Some(match self.zero_rate_motion(&rc) {
+                Some(ratio) => FusionOutcome::Rejected {
+                    reason: RejectReason::InnovationGate,
+                    test_ratio: Some(ratio),
+                },
+                None => self.observe_zero_rate(&(sum / T::lit(time)), T::lit(time)),
+            });
+        }
+        let a = lowpass_alpha::<T>(dt, 10.0);
+        let g = &mut self.state.gravity.magnitude;
+        *g += (sample.accel.norm() - *g) * a;
+    }
+
+    /// The motion test of the zero-rate update (see [`RestConfig::rate_floor`]): the test
+    /// ratio when the low-passed bias-corrected rate shows a rotation.
+    fn zero_rate_motion(&self, rc: &RestConfig<T>) -> Option<T> {
+        let floor = rc.rate_floor?;
+        let y = self.state.rest.detector.rate_lp()?;
+        let nd = self.config.gyro.noise_density;
+        // White rate noise of density nd through a first-order low-pass of time constant tau.
+        let lp_var = nd * nd / T::lit(2.0 * rc.tau);
+        let mut s: Matrix3<T> = block(&self.state.p, BIAS, BIAS).into_owned();
+        for i in 0..3 {
+            s[(i, i)] += lp_var + floor * floor;
+        }
+        let d2 = (y.transpose() * s.try_inverse()? * y)[(0, 0)];
+        let ratio = d2 / T::lit(16.27);
+        (ratio > T::one()).then_some(ratio)
+    }
+
+    /// Zero-rate update: at rest the gyro measures its bias. `rate` rad/s (raw), `dt` s.
+    pub fn correct_zero_rate(&mut self, rate: &Vector3<T>, dt: T) -> FusionOutcome<T> {
+        let outcome = self.observe_zero_rate(rate, dt);
+        self.inject();
+        outcome
+    }
+
+    /// [`Self::correct_zero_rate`] without the injection.
+    fn observe_zero_rate(&mut self, rate: &Vector3<T>, dt: T) -> FusionOutcome<T> {
+        let Some(x) = self.state.x else {
+            return FusionOutcome::Rejected {
+                reason: RejectReason::Stale,
+                test_ratio: None,
+            };
+        };
+        let y = rate - x.bias;
+        let h = Jacobian {
+            att: None,
+            bias: Some(Matrix3::identity()),
+            anchor: None,
+        };
+        let nd = self.config.gyro.noise_density;
+        let r = Matrix3::from_diagonal_element(nd * nd / dt);
+        self.fuse(&y, &h, &r, None, None)
+    }
+}
