@@ -310,3 +310,307 @@ pub(crate) fn reset_attitude<T: Real, const A: usize>(p: &mut [[T; N]; N], a: &V
         }
     }
 }
+
+/// Each kernel against the dense `nalgebra` formula it multiplies out, on random inputs.
+///
+/// Tolerances come from f64 rounding (Higham's bounds): a sum of `k` products, computed in
+/// any order, is within `γ_k Σ|terms|` of the exact value (`γ_k = k u / (1 - k u)`, `u` the
+/// unit roundoff), so a product `A B C` of matrices with inner size at most `N` is within
+/// `γ_{2N} |A| |B| |C|` entrywise. Kernel and formula each carry such an error, so their
+/// difference is bounded by twice it, with a few more roundings for the additions and the
+/// symmetrisations. An inverse `S⁻¹` adds its relative error, about `κ(S) γ_M`.
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{DMatrix, Matrix3, SMatrix, SVector, UnitQuaternion};
+    use rand::rngs::StdRng;
+    use rand::{Rng, SeedableRng};
+
+    type P = SMatrix<f64, N, N>;
+
+    /// `γ_k` for f64.
+    fn gamma(k: usize) -> f64 {
+        let ku = k as f64 * f64::EPSILON / 2.0;
+        ku / (1.0 - ku)
+    }
+
+    /// A random symmetric positive definite covariance on the first `a` states, zero beyond;
+    /// the components' scales spread over four decades (rad and rad/s differ).
+    fn random_cov(rng: &mut StdRng, a: usize) -> P {
+        let l = DMatrix::<f64>::from_fn(a, a, |_, _| rng.gen_range(-1.0..1.0));
+        let scale: Vec<f64> = (0..a)
+            .map(|_| 10f64.powf(rng.gen_range(-2.0..0.0)))
+            .collect();
+        let dense = &l * l.transpose() + DMatrix::<f64>::identity(a, a) * 0.1;
+        let mut p = P::zeros();
+        for i in 0..a {
+            for j in 0..a {
+                p[(i, j)] = dense[(i, j)] * scale[i] * scale[j];
+            }
+        }
+        p
+    }
+
+    fn random_vector<const D: usize>(rng: &mut StdRng, scale: f64) -> SVector<f64, D> {
+        SVector::from_fn(|_, _| rng.gen_range(-scale..scale))
+    }
+
+    fn random_rotation(rng: &mut StdRng) -> Matrix3<f64> {
+        UnitQuaternion::from_scaled_axis(random_vector::<3>(rng, 2.0))
+            .to_rotation_matrix()
+            .into_inner()
+    }
+
+    /// Asserts `|got - want| <= bound` entrywise; returns the largest ratio of difference to
+    /// bound (to see that the bound is not loose by orders of magnitude).
+    fn assert_within<const R: usize, const C: usize>(
+        got: &SMatrix<f64, R, C>,
+        want: &SMatrix<f64, R, C>,
+        bound: &SMatrix<f64, R, C>,
+        what: &str,
+    ) -> f64 {
+        let mut worst: f64 = 0.0;
+        for i in 0..R {
+            for j in 0..C {
+                let d = (got[(i, j)] - want[(i, j)]).abs();
+                assert!(
+                    d <= bound[(i, j)],
+                    "{what} ({i}, {j}): {} vs {} (difference {d:e}, bound {:e})",
+                    got[(i, j)],
+                    want[(i, j)],
+                    bound[(i, j)]
+                );
+                if bound[(i, j)] > 0.0 {
+                    worst = worst.max(d / bound[(i, j)]);
+                }
+            }
+        }
+        worst
+    }
+
+    /// The dense matrix `I` with `m` at (`ATT`, `ATT`) and `c` at (`ATT`, `BIAS`).
+    fn attitude_transition(m: &Matrix3<f64>, c: &Matrix3<f64>) -> P {
+        let mut f = P::identity();
+        f.fixed_view_mut::<3, 3>(ATT.start, ATT.start).copy_from(m);
+        f.fixed_view_mut::<3, 3>(ATT.start, BIAS.start).copy_from(c);
+        f
+    }
+
+    fn propagate_case<const A: usize>(rng: &mut StdRng) -> f64 {
+        let p0 = random_cov(rng, A);
+        let phi = random_rotation(rng);
+        let dt = rng.gen_range(1e-3..0.1);
+        let q = {
+            let l = random_vector::<3>(rng, 1e-3);
+            l * l.transpose() + Matrix3::identity() * 1e-7
+        };
+        let mut got = p0;
+        propagate_gyro::<f64, A>(&mut got.data.0, &phi, dt, &q);
+        let f = attitude_transition(&phi, &(-Matrix3::identity() * dt));
+        let mut qn = P::zeros();
+        qn.fixed_view_mut::<3, 3>(ATT.start, ATT.start)
+            .copy_from(&q);
+        let want = f * p0 * f.transpose() + qn;
+        let bound =
+            (f.abs() * p0.abs() * f.abs().transpose() + qn.abs()) * (2.0 * gamma(2 * N + 2));
+        assert_within(&got, &want, &bound, "F P Fᵀ + Q")
+    }
+
+    #[test]
+    fn gyro_propagation_is_f_p_ft_plus_q() {
+        let mut rng = StdRng::seed_from_u64(1);
+        let mut worst: f64 = 0.0;
+        for _ in 0..200 {
+            worst = worst.max(propagate_case::<6>(&mut rng));
+            worst = worst.max(propagate_case::<7>(&mut rng));
+            worst = worst.max(propagate_case::<N>(&mut rng));
+        }
+        assert!(worst > 0.0, "the comparison saw no rounding at all");
+    }
+
+    fn rotate_case<const A: usize>(rng: &mut StdRng) {
+        let p0 = random_cov(rng, A);
+        let m = random_rotation(rng);
+        let mut got = p0;
+        rotate_attitude::<f64, A>(&mut got, &m);
+        let b = attitude_transition(&m, &Matrix3::zeros());
+        let want = b * p0 * b.transpose();
+        let bound = b.abs() * p0.abs() * b.abs().transpose() * (2.0 * gamma(2 * N + 2));
+        assert_within(&got, &want, &bound, "B P Bᵀ");
+    }
+
+    #[test]
+    fn attitude_rotation_is_b_p_bt() {
+        let mut rng = StdRng::seed_from_u64(2);
+        for _ in 0..200 {
+            rotate_case::<6>(&mut rng);
+            rotate_case::<7>(&mut rng);
+            rotate_case::<N>(&mut rng);
+        }
+    }
+
+    fn reset_case<const A: usize>(rng: &mut StdRng) {
+        let p0 = random_cov(rng, A);
+        let a = random_vector::<3>(rng, 0.05);
+        let mut got = p0;
+        reset_attitude::<f64, A>(&mut got.data.0, &a);
+        let g = attitude_transition(&(Matrix3::identity() - a.cross_matrix()), &Matrix3::zeros());
+        let want = g * p0 * g.transpose();
+        let bound = g.abs() * p0.abs() * g.abs().transpose() * (2.0 * gamma(2 * N + 2));
+        assert_within(&got, &want, &bound, "G P Gᵀ");
+    }
+
+    #[test]
+    fn reset_is_g_p_gt() {
+        let mut rng = StdRng::seed_from_u64(3);
+        for _ in 0..200 {
+            reset_case::<6>(&mut rng);
+            reset_case::<7>(&mut rng);
+            reset_case::<N>(&mut rng);
+        }
+    }
+
+    /// The dense `H` of a [`Jacobian`] on `A` active states.
+    fn dense_h<const M: usize>(h: &Jacobian<f64, M>, a: usize) -> SMatrix<f64, M, N> {
+        let mut d = SMatrix::<f64, M, N>::zeros();
+        if let Some(b) = &h.att {
+            d.fixed_view_mut::<M, 3>(0, ATT.start).copy_from(b);
+        }
+        if let Some(b) = &h.bias {
+            d.fixed_view_mut::<M, 3>(0, BIAS.start).copy_from(b);
+        }
+        if let (Some(c), true) = (&h.anchor, ANCHOR.end() <= a) {
+            d.fixed_view_mut::<M, 1>(0, ANCHOR.start).copy_from(c);
+        }
+        d
+    }
+
+    /// The condition number of a symmetric positive definite matrix.
+    fn condition<const M: usize>(s: &SMatrix<f64, M, M>) -> f64 {
+        let e = DMatrix::from_iterator(M, M, s.iter().copied()).symmetric_eigenvalues();
+        e.max() / e.min()
+    }
+
+    /// One random update, kernel against `K = P Hᵀ S⁻¹` (projected with `up`), `dx += K (y -
+    /// H dx)` and `(I - K H) P (I - K H)ᵀ + K R Kᵀ`.
+    fn joseph_case<const A: usize, const M: usize>(rng: &mut StdRng, projected: bool) -> f64 {
+        let p0 = random_cov(rng, A);
+        let mut pending0 = StateVec::<f64>::zeros();
+        for i in 0..A {
+            pending0[i] = rng.gen_range(-1e-3..1e-3);
+        }
+        let h = Jacobian::<f64, M> {
+            att: Some(
+                random_vector::<M>(rng, 1.0) * random_vector::<3>(rng, 1.0).transpose()
+                    + SMatrix::<f64, M, 3>::from_fn(|_, _| rng.gen_range(-1.0..1.0)),
+            ),
+            bias: rng
+                .gen_bool(0.5)
+                .then(|| SMatrix::<f64, M, 3>::from_fn(|_, _| rng.gen_range(-1.0..1.0))),
+            anchor: rng.gen_bool(0.5).then(|| random_vector::<M>(rng, 1.0)),
+        };
+        let hd = dense_h(&h, A);
+        let l = SMatrix::<f64, M, M>::from_fn(|_, _| rng.gen_range(-1.0..1.0));
+        let r = (l * l.transpose() + SMatrix::<f64, M, M>::identity()) * 1e-3;
+        let y = random_vector::<M>(rng, 0.05);
+        let up = projected.then(|| random_vector::<3>(rng, 1.0).normalize());
+
+        let (mut p, mut pending) = (p0, pending0);
+        let outcome =
+            joseph_update::<f64, A, M>(&mut p.data.0, &mut pending, &y, &h, &r, None, up.as_ref());
+
+        // The dense formulas.
+        let s = hd * p0 * hd.transpose() + r;
+        let s_inv = s.try_inverse().expect("S is positive definite");
+        let mut k = p0 * hd.transpose() * s_inv;
+        if let Some(up) = &up {
+            let along = up.dot(&k.fixed_view::<3, 1>(ATT.start, 0));
+            k.fixed_view_mut::<3, 1>(ATT.start, 0)
+                .copy_from(&(up * along));
+            k.fixed_view_mut::<3, 1>(BIAS.start, 0).fill(0.0);
+            k.fixed_view_mut::<3, 1>(FRAME.start, 0).fill(0.0);
+        }
+        let ye = y - hd * pending0;
+        let want_pending = pending0 + k * ye;
+        let ikh = P::identity() - k * hd;
+        let want = ikh * p0 * ikh.transpose() + k * r * k.transpose();
+
+        // Rounding: the products (inner sizes up to N), and the gain's relative error from
+        // the inverse of S.
+        let e = 2.0 * gamma(4 * N) + 2.0 * condition(&s) * gamma(4 * M + 4);
+        // The gain's magnitude: |P| |H|ᵀ |S⁻¹| (the products of the gain, not its value,
+        // which may cancel), projected as the gain is.
+        let ha = hd.abs();
+        let mut ka = p0.abs() * ha.transpose() * s_inv.abs();
+        if let Some(up) = &up {
+            let up = up.abs();
+            let along = up.dot(&ka.fixed_view::<3, 1>(ATT.start, 0));
+            ka.fixed_view_mut::<3, 1>(ATT.start, 0)
+                .copy_from(&(up * along));
+            ka.fixed_view_mut::<3, 1>(BIAS.start, 0).fill(0.0);
+            ka.fixed_view_mut::<3, 1>(FRAME.start, 0).fill(0.0);
+        }
+        let u = p0.abs() * ha.transpose();
+        let magnitude = p0.abs()
+            + ikh.abs() * p0.abs() * ikh.abs().transpose()
+            + ka * r.abs() * ka.transpose()
+            + ka * s.abs() * ka.transpose()
+            + ka * u.transpose()
+            + u * ka.transpose();
+        let worst = assert_within(&p, &want, &(magnitude * e), "Joseph update");
+        let pending_bound = (pending0.abs() + ka * (y.abs() + ha * pending0.abs())) * e;
+        assert_within(&pending, &want_pending, &pending_bound, "pending estimate");
+        // What the update reports: the innovation at the corrected state, its variance and
+        // the test ratio (no gate: 0).
+        let FusionOutcome::Fused {
+            innovation,
+            innovation_variance,
+            test_ratio,
+        } = outcome
+        else {
+            panic!("rejected without a gate: {outcome:?}");
+        };
+        for i in 0..M.min(3) {
+            assert!((innovation[i] - ye[i]).abs() <= e * (y[i].abs() + (ha * pending0.abs())[i]));
+            assert!(
+                (innovation_variance[i] - s[(i, i)]).abs()
+                    <= e * (s.abs()[(i, i)] + (ha * u)[(i, i)])
+            );
+        }
+        assert_eq!(test_ratio, 0.0);
+        // The same update with a gate the innovation exceeds changes nothing.
+        let d2 = (ye.transpose() * s_inv * ye)[(0, 0)];
+        let (mut p2, mut pending2) = (p0, pending0);
+        let gated = joseph_update::<f64, A, M>(
+            &mut p2.data.0,
+            &mut pending2,
+            &y,
+            &h,
+            &r,
+            Some(d2 * 0.5),
+            up.as_ref(),
+        );
+        assert!(
+            matches!(gated, FusionOutcome::Rejected { reason: RejectReason::InnovationGate, test_ratio: Some(t) } if (t - 2.0).abs() < 1e-6),
+            "{gated:?}"
+        );
+        assert_eq!((p2, pending2), (p0, pending0));
+        worst
+    }
+
+    #[test]
+    fn joseph_update_is_the_dense_formula_with_the_projected_gain() {
+        let mut rng = StdRng::seed_from_u64(4);
+        let mut worst: f64 = 0.0;
+        for case in 0..300 {
+            let projected = case % 2 == 1;
+            worst = worst.max(joseph_case::<6, 1>(&mut rng, projected));
+            worst = worst.max(joseph_case::<7, 1>(&mut rng, projected));
+            worst = worst.max(joseph_case::<N, 1>(&mut rng, projected));
+            worst = worst.max(joseph_case::<6, 2>(&mut rng, projected));
+            worst = worst.max(joseph_case::<7, 3>(&mut rng, projected));
+            worst = worst.max(joseph_case::<N, 3>(&mut rng, projected));
+        }
+        assert!(worst > 0.0, "the comparison saw no rounding at all");
+    }
+}
