@@ -226,7 +226,24 @@ mod tests {
         let VariantConfig::Triaid(c) = Variant::Triaid.default_config::<f64>() else {
             panic!("triaid has a TriaidFilterConfig");
         };
-        assert_eq!(c.triaid.triad.mag_noise.noise_std, 0.7);
+        assert_eq!(
+            c.triaid.triad.mag_noise.noise_std,
+            triaid_filter::presets::MAG_NOISE_STD
+        );
+    }
+
+    #[test]
+    fn variants_serialise_by_their_names() {
+        for v in Variant::ALL {
+            assert_eq!(
+                serde_json::to_string(&v).unwrap(),
+                format!("\"{}\"", v.name())
+            );
+            assert_eq!(
+                serde_json::from_str::<Variant>(&format!("\"{v}\"")).unwrap(),
+                v
+            );
+        }
     }
 
     #[test]

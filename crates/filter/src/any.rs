@@ -1,147 +1,86 @@
-//! Every variant behind one enum, selectable by name.
+//! Every variant behind one enum, selectable by name: the variant list (stated once), the
+//! variants' configurations and [`AnyFilter`].
 
 use core::str::FromStr;
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
-use triaid_measurement::{ImuSample, Real, TriadConfig, VectorNoise};
+use triaid_measurement::{ImuSample, Real};
 
 use crate::baseline::{
     GyroFilter, GyroFilterConfig, Madgwick, MadgwickConfig, Mahony, MahonyConfig, TriadFilter,
     TriadFilterConfig, TriaidFilter, TriaidFilterConfig,
 };
-use crate::eskf::{
-    Eskf, EskfConfig, FrameComponents, HeadingConfig, Propagation, TriaidFusionConfig,
-};
-use crate::{AttitudeFilter, FilterError, StepStatus};
+use crate::eskf::{Eskf, EskfConfig};
+use crate::{presets, AttitudeFilter, FilterError, StepStatus};
 
-/// The names of all variants, in the order of [`Variant::ALL`].
-pub const VARIANT_NAMES: &[&str] = &[
-    "gyro",
-    "triad",
-    "triaid",
-    "madgwick",
-    "mahony",
-    "eskf",
-    "eskf-gyro-triaid",
-    "eskf-gyro-vector",
-    "eskf-triaid",
-];
+/// States the variants once, each with its documentation, name and default configuration:
+/// the enum [`Variant`], [`Variant::ALL`], [`VARIANT_NAMES`], [`Variant::name`] and
+/// [`Variant::default_config`] follow from the one list below.
+macro_rules! variants {
+    ($($(#[doc = $doc:literal])* $variant:ident = $name:literal => $config:expr;)*) => {
+        /// The names of all variants, in the order of [`Variant::ALL`].
+        pub const VARIANT_NAMES: &[&str] = &[$($name),*];
 
-/// A filter variant (a filter type with its default configuration).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
-pub enum Variant {
+        /// A filter variant (a filter type with its default configuration).
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+        #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+        pub enum Variant {
+            $(
+                $(#[doc = $doc])*
+                #[cfg_attr(feature = "serde", serde(rename = $name))]
+                $variant,
+            )*
+        }
+
+        impl Variant {
+            /// Every variant, in the order of [`VARIANT_NAMES`].
+            pub const ALL: [Variant; VARIANT_NAMES.len()] = [$(Variant::$variant),*];
+
+            /// The variant's name (as in [`VARIANT_NAMES`]).
+            pub fn name(self) -> &'static str {
+                match self {
+                    $(Variant::$variant => $name,)*
+                }
+            }
+
+            /// The default configuration of the variant, of the variant's own configuration
+            /// type (see [`crate::presets`]).
+            pub fn default_config<T: Real>(self) -> VariantConfig<T> {
+                match self {
+                    $(Variant::$variant => $config,)*
+                }
+            }
+        }
+    };
+}
+
+variants! {
     /// Gyro dead reckoning, initialised by TRIAD, bias from the initial rest.
-    Gyro,
+    Gyro = "gyro" => VariantConfig::Gyro(GyroFilterConfig::default());
     /// TRIAD per sample.
-    Triad,
+    Triad = "triad" => VariantConfig::Triad(TriadFilterConfig::default());
     /// Integrated TRIAID increments (the paper's Fig. 6).
-    Triaid,
+    Triaid = "triaid" => VariantConfig::Triaid(presets::triaid());
     /// Madgwick's gradient-descent AHRS.
-    Madgwick,
+    Madgwick = "madgwick" => VariantConfig::Madgwick(MadgwickConfig::default());
     /// Mahony's complementary filter.
-    Mahony,
+    Mahony = "mahony" => VariantConfig::Mahony(MahonyConfig::default());
     /// ESKF with all sources: gyro propagation, TRIAID frames, gravity, heading, zero rate.
-    Eskf,
+    Eskf = "eskf" => VariantConfig::Eskf(presets::eskf());
     /// ESKF with gyro propagation and TRIAID frames only.
-    EskfGyroTriaid,
+    EskfGyroTriaid = "eskf-gyro-triaid" => VariantConfig::Eskf(presets::eskf_gyro_triaid());
     /// ESKF with gyro propagation and vector observations (the classic AHRS).
-    EskfGyroVector,
+    EskfGyroVector = "eskf-gyro-vector" => VariantConfig::Eskf(presets::eskf_gyro_vector());
     /// ESKF propagated by TRIAID increments (no gyro), with vector observations.
-    EskfTriaid,
+    EskfTriaid = "eskf-triaid" => VariantConfig::Eskf(presets::eskf_triaid());
 }
 
 impl Variant {
-    /// Every variant, in the order of [`VARIANT_NAMES`].
-    pub const ALL: [Variant; 9] = [
-        Variant::Gyro,
-        Variant::Triad,
-        Variant::Triaid,
-        Variant::Madgwick,
-        Variant::Mahony,
-        Variant::Eskf,
-        Variant::EskfGyroTriaid,
-        Variant::EskfGyroVector,
-        Variant::EskfTriaid,
-    ];
-
-    /// The variant's name (as in [`VARIANT_NAMES`]).
-    pub fn name(self) -> &'static str {
-        VARIANT_NAMES[Self::ALL.iter().position(|v| *v == self).unwrap_or(0)]
-    }
-
     /// The default ESKF configuration of an ESKF variant; `None` for the baselines.
     pub fn eskf_config<T: Real>(self) -> Option<EskfConfig<T>> {
-        let base = EskfConfig::<T>::default();
-        // TRIAD frames with the magnetometer noise of `heading` and an accelerometer noise that
-        // stands for the real sensor's model mismatch (0.1 m/s², about the 0.01 rad of the
-        // gravity observation) rather than its white noise alone.
-        let triaid = TriaidFusionConfig {
-            triad: TriadConfig {
-                accel_noise: VectorNoise::white(T::lit(0.1)),
-                ..base.init
-            },
-            ..TriaidFusionConfig::default()
-        };
-        match self {
-            Variant::Eskf => Some(EskfConfig {
-                // The same samples feed TRIAD frames and the vector observations: the
-                // accelerometer enters once, as the low-passed gravity observation (the frames'
-                // tilt would be its raw direction again), and the magnetometer's information is
-                // split between the frames' heading and the heading observation.
-                triaid: Some(TriaidFusionConfig {
-                    noise_scale: T::lit(2.0),
-                    components: FrameComponents::Heading,
-                    // 99.9 % for one degree of freedom.
-                    gate: Some(T::lit(10.83)),
-                    ..triaid
-                }),
-                heading: base.heading.map(|h| HeadingConfig {
-                    mag_noise_std: h.mag_noise_std * T::lit(core::f64::consts::SQRT_2),
-                    ..h
-                }),
-                ..base
-            }),
-            Variant::EskfGyroTriaid => Some(EskfConfig {
-                // Its only tilt reference is the raw accelerometer in the frames: leave out the
-                // frames whose accelerometer is more than 1.5 deg (about 5 standard deviations
-                // of the direction noise) away from the low-passed one.
-                triaid: Some(TriaidFusionConfig {
-                    max_accel_deviation: Some(T::lit(1.5f64.to_radians())),
-                    ..triaid
-                }),
-                gravity: None,
-                heading: None,
-                ..base
-            }),
-            Variant::EskfGyroVector => Some(base),
-            Variant::EskfTriaid => Some(EskfConfig {
-                propagation: Propagation::Triaid,
-                triaid: Some(triaid),
-                zero_rate: None,
-                ..base
-            }),
+        match self.default_config() {
+            VariantConfig::Eskf(c) => Some(c),
             _ => None,
-        }
-    }
-
-    /// The default configuration of the variant, of the variant's own configuration type.
-    pub fn default_config<T: Real>(self) -> VariantConfig<T> {
-        match self {
-            Variant::Gyro => VariantConfig::Gyro(GyroFilterConfig::default()),
-            Variant::Triad => VariantConfig::Triad(TriadFilterConfig::default()),
-            Variant::Triaid => {
-                let mut c = TriaidFilterConfig::default();
-                // BROAD-like magnetometer noise, µT per axis (the TRIAD default is for a
-                // cleaner sensor).
-                c.triaid.triad.mag_noise = VectorNoise::white(T::lit(0.7));
-                VariantConfig::Triaid(c)
-            }
-            Variant::Madgwick => VariantConfig::Madgwick(MadgwickConfig::default()),
-            Variant::Mahony => VariantConfig::Mahony(MahonyConfig::default()),
-            // `eskf_config` is `Some` for every ESKF variant (a test checks it).
-            v => VariantConfig::Eskf(v.eskf_config().unwrap_or_default()),
         }
     }
 

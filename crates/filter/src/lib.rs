@@ -32,6 +32,7 @@ mod any;
 mod baseline;
 mod common;
 pub mod eskf;
+pub mod presets;
 mod status;
 mod traits;
 

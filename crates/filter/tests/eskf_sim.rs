@@ -8,12 +8,12 @@ use sim::{attitude_error, eskf_config, inclination_error, Sensors, Sim};
 use triaid_filter::measurement::ImuSample;
 use triaid_filter::{AttitudeFilter, Eskf, FusionOutcome, Variant};
 
-const ESKF_VARIANTS: [Variant; 4] = [
-    Variant::Eskf,
-    Variant::EskfGyroTriaid,
-    Variant::EskfGyroVector,
-    Variant::EskfTriaid,
-];
+/// The ESKF variants: those with an ESKF configuration.
+fn eskf_variants() -> impl Iterator<Item = Variant> {
+    Variant::ALL
+        .into_iter()
+        .filter(|v| v.eskf_config::<f64>().is_some())
+}
 
 /// Wilson-Hilferty approximation of the chi-square quantile with `k` degrees of freedom at
 /// the standard normal quantile `z`.
@@ -35,7 +35,7 @@ fn observation_equal_to_prediction_changes_nothing() {
             Some(q.inverse_transform_vector(&field)),
         )
     };
-    for v in ESKF_VARIANTS {
+    for v in eskf_variants() {
         let mut f = Eskf::new(v.eskf_config::<f64>().unwrap()).unwrap();
         f.update(&sample(0.0)).unwrap();
         let q0 = f.nav_from_body().unwrap();

@@ -1,7 +1,7 @@
 //! The ESKF's configuration: which increments propagate, the TRIAID, gravity, heading and
 //! external-acceleration settings, and [`EskfConfig`] with its validation.
 
-use triaid_measurement::{GyroConfig, GyroIncrements, Real, TriadConfig, VectorNoise};
+use triaid_measurement::{GyroConfig, GyroIncrements, Real, TriadConfig};
 
 use super::heading::MagDisturbanceConfig;
 use super::zero_rate::RestConfig;
@@ -70,40 +70,26 @@ pub struct TriaidFusionConfig<T> {
     pub triad: TriadConfig<T>,
     /// Treatment of the correlation. Default exact.
     pub correlation: TriaidCorrelation,
-    /// Factor on each frame's covariance (unitless, >= 1). Use 2 when the same samples are
-    /// also fused as gravity and heading observations, so that their information is not
-    /// counted twice. Default 1.
+    /// Factor on each frame's covariance (unitless, >= 1). Use
+    /// [`SHARED_SAMPLES_VARIANCE_SCALE`](crate::presets::SHARED_SAMPLES_VARIANCE_SCALE) when the same samples are also fused as gravity
+    /// and heading observations, so that their information is not counted twice. Default 1.
     pub noise_scale: T,
     /// Chi-square gate on the fused components of the frame innovation (squared Mahalanobis
-    /// distance); `None` disables it. Default 16.3 (99.9 % for 3 degrees of freedom; 10.8 is
-    /// that for the heading alone).
+    /// distance); `None` disables it. Default [`CHI2_999_3DOF`](crate::presets::CHI2_999_3DOF) (99.9 %;
+    /// [`CHI2_999_1DOF`](crate::presets::CHI2_999_1DOF) is that for the heading alone).
     pub gate: Option<T>,
     /// Which components of the frame innovation are fused. Default all.
     pub components: FrameComponents,
     /// With [`FrameComponents::Heading`] (and gyro propagation): time over which the frames'
     /// heading innovations are gathered into one update, s, as for
     /// [`HeadingConfig::period`] (the gate then applies to their combination); 0 fuses each
-    /// frame. Default 0.1 s.
+    /// frame. Default [`UPDATE_PERIOD`](crate::presets::UPDATE_PERIOD).
     pub period: f64,
     /// External-acceleration test: a frame is not fused when its accelerometer direction is
     /// more than this angle (rad) away from the low-passed accelerometer (rotated into the
     /// same body frame by the gyro). Sensor data against sensor data, so the test does not
     /// depend on the estimate. `None` disables it. Default `None`.
     pub max_accel_deviation: Option<T>,
-}
-
-impl<T: Real> Default for TriaidFusionConfig<T> {
-    fn default() -> Self {
-        Self {
-            triad: TriadConfig::default(),
-            correlation: TriaidCorrelation::Exact,
-            noise_scale: T::one(),
-            gate: Some(T::lit(16.27)),
-            components: FrameComponents::All,
-            period: 0.1,
-            max_accel_deviation: None,
-        }
-    }
 }
 
 /// Gravity (accelerometer) observation settings.
@@ -119,17 +105,18 @@ impl<T: Real> Default for TriaidFusionConfig<T> {
 )]
 pub struct GravityConfig<T> {
     /// Time constant of the low-pass (in the gyro-rotated body frame), s; `None` fuses each
-    /// raw sample. Default 3 s (VQF's `tauAcc`).
+    /// raw sample. Default [`ACCEL_LOWPASS_TAU`](crate::presets::ACCEL_LOWPASS_TAU).
     pub tau: Option<f64>,
     /// Standard deviation of the observed up direction per tilt axis, rad, for each fused
-    /// sample (sensor noise and model mismatch). Default 0.01 rad.
+    /// sample (sensor noise and model mismatch). Default [`GRAVITY_NOISE_STD`](crate::presets::GRAVITY_NOISE_STD).
     pub noise_std: T,
     /// Growth of the noise with the recent linear acceleration: the standard deviation becomes
     /// `noise_std + acceleration_gain * |a_lin| / g`, with `|a_lin|` the low-passed norm of the
     /// measured minus the predicted specific force (unitless factor). Default 0 (the low-pass
     /// already removes the linear acceleration; on BROAD any positive gain made it worse).
     pub acceleration_gain: T,
-    /// Time constant of the linear-acceleration estimate, s. Default 1 s.
+    /// Time constant of the linear-acceleration estimate, s. Default
+    /// [`LINEAR_ACCELERATION_TAU`](crate::presets::LINEAR_ACCELERATION_TAU).
     pub acceleration_tau: f64,
     /// Samples with `||a| - g| / g` above this are not fed to the low-pass (unitless); `None`
     /// feeds every sample. Default `None`: leaving samples out breaks the averaging of the
@@ -142,7 +129,7 @@ pub struct GravityConfig<T> {
     /// vector changes over `tau`, so fusing it at every sample adds no information over
     /// fusing it every `period`, each update weighted as the samples since the previous one
     /// (its white-equivalent variance divided by their number). 0 fuses every sample.
-    /// Default 0.1 s (30 updates per `tau`).
+    /// Default [`UPDATE_PERIOD`](crate::presets::UPDATE_PERIOD).
     pub period: f64,
     /// Detection of sustained external acceleration (longer than the low-pass averages out),
     /// only with a low-pass; `None` disables it. Default `None`: with
@@ -152,21 +139,6 @@ pub struct GravityConfig<T> {
     /// then mistakes the drift for acceleration, and the mean inclination grows from 0.68 to
     /// 0.88 deg; a widening gate and a norm confirmation did not close the gap.
     pub external_acceleration: Option<ExternalAccelerationConfig<T>>,
-}
-
-impl<T: Real> Default for GravityConfig<T> {
-    fn default() -> Self {
-        Self {
-            tau: Some(3.0),
-            noise_std: T::lit(0.01),
-            acceleration_gain: T::zero(),
-            acceleration_tau: 1.0,
-            norm_gate: None,
-            gate: None,
-            period: 0.1,
-            external_acceleration: None,
-        }
-    }
 }
 
 /// Sustained external acceleration (opt-in, see [`GravityConfig::external_acceleration`]):
@@ -179,7 +151,7 @@ impl<T: Real> Default for GravityConfig<T> {
 /// gyro keeps the prediction within a fraction of a degree per minute. The gate widens during
 /// a rejection by the unmodelled gyro errors (scale error times the rotation measured,
 /// bias instability times the time). The rejection is bounded in time so that a truly wrong
-/// attitude recovers. Rejections are reported as [`RejectReason::ExternalAcceleration`] (the
+/// attitude recovers. Rejections are reported as [`RejectReason::ExternalAcceleration`](crate::RejectReason::ExternalAcceleration) (the
 /// TRIAD frames are rejected with it).
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -193,20 +165,22 @@ impl<T: Real> Default for GravityConfig<T> {
 )]
 pub struct ExternalAccelerationConfig<T> {
     /// Angle always accepted (model mismatch: gyro scale errors, accelerations the low-pass
-    /// has not averaged out yet), rad. Default 2 deg.
+    /// has not averaged out yet), rad. Default [`EXTERNAL_ACCELERATION_FLOOR`](crate::presets::EXTERNAL_ACCELERATION_FLOOR).
     pub floor: T,
-    /// Width of the statistical part of the gate, standard deviations (unitless). Default 3.
+    /// Width of the statistical part of the gate, standard deviations (unitless). Default
+    /// [`EXTERNAL_ACCELERATION_SIGMAS`](crate::presets::EXTERNAL_ACCELERATION_SIGMAS).
     pub sigmas: T,
     /// Longest continuous rejection, s: after it, the observation is fused again, without the
-    /// test, until the angle is back within the gate. Default 60 s.
+    /// test, until the angle is back within the gate. Default
+    /// [`EXTERNAL_ACCELERATION_MAX_REJECTION`](crate::presets::EXTERNAL_ACCELERATION_MAX_REJECTION).
     pub max_rejection: f64,
     /// Unmodelled relative rate error (scale factor, misalignment) allowed for in the gate,
     /// unitless: the gate widens by this times the rotation angle the gyro has measured since
     /// the observation was last fused, so that after fast rotations a drifted estimate is
-    /// corrected rather than taken for an acceleration. Default 0.02.
+    /// corrected rather than taken for an acceleration. Default [`GYRO_SCALE_ERROR`](crate::presets::GYRO_SCALE_ERROR).
     pub gyro_scale_error: T,
     /// Unmodelled bias instability allowed for in the gate, rad/s: the gate widens by this
-    /// times the time since the observation was last fused. Default 0.05 deg/s.
+    /// times the time since the observation was last fused. Default [`BIAS_INSTABILITY`](crate::presets::BIAS_INSTABILITY).
     pub bias_instability: T,
     /// Confirmation by the norm: an angle beyond the gate counts as acceleration only when
     /// the low-passed vector's norm is also more than this fraction away from the gravity
@@ -214,19 +188,6 @@ pub struct ExternalAccelerationConfig<T> {
     /// forward 1.3 %; a drifted attitude changes nothing); `None`: the angle alone decides.
     /// Default `None`.
     pub norm_tolerance: Option<T>,
-}
-
-impl<T: Real> Default for ExternalAccelerationConfig<T> {
-    fn default() -> Self {
-        Self {
-            floor: T::lit(2f64.to_radians()),
-            sigmas: T::lit(3.0),
-            max_rejection: 60.0,
-            gyro_scale_error: T::lit(0.02),
-            bias_instability: T::lit(0.05f64.to_radians()),
-            norm_tolerance: None,
-        }
-    }
 }
 
 /// Heading (magnetometer) observation settings.
@@ -242,9 +203,10 @@ impl<T: Real> Default for ExternalAccelerationConfig<T> {
 )]
 pub struct HeadingConfig<T> {
     /// Magnetometer white noise, standard deviation per axis, magnetometer units (µT).
-    /// Default 0.7 µT.
+    /// Default [`MAG_NOISE_STD`](crate::presets::MAG_NOISE_STD).
     pub mag_noise_std: T,
-    /// Extra heading noise (model mismatch), standard deviation, rad. Default 0.02 rad.
+    /// Extra heading noise (model mismatch), standard deviation, rad. Default
+    /// [`HEADING_NOISE_FLOOR`](crate::presets::HEADING_NOISE_FLOOR).
     pub noise_floor: T,
     /// Chi-square gate on the 1-D innovation; `None` disables it. Default `None`.
     pub gate: Option<T>,
@@ -258,22 +220,11 @@ pub struct HeadingConfig<T> {
     /// heading-only gain is not the optimal one: on the simulated consistency runs the heading
     /// variances differ by under 3 % after the start-up and the attitudes by under 0.05 of
     /// their standard deviation (`tests/eskf_sim.rs`); BROAD is unchanged at two decimals.
-    /// Default 0.1 s.
+    /// Default [`UPDATE_PERIOD`](crate::presets::UPDATE_PERIOD).
     pub period: f64,
 }
 
-impl<T: Real> Default for HeadingConfig<T> {
-    fn default() -> Self {
-        Self {
-            mag_noise_std: T::lit(0.7),
-            noise_floor: T::lit(0.02),
-            gate: None,
-            period: 0.1,
-        }
-    }
-}
-
-/// Configuration of [`Eskf`].
+/// Configuration of [`Eskf`](super::Eskf).
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
@@ -288,18 +239,18 @@ pub struct EskfConfig<T> {
     /// Which increments propagate. Default gyro.
     pub propagation: Propagation,
     /// Gyro increments; `noise_density` is the angle random walk, rad/s/√Hz.
-    /// Default: rectangular, 0.01 deg/s/√Hz, longest step 1 s.
+    /// Default: [`GyroConfig::default`] with [`GYRO_NOISE_DENSITY`](crate::presets::GYRO_NOISE_DENSITY).
     pub gyro: GyroConfig<T>,
-    /// Gyro bias random walk, rad/s²/√Hz. Default 2e-5.
+    /// Gyro bias random walk, rad/s²/√Hz. Default [`BIAS_RANDOM_WALK`](crate::presets::BIAS_RANDOM_WALK).
     pub bias_random_walk: T,
     /// Relative rate error (scale factor and misalignment), standard deviation, unitless: each
     /// gyro increment adds `(gyro_scale_std |dtheta|)²` rad² of attitude variance per axis, so
     /// fast rotations make the filter trust its vector observations sooner. Default 0.
     pub gyro_scale_std: T,
-    /// Initial bias standard deviation per axis, rad/s. Default 0.5 deg/s.
+    /// Initial bias standard deviation per axis, rad/s. Default [`INITIAL_BIAS_STD`](crate::presets::INITIAL_BIAS_STD).
     pub initial_bias_std: T,
     /// Initial standard deviation of the TRIAD reference heading (the anchor), rad.
-    /// Default 0.05 rad.
+    /// Default [`ANCHOR_HEADING_STD`](crate::presets::ANCHOR_HEADING_STD).
     pub anchor_heading_std: T,
     /// Random walk of the anchor heading, rad/√s. Default 0.
     pub anchor_heading_random_walk: T,
@@ -320,33 +271,6 @@ pub struct EskfConfig<T> {
     /// TRIAD settings of the initialisation. Default [`TriadConfig::default`] with the
     /// magnetometer noise of `heading`.
     pub init: TriadConfig<T>,
-}
-
-impl<T: Real> Default for EskfConfig<T> {
-    fn default() -> Self {
-        Self {
-            propagation: Propagation::Gyro,
-            gyro: GyroConfig {
-                noise_density: T::lit(0.01f64.to_radians()),
-                ..GyroConfig::default()
-            },
-            bias_random_walk: T::lit(2e-5),
-            gyro_scale_std: T::zero(),
-            initial_bias_std: T::lit(0.5f64.to_radians()),
-            anchor_heading_std: T::lit(0.05),
-            anchor_heading_random_walk: T::zero(),
-            triaid: None,
-            gravity: Some(GravityConfig::default()),
-            heading: Some(HeadingConfig::default()),
-            zero_rate: Some(RestConfig::default()),
-            mag_disturbance: MagDisturbanceConfig::default(),
-            declination: T::zero(),
-            init: TriadConfig {
-                mag_noise: VectorNoise::white(T::lit(0.7)),
-                ..TriadConfig::default()
-            },
-        }
-    }
 }
 
 impl<T: Real> EskfConfig<T> {

@@ -11,10 +11,8 @@ use super::kernels::Jacobian;
 use super::state::{block, ATT};
 use super::{period_elapsed, Eskf};
 use crate::common::lowpass_alpha;
+use crate::presets::{ACCEL_LOWPASS_TAU, STANDARD_GRAVITY};
 use crate::{FusionOutcome, RejectReason};
-
-/// Time constant of the accelerometer low-pass when the gravity observation does not set one, s.
-const DEFAULT_ACCEL_TAU: f64 = 3.0;
 
 /// The accelerometer low-pass and the gravity observation's running state.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -50,7 +48,7 @@ impl<T: Real> GravityState<T> {
             accel_lp_var: T::one(),
             lin_acc2: T::zero(),
             wait: (0, 0.0),
-            magnitude: T::lit(9.81),
+            magnitude: T::lit(STANDARD_GRAVITY),
             rejected_since: None,
             recovering: false,
             rejected_rotation: T::zero(),
@@ -194,7 +192,7 @@ impl<T: Real> Eskf<T> {
             .gravity
             .as_ref()
             .and_then(|g| g.tau)
-            .unwrap_or(DEFAULT_ACCEL_TAU);
+            .unwrap_or(ACCEL_LOWPASS_TAU);
         let norm_gate = self.config.gravity.as_ref().and_then(|gc| gc.norm_gate);
         let propagation = self.config.propagation;
         let gs = &mut self.state.gravity;

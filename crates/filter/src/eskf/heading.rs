@@ -26,30 +26,21 @@ use crate::{FilterError, FusionOutcome, RejectReason};
 )]
 pub struct MagDisturbanceConfig<T> {
     /// Largest relative deviation of the field norm from its reference (unitless, 0.05 = 5 %).
-    /// Default 0.05: about three standard deviations of the norm of one sample of a 45 µT
-    /// field with 0.7 µT noise per axis.
+    /// Default [`FIELD_NORM_TOLERANCE`](crate::presets::FIELD_NORM_TOLERANCE).
     pub norm_tolerance: T,
-    /// Largest deviation of the dip from its reference, rad. Default 10 deg.
+    /// Largest deviation of the dip from its reference, rad. Default
+    /// [`FIELD_DIP_TOLERANCE`](crate::presets::FIELD_DIP_TOLERANCE).
     pub dip_tolerance: T,
-    /// Time constant with which the reference follows the undisturbed field, s. Default 20 s.
+    /// Time constant with which the reference follows the undisturbed field, s. Default
+    /// [`FIELD_REFERENCE_TAU`](crate::presets::FIELD_REFERENCE_TAU).
     pub reference_tau: f64,
     /// A new field that stays within the tolerances of itself (norm and dip) for this long,
-    /// s, while in motion, replaces the reference. `None`: never re-learn. Default 20 s.
+    /// s, while in motion, replaces the reference. `None`: never re-learn. Default
+    /// [`FIELD_RELEARN_AFTER`](crate::presets::FIELD_RELEARN_AFTER).
     pub relearn_after: Option<f64>,
-    /// Time constant of the candidate reference while disturbed, s. Default 1 s.
+    /// Time constant of the candidate reference while disturbed, s. Default
+    /// [`FIELD_CANDIDATE_TAU`](crate::presets::FIELD_CANDIDATE_TAU).
     pub candidate_tau: f64,
-}
-
-impl<T: Real> Default for MagDisturbanceConfig<T> {
-    fn default() -> Self {
-        Self {
-            norm_tolerance: T::lit(0.05),
-            dip_tolerance: T::lit(10f64.to_radians()),
-            reference_tau: 20.0,
-            relearn_after: Some(20.0),
-            candidate_tau: 1.0,
-        }
-    }
 }
 
 impl<T: Real> MagDisturbanceConfig<T> {

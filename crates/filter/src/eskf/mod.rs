@@ -19,7 +19,8 @@
 //! error estimate is injected once, with one reset Jacobian, at the end of the sample. (This
 //! is the batch update of the stacked observations; injecting after each of them moves the
 //! linearisation point by about 1e-4 rad per sample, a second-order difference.) The public
-//! `correct_*` methods inject at once. Slow or averaged quantities are fused every 0.1 s
+//! `correct_*` methods inject at once. Slow or averaged quantities are fused every
+//! [`UPDATE_PERIOD`](crate::presets::UPDATE_PERIOD)
 //! rather than every sample, each update weighted as the samples it stands for: the
 //! low-passed gravity ([`GravityConfig::period`]), the mean rate at rest
 //! ([`RestConfig::period`]), and the heading innovations of the magnetometer and of
@@ -115,9 +116,9 @@ use state::{block_mut, rot, Coefficients, Cov, Nominal, State};
 
 /// The error-state Kalman filter (see the module documentation for the model).
 ///
-/// Its parts: the configuration as given (the parameters), the [`Coefficients`] derived from
-/// it once, the evolving [`State`] (one reset: [`State::new`], used by [`Eskf::new`] and
-/// [`Eskf::initialise`]), and the status of the last step.
+/// Its parts: the configuration as given (the parameters), the coefficients derived from it
+/// once, the evolving state (one reset, used by [`Eskf::new`] and [`Eskf::initialise`]),
+/// and the status of the last step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Eskf<T: Real> {
     config: EskfConfig<T>,

@@ -11,6 +11,7 @@ use super::{period_elapsed, Eskf};
 use crate::common::{
     check_non_negative, check_non_negative_f64, check_positive, check_positive_f64, lowpass_alpha,
 };
+use crate::presets::{CHI2_999_3DOF, GRAVITY_LEARNING_TAU};
 use crate::{FilterError, FusionOutcome, RejectReason};
 
 /// Rest detection (as VQF does it): the gyro rate stays below a threshold and the
@@ -27,40 +28,28 @@ use crate::{FilterError, FusionOutcome, RejectReason};
 )]
 pub struct RestConfig<T> {
     /// Largest gyro rate at rest (norm of the low-passed rate minus the bias estimate), rad/s.
-    /// Default 2 deg/s.
+    /// Default [`REST_GYRO_THRESHOLD`](crate::presets::REST_GYRO_THRESHOLD).
     pub gyro_threshold: T,
     /// Largest deviation of the accelerometer from its low-passed value at rest, m/s².
-    /// Default 0.5 m/s².
+    /// Default [`REST_ACCEL_THRESHOLD`](crate::presets::REST_ACCEL_THRESHOLD).
     pub accel_threshold: T,
-    /// Time the conditions must hold before rest is declared, s. Default 1.5 s.
+    /// Time the conditions must hold before rest is declared, s. Default
+    /// [`REST_MIN_DURATION`](crate::presets::REST_MIN_DURATION).
     pub min_duration: f64,
-    /// Time constant of the low-pass filters, s. Default 0.5 s.
+    /// Time constant of the low-pass filters, s. Default [`REST_TAU`](crate::presets::REST_TAU).
     pub tau: f64,
     /// ESKF only: smallest rate, rad/s, that a zero-rate update may still take for the bias
     /// (model mismatch: bias instability). A zero-rate update is not fused when the low-passed
     /// bias-corrected rate is beyond the chi-square gate (99.9 %, 3 degrees of freedom) of the
     /// bias covariance plus the low-passed gyro noise plus this floor squared: a slow rotation
     /// below `gyro_threshold` (an aircraft rolling into a turn) is then not learnt as bias.
-    /// `None` fuses every sample at rest. Default 0.05 deg/s.
+    /// `None` fuses every sample at rest. Default [`REST_RATE_FLOOR`](crate::presets::REST_RATE_FLOOR).
     pub rate_floor: Option<T>,
     /// ESKF only: time over which the raw rates at rest are averaged into one zero-rate
     /// update, s (the mean over a time `T` measures the bias with variance `nd² / T`, the
     /// information of the samples fused one by one, for a bias constant over `T`). 0 fuses
-    /// every sample. Default 0.1 s.
+    /// every sample. Default [`UPDATE_PERIOD`](crate::presets::UPDATE_PERIOD).
     pub period: f64,
-}
-
-impl<T: Real> Default for RestConfig<T> {
-    fn default() -> Self {
-        Self {
-            gyro_threshold: T::lit(2f64.to_radians()),
-            accel_threshold: T::lit(0.5),
-            min_duration: 1.5,
-            tau: 0.5,
-            rate_floor: Some(T::lit(0.05f64.to_radians())),
-            period: 0.1,
-        }
-    }
 }
 
 impl<T: Real> RestConfig<T> {
@@ -186,7 +175,7 @@ impl<T: Real> Eskf<T> {
                 None => self.observe_zero_rate(&(sum / T::lit(time)), T::lit(time)),
             });
         }
-        let a = lowpass_alpha::<T>(dt, 10.0);
+        let a = lowpass_alpha::<T>(dt, GRAVITY_LEARNING_TAU);
         let g = &mut self.state.gravity.magnitude;
         *g += (sample.accel.norm() - *g) * a;
     }
@@ -204,7 +193,7 @@ impl<T: Real> Eskf<T> {
             s[(i, i)] += lp_var + floor * floor;
         }
         let d2 = (y.transpose() * s.try_inverse()? * y)[(0, 0)];
-        let ratio = d2 / T::lit(16.27);
+        let ratio = d2 / T::lit(CHI2_999_3DOF);
         (ratio > T::one()).then_some(ratio)
     }
 

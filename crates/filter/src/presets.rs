@@ -1,0 +1,319 @@
+//! The presets of the ESKF and of the variants, in one place: every number of their default
+//! configurations, named once with its source (a datasheet, physics, statistics, or the
+//! tuning described in the crate README), the `Default` of each ESKF configuration type, and
+//! the default configuration of each variant ([`Variant::default_config`] reads them).
+//!
+//! The layers, from the bottom: the sensor defaults of `triaid-measurement`
+//! ([`TriadConfig::default`], [`GyroConfig::default`]: the AH100B's chips), then the ESKF's
+//! own defaults below (the classic AHRS, `eskf-gyro-vector`), then each variant's changes
+//! ([`eskf`], [`eskf_gyro_triaid`], [`eskf_triaid`], [`triaid`]). A configuration file read
+//! by `triaid-eval` is laid over a variant's defaults. The baselines' own defaults
+//! (Madgwick's gain, ...) are with their filters.
+//!
+//! [`Variant::default_config`]: crate::Variant::default_config
+
+use core::f64::consts::SQRT_2;
+
+use triaid_measurement::{GyroConfig, Real, TriadConfig, VectorNoise};
+
+use crate::eskf::{
+    EskfConfig, ExternalAccelerationConfig, FrameComponents, GravityConfig, HeadingConfig,
+    MagDisturbanceConfig, Propagation, RestConfig, TriaidCorrelation, TriaidFusionConfig,
+};
+use crate::TriaidFilterConfig;
+
+// Statistics.
+
+/// The 99.9 % quantile of the chi-square distribution with one degree of freedom: the gate
+/// of a scalar innovation (the heading of a TRIAD frame).
+pub const CHI2_999_1DOF: f64 = 10.83;
+/// The 99.9 % quantile of the chi-square distribution with three degrees of freedom: the
+/// gate of a 3-D innovation (a whole TRIAD frame; the mean rate of a zero-rate update).
+pub const CHI2_999_3DOF: f64 = 16.27;
+
+// Sensor figures.
+
+/// Magnetometer white noise, standard deviation per axis, µT: the BROAD IMU's (0.77 µT
+/// measured at rest on the trials; 0.7 is the figure the ESKF was tuned with). Used by the
+/// heading observation, the ESKF's initial TRIAD and the TRIAD frames of the variants, and
+/// the `triaid` variant.
+pub const MAG_NOISE_STD: f64 = 0.7;
+/// Gyro angle random walk of the ESKF, rad/s/√Hz: 0.01 deg/s/√Hz (tuning; the BROAD IMU
+/// measured 1.7e-3 rad/s per sample at rest, the `triaid-measurement` default is the
+/// L3G4200D datasheet's 0.03 deg/s/√Hz; a larger figure looked better on the tuning trials
+/// and worse on the check trials).
+pub const GYRO_NOISE_DENSITY: f64 = 0.01f64.to_radians();
+/// Gyro bias random walk, rad/s²/√Hz (tuning: a MEMS gyro's bias drifts by a few 0.01 deg/s
+/// over minutes).
+pub const BIAS_RANDOM_WALK: f64 = 2e-5;
+/// Initial gyro bias standard deviation per axis, rad/s: 0.5 deg/s (a MEMS gyro's turn-on
+/// bias).
+pub const INITIAL_BIAS_STD: f64 = 0.5f64.to_radians();
+/// Initial standard deviation of the TRIAD reference heading (the anchor), rad.
+pub const ANCHOR_HEADING_STD: f64 = 0.05;
+/// Accelerometer noise of the TRIAD frames the variants fuse, standard deviation per axis,
+/// m/s²: the real sensor's model mismatch (about the [`GRAVITY_NOISE_STD`] of the gravity
+/// observation at 1 g) rather than its white noise alone (0.05 m/s² measured at rest).
+pub const FRAME_ACCEL_NOISE_STD: f64 = 0.1;
+
+// Physics.
+
+/// Standard gravity, m/s²: the gravity magnitude before one is learned at rest.
+pub const STANDARD_GRAVITY: f64 = 9.81;
+
+// Timing.
+
+/// Time between two updates of a slow or averaged quantity (the low-passed gravity, the
+/// mean rate at rest, the gathered heading innovations), s: 0.1 s, 30 updates per
+/// [`ACCEL_LOWPASS_TAU`], so that fusing more often would add no information.
+pub const UPDATE_PERIOD: f64 = 0.1;
+/// Time constant of the accelerometer low-pass, s (VQF's `tauAcc`).
+pub const ACCEL_LOWPASS_TAU: f64 = 3.0;
+/// Time constant of the linear-acceleration estimate, s.
+pub const LINEAR_ACCELERATION_TAU: f64 = 1.0;
+/// Time constant with which the gravity magnitude is learned at rest, s.
+pub const GRAVITY_LEARNING_TAU: f64 = 10.0;
+
+// Observation noise.
+
+/// Standard deviation of the observed up direction per tilt axis, rad (sensor noise and
+/// model mismatch; tuned on the odd-numbered BROAD trials).
+pub const GRAVITY_NOISE_STD: f64 = 0.01;
+/// Extra heading noise (model mismatch), standard deviation, rad (tuned on BROAD trials 01,
+/// 06, 11, 15, 24, 28, 32, 36).
+pub const HEADING_NOISE_FLOOR: f64 = 0.02;
+/// Factor on the variance of each use when the same samples are fused twice (TRIAD frames
+/// and the vector observations): each use carries half of their information.
+pub const SHARED_SAMPLES_VARIANCE_SCALE: f64 = 2.0;
+/// [`SHARED_SAMPLES_VARIANCE_SCALE`] on a standard deviation: its square root.
+pub const SHARED_SAMPLES_STD_SCALE: f64 = SQRT_2;
+/// Largest angle between a TRIAD frame's accelerometer and the low-passed one for the frame
+/// to be fused (`eskf-gyro-triaid`, whose only tilt reference is the frames): 1.5 deg, about
+/// five standard deviations of the direction noise.
+pub const FRAME_MAX_ACCEL_DEVIATION: f64 = 1.5f64.to_radians();
+
+// External acceleration (opt-in).
+
+/// Angle always accepted by the external-acceleration test, rad: 2 deg (gyro scale errors,
+/// accelerations the low-pass has not averaged out yet).
+pub const EXTERNAL_ACCELERATION_FLOOR: f64 = 2f64.to_radians();
+/// Width of the statistical part of the external-acceleration gate, standard deviations.
+pub const EXTERNAL_ACCELERATION_SIGMAS: f64 = 3.0;
+/// Longest continuous external-acceleration rejection, s.
+pub const EXTERNAL_ACCELERATION_MAX_REJECTION: f64 = 60.0;
+/// Unmodelled relative rate error allowed for in the external-acceleration gate (a MEMS
+/// gyro's scale factor and misalignment, about 2 %).
+pub const GYRO_SCALE_ERROR: f64 = 0.02;
+/// Unmodelled bias instability allowed for in the external-acceleration gate, rad/s:
+/// 0.05 deg/s.
+pub const BIAS_INSTABILITY: f64 = 0.05f64.to_radians();
+
+// Rest detection (as VQF's).
+
+/// Largest gyro rate at rest, rad/s: 2 deg/s.
+pub const REST_GYRO_THRESHOLD: f64 = 2f64.to_radians();
+/// Largest deviation of the accelerometer from its low-passed value at rest, m/s².
+pub const REST_ACCEL_THRESHOLD: f64 = 0.5;
+/// Time the rest conditions must hold, s.
+pub const REST_MIN_DURATION: f64 = 1.5;
+/// Time constant of the rest detector's low-passes, s.
+pub const REST_TAU: f64 = 0.5;
+/// Smallest rate a zero-rate update may still take for the bias, rad/s: 0.05 deg/s (the
+/// bias instability, [`BIAS_INSTABILITY`]).
+pub const REST_RATE_FLOOR: f64 = BIAS_INSTABILITY;
+
+// Magnetic disturbance.
+
+/// Largest relative deviation of the field norm from its reference: 5 %, about three
+/// standard deviations of the norm of one sample of a 45 µT field with [`MAG_NOISE_STD`]
+/// per axis.
+pub const FIELD_NORM_TOLERANCE: f64 = 0.05;
+/// Largest deviation of the dip from its reference, rad: 10 deg.
+pub const FIELD_DIP_TOLERANCE: f64 = 10f64.to_radians();
+/// Time constant with which the field reference follows the undisturbed field, s.
+pub const FIELD_REFERENCE_TAU: f64 = 20.0;
+/// Time a new, stable field takes to replace the reference, s.
+pub const FIELD_RELEARN_AFTER: f64 = 20.0;
+/// Time constant of the candidate reference while disturbed, s.
+pub const FIELD_CANDIDATE_TAU: f64 = 1.0;
+
+impl<T: Real> Default for EskfConfig<T> {
+    /// The classic AHRS (`eskf-gyro-vector`): gyro propagation, gravity, heading, zero rate.
+    fn default() -> Self {
+        Self {
+            propagation: Propagation::Gyro,
+            gyro: GyroConfig {
+                noise_density: T::lit(GYRO_NOISE_DENSITY),
+                ..GyroConfig::default()
+            },
+            bias_random_walk: T::lit(BIAS_RANDOM_WALK),
+            gyro_scale_std: T::zero(),
+            initial_bias_std: T::lit(INITIAL_BIAS_STD),
+            anchor_heading_std: T::lit(ANCHOR_HEADING_STD),
+            anchor_heading_random_walk: T::zero(),
+            triaid: None,
+            gravity: Some(GravityConfig::default()),
+            heading: Some(HeadingConfig::default()),
+            zero_rate: Some(RestConfig::default()),
+            mag_disturbance: MagDisturbanceConfig::default(),
+            declination: T::zero(),
+            init: TriadConfig {
+                mag_noise: VectorNoise::white(T::lit(MAG_NOISE_STD)),
+                ..TriadConfig::default()
+            },
+        }
+    }
+}
+
+impl<T: Real> Default for TriaidFusionConfig<T> {
+    fn default() -> Self {
+        Self {
+            triad: TriadConfig::default(),
+            correlation: TriaidCorrelation::Exact,
+            noise_scale: T::one(),
+            gate: Some(T::lit(CHI2_999_3DOF)),
+            components: FrameComponents::All,
+            period: UPDATE_PERIOD,
+            max_accel_deviation: None,
+        }
+    }
+}
+
+impl<T: Real> Default for GravityConfig<T> {
+    fn default() -> Self {
+        Self {
+            tau: Some(ACCEL_LOWPASS_TAU),
+            noise_std: T::lit(GRAVITY_NOISE_STD),
+            acceleration_gain: T::zero(),
+            acceleration_tau: LINEAR_ACCELERATION_TAU,
+            norm_gate: None,
+            gate: None,
+            period: UPDATE_PERIOD,
+            external_acceleration: None,
+        }
+    }
+}
+
+impl<T: Real> Default for ExternalAccelerationConfig<T> {
+    fn default() -> Self {
+        Self {
+            floor: T::lit(EXTERNAL_ACCELERATION_FLOOR),
+            sigmas: T::lit(EXTERNAL_ACCELERATION_SIGMAS),
+            max_rejection: EXTERNAL_ACCELERATION_MAX_REJECTION,
+            gyro_scale_error: T::lit(GYRO_SCALE_ERROR),
+            bias_instability: T::lit(BIAS_INSTABILITY),
+            norm_tolerance: None,
+        }
+    }
+}
+
+impl<T: Real> Default for HeadingConfig<T> {
+    fn default() -> Self {
+        Self {
+            mag_noise_std: T::lit(MAG_NOISE_STD),
+            noise_floor: T::lit(HEADING_NOISE_FLOOR),
+            gate: None,
+            period: UPDATE_PERIOD,
+        }
+    }
+}
+
+impl<T: Real> Default for RestConfig<T> {
+    fn default() -> Self {
+        Self {
+            gyro_threshold: T::lit(REST_GYRO_THRESHOLD),
+            accel_threshold: T::lit(REST_ACCEL_THRESHOLD),
+            min_duration: REST_MIN_DURATION,
+            tau: REST_TAU,
+            rate_floor: Some(T::lit(REST_RATE_FLOOR)),
+            period: UPDATE_PERIOD,
+        }
+    }
+}
+
+impl<T: Real> Default for MagDisturbanceConfig<T> {
+    fn default() -> Self {
+        Self {
+            norm_tolerance: T::lit(FIELD_NORM_TOLERANCE),
+            dip_tolerance: T::lit(FIELD_DIP_TOLERANCE),
+            reference_tau: FIELD_REFERENCE_TAU,
+            relearn_after: Some(FIELD_RELEARN_AFTER),
+            candidate_tau: FIELD_CANDIDATE_TAU,
+        }
+    }
+}
+
+/// The TRIAD frames of the ESKF variants: the initial TRIAD's settings (the magnetometer
+/// noise of the heading observation) with [`FRAME_ACCEL_NOISE_STD`].
+fn variant_frames<T: Real>(base: &EskfConfig<T>) -> TriaidFusionConfig<T> {
+    TriaidFusionConfig {
+        triad: TriadConfig {
+            accel_noise: VectorNoise::white(T::lit(FRAME_ACCEL_NOISE_STD)),
+            ..base.init
+        },
+        ..TriaidFusionConfig::default()
+    }
+}
+
+/// `eskf-gyro-vector`: the classic AHRS, [`EskfConfig::default`].
+pub fn eskf_gyro_vector<T: Real>() -> EskfConfig<T> {
+    EskfConfig::default()
+}
+
+/// `eskf`: every source. The same samples feed TRIAD frames and the vector observations: the
+/// accelerometer enters once, as the low-passed gravity observation (the frames' tilt would
+/// be its raw direction again: only their heading is fused, gated at [`CHI2_999_1DOF`]), and
+/// the magnetometer's information is split between the frames' heading and the heading
+/// observation ([`SHARED_SAMPLES_VARIANCE_SCALE`]).
+pub fn eskf<T: Real>() -> EskfConfig<T> {
+    let base = EskfConfig::<T>::default();
+    EskfConfig {
+        triaid: Some(TriaidFusionConfig {
+            noise_scale: T::lit(SHARED_SAMPLES_VARIANCE_SCALE),
+            components: FrameComponents::Heading,
+            gate: Some(T::lit(CHI2_999_1DOF)),
+            ..variant_frames(&base)
+        }),
+        heading: base.heading.map(|h| HeadingConfig {
+            mag_noise_std: h.mag_noise_std * T::lit(SHARED_SAMPLES_STD_SCALE),
+            ..h
+        }),
+        ..base
+    }
+}
+
+/// `eskf-gyro-triaid`: gyro propagation and TRIAD frames only. Its only tilt reference is
+/// the raw accelerometer in the frames: frames whose accelerometer is more than
+/// [`FRAME_MAX_ACCEL_DEVIATION`] away from the low-passed one are left out.
+pub fn eskf_gyro_triaid<T: Real>() -> EskfConfig<T> {
+    let base = EskfConfig::<T>::default();
+    EskfConfig {
+        triaid: Some(TriaidFusionConfig {
+            max_accel_deviation: Some(T::lit(FRAME_MAX_ACCEL_DEVIATION)),
+            ..variant_frames(&base)
+        }),
+        gravity: None,
+        heading: None,
+        ..base
+    }
+}
+
+/// `eskf-triaid`: propagated by TRIAID increments (no gyro, so no zero-rate update), with
+/// the vector observations.
+pub fn eskf_triaid<T: Real>() -> EskfConfig<T> {
+    let base = EskfConfig::<T>::default();
+    EskfConfig {
+        propagation: Propagation::Triaid,
+        triaid: Some(variant_frames(&base)),
+        zero_rate: None,
+        ..base
+    }
+}
+
+/// `triaid`: integrated TRIAID increments, with the BROAD-like magnetometer noise
+/// ([`MAG_NOISE_STD`]; the `triaid-measurement` default is for a cleaner sensor).
+pub fn triaid<T: Real>() -> TriaidFilterConfig<T> {
+    let mut c = TriaidFilterConfig::default();
+    c.triaid.triad.mag_noise = VectorNoise::white(T::lit(MAG_NOISE_STD));
+    c
+}
