@@ -27,65 +27,49 @@ fn true_increment(records: &[Record<f64>], from: usize, to: usize) -> Option<Vec
     Some(so3::log(&(a.inverse() * b)))
 }
 
-/// Runs `source` over `records`, pairing each increment with the true one.
+/// Runs `source` over `records`, pairing each increment with the true one over its own span
+/// `(t - dt, t]`: it starts at the record at time `t - dt`, whatever the source (the gyro
+/// spans one sample; TRIAID the samples since its last frame; a custom source its own).
 pub fn increments_of<S: IncrementSource<f64>>(
     source: &mut S,
     records: &[Record<f64>],
 ) -> Vec<IncrementPair> {
     let mut out = Vec::new();
-    let mut last: Option<usize> = None;
     for (k, r) in records.iter().enumerate() {
-        match source.push(&r.sample) {
-            Ok(Some(inc)) => {
-                if let Some(truth) = last.and_then(|j| true_increment(records, j, k)) {
-                    out.push(IncrementPair {
-                        t: inc.t,
-                        dt: inc.dt,
-                        measured: inc.dtheta,
-                        truth,
-                        variance: inc.covariance.trace(),
-                    });
-                }
-                last = Some(k);
-            }
-            Ok(None) => {
-                // A source that starts (or restarts) here: the next increment begins at k.
-                if source_started_here(r) {
-                    last = Some(k);
-                }
-            }
-            Err(_) => {}
+        let Ok(Some(inc)) = source.push(&r.sample) else {
+            continue;
+        };
+        let truth =
+            span_start(&records[..k], inc.t, inc.dt).and_then(|j| true_increment(records, j, k));
+        if let Some(truth) = truth {
+            out.push(IncrementPair {
+                t: inc.t,
+                dt: inc.dt,
+                measured: inc.dtheta,
+                truth,
+                variance: inc.covariance.trace(),
+            });
         }
     }
     out
 }
 
-// A sample that yields no increment starts the next span only if the source kept it: TRIAID
-// keeps samples with a fresh magnetometer value, the gyro keeps every sample.
-fn source_started_here(r: &Record<f64>) -> bool {
-    r.sample.mag.is_some()
+/// The index of the record of `before` at time `t - dt` (s), to rounding: the difference
+/// `t - dt` is within a few units in the last place of `t`, far below a millionth of the
+/// span `dt`.
+fn span_start(before: &[Record<f64>], t: f64, dt: f64) -> Option<usize> {
+    let start = t - dt;
+    let tolerance = (1e-6 * dt).max(8.0 * f64::EPSILON * t.abs());
+    let j = before.partition_point(|r| r.sample.t < start - tolerance);
+    let r = before.get(j)?;
+    ((r.sample.t - start).abs() <= tolerance).then_some(j)
 }
 
 /// Gyro increments (default configuration).
 pub fn gyro_increments(records: &[Record<f64>]) -> Result<Vec<IncrementPair>, EvalError> {
     let mut g = GyroIncrements::new(GyroConfig::default())
         .map_err(|e| EvalError::Invalid(format!("gyro source: {e}")))?;
-    // The gyro keeps every sample: pair spans by hand.
-    let mut out = Vec::new();
-    for (k, r) in records.iter().enumerate() {
-        if let Ok(Some(inc)) = g.push(&r.sample) {
-            if let Some(truth) = (k > 0).then(|| true_increment(records, k - 1, k)).flatten() {
-                out.push(IncrementPair {
-                    t: inc.t,
-                    dt: inc.dt,
-                    measured: inc.dtheta,
-                    truth,
-                    variance: inc.covariance.trace(),
-                });
-            }
-        }
-    }
-    Ok(out)
+    Ok(increments_of(&mut g, records))
 }
 
 /// TRIAID increments with `config`.

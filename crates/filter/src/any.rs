@@ -4,13 +4,13 @@
 use core::str::FromStr;
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
-use triaid_measurement::{ImuSample, Real};
+use triaid_measurement::{ImuSample, IncrementSource, Real};
 
 use crate::baseline::{
     GyroFilter, GyroFilterConfig, Madgwick, MadgwickConfig, Mahony, MahonyConfig, TriadFilter,
     TriadFilterConfig, TriaidFilter, TriaidFilterConfig,
 };
-use crate::eskf::{Eskf, EskfConfig};
+use crate::eskf::{ConfiguredSource, Eskf, EskfConfig};
 use crate::{presets, AttitudeFilter, FilterError, StepStatus};
 
 /// States the variants once, each with its documentation, name and default configuration:
@@ -141,10 +141,12 @@ impl FromStr for Variant {
     }
 }
 
-/// Any filter of this crate (no allocation: an enum, not a box).
+/// Any filter of this crate (no allocation: an enum, not a box). The ESKF is propagated by
+/// the increment source `S`: by default the one its configuration selects (every named
+/// variant); any [`IncrementSource`] through [`Eskf::with_source`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[allow(clippy::large_enum_variant)]
-pub enum AnyFilter<T: Real> {
+pub enum AnyFilter<T: Real, S = ConfiguredSource<T>> {
     /// [`GyroFilter`].
     Gyro(GyroFilter<T>),
     /// [`TriadFilter`].
@@ -155,8 +157,8 @@ pub enum AnyFilter<T: Real> {
     Madgwick(Madgwick<T>),
     /// [`Mahony`].
     Mahony(Mahony<T>),
-    /// [`Eskf`] (any of its variants).
-    Eskf(Eskf<T>),
+    /// [`Eskf`] (any of its variants, or with any increment source).
+    Eskf(Eskf<T, S>),
 }
 
 impl<T: Real> AnyFilter<T> {
@@ -164,7 +166,9 @@ impl<T: Real> AnyFilter<T> {
     pub fn from_name(name: &str) -> Result<Self, FilterError> {
         name.parse::<Variant>()?.build()
     }
+}
 
+impl<T: Real, S: IncrementSource<T> + Clone> AnyFilter<T, S> {
     fn inner(&self) -> &dyn AttitudeFilter<T> {
         match self {
             AnyFilter::Gyro(f) => f,
@@ -196,7 +200,7 @@ impl<T: Real> FromStr for AnyFilter<T> {
     }
 }
 
-impl<T: Real> AttitudeFilter<T> for AnyFilter<T> {
+impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for AnyFilter<T, S> {
     fn update(&mut self, sample: &ImuSample<T>) -> Result<&StepStatus<T>, FilterError> {
         self.inner_mut().update(sample)
     }

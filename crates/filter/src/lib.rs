@@ -42,9 +42,9 @@ pub use baseline::{
     TriadFilter, TriadFilterConfig, TriaidFilter, TriaidFilterConfig,
 };
 pub use eskf::{
-    Eskf, EskfConfig, ExternalAccelerationConfig, FieldReference, FrameComponents, GravityConfig,
-    HeadingConfig, MagDisturbanceConfig, Propagation, RestConfig, TriaidCorrelation,
-    TriaidFusionConfig,
+    ConfiguredSource, Eskf, EskfConfig, ExternalAccelerationConfig, FieldReference,
+    FrameComponents, GravityConfig, HeadingConfig, MagDisturbanceConfig, Propagation, RestConfig,
+    TriaidCorrelation, TriaidFusionConfig,
 };
 pub use status::{FilterError, Fusion, FusionOutcome, RejectReason, StepStatus};
 pub use traits::AttitudeFilter;

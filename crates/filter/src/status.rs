@@ -1,7 +1,7 @@
 //! What a filter step did: fused, rejected and why.
 
 use nalgebra::Vector3;
-use triaid_measurement::{MeasurementError, Real};
+use triaid_measurement::{MeasurementError, Real, SampleField};
 
 /// Why a sample was rejected as a whole (the filter state is then unchanged).
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
@@ -22,6 +22,19 @@ pub enum FilterError {
     /// of a magnetometer-aided filter has no magnetometer value). The sample is ignored.
     #[error("not initialised: {0}")]
     NotInitialised(&'static str),
+    /// The filter cannot propagate with this increment as configured: its noise or its gyro
+    /// bias does not match the configured propagation (for example an increment made from
+    /// frames, whose noise is shared with its neighbours, in a filter configured for white
+    /// increments). The sample is ignored.
+    #[error("{increment} at t = {t} s: {reason}")]
+    IncompatibleIncrement {
+        /// What the increment is.
+        increment: SampleField,
+        /// End time of the increment, s.
+        t: f64,
+        /// What does not match.
+        reason: &'static str,
+    },
     /// No filter variant has this name (see `VARIANT_NAMES`).
     #[error("unknown filter variant")]
     UnknownVariant,

@@ -1,17 +1,22 @@
 //! The error type of this crate.
 
-/// Which part of an [`ImuSample`](crate::ImuSample) an error refers to.
+/// Which part of an [`ImuSample`](crate::ImuSample), or which increment made from it, an
+/// error refers to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[non_exhaustive]
 pub enum SampleField {
     /// The timestamp `t`.
     Time,
-    /// The gyroscope rate.
+    /// The gyroscope rate (or a gyro increment).
     Gyro,
     /// The accelerometer specific force.
     Accel,
     /// The magnetometer field.
     Mag,
+    /// A TRIAID increment (made from two TRIAD frames).
+    Triaid,
+    /// An angular increment of another source.
+    Increment,
 }
 
 impl core::fmt::Display for SampleField {
@@ -21,6 +26,8 @@ impl core::fmt::Display for SampleField {
             SampleField::Gyro => "gyroscope",
             SampleField::Accel => "accelerometer",
             SampleField::Mag => "magnetometer",
+            SampleField::Triaid => "TRIAID increment",
+            SampleField::Increment => "angular increment",
         })
     }
 }

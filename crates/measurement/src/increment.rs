@@ -3,7 +3,7 @@
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 
 use crate::triad::{FrameCovariance, ObservationFrame};
-use crate::{so3, EulerZyx, ImuSample, MeasurementError, Real, TriadConfig};
+use crate::{so3, EulerZyx, ImuSample, MeasurementError, Real, SampleField, TriadConfig};
 
 /// How the errors of an increment built from two noisy attitude frames decompose.
 ///
@@ -96,6 +96,13 @@ fn row_dot<T: Real>(a: &Matrix3<T>, b: &Matrix3<T>, i: usize, j: usize) -> T {
 }
 
 /// A body-frame angular increment over `(t - dt, t]`: `q(t) = q(t - dt) * Exp(dtheta)`.
+///
+/// Besides the rotation and its covariance, an increment says what it is, so that a filter
+/// can propagate it without knowing its source: its noise ([`endpoints`](Self::endpoints):
+/// white, or made from two noisy frames each shared with a neighbouring increment) and
+/// whether it carries the gyro's bias ([`carries_gyro_bias`](Self::carries_gyro_bias)). The
+/// gyro's increments are white and carry its bias; TRIAID's share their frames and carry no
+/// bias; a custom source states its own.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AngularIncrement<T: Real> {
     /// End time, s.
@@ -107,13 +114,48 @@ pub struct AngularIncrement<T: Real> {
     /// Covariance of the error `eps` (`Exp(dtheta_measured) = Exp(dtheta_true) Exp(eps)`),
     /// rad², body frame at the end of the interval.
     pub covariance: Matrix3<T>,
-    /// For increments made from noisy frames (TRIAID): the decomposition of their error, which
-    /// gives the correlation with the previous increment. `None` when increments are
-    /// independent (gyro white noise).
+    /// The increment's noise. `None`: white, independent of every other increment
+    /// (`covariance` is all there is; a gyro's rate noise). `Some`: the increment is made
+    /// from two noisy attitude frames (TRIAID), each shared with the neighbouring increment;
+    /// the decomposition of its error, which gives the correlation with the previous one.
     pub endpoints: Option<EndpointNoise<T>>,
+    /// Whether `dtheta` carries the gyro's bias (`dtheta = (omega + b) dt + noise`), so that a
+    /// filter that estimates the bias `b` subtracts its estimate: `true` for gyro increments,
+    /// `false` for TRIAID's and for any source whose increments do not depend on a rate
+    /// sensor's bias.
+    pub carries_gyro_bias: bool,
 }
 
 impl<T: Real> AngularIncrement<T> {
+    /// Whether the increment's noise is white (see [`Self::endpoints`]).
+    pub fn is_white(&self) -> bool {
+        self.endpoints.is_none()
+    }
+
+    /// What the increment is, as named in errors: a TRIAID increment (made from frames), a
+    /// gyro increment (white, with the gyro's bias), or another angular increment.
+    pub fn field(&self) -> SampleField {
+        match (&self.endpoints, self.carries_gyro_bias) {
+            (Some(_), _) => SampleField::Triaid,
+            (None, true) => SampleField::Gyro,
+            (None, false) => SampleField::Increment,
+        }
+    }
+
+    /// Checks that a filter can propagate with the increment: a positive duration and a
+    /// finite rotation and covariance. The error names the increment by [`Self::field`].
+    pub fn check(&self) -> Result<(), MeasurementError> {
+        let finite = self.dtheta.iter().all(|v| v.is_finite())
+            && self.covariance.iter().all(|v| v.is_finite());
+        if !(self.dt > T::zero()) || !finite {
+            return Err(MeasurementError::NonFinite {
+                field: self.field(),
+                t: self.t,
+            });
+        }
+        Ok(())
+    }
+
     /// `Cov(eps_prev, eps_this)`, rad²: the cross-covariance with the previous increment of
     /// the same source, when the two share a frame; zero for independent increments.
     pub fn cross_covariance_with_previous(&self) -> Matrix3<T> {
@@ -263,6 +305,7 @@ impl<T: Real> IncrementSource<T> for GyroIncrements<T> {
             dtheta: rate * dt,
             covariance: Matrix3::from_diagonal_element(n2 * dt),
             endpoints: None,
+            carries_gyro_bias: true,
         }))
     }
 
@@ -381,6 +424,7 @@ impl<T: Real> Triaid<T> {
                 end,
                 end_from_start,
             )),
+            carries_gyro_bias: false,
         }
     }
 

@@ -3,7 +3,9 @@
 //! whole or by its heading only, gathered over a period like the magnetometer's heading.
 
 use nalgebra::{Matrix3, Vector3};
-use triaid_measurement::{so3, ImuSample, MeasurementError, ObservationFrame, Real};
+use triaid_measurement::{
+    so3, ImuSample, IncrementSource, MeasurementError, ObservationFrame, Real,
+};
 
 use super::config::FrameComponents;
 use super::gravity::tangent_basis;
@@ -47,7 +49,7 @@ fn frame_heading<T: Real>(
     (up.dot(y), var)
 }
 
-impl<T: Real> Eskf<T> {
+impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     /// Fuses a TRIAD frame (built from this sample) against the prediction `R̂ᵀ Ĉ`.
     pub fn correct_frame(
         &mut self,

@@ -4,7 +4,7 @@
 //! sustained external-acceleration test.
 
 use nalgebra::{Matrix2, Matrix3, SMatrix, UnitQuaternion, Vector2, Vector3};
-use triaid_measurement::{so3, ImuSample, Real};
+use triaid_measurement::{so3, ImuSample, IncrementSource, Real};
 
 use super::config::{ExternalAccelerationConfig, Propagation};
 use super::kernels::Jacobian;
@@ -78,7 +78,7 @@ pub(super) fn tangent_basis<T: Real>(up: &Vector3<T>) -> (Vector3<T>, Vector3<T>
     (e1, e2)
 }
 
-impl<T: Real> Eskf<T> {
+impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     /// Fuses a specific force (body frame, any length) as an observation of the up
     /// direction.  `noise_std` is the observation's angular standard deviation per tilt axis,
     /// rad. `bias_sensitivity` is `d accel / d db` ((m/s²)/(rad/s)): nonzero when `accel`

@@ -4,7 +4,7 @@
 //! information ([`HeadingMean`], also used by the TRIAD frames' heading).
 
 use nalgebra::{SMatrix, SVector, Vector3};
-use triaid_measurement::{ImuSample, Real};
+use triaid_measurement::{ImuSample, IncrementSource, Real};
 
 use super::kernels::Jacobian;
 use super::state::{block, ANCHOR, ATT};
@@ -244,7 +244,7 @@ fn small_atan2<T: Real>(s: T, c: T) -> T {
     }
 }
 
-impl<T: Real> Eskf<T> {
+impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     /// Fuses a fresh magnetometer value (body frame) as a heading observation, after the
     /// disturbance test. The correction turns the estimate only about the nav vertical.
     pub fn correct_heading(&mut self, mag: &Vector3<T>) -> FusionOutcome<T> {

@@ -27,6 +27,17 @@
 //! heading-only TRIAD frames, gathered by their information ([`HeadingConfig::period`]; the
 //! heading error is carried unchanged by the propagation).
 //!
+//! # Increment sources
+//! The filter propagates with the increments of one [`IncrementSource`], `S`: by default the
+//! built-in one that [`EskfConfig::propagation`] selects ([`ConfiguredSource`]: the gyro or
+//! TRIAID; every named variant), or any other through [`Eskf::with_source`]. Each increment
+//! says what it is, and that decides how it propagates: white noise
+//! ([`AngularIncrement::endpoints`](triaid_measurement::AngularIncrement::endpoints) `None`;
+//! the bias estimate is subtracted when it [carries the gyro's
+//! bias](triaid_measurement::AngularIncrement::carries_gyro_bias)) with gyro propagation, the
+//! frames' shared noise with TRIAID propagation. An increment that does not match the
+//! configured propagation is refused ([`FilterError::IncompatibleIncrement`]), not guessed at.
+//!
 //! # TRIAID increments and their correlation
 //! A TRIAD frame at sample `n` is `M_n = R_nᵀ C` (`R_n = nav_from_body`, `C = nav_from_triad`)
 //! observed with an independent error `delta_n` (`M̃_n = Exp(delta_n) M_n`). A TRIAID increment
@@ -99,13 +110,14 @@ mod update;
 mod zero_rate;
 
 use nalgebra::{Matrix3, Rotation3, SMatrix, UnitQuaternion, Vector3};
-use triaid_measurement::{GyroIncrements, ImuSample, IncrementSource, Real, Triaid, TriaidConfig};
+use triaid_measurement::{ImuSample, IncrementSource, Real};
 
 pub use config::{
     EskfConfig, ExternalAccelerationConfig, FrameComponents, GravityConfig, HeadingConfig,
     Propagation, TriaidCorrelation, TriaidFusionConfig,
 };
 pub use heading::{FieldReference, MagDisturbanceConfig};
+pub use propagate::ConfiguredSource;
 pub use state::{block, Slice, ANCHOR, ATT, BIAS, FRAME, N};
 pub use zero_rate::RestConfig;
 
@@ -114,16 +126,19 @@ use crate::{AttitudeFilter, FilterError, StepStatus};
 use heading::MagGate;
 use state::{block_mut, rot, Coefficients, Cov, Nominal, State};
 
-/// The error-state Kalman filter (see the module documentation for the model).
+/// The error-state Kalman filter (see the module documentation for the model), propagated
+/// by the increment source `S`: by default the built-in one its configuration selects
+/// ([`ConfiguredSource`], [`Eskf::new`]); any [`IncrementSource`] with
+/// [`Eskf::with_source`].
 ///
 /// Its parts: the configuration as given (the parameters), the coefficients derived from it
-/// once, the evolving state (one reset, used by [`Eskf::new`] and [`Eskf::initialise`]),
-/// and the status of the last step.
+/// once, the evolving state with the source (one reset, used by [`Eskf::with_source`],
+/// [`Eskf::initialise`] and [`AttitudeFilter::reset`]), and the status of the last step.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Eskf<T: Real> {
+pub struct Eskf<T: Real, S = ConfiguredSource<T>> {
     config: EskfConfig<T>,
     coef: Coefficients<T>,
-    state: State<T>,
+    state: State<T, S>,
     status: StepStatus<T>,
 }
 
@@ -134,23 +149,33 @@ fn period_elapsed(time: f64, dt: f64, period: f64) -> bool {
 }
 
 impl<T: Real> Eskf<T> {
-    /// Creates the filter; fails on an invalid configuration.
+    /// Creates the filter with the increment source its configuration selects
+    /// ([`EskfConfig::propagation`]); fails on an invalid configuration.
     pub fn new(config: EskfConfig<T>) -> Result<Self, FilterError> {
         config.validate()?;
-        let triaid = match config.triaid {
-            Some(c) => Some(Triaid::new(TriaidConfig {
-                triad: c.triad,
-                max_dt: config.gyro.max_dt,
-                ..TriaidConfig::default()
-            })?),
-            None => None,
-        };
+        Self::with_source(config, ConfiguredSource::new(&config)?)
+    }
+}
+
+impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
+    /// Creates the filter propagated by `source`, any [`IncrementSource`] (it is reset);
+    /// fails on an invalid configuration. Its increments must match
+    /// [`EskfConfig::propagation`] (see [`Self::predict`]); `config.gyro` still gives the
+    /// longest step and, for zero-rate updates, the gyro's noise density.
+    pub fn with_source(config: EskfConfig<T>, mut source: S) -> Result<Self, FilterError> {
+        config.validate()?;
+        source.reset();
         Ok(Self {
             config,
             coef: Coefficients::new(&config),
-            state: State::new(GyroIncrements::new(config.gyro)?, triaid),
+            state: State::new(source),
             status: StepStatus::default(),
         })
+    }
+
+    /// The increment source.
+    pub fn source(&self) -> &S {
+        &self.state.source
     }
 
     /// The configuration.
@@ -180,14 +205,9 @@ impl<T: Real> Eskf<T> {
         sample.check_all()?;
         let triad_cfg = self.config.triaid.map_or(self.config.init, |c| c.triad);
         let init = initial_triad(sample, &triad_cfg, self.config.declination)?;
-        let mut triaid = self.state.triaid;
-        if let Some(s) = triaid.as_mut() {
-            s.reset();
-            s.push(sample)?;
-        }
-        let mut gyro = self.state.gyro;
-        gyro.reset();
-        gyro.push(sample)?;
+        let mut source = self.state.source.clone();
+        source.reset();
+        source.push(sample)?;
         let q = init.nav_from_body;
         let r = rot(&q);
         let c = r * init.frame.matrix;
@@ -224,7 +244,7 @@ impl<T: Real> Eskf<T> {
             dip_angle(&sample.accel, &mag),
             true,
         );
-        let mut state = State::new(gyro, triaid);
+        let mut state = State::new(source);
         state.x = Some(Nominal {
             nav_from_body: q,
             bias: Vector3::zeros(),
@@ -244,7 +264,7 @@ impl<T: Real> Eskf<T> {
     /// once, at the end.
     fn step(&mut self, sample: &ImuSample<T>, dt: f64) -> Result<(), FilterError> {
         let (frame, frame_outcome) = self.build_frame(sample)?;
-        let inc = self.next_increment(sample, frame.as_ref())?;
+        let inc = self.next_increment(sample)?;
         // Nothing fails from here on: the status is written in place.
         self.status = StepStatus {
             t: sample.t,
@@ -269,7 +289,7 @@ impl<T: Real> Eskf<T> {
     }
 }
 
-impl<T: Real> AttitudeFilter<T> for Eskf<T> {
+impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
     fn update(&mut self, sample: &ImuSample<T>) -> Result<&StepStatus<T>, FilterError> {
         let dt = check_sample(sample, self.state.last_t, self.config.gyro.max_dt)?;
         match (self.state.x, dt) {
@@ -315,6 +335,9 @@ impl<T: Real> AttitudeFilter<T> for Eskf<T> {
     }
 
     fn reset(&mut self) {
-        *self = Self::new(self.config).expect("configuration was validated");
+        let mut source = self.state.source.clone();
+        source.reset();
+        self.state = State::new(source);
+        self.status = StepStatus::default();
     }
 }

@@ -1,84 +1,140 @@
-//! Propagation: the increment of a sample from the configured source, its checks, and the
-//! nominal and covariance propagation (gyro increments with the bias subtracted; TRIAID
-//! increments with the shared frame error in the state, or as independent for comparison).
+//! Propagation: the increment source (any [`IncrementSource`]; by default the built-in one
+//! the configuration selects, [`ConfiguredSource`]), the checks of an increment against the
+//! configured propagation, and the nominal and covariance propagation (white increments,
+//! with the bias estimate subtracted when they carry the gyro's bias; TRIAID increments with
+//! the shared frame error in the state, or as independent for comparison).
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use triaid_measurement::{
-    so3, AngularIncrement, ImuSample, IncrementSource, ObservationFrame, Real,
+    so3, AngularIncrement, GyroIncrements, ImuSample, IncrementSource, MeasurementError, Real,
+    Triaid, TriaidConfig,
 };
 
-use super::config::{Propagation, TriaidCorrelation};
+use super::config::{EskfConfig, Propagation, TriaidCorrelation};
 use super::kernels;
 use super::state::{block_mut, rot, with_active, Cov, ANCHOR, ATT, BIAS, FRAME};
 use super::Eskf;
 use crate::{FilterError, FusionOutcome};
-use triaid_measurement::MeasurementError;
 
-/// An increment the filter can propagate with: positive duration, finite rotation.
-fn check_increment<T: Real>(inc: &AngularIncrement<T>) -> Result<(), FilterError> {
-    if !(inc.dt > T::zero()) || !inc.dtheta.iter().all(|v| v.is_finite()) {
-        return Err(MeasurementError::NonFinite {
-            field: triaid_measurement::SampleField::Gyro,
-            t: inc.t,
-        }
-        .into());
-    }
-    Ok(())
+/// The built-in increment source that [`EskfConfig::propagation`] selects: the gyro, or
+/// TRIAID with the frames of [`EskfConfig::triaid`]. The default source of [`Eskf`], so that
+/// every ESKF variant is one type.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[allow(clippy::large_enum_variant)]
+pub enum ConfiguredSource<T: Real> {
+    /// Gyro increments ([`Propagation::Gyro`]).
+    Gyro(GyroIncrements<T>),
+    /// TRIAID increments ([`Propagation::Triaid`]).
+    Triaid(Triaid<T>),
 }
 
-impl<T: Real> Eskf<T> {
-    /// Propagates with one angular increment from any [`IncrementSource`]: a gyro increment
-    /// (`endpoints: None`, white noise; the bias estimate is subtracted), or a TRIAID
-    /// increment (`endpoints: Some`, the shared frame error is handled exactly unless the
-    /// configuration says independent; no bias is subtracted).
+impl<T: Real> ConfiguredSource<T> {
+    /// The source `config` selects; fails on an invalid source configuration.
+    pub fn new(config: &EskfConfig<T>) -> Result<Self, FilterError> {
+        Ok(match (config.propagation, config.triaid) {
+            (Propagation::Triaid, Some(c)) => Self::Triaid(Triaid::new(TriaidConfig {
+                triad: c.triad,
+                max_dt: config.gyro.max_dt,
+                ..TriaidConfig::default()
+            })?),
+            (Propagation::Triaid, None) => {
+                return Err(crate::common::invalid(
+                    "triaid",
+                    "is required for TRIAID propagation",
+                ))
+            }
+            (Propagation::Gyro, _) => Self::Gyro(GyroIncrements::new(config.gyro)?),
+        })
+    }
+}
+
+impl<T: Real> IncrementSource<T> for ConfiguredSource<T> {
+    fn push(
+        &mut self,
+        sample: &ImuSample<T>,
+    ) -> Result<Option<AngularIncrement<T>>, MeasurementError> {
+        match self {
+            Self::Gyro(s) => s.push(sample),
+            Self::Triaid(s) => s.push(sample),
+        }
+    }
+
+    fn reset(&mut self) {
+        match self {
+            Self::Gyro(s) => s.reset(),
+            Self::Triaid(s) => s.reset(),
+        }
+    }
+}
+
+/// An increment the filter can propagate with, as configured: positive duration, finite
+/// rotation and covariance, and a noise and gyro bias that the configured propagation
+/// models (white increments with gyro propagation; increments with shared endpoints and no
+/// gyro bias with TRIAID propagation).
+fn check_increment<T: Real>(
+    inc: &AngularIncrement<T>,
+    propagation: Propagation,
+) -> Result<(), FilterError> {
+    inc.check()?;
+    let mismatch = match propagation {
+        Propagation::Gyro if !inc.is_white() => Some(
+            "its noise is shared with its neighbours (made from frames): that needs TRIAID \
+             propagation",
+        ),
+        Propagation::Triaid if inc.is_white() => {
+            Some("TRIAID propagation needs increments made from frames (with their shared noise)")
+        }
+        Propagation::Triaid if inc.carries_gyro_bias => {
+            Some("TRIAID propagation estimates no gyro bias")
+        }
+        _ => None,
+    };
+    match mismatch {
+        Some(reason) => Err(FilterError::IncompatibleIncrement {
+            increment: inc.field(),
+            t: inc.t,
+            reason,
+        }),
+        None => Ok(()),
+    }
+}
+
+impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
+    /// Propagates with one angular increment, from any [`IncrementSource`]: what it is says
+    /// how ([`AngularIncrement::endpoints`], [`AngularIncrement::carries_gyro_bias`]). With
+    /// gyro propagation the increment must be white; the bias estimate is subtracted when it
+    /// carries the gyro's bias. With TRIAID propagation it must be made from frames (the
+    /// shared frame error is handled exactly unless the configuration says independent).
+    /// Anything else is an [`FilterError::IncompatibleIncrement`], and nothing changes.
     pub fn predict(&mut self, inc: &AngularIncrement<T>) -> Result<(), FilterError> {
         if self.state.x.is_none() {
             return Err(FilterError::NotInitialised(
                 "predict before the first sample",
             ));
         }
-        check_increment(inc)?;
+        check_increment(inc, self.config.propagation)?;
         self.apply_increment(inc);
         Ok(())
     }
 
-    /// The increment that ends at this sample from the propagation source, checked; the
-    /// source is only advanced when nothing failed. `frame` is the sample's TRIAD frame, if
-    /// it has one: TRIAID skips a sample whose frame is degenerate (the next increment spans
-    /// it). (Each source is pushed only when it propagates: the other is not used.)
+    /// The increment that ends at this sample from the source, checked; the source is only
+    /// advanced when nothing failed. A sample whose geometry is degenerate for the source
+    /// (TRIAID: accelerometer and magnetometer nearly parallel) is skipped: the source is
+    /// unchanged and its next increment spans it.
     pub(super) fn next_increment(
         &mut self,
         sample: &ImuSample<T>,
-        frame: Option<&ObservationFrame<T>>,
     ) -> Result<Option<AngularIncrement<T>>, FilterError> {
-        let mut gyro_after = None;
-        let mut triaid_after = None;
-        let inc = match self.config.propagation {
-            Propagation::Gyro => {
-                let mut gyro = self.state.gyro;
-                let inc = gyro.push(sample)?;
-                gyro_after = Some(gyro);
-                inc
-            }
-            Propagation::Triaid => {
-                let mut triaid = self.state.triaid;
-                let inc = match (frame.is_some(), triaid.as_mut()) {
-                    (true, Some(src)) => src.push(sample)?,
-                    _ => None,
-                };
-                triaid_after = Some(triaid);
-                inc
-            }
+        let mut source = self.state.source.clone();
+        let inc = match source.push(sample) {
+            Ok(inc) => inc,
+            Err(MeasurementError::NearlyParallel { .. }) => return Ok(None),
+            Err(e) => return Err(e.into()),
         };
         if let Some(inc) = &inc {
-            check_increment(inc)?;
+            check_increment(inc, self.config.propagation)?;
         }
-        if let Some(g) = gyro_after {
-            self.state.gyro = g;
-        }
-        if let Some(t) = triaid_after {
-            self.state.triaid = t;
-        }
+        self.state.source = source;
         Ok(inc)
     }
 
@@ -123,8 +179,9 @@ impl<T: Real> Eskf<T> {
         let dt = inc.dt;
         let active = self.coef.active;
         let p = &mut self.state.p;
-        let turn = match (inc.endpoints, self.config.triaid.map(|c| c.correlation)) {
-            (Some(e), Some(TriaidCorrelation::Exact)) => {
+        let correlation = self.config.triaid.map(|c| c.correlation);
+        let turn = match (self.config.propagation, inc.endpoints, correlation) {
+            (Propagation::Triaid, Some(e), Some(TriaidCorrelation::Exact)) => {
                 let da = e.end_from_start();
                 let step = so3::exp(&inc.dtheta);
                 x.nav_from_body *= step;
@@ -149,7 +206,7 @@ impl<T: Real> Eskf<T> {
                 *p = (pp + pp.transpose()) * T::lit(0.5);
                 (step, da)
             }
-            (Some(_), _) => {
+            (Propagation::Triaid, _, _) => {
                 // Independent (for comparison): white noise with the eq. 14 covariance.
                 let step = so3::exp(&inc.dtheta);
                 x.nav_from_body *= step;
@@ -159,8 +216,11 @@ impl<T: Real> Eskf<T> {
                 v += inc.covariance;
                 (step, phi)
             }
-            (None, _) => {
-                let dtheta = inc.dtheta - x.bias * dt;
+            (Propagation::Gyro, _, _) => {
+                // White increments; with the gyro's bias, dtheta = (omega + b) dt: the bias
+                // estimate is subtracted and the attitude error depends on the bias error.
+                let coupling = if inc.carries_gyro_bias { dt } else { T::zero() };
+                let dtheta = inc.dtheta - x.bias * coupling;
                 let step = so3::exp(&dtheta);
                 x.nav_from_body *= step;
                 let phi = rot(&step).transpose();
@@ -171,7 +231,12 @@ impl<T: Real> Eskf<T> {
                         noise[(i, i)] += scale * scale;
                     }
                 }
-                with_active!(active, A => kernels::propagate_gyro::<T, A>(&mut p.data.0, &phi, dt, &noise));
+                with_active!(active, A => kernels::propagate_gyro::<T, A>(
+                    &mut p.data.0,
+                    &phi,
+                    coupling,
+                    &noise,
+                ));
                 let k2 = self.config.bias_random_walk * self.config.bias_random_walk * dt;
                 for i in BIAS.range() {
                     p[(i, i)] += k2;

@@ -8,7 +8,7 @@ use nalgebra::{
     Const, Matrix3, MatrixView, MatrixViewMut, Rotation3, SMatrix, SVector, UnitQuaternion,
     Vector3, U1,
 };
-use triaid_measurement::{GyroIncrements, Real, Triaid};
+use triaid_measurement::Real;
 
 use super::config::{EskfConfig, Propagation};
 use super::frame::FrameState;
@@ -182,13 +182,11 @@ impl<T: Real> Coefficients<T> {
     }
 }
 
-/// The evolving state of the filter.
+/// The evolving state of the filter, around its increment source `S`.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct State<T: Real> {
-    /// Gyro increments (pushed only with gyro propagation).
-    pub gyro: GyroIncrements<T>,
-    /// TRIAID increments (pushed only with TRIAID propagation).
-    pub triaid: Option<Triaid<T>>,
+pub(crate) struct State<T: Real, S> {
+    /// The increment source that propagates.
+    pub source: S,
     /// The nominal state, once initialised.
     pub x: Option<Nominal<T>>,
     /// The error-state covariance (slices [`ATT`], [`BIAS`], [`ANCHOR`], [`FRAME`]).
@@ -207,13 +205,12 @@ pub(crate) struct State<T: Real> {
     pub last_t: Option<f64>,
 }
 
-impl<T: Real> State<T> {
-    /// The state before the first sample, around the increment sources `gyro` and `triaid`
-    /// (as given: reset them first for a fresh start).
-    pub fn new(gyro: GyroIncrements<T>, triaid: Option<Triaid<T>>) -> Self {
+impl<T: Real, S> State<T, S> {
+    /// The state before the first sample, around the increment source `source` (as given:
+    /// reset it first for a fresh start).
+    pub fn new(source: S) -> Self {
         Self {
-            gyro,
-            triaid,
+            source,
             x: None,
             p: Cov::zeros(),
             pending: StateVec::zeros(),

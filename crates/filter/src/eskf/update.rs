@@ -3,7 +3,7 @@
 //! sample, with the covariance reset.
 
 use nalgebra::{Rotation3, SMatrix, SVector, UnitQuaternion, Vector3};
-use triaid_measurement::{so3, Real};
+use triaid_measurement::{so3, IncrementSource, Real};
 
 use super::heading::heading_row;
 use super::kernels::{self, Jacobian};
@@ -11,7 +11,7 @@ use super::state::{with_active, StateVec, ANCHOR, ATT, BIAS};
 use super::Eskf;
 use crate::FusionOutcome;
 
-impl<T: Real> Eskf<T> {
+impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     /// The Kalman update with innovation `y` (taken at the nominal state), Jacobian `h` and
     /// noise `r`, on the active states (see [`kernels::joseph_update`], also for
     /// `heading_up`). The error estimate is accumulated in `pending`, not injected.

@@ -3,7 +3,7 @@
 //! and the motion test that keeps slow rotations from being learnt as bias.
 
 use nalgebra::{Matrix3, Vector3};
-use triaid_measurement::{ImuSample, Real};
+use triaid_measurement::{ImuSample, IncrementSource, Real};
 
 use super::kernels::Jacobian;
 use super::state::{block, BIAS};
@@ -142,7 +142,7 @@ impl<T: Real> RestState<T> {
     }
 }
 
-impl<T: Real> Eskf<T> {
+impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     /// Rest detection and the zero-rate update of a sample after a step `dt` (s), with gyro
     /// propagation; at rest the gravity magnitude is learned as well.
     pub(super) fn update_rest(&mut self, sample: &ImuSample<T>, dt: f64) {
