@@ -239,8 +239,13 @@ pub fn run(
     input: Option<&Path>,
     serial: Option<&str>,
     format: Option<Format>,
+    inject: Option<&str>,
     out: Option<&Path>,
 ) -> Result<()> {
+    let mut injector = inject
+        .map(str::parse::<GyroFault>)
+        .transpose()?
+        .map(triaid_eval::faults::FaultInjector::new);
     let mut f = match config {
         Some(path) => {
             let text = std::fs::read_to_string(path).map_err(|source| EvalError::Io {
@@ -258,7 +263,10 @@ pub fn run(
     let mut stdout_rows = out.is_none();
     let mut stdout = std::io::stdout().lock();
     for s in samples {
-        let s = s?;
+        let mut s = s?;
+        if let Some(i) = injector.as_mut() {
+            i.apply(&mut s);
+        }
         tally.record(f.update(&s));
         let Some(q) = f.nav_from_body() else { continue };
         let (bias, cov) = (f.gyro_bias(), f.attitude_covariance());

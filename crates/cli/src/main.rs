@@ -132,6 +132,9 @@ enum Command {
         /// Input format (default: from the file name; `.ah100b`/`.bin` = AH100B, else CSV).
         #[arg(long, value_enum)]
         format: Option<Format>,
+        /// Gyro fault model applied to the input before the filter (as `eval --inject`).
+        #[arg(long, value_name = "MODEL")]
+        inject: Option<String>,
         /// Output CSV file (default: stdout).
         #[arg(long, value_name = "FILE")]
         out: Option<PathBuf>,
@@ -223,6 +226,7 @@ fn main() -> ExitCode {
             input,
             serial,
             format,
+            inject,
             out,
         } => commands::run(
             &filter,
@@ -230,6 +234,7 @@ fn main() -> ExitCode {
             input.as_deref(),
             serial.as_deref(),
             format,
+            inject.as_deref(),
             out.as_deref(),
         ),
         Command::Eval {

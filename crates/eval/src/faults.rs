@@ -8,6 +8,8 @@
 use core::fmt;
 use core::str::FromStr;
 
+use nalgebra::Vector3;
+use triaid_measurement::ImuSample;
 use triaid_sensors::recording::Record;
 
 use crate::EvalError;
@@ -148,48 +150,66 @@ impl GyroFault {
     /// Applies the fault to the gyro values of `records` (in order); returns the number of
     /// rows whose gyro value changed.
     pub fn apply(&self, records: &mut [Record<f64>]) -> usize {
-        let Some(t0) = records.first().map(|r| r.sample.t) else {
-            return 0;
-        };
+        let mut injector = FaultInjector::new(*self);
         let mut changed = 0;
-        let mut held = None;
         for r in records.iter_mut() {
-            let before = r.sample.gyro;
-            let since = r.sample.t - t0;
-            match *self {
-                Self::Saturate { range_dps } => {
-                    let lim = range_dps.to_radians();
-                    r.sample.gyro = r.sample.gyro.map(|w| w.clamp(-lim, lim));
-                }
-                Self::Freeze { .. } => {
-                    if self.active(since) {
-                        if let Some(h) = held {
-                            r.sample.gyro = h;
-                        }
-                    } else {
-                        held = Some(r.sample.gyro);
-                    }
-                }
-                Self::BiasStep { axis, step_dps, .. } => {
-                    if self.active(since) {
-                        r.sample.gyro[axis] += step_dps.to_radians();
-                    }
-                }
-                Self::Scale { factor } => r.sample.gyro *= factor,
-            }
-            if r.sample.gyro != before {
-                changed += 1;
-            }
+            changed += usize::from(injector.apply(&mut r.sample));
         }
         changed
+    }
+}
+
+/// A fault applied to a stream of samples, one at a time (times from the first sample).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FaultInjector {
+    fault: GyroFault,
+    t0: Option<f64>,
+    held: Option<Vector3<f64>>,
+}
+
+impl FaultInjector {
+    /// The injector of `fault`, before the first sample.
+    pub fn new(fault: GyroFault) -> Self {
+        Self {
+            fault,
+            t0: None,
+            held: None,
+        }
+    }
+
+    /// Applies the fault to the gyro of the next sample; returns whether it changed.
+    pub fn apply(&mut self, sample: &mut ImuSample<f64>) -> bool {
+        let t0 = *self.t0.get_or_insert(sample.t);
+        let since = sample.t - t0;
+        let before = sample.gyro;
+        match self.fault {
+            GyroFault::Saturate { range_dps } => {
+                let lim = range_dps.to_radians();
+                sample.gyro = sample.gyro.map(|w| w.clamp(-lim, lim));
+            }
+            GyroFault::Freeze { .. } => {
+                if self.fault.active(since) {
+                    if let Some(h) = self.held {
+                        sample.gyro = h;
+                    }
+                } else {
+                    self.held = Some(sample.gyro);
+                }
+            }
+            GyroFault::BiasStep { axis, step_dps, .. } => {
+                if self.fault.active(since) {
+                    sample.gyro[axis] += step_dps.to_radians();
+                }
+            }
+            GyroFault::Scale { factor } => sample.gyro *= factor,
+        }
+        sample.gyro != before
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::Vector3;
-    use triaid_measurement::ImuSample;
 
     fn records(n: usize, dt: f64, rate: impl Fn(usize) -> Vector3<f64>) -> Vec<Record<f64>> {
         (0..n)

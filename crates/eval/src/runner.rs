@@ -34,6 +34,8 @@ pub fn reason_name(reason: RejectReason) -> &'static str {
         RejectReason::FieldDip => "field-dip",
         RejectReason::Degenerate => "degenerate",
         RejectReason::Stale => "stale",
+        RejectReason::GyroFrozen => "gyro-frozen",
+        RejectReason::GyroSaturated => "gyro-saturated",
         _ => "other",
     }
 }

@@ -46,7 +46,7 @@ pub use eskf::{
     FrameComponents, GravityConfig, HeadingConfig, MagDisturbanceConfig, Propagation, RestConfig,
     TriaidCorrelation, TriaidFusionConfig,
 };
-pub use status::{FilterError, Fusion, FusionOutcome, RejectReason, StepStatus};
+pub use status::{FilterError, Fusion, FusionOutcome, GyroHealth, RejectReason, StepStatus};
 pub use traits::AttitudeFilter;
 
 pub use triaid_measurement as measurement;

@@ -17,8 +17,9 @@ use core::f64::consts::SQRT_2;
 use triaid_measurement::{GyroConfig, Real, TriadConfig, VectorNoise};
 
 use crate::eskf::{
-    EskfConfig, ExternalAccelerationConfig, FrameComponents, GravityConfig, HeadingConfig,
-    MagDisturbanceConfig, Propagation, RestConfig, TriaidCorrelation, TriaidFusionConfig,
+    EskfConfig, ExternalAccelerationConfig, FrameComponents, GravityConfig, GyroFaultConfig,
+    HeadingConfig, MagDisturbanceConfig, Propagation, RestConfig, TriaidCorrelation,
+    TriaidFusionConfig,
 };
 use crate::TriaidFilterConfig;
 
@@ -52,6 +53,18 @@ pub const BIAS_RANDOM_WALK: f64 = 2e-5;
 /// error of about 1e-3 (scale factor and misalignment, seen by integrating the gyro alone
 /// against the optical truth) shows as `6e-5 * sqrt(286 Hz) = 1e-3` per BROAD sample.
 pub const GYRO_RATE_NOISE: f64 = 6e-5;
+/// Smallest rate at which an axis repeating its exact value is taken as clipped, rad/s:
+/// 100 deg/s, a fifth of the L3G4200D's middle range (500 deg/s); far below any range, and
+/// far above the rates at which a quantised output repeats by chance (one 16-bit step at
+/// 2000 deg/s is 0.07 deg/s).
+pub const GYRO_CLIP_MIN_RATE: f64 = 100f64.to_radians();
+/// Factor on the TRIAID increment's eq. 14 covariance while it bridges a faulted gyro.
+pub const BRIDGE_NOISE_SCALE: f64 = 4.0;
+/// White rate noise added while TRIAID bridges a faulted gyro, rad/s/√Hz.
+pub const BRIDGE_RATE_NOISE: f64 = 0.1;
+/// Standard deviation of the rate beyond the range on a clipped gyro axis, as a fraction of
+/// the range: 0.5 (a clipped fast rotation is typically up to one and a half times the range).
+pub const SATURATION_EXCESS: f64 = 0.5;
 /// Initial gyro bias standard deviation per axis, rad/s: 0.5 deg/s (a MEMS gyro's turn-on
 /// bias).
 pub const INITIAL_BIAS_STD: f64 = 0.5f64.to_radians();
@@ -143,6 +156,19 @@ pub const FIELD_RELEARN_AFTER: f64 = 20.0;
 /// Time constant of the candidate reference while disturbed, s.
 pub const FIELD_CANDIDATE_TAU: f64 = 1.0;
 
+impl<T: Real> Default for GyroFaultConfig<T> {
+    fn default() -> Self {
+        Self {
+            range: None,
+            clip_min_rate: T::lit(GYRO_CLIP_MIN_RATE),
+            frozen: true,
+            bridge_noise_scale: T::lit(BRIDGE_NOISE_SCALE),
+            bridge_rate_noise: T::lit(BRIDGE_RATE_NOISE),
+            saturation_excess: T::lit(SATURATION_EXCESS),
+        }
+    }
+}
+
 impl<T: Real> Default for EskfConfig<T> {
     /// The classic AHRS (`eskf-gyro-vector`): gyro propagation, gravity, heading, zero rate.
     fn default() -> Self {
@@ -163,6 +189,7 @@ impl<T: Real> Default for EskfConfig<T> {
             heading: Some(HeadingConfig::default()),
             zero_rate: Some(RestConfig::default()),
             mag_disturbance: MagDisturbanceConfig::default(),
+            gyro_fault: Some(GyroFaultConfig::default()),
             declination: T::zero(),
             init: TriadConfig {
                 mag_noise: VectorNoise::white(T::lit(MAG_NOISE_STD)),

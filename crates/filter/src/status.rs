@@ -76,6 +76,10 @@ pub enum RejectReason {
     Degenerate,
     /// No fresh value at this sample.
     Stale,
+    /// The gyro's output is frozen (bit-identical samples while the accelerometer changes).
+    GyroFrozen,
+    /// A gyro axis is at its full-scale range.
+    GyroSaturated,
 }
 
 /// The outcome of one fusion attempt.
@@ -100,6 +104,25 @@ pub enum FusionOutcome<T: Real> {
     },
 }
 
+/// What the gyro monitor found at a sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash)]
+pub enum GyroHealth {
+    /// No evidence of a fault.
+    #[default]
+    Healthy,
+    /// The output repeats bit for bit while the accelerometer changes.
+    Frozen,
+    /// These axes (bit 0 = x, 1 = y, 2 = z) are at the full-scale range.
+    Saturated(u8),
+}
+
+impl GyroHealth {
+    /// Whether a fault was detected.
+    pub fn is_faulted(self) -> bool {
+        self != GyroHealth::Healthy
+    }
+}
+
 /// Status of the last step: one optional outcome per kind of fusion.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepStatus<T: Real> {
@@ -121,6 +144,8 @@ pub struct StepStatus<T: Real> {
     pub attitude: Option<FusionOutcome<T>>,
     /// Zero-rate update.
     pub zero_rate: Option<FusionOutcome<T>>,
+    /// The gyro's health as the ESKF's fault monitor saw it (healthy where not monitored).
+    pub gyro_health: GyroHealth,
 }
 
 impl<T: Real> Default for StepStatus<T> {
@@ -135,6 +160,7 @@ impl<T: Real> Default for StepStatus<T> {
             heading: None,
             attitude: None,
             zero_rate: None,
+            gyro_health: GyroHealth::Healthy,
         }
     }
 }

@@ -3,6 +3,7 @@
 
 use triaid_measurement::{GyroConfig, GyroIncrements, Real, TriadConfig};
 
+use super::gyro_fault::GyroFaultConfig;
 use super::heading::MagDisturbanceConfig;
 use super::zero_rate::RestConfig;
 use crate::common::{
@@ -271,6 +272,9 @@ pub struct EskfConfig<T> {
     /// Magnetic disturbance detection, applied to every fresh magnetometer value before it is
     /// used (heading observation and TRIAID frames).
     pub mag_disturbance: MagDisturbanceConfig<T>,
+    /// Gyro fault detection, and bridging by TRIAID frames when [`Self::triaid`] gives them
+    /// (gyro propagation only); `None` disables it. Default on.
+    pub gyro_fault: Option<GyroFaultConfig<T>>,
     /// Magnetic declination, rad, positive east (0: `+y` is magnetic north). Default 0.
     pub declination: T,
     /// TRIAD settings of the initialisation. Default [`TriadConfig::default`] with the
@@ -364,6 +368,20 @@ impl<T: Real> EskfConfig<T> {
             check_non_negative_f64(h.period, "heading.period")?;
         }
         self.mag_disturbance.validate()?;
+        if let Some(g) = &self.gyro_fault {
+            if let Some(r) = g.range {
+                check_positive(r, "gyro_fault.range")?;
+            }
+            check_positive(g.clip_min_rate, "gyro_fault.clip_min_rate")?;
+            if !(g.bridge_noise_scale.is_finite() && g.bridge_noise_scale >= T::one()) {
+                return Err(invalid(
+                    "gyro_fault.bridge_noise_scale",
+                    "must be finite and >= 1",
+                ));
+            }
+            check_non_negative(g.bridge_rate_noise, "gyro_fault.bridge_rate_noise")?;
+            check_non_negative(g.saturation_excess, "gyro_fault.saturation_excess")?;
+        }
         if let Some(r) = &self.zero_rate {
             r.validate()?;
             if !(self.gyro.noise_density > T::zero()) {

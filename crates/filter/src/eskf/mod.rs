@@ -102,6 +102,7 @@
 mod config;
 mod frame;
 mod gravity;
+mod gyro_fault;
 mod heading;
 mod kernels;
 mod propagate;
@@ -116,13 +117,14 @@ pub use config::{
     EskfConfig, ExternalAccelerationConfig, FrameComponents, GravityConfig, HeadingConfig,
     Propagation, TriaidCorrelation, TriaidFusionConfig,
 };
+pub use gyro_fault::GyroFaultConfig;
 pub use heading::{FieldReference, MagDisturbanceConfig};
 pub use propagate::ConfiguredSource;
 pub use state::{block, Slice, ANCHOR, ATT, BIAS, FRAME, N};
 pub use zero_rate::RestConfig;
 
 use crate::common::{check_sample, dip_angle, initial_triad};
-use crate::{AttitudeFilter, FilterError, StepStatus};
+use crate::{AttitudeFilter, FilterError, FusionOutcome, GyroHealth, RejectReason, StepStatus};
 use heading::MagGate;
 use state::{block_mut, rot, Coefficients, Cov, Nominal, State};
 
@@ -272,14 +274,39 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             triaid: frame_outcome,
             ..StepStatus::default()
         };
-        let body_change = self.propagate(inc);
         let gyro_propagation = self.config.propagation == Propagation::Gyro;
-        if gyro_propagation {
+        let (inc, health) = match (gyro_propagation, inc) {
+            (true, Some(inc)) => self.monitor_gyro(sample, inc, frame.as_ref()),
+            (_, inc) => (inc, GyroHealth::Healthy),
+        };
+        let body_change = self.propagate(inc);
+        if gyro_propagation && self.config.gyro_fault.is_some() {
+            self.state.gyro.advance(&body_change.0, frame.is_some());
+        }
+        if health.is_faulted() {
+            let reason = match health {
+                GyroHealth::Frozen => RejectReason::GyroFrozen,
+                _ => RejectReason::GyroSaturated,
+            };
+            self.status.gyro = Some(FusionOutcome::Rejected {
+                reason,
+                test_ratio: None,
+            });
+            if self.state.gyro.bridged {
+                self.status.triaid = Some(FusionOutcome::Fused {
+                    innovation: Vector3::zeros(),
+                    innovation_variance: Vector3::zeros(),
+                    test_ratio: T::zero(),
+                });
+            }
+        }
+        if gyro_propagation && !health.is_faulted() {
+            // No bias is learnt at rest from a suspect gyro.
             self.update_rest(sample, dt);
         }
         let external_acceleration = self.update_gravity(sample, dt, &body_change);
         let mag_ok = self.test_mag(sample);
-        if gyro_propagation {
+        if gyro_propagation && !self.state.gyro.bridged {
             self.update_frame(sample, dt, frame.as_ref(), mag_ok, external_acceleration);
         }
         self.update_heading(sample, dt, mag_ok);

@@ -13,6 +13,7 @@ use triaid_measurement::Real;
 use super::config::{EskfConfig, Propagation};
 use super::frame::FrameState;
 use super::gravity::GravityState;
+use super::gyro_fault::GyroMonitor;
 use super::heading::HeadingState;
 use super::zero_rate::RestState;
 
@@ -201,6 +202,8 @@ pub(crate) struct State<T: Real, S> {
     pub frame: FrameState<T>,
     /// Rest detection and the rates gathered at rest.
     pub rest: RestState<T>,
+    /// The gyro fault monitor and the TRIAID rate that bridges a faulted gyro.
+    pub gyro: GyroMonitor<T>,
     /// Time of the last accepted sample, s.
     pub last_t: Option<f64>,
 }
@@ -218,6 +221,7 @@ impl<T: Real, S> State<T, S> {
             heading: HeadingState::new(),
             frame: FrameState::new(),
             rest: RestState::new(),
+            gyro: GyroMonitor::new(),
             last_t: None,
         }
     }

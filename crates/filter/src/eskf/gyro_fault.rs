@@ -1,0 +1,246 @@
+//! Gyro faults: detection from the gyro's own output (a frozen output register, axes clipped
+//! at the full-scale range) and bridging by TRIAID: while the gyro is faulted, the rate of the
+//! faulted axes is taken from the rotation between the last two TRIAD frames.
+//!
+//! Detection uses direct evidence only, so that it costs a few comparisons per sample:
+//! - **frozen**: the three gyro values are bit-identical to the previous sample's while the
+//!   accelerometer's are not (a dropped packet repeats both; a working gyro's noise changes
+//!   its output every sample);
+//! - **saturated**: an axis at or beyond the full-scale range. The range is configured
+//!   ([`GyroFaultConfig::range`]) or learned: an axis that repeats its exact value at a rate
+//!   above [`GyroFaultConfig::clip_min_rate`] is clipped, and its magnitude is the range from
+//!   then on.
+//!
+//! Bridging: the TRIAID increment between consecutive fresh magnetometer samples,
+//! `log(dAᵀ)` with `dA = M_n M_{n-1}ᵀ`, divided by their time apart, is a drift-free rate.
+//! A frozen gyro is replaced by it on every axis; a saturated axis by it where it is beyond the
+//! range (the clipped value says `|w| >= R` and the sign), else by the range. Its noise is the
+//! eq. 14 covariance of the increment per unit time, times a factor for what TRIAD carries
+//! under motion (linear acceleration, field disturbance, magnetometer latency), plus a white
+//! rate noise; the frames that give it are then not fused again as measurements.
+
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use triaid_measurement::{so3, AngularIncrement, EndpointNoise, ImuSample, ObservationFrame, Real};
+
+use crate::GyroHealth;
+
+/// Gyro fault detection and bridging settings (the ESKF with gyro propagation).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: serde::Serialize",
+        deserialize = "T: Real + serde::Deserialize<'de>"
+    ))
+)]
+pub struct GyroFaultConfig<T> {
+    /// Full-scale range of the gyro, rad/s (the L3G4200D's settings are 250, 500 and 2000
+    /// deg/s); `None`: learned from clipped values. Default `None`.
+    pub range: Option<T>,
+    /// Smallest rate, rad/s, at which an axis that repeats its exact value is taken as clipped
+    /// (below it a quantised output repeats by chance). Default
+    /// [`GYRO_CLIP_MIN_RATE`](crate::presets::GYRO_CLIP_MIN_RATE).
+    pub clip_min_rate: T,
+    /// Whether bit-identical gyro samples while the accelerometer changes count as frozen.
+    /// Default true.
+    pub frozen: bool,
+    /// Factor on the TRIAID increment's eq. 14 covariance while it bridges (unitless, >= 1):
+    /// TRIAD under motion also carries linear acceleration, field disturbances and the
+    /// magnetometer's latency. Default
+    /// [`BRIDGE_NOISE_SCALE`](crate::presets::BRIDGE_NOISE_SCALE).
+    pub bridge_noise_scale: T,
+    /// White rate noise added while bridging, rad/s/√Hz. Default
+    /// [`BRIDGE_RATE_NOISE`](crate::presets::BRIDGE_RATE_NOISE).
+    pub bridge_rate_noise: T,
+    /// Standard deviation of the rate beyond the range on a clipped axis, as a fraction of the
+    /// range (unitless). Default
+    /// [`SATURATION_EXCESS`](crate::presets::SATURATION_EXCESS).
+    pub saturation_excess: T,
+}
+
+/// Consecutive repeats of an exact value that count as evidence (a clipped axis, a frozen
+/// register): a quantised output repeats by chance at low rates (a still gyro with noise of
+/// one or two steps repeats all three axes about once in 60 samples, five times in a row about
+/// once in 1e9), and a real high rate passes through one output step in about one sample at
+/// the peaks of fast motion; a clipped or frozen output stays.
+const REPEATS: u32 = 5;
+
+/// The monitor's running state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct GyroMonitor<T: Real> {
+    previous: Option<(Vector3<T>, Vector3<T>)>,
+    /// Consecutive repeats of each axis's exact value, and of all three.
+    axis_run: [u32; 3],
+    run: u32,
+    /// The full-scale range learned from clipped values, rad/s.
+    range: Option<T>,
+    /// The last fresh TRIAD frame.
+    last_frame: Option<ObservationFrame<T>>,
+    /// The body rotation propagated since that frame (`start_from_end`).
+    since_frame: UnitQuaternion<T>,
+    /// Whether the frames were used for propagation at this sample.
+    pub bridged: bool,
+}
+
+impl<T: Real> GyroMonitor<T> {
+    pub fn new() -> Self {
+        Self {
+            previous: None,
+            axis_run: [0; 3],
+            run: 0,
+            range: None,
+            last_frame: None,
+            since_frame: UnitQuaternion::identity(),
+            bridged: false,
+        }
+    }
+
+    /// The gyro's health at `sample` (before it is used).
+    pub fn check(&mut self, config: &GyroFaultConfig<T>, sample: &ImuSample<T>) -> GyroHealth {
+        let w = sample.gyro;
+        let mut all_repeat = false;
+        if let Some((pw, pa)) = self.previous.replace((w, sample.accel)) {
+            for i in 0..3 {
+                self.axis_run[i] = if w[i] == pw[i] {
+                    self.axis_run[i] + 1
+                } else {
+                    0
+                };
+            }
+            // A dropped packet repeats the accelerometer too: not the gyro's fault.
+            all_repeat = w == pw && sample.accel != pa;
+        }
+        self.run = if all_repeat { self.run + 1 } else { 0 };
+        if config.range.is_none() {
+            for i in 0..3 {
+                let level = w[i].abs();
+                match self.range {
+                    // A value beyond the learned range: it was not the range.
+                    Some(r) if level > r => self.range = None,
+                    _ => {}
+                }
+                if self.axis_run[i] >= REPEATS && level >= config.clip_min_rate {
+                    self.range = Some(self.range.map_or(level, |r| r.min(level)));
+                }
+            }
+        }
+        let mut axes = 0u8;
+        if let Some(r) = config.range.or(self.range) {
+            // Clipped values sit at the range up to its rounding in the output format.
+            let at = r * (T::one() - T::lit(1e-6));
+            for i in 0..3 {
+                if w[i].abs() >= at {
+                    axes |= 1 << i;
+                }
+            }
+        }
+        // Three axes clipped at once repeat too: that is saturation, not a frozen register.
+        if config.frozen && self.run >= REPEATS && axes != 0b111 {
+            GyroHealth::Frozen
+        } else if axes != 0 {
+            GyroHealth::Saturated(axes)
+        } else {
+            GyroHealth::Healthy
+        }
+    }
+
+    /// Records a fresh TRIAD frame: the TRIAID increment since the previous one (its rotation
+    /// vector, rad, and eq. 14 covariance, rad²), when there was one.
+    pub fn push_frame(&mut self, frame: &ObservationFrame<T>) -> Option<(Vector3<T>, Matrix3<T>)> {
+        let inc = self.last_frame.map(|prev| {
+            let e = EndpointNoise::new(&prev, frame);
+            let da = e.end_from_start();
+            let cov = e.end_covariance() + da * e.start_covariance() * da.transpose();
+            (so3::log_matrix(&da.transpose()), cov)
+        });
+        self.last_frame = Some(*frame);
+        inc
+    }
+
+    /// Follows the propagation: `step` the body rotation applied at this sample, `frame`
+    /// whether a frame was taken at it (the rotation since the frame restarts).
+    pub fn advance(&mut self, step: &UnitQuaternion<T>, frame: bool) {
+        self.since_frame = if frame {
+            UnitQuaternion::identity()
+        } else {
+            self.since_frame * step
+        };
+    }
+
+    /// The bridged increment for a faulted gyro, from the gyro's own increment `inc` and the
+    /// TRIAID increment `frame_inc` ending at this sample, if any.
+    ///
+    /// At a frame, the step is the one that makes the rotation since the previous frame equal
+    /// the TRIAID increment (`since_frame⁻¹ Exp(dtheta)`), so that over a fault the bridged
+    /// rotation telescopes to the change between its first and last frames: the frames'
+    /// noise does not accumulate. Between frames, the gyro's own increment (the last good
+    /// rate of a frozen gyro, the range of a clipped axis) with a white rate noise.
+    pub fn bridge(
+        &self,
+        config: &GyroFaultConfig<T>,
+        health: GyroHealth,
+        inc: &AngularIncrement<T>,
+        frame_inc: Option<(Vector3<T>, Matrix3<T>)>,
+    ) -> AngularIncrement<T> {
+        let mut out = *inc;
+        if let GyroHealth::Saturated(axes) = health {
+            // A clipped axis says `|w| >= R` with its sign: the range is kept as the rate,
+            // with the unknown excess as noise; the other axes are the gyro's. (Frames in
+            // place of the whole rate were tried: on BROAD's fast rotations their noise
+            // costs more than the clipping.)
+            let r = config.range.or(self.range).unwrap_or_else(T::zero);
+            let excess = r * config.saturation_excess * inc.dt;
+            for i in 0..3 {
+                if axes & (1 << i) != 0 {
+                    out.covariance[(i, i)] += excess * excess;
+                }
+            }
+            return out;
+        }
+        match frame_inc {
+            Some((dtheta, cov)) => {
+                out.dtheta = so3::log(&(self.since_frame.inverse() * so3::exp(&dtheta)));
+                out.covariance = cov * config.bridge_noise_scale;
+                out.carries_gyro_bias = false;
+            }
+            None => {
+                let white = config.bridge_rate_noise * config.bridge_rate_noise * inc.dt;
+                for i in 0..3 {
+                    out.covariance[(i, i)] += white;
+                }
+            }
+        }
+        out
+    }
+}
+
+impl<T: Real, S: triaid_measurement::IncrementSource<T> + Clone> super::Eskf<T, S> {
+    /// Tests the gyro at `sample` and, when it is faulted and TRIAID frames give a rate,
+    /// returns the bridged increment in place of the gyro's `inc`; records the outcome in the
+    /// status (the gyro rejected with its fault, TRIAID fused as the propagation).
+    pub(super) fn monitor_gyro(
+        &mut self,
+        sample: &ImuSample<T>,
+        inc: AngularIncrement<T>,
+        frame: Option<&ObservationFrame<T>>,
+    ) -> (Option<AngularIncrement<T>>, GyroHealth) {
+        self.state.gyro.bridged = false;
+        let Some(config) = self.config.gyro_fault else {
+            return (Some(inc), GyroHealth::Healthy);
+        };
+        let monitor = &mut self.state.gyro;
+        let health = monitor.check(&config, sample);
+        let frame_inc = frame.and_then(|f| monitor.push_frame(f));
+        if !health.is_faulted() {
+            return (Some(inc), health);
+        }
+        self.status.gyro_health = health;
+        monitor.bridged = health == GyroHealth::Frozen && frame_inc.is_some();
+        (
+            Some(monitor.bridge(&config, health, &inc, frame_inc)),
+            health,
+        )
+    }
+}

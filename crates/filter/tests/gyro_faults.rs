@@ -1,0 +1,181 @@
+//! Gyro faults on simulated data: a frozen output register and clipped axes are detected
+//! from the gyro's own output, with a stated latency and no detection on a clean run, and the
+//! ESKF bridges them (TRIAID frames for a frozen gyro, the range with its unknown excess for a
+//! clipped axis) with a smaller error than propagating the faulty rates.
+
+mod sim;
+
+use sim::{attitude_error, eskf_config, Sensors, Sim};
+use triaid_filter::{AttitudeFilter, Eskf, EskfConfig, GyroHealth, Variant};
+
+/// Consecutive exact repeats the monitor needs (`gyro_fault::REPEATS`): the detection latency
+/// in samples after the first repeated value.
+const REPEATS: usize = 5;
+
+struct Outcome {
+    /// Health per sample (after the first).
+    health: Vec<GyroHealth>,
+    /// Largest attitude error over the run after `from` s, rad.
+    worst_after: f64,
+}
+
+fn run(
+    config: EskfConfig<f64>,
+    s: Sensors,
+    seed: u64,
+    duration: f64,
+    from: f64,
+    fault: &mut dyn FnMut(f64, &mut nalgebra::Vector3<f64>),
+) -> Outcome {
+    let mut sim = Sim::new(s, seed);
+    let mut f = Eskf::new(config).unwrap();
+    f.update(&sim.first().sample).unwrap();
+    let mut health = Vec::new();
+    let mut worst = 0.0f64;
+    while sim.advance_time() < duration {
+        let mut st = sim.advance();
+        fault(st.sample.t, &mut st.sample.gyro);
+        let status = f.update(&st.sample).unwrap();
+        health.push(status.gyro_health);
+        if st.sample.t >= from {
+            worst = worst.max(attitude_error(&f.nav_from_body().unwrap(), &st.truth).norm());
+        }
+    }
+    Outcome {
+        health,
+        worst_after: worst,
+    }
+}
+
+#[test]
+fn no_fault_is_detected_on_a_clean_run() {
+    let s = Sensors::default();
+    for seed in 0..5 {
+        let o = run(
+            eskf_config(Variant::Eskf, &s),
+            s,
+            40 + seed,
+            120.0,
+            0.0,
+            &mut |_, _| {},
+        );
+        let n = o.health.iter().filter(|h| h.is_faulted()).count();
+        assert_eq!(n, 0, "seed {seed}: {n} false detections");
+    }
+}
+
+/// The gyro holds its value from 20 s to 22 s. Detected `REPEATS` samples after the first held
+/// value, on every held sample after that and nowhere else; bridged by TRIAID frames, the
+/// largest attitude error from 20 s on stays within the frames' noise, while propagating the
+/// held rate turns the estimate by the rotation it misses.
+#[test]
+fn a_frozen_gyro_is_detected_and_bridged() {
+    let s = Sensors {
+        rate_amplitude: 1.0,
+        ..Sensors::default()
+    };
+    let window = 20.0..22.0;
+    let freeze = || {
+        // As `freeze:P:L`: the value of the sample before the window is held.
+        let mut last = None;
+        let window = window.clone();
+        move |t: f64, w: &mut nalgebra::Vector3<f64>| {
+            if window.contains(&t) {
+                *w = last.unwrap_or(*w);
+            } else {
+                last = Some(*w);
+            }
+        }
+    };
+    let handled = run(
+        eskf_config(Variant::Eskf, &s),
+        s,
+        7,
+        40.0,
+        20.0,
+        &mut freeze(),
+    );
+    let mut off = eskf_config(Variant::Eskf, &s);
+    off.gyro_fault = None;
+    let unhandled = run(off, s, 7, 40.0, 20.0, &mut freeze());
+    // Sample k (from 0 after the first) is at t = (k + 1) dt.
+    let held: Vec<usize> = (0..handled.health.len())
+        .filter(|&k| window.contains(&((k + 1) as f64 * s.dt)))
+        .collect();
+    let first = held[0];
+    for (k, h) in handled.health.iter().enumerate() {
+        // The first held sample repeats the one before it: the run counts from there.
+        let expected = k >= first + REPEATS - 1 && k <= *held.last().unwrap();
+        assert_eq!(
+            h.is_faulted(),
+            expected,
+            "sample {k} ({h:?}), held {first}.."
+        );
+        if expected {
+            assert_eq!(*h, GyroHealth::Frozen);
+        }
+    }
+    // The frames' noise per axis: the accelerometer's and the magnetometer's direction
+    // noise; the bridged rotation telescopes to the change between two frames (sqrt 2), and
+    // 5 sigma of that covers a 2 s window of 200 frames; the undetected samples add at most
+    // the rate change over them (amplitude x REPEATS x dt, rad/s per s of the smooth motion
+    // taken as 1).
+    let sigma = (s.accel_std / s.g).max(s.mag_std / 45.0 / 68f64.to_radians().cos());
+    let bound = 5.0 * 2f64.sqrt() * sigma + s.rate_amplitude * REPEATS as f64 * s.dt;
+    assert!(
+        handled.worst_after < bound,
+        "bridged: worst error {:.2} deg > {:.2} deg",
+        handled.worst_after.to_degrees(),
+        bound.to_degrees()
+    );
+    assert!(
+        unhandled.worst_after > 2.0 * handled.worst_after,
+        "the held rate: worst {:.2} deg vs bridged {:.2} deg",
+        unhandled.worst_after.to_degrees(),
+        handled.worst_after.to_degrees()
+    );
+}
+
+/// Each axis clipped at 2 rad/s (above the 100 deg/s at which a repeat counts as clipping)
+/// of a motion with 3 rad/s amplitude: the range is learned from the first clipped run, after
+/// which every clipped value is flagged at once; handled, the error is smaller than when the
+/// clipped rates are propagated as exact.
+#[test]
+fn clipped_axes_are_detected_and_handled() {
+    let s = Sensors {
+        rate_amplitude: 3.0,
+        ..Sensors::default()
+    };
+    let r = 2.0;
+    let clipped = std::cell::Cell::new(0usize);
+    let mut clip = |_: f64, w: &mut nalgebra::Vector3<f64>| {
+        if w.iter().any(|x| x.abs() >= r) {
+            clipped.set(clipped.get() + 1);
+        }
+        *w = w.map(|x| x.clamp(-r, r));
+    };
+    let handled = run(eskf_config(Variant::Eskf, &s), s, 11, 60.0, 0.0, &mut clip);
+    let c = clipped.replace(0);
+    let mut off = eskf_config(Variant::Eskf, &s);
+    off.gyro_fault = None;
+    let unhandled = run(off, s, 11, 60.0, 0.0, &mut clip);
+    let flagged = handled
+        .health
+        .iter()
+        .filter(|h| matches!(h, GyroHealth::Saturated(_)))
+        .count();
+    // Every clipped sample once the range is learnt: all but the first REPEATS of the first
+    // clipped run (its first value and the repeats before the count is reached); nothing
+    // else.
+    assert!(
+        flagged <= c && flagged + REPEATS >= c,
+        "{flagged} samples flagged, {c} clipped"
+    );
+    assert!(c > 500, "the motion must clip: {c} samples");
+    assert!(
+        handled.worst_after < unhandled.worst_after,
+        "handled {:.2} deg vs unhandled {:.2} deg",
+        handled.worst_after.to_degrees(),
+        unhandled.worst_after.to_degrees()
+    );
+}
