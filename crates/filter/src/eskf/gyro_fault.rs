@@ -98,40 +98,47 @@ impl<T: Real> GyroMonitor<T> {
     }
 
     /// The gyro's health at `sample` (before it is used).
+    #[inline]
     pub fn check(&mut self, config: &GyroFaultConfig<T>, sample: &ImuSample<T>) -> GyroHealth {
         let w = sample.gyro;
-        let mut all_repeat = false;
-        if let Some((pw, pa)) = self.previous.replace((w, sample.accel)) {
-            for i in 0..3 {
-                self.axis_run[i] = if w[i] == pw[i] {
-                    self.axis_run[i] + 1
-                } else {
-                    0
-                };
-            }
-            // A dropped packet repeats the accelerometer too: not the gyro's fault.
-            all_repeat = w == pw && sample.accel != pa;
-        }
-        self.run = if all_repeat { self.run + 1 } else { 0 };
-        if config.range.is_none() {
-            for i in 0..3 {
-                let level = w[i].abs();
-                match self.range {
-                    // A value beyond the learned range: it was not the range.
-                    Some(r) if level > r => self.range = None,
-                    _ => {}
-                }
-                if self.axis_run[i] >= REPEATS && level >= config.clip_min_rate {
+        let Some((pw, pa)) = self.previous.replace((w, sample.accel)) else {
+            return GyroHealth::Healthy;
+        };
+        let mut all_repeat = true;
+        for i in 0..3 {
+            if w[i] == pw[i] {
+                self.axis_run[i] += 1;
+                if self.axis_run[i] >= REPEATS
+                    && config.range.is_none()
+                    && w[i].abs() >= config.clip_min_rate
+                {
+                    let level = w[i].abs();
                     self.range = Some(self.range.map_or(level, |r| r.min(level)));
                 }
+            } else {
+                self.axis_run[i] = 0;
+                all_repeat = false;
             }
         }
+        // A dropped packet repeats the accelerometer too: not the gyro's fault.
+        self.run = if all_repeat && sample.accel != pa {
+            self.run + 1
+        } else {
+            0
+        };
         let mut axes = 0u8;
         if let Some(r) = config.range.or(self.range) {
             // Clipped values sit at the range up to its rounding in the output format.
-            let at = r * (T::one() - T::lit(1e-6));
+            let (at, beyond) = (r * (T::one() - T::lit(1e-6)), r * (T::one() + T::lit(1e-6)));
             for i in 0..3 {
-                if w[i].abs() >= at {
+                let a = w[i].abs();
+                if a > beyond && config.range.is_none() {
+                    // A value beyond the learned range: it was not the range.
+                    self.range = None;
+                    axes = 0;
+                    break;
+                }
+                if a >= at {
                     axes |= 1 << i;
                 }
             }
@@ -148,8 +155,14 @@ impl<T: Real> GyroMonitor<T> {
 
     /// Records a fresh TRIAD frame: the TRIAID increment since the previous one (its rotation
     /// vector, rad, and eq. 14 covariance, rad²), when there was one.
-    pub fn push_frame(&mut self, frame: &ObservationFrame<T>) -> Option<(Vector3<T>, Matrix3<T>)> {
-        let inc = self.last_frame.map(|prev| {
+    /// Computed only when `wanted` (a fault is being bridged): on a healthy gyro the frame is
+    /// only kept.
+    pub fn push_frame(
+        &mut self,
+        frame: &ObservationFrame<T>,
+        wanted: bool,
+    ) -> Option<(Vector3<T>, Matrix3<T>)> {
+        let inc = self.last_frame.filter(|_| wanted).map(|prev| {
             let e = EndpointNoise::new(&prev, frame);
             let da = e.end_from_start();
             let cov = e.end_covariance() + da * e.start_covariance() * da.transpose();
@@ -217,30 +230,27 @@ impl<T: Real> GyroMonitor<T> {
 }
 
 impl<T: Real, S: triaid_measurement::IncrementSource<T> + Clone> super::Eskf<T, S> {
-    /// Tests the gyro at `sample` and, when it is faulted and TRIAID frames give a rate,
-    /// returns the bridged increment in place of the gyro's `inc`; records the outcome in the
-    /// status (the gyro rejected with its fault, TRIAID fused as the propagation).
+    /// Tests the gyro at `sample` and, when it is faulted, replaces its increment `inc` by the
+    /// bridged one (see [`GyroMonitor::bridge`]); records the health in the status. `inc` is
+    /// changed in place, so that a healthy gyro costs no copy of it.
     pub(super) fn monitor_gyro(
         &mut self,
         sample: &ImuSample<T>,
-        inc: AngularIncrement<T>,
+        inc: &mut AngularIncrement<T>,
         frame: Option<&ObservationFrame<T>>,
-    ) -> (Option<AngularIncrement<T>>, GyroHealth) {
+    ) -> GyroHealth {
         self.state.gyro.bridged = false;
-        let Some(config) = self.config.gyro_fault else {
-            return (Some(inc), GyroHealth::Healthy);
+        let Some(config) = self.config.gyro_fault.as_ref() else {
+            return GyroHealth::Healthy;
         };
         let monitor = &mut self.state.gyro;
-        let health = monitor.check(&config, sample);
-        let frame_inc = frame.and_then(|f| monitor.push_frame(f));
-        if !health.is_faulted() {
-            return (Some(inc), health);
+        let health = monitor.check(config, sample);
+        let frame_inc = frame.and_then(|f| monitor.push_frame(f, health == GyroHealth::Frozen));
+        if health.is_faulted() {
+            self.status.gyro_health = health;
+            monitor.bridged = health == GyroHealth::Frozen && frame_inc.is_some();
+            *inc = monitor.bridge(config, health, inc, frame_inc);
         }
-        self.status.gyro_health = health;
-        monitor.bridged = health == GyroHealth::Frozen && frame_inc.is_some();
-        (
-            Some(monitor.bridge(&config, health, &inc, frame_inc)),
-            health,
-        )
+        health
     }
 }

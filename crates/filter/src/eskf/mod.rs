@@ -266,7 +266,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     /// once, at the end.
     fn step(&mut self, sample: &ImuSample<T>, dt: f64) -> Result<(), FilterError> {
         let (frame, frame_outcome) = self.build_frame(sample)?;
-        let inc = self.next_increment(sample)?;
+        let mut inc = self.next_increment(sample)?;
         // Nothing fails from here on: the status is written in place.
         self.status = StepStatus {
             t: sample.t,
@@ -275,9 +275,9 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             ..StepStatus::default()
         };
         let gyro_propagation = self.config.propagation == Propagation::Gyro;
-        let (inc, health) = match (gyro_propagation, inc) {
+        let health = match (gyro_propagation, inc.as_mut()) {
             (true, Some(inc)) => self.monitor_gyro(sample, inc, frame.as_ref()),
-            (_, inc) => (inc, GyroHealth::Healthy),
+            _ => GyroHealth::Healthy,
         };
         let body_change = self.propagate(inc);
         if gyro_propagation && self.config.gyro_fault.is_some() {
