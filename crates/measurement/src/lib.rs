@@ -18,6 +18,10 @@
 //! - **Attitude error:** local, body frame: `q_true = q_est * Exp(delta)`; every covariance in
 //!   this crate is the covariance of such a body-frame error vector, in rad².
 //!
+//! - **Calibration:** [`MagCalibration`] (hard and soft iron, `soft_iron * (raw - hard_iron)`,
+//!   body frame, magnetometer units) and [`ImuCalibration`] (with a gyro bias) turn raw samples
+//!   into calibrated ones before any filter sees them.
+//!
 //! The crate is `no_std` (enable `libm` without `std`), allocation-free, and generic over
 //! `f32` and `f64` through the [`Real`] alias trait.
 #![cfg_attr(not(feature = "std"), no_std)]
@@ -26,6 +30,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 #![warn(missing_docs)]
 
+mod calibration;
 mod compass;
 mod error;
 pub mod frames;
@@ -36,6 +41,7 @@ mod sample;
 pub mod so3;
 mod triad;
 
+pub use calibration::{ImuCalibration, MagCalibration};
 pub use compass::{tilt_angles, TiltCompass};
 pub use error::{MeasurementError, SampleField};
 pub use frames::EulerZyx;

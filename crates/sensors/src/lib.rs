@@ -5,6 +5,9 @@
 //! - [`simulation`]: a simulated RION AH100B ([`params::Ah100b`], built from the
 //!   [`error_model`] of each sensor) moving along a [`trajectory`] in an [`environment`]
 //!   (gravity, World Magnetic Model field, disturbances);
+//! - [`calibration`]: the magnetometer's hard and soft iron (an ellipsoid fit) and the gyro
+//!   bias (a still period) from a recording, the TOML calibration file, and its application
+//!   to records;
 //! - [`protocol`]: the AH100B's own serial protocol (57-byte 'TM' frames): decoder, encoder,
 //!   captured files and (feature `serial`) a real serial port.
 //!
@@ -24,6 +27,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod allan;
+pub mod calibration;
 pub mod environment;
 pub mod error_model;
 pub mod params;
@@ -32,6 +36,10 @@ pub mod recording;
 pub mod simulation;
 pub mod trajectory;
 
+pub use calibration::{
+    apply_calibration, calibrate, fit_magnetometer, Calibration, CalibrationError, CalibrationFile,
+    MagFit,
+};
 pub use environment::{Disturbance, EarthField, Environment, NorthReference, Site};
 pub use error_model::{MagneticErrorParams, TriadErrorParams};
 pub use params::{Adxl345, Ah100b, Hmc5883l, L3g4200d};

@@ -1,0 +1,150 @@
+//! Calibration from a recording: the magnetometer's hard and soft iron (an ellipsoid fit) and
+//! the gyro bias (a still period), written to and read from a TOML calibration file, and
+//! applied to samples before any filter sees them.
+//!
+//! The model and its frames are those of
+//! [`MagCalibration`](triaid_measurement::MagCalibration): body frame, magnetometer units,
+//! `calibrated = soft_iron * (raw - hard_iron)`, the soft iron symmetric with **unit
+//! determinant** and the field norm reported apart. The gyro bias (rad/s, body frame) is
+//! subtracted.
+//!
+//! - [`calibrate`]: both fits from a batch of samples ([`Calibration`]);
+//! - [`fit_magnetometer`]: the ellipsoid fit alone ([`MagFit`], with its residual, field norm
+//!   and [`Coverage`]);
+//! - [`longest_still_period`]: the still period and its mean gyro ([`StillPeriod`]);
+//! - [`CalibrationFile`]: the TOML file (`triaid calibrate` writes it, `run` and `eval` read
+//!   it with `--calibration`);
+//! - [`apply_calibration`]: a calibration applied to records.
+
+mod ellipsoid;
+mod file;
+mod still;
+
+pub use ellipsoid::{
+    fit_magnetometer, Coverage, CoverageVerdict, MagFit, COVERAGE_BINS, INSUFFICIENT_CONSTRAINT,
+    MARGINAL_CONSTRAINT, MAX_RESIDUAL, MIN_MAG_SAMPLES,
+};
+pub use file::{CalibrationFile, GyroSection, MagSection};
+pub use still::{longest_still_period, StillOptions, StillPeriod};
+
+use nalgebra::Vector3;
+use triaid_measurement::{ImuCalibration, ImuSample, Real};
+
+use crate::recording::Record;
+
+/// Why a calibration could not be computed or read.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum CalibrationError {
+    /// A magnetometer sample is NaN or infinite.
+    #[error("magnetometer sample {index} is not finite")]
+    NonFinite {
+        /// Index among the fitted samples (0-based).
+        index: usize,
+    },
+    /// Too few magnetometer samples.
+    #[error("{found} magnetometer samples, at least {needed} are needed for a fit")]
+    TooFewSamples {
+        /// Samples given.
+        found: usize,
+        /// Fewest accepted.
+        needed: usize,
+    },
+    /// The samples are all (nearly) the same: the sensor did not turn.
+    #[error(
+        "the magnetometer samples are all the same: rotate the sensor through many \
+         orientations while recording"
+    )]
+    NoSpread,
+    /// The samples do not constrain the fit.
+    #[error(
+        "insufficient coverage (constraint {constraint:.3}, below {min}; {bins_pct:.0} % of \
+         the sphere's directions): the samples do not pin the hard and soft iron down. \
+         Rotate the sensor about all three axes, through as many orientations as you can \
+         (upside down too), and record again",
+        min = INSUFFICIENT_CONSTRAINT,
+        bins_pct = bins * 100.0
+    )]
+    InsufficientCoverage {
+        /// [`Coverage::constraint`] (0 when the samples lie in a plane, or no ellipsoid is
+        /// singled out).
+        constraint: f64,
+        /// [`Coverage::bins`].
+        bins: f64,
+    },
+    /// The best quadric through the samples is not an ellipsoid.
+    #[error(
+        "the magnetometer samples do not lie on an ellipsoid (was the field disturbed while \
+         recording?): record again away from iron and magnets, rotating the sensor through \
+         many orientations"
+    )]
+    NotAnEllipsoid,
+    /// The ellipsoid fits badly.
+    #[error(
+        "the ellipsoid fit leaves a residual of {pct:.1} % rms (at most {max:.0} %): the field \
+         changed while recording (iron or magnets nearby, a moving cable) or the sensor hardly \
+         turned",
+        pct = residual * 100.0,
+        max = MAX_RESIDUAL * 100.0
+    )]
+    PoorFit {
+        /// Rms relative residual.
+        residual: f64,
+    },
+    /// A calibration file could not be parsed or holds invalid values.
+    #[error("calibration file: {0}")]
+    File(String),
+}
+
+/// The result of [`calibrate`]: the magnetometer fit and, when the recording has a still
+/// period, the gyro bias.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Calibration {
+    /// The magnetometer fit.
+    pub mag: MagFit,
+    /// The longest still period, whose mean gyro is the bias; `None` if the recording has
+    /// none (the gyro is then left uncalibrated).
+    pub still: Option<StillPeriod>,
+    /// Samples read (rows), of which [`MagFit::samples`] had a fresh magnetometer value.
+    pub samples: usize,
+}
+
+impl Calibration {
+    /// What the filters need: the magnetometer calibration and the gyro bias.
+    pub fn imu_calibration(&self) -> ImuCalibration<f64> {
+        ImuCalibration {
+            mag: Some(self.mag.calibration),
+            gyro_bias: self.still.map(|s| s.gyro_mean),
+        }
+    }
+
+    /// The calibration file for this result, computed from `input`.
+    pub fn to_file(&self, input: &str) -> CalibrationFile {
+        CalibrationFile::from_calibration(self, input)
+    }
+}
+
+/// Calibrates from a batch of samples (in time order, body frame): the ellipsoid fit over the
+/// fresh magnetometer values ([`fit_magnetometer`]) and the gyro bias over the longest still
+/// period ([`longest_still_period`] with `still`). Fails when the magnetometer fit does;
+/// never panics.
+pub fn calibrate(
+    samples: &[ImuSample<f64>],
+    still: &StillOptions,
+) -> Result<Calibration, CalibrationError> {
+    let mags: Vec<Vector3<f64>> = samples.iter().filter_map(|s| s.mag).collect();
+    let mag = fit_magnetometer(&mags)?;
+    Ok(Calibration {
+        mag,
+        still: longest_still_period(samples, still),
+        samples: samples.len(),
+    })
+}
+
+/// Applies `calibration` to every record's sample (see [`ImuCalibration::apply`]); truth,
+/// `moving` and line numbers are kept.
+pub fn apply_calibration<T: Real>(records: &mut [Record<T>], calibration: &ImuCalibration<T>) {
+    for r in records {
+        r.sample = calibration.apply(&r.sample);
+    }
+}
