@@ -1,4 +1,4 @@
-//! The bodies of the subcommands (`eval`, `demo`, `simulate`, `run`, `paper`): opening the
+//! The bodies of the subcommands (`eval`, `demo`, `simulate`, `run`, `calibrate`, `paper`): opening the
 //! inputs (recording CSV, AH100B streams, a serial port), progress bars, writing the results,
 //! the one-line run summary. The arguments are declared in `main.rs`.
 
@@ -8,7 +8,8 @@ use std::path::{Path, PathBuf};
 use indicatif::{ProgressBar, ProgressStyle};
 use triaid_eval::faults::GyroFault;
 use triaid_eval::{crossval, evaluate, filters, report, EvalError, Tally};
-use triaid_measurement::ImuSample;
+use triaid_measurement::{ImuCalibration, ImuSample};
+use triaid_sensors::calibration::{CalibrationError, CalibrationFile, CoverageVerdict, StillOptions};
 
 use crate::Format;
 
@@ -34,14 +35,24 @@ pub fn eval(
     filter_list: Option<&str>,
     json: bool,
     inject: Option<&str>,
+    calibration: Option<&Path>,
     paths: &[PathBuf],
 ) -> Result<()> {
     let names = filters::parse_filter_list(filter_list)?;
     let fault = inject.map(str::parse::<GyroFault>).transpose()?;
+    let calibration = calibration.map(load_calibration).transpose()?;
     let files = evaluate::find_recordings(paths)?;
     let bar = progress_bar((files.len() * names.len()) as u64, "eval");
+    let prepare = |records: &mut [triaid_eval::Record<f64>]| {
+        if let Some(f) = fault {
+            f.apply(records);
+        }
+        if let Some(c) = &calibration {
+            triaid_sensors::calibration::apply_calibration(records, c);
+        }
+    };
     let result =
-        evaluate::evaluate_files_with_fault(&files, &names, filters::build_filter, fault, || {
+        evaluate::evaluate_files_prepared(&files, &names, filters::build_filter, prepare, || {
             bar.inc(1)
         });
     bar.finish_and_clear();
@@ -240,7 +251,9 @@ pub fn run(
     serial: Option<&str>,
     format: Option<Format>,
     out: Option<&Path>,
+    calibration: Option<&Path>,
 ) -> Result<()> {
+    let calibration = calibration.map(load_calibration).transpose()?;
     let mut f = match config {
         Some(path) => {
             let text = std::fs::read_to_string(path).map_err(|source| EvalError::Io {
@@ -258,7 +271,10 @@ pub fn run(
     let mut stdout_rows = out.is_none();
     let mut stdout = std::io::stdout().lock();
     for s in samples {
-        let s = s?;
+        let mut s = s?;
+        if let Some(c) = &calibration {
+            s = c.apply(&s);
+        }
         tally.record(f.update(&s));
         let Some(q) = f.nav_from_body() else { continue };
         let (bias, cov) = (f.gyro_bias(), f.attitude_covariance());
@@ -344,4 +360,127 @@ pub fn paper(figure: u8, out: &Path) -> Result<()> {
         println!("wrote {}", f.display());
     }
     Ok(())
+}
+
+/// Reads a calibration file (`--calibration`); errors name the file.
+fn load_calibration(path: &Path) -> Result<ImuCalibration<f64>> {
+    let text = std::fs::read_to_string(path).map_err(|source| EvalError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let bad = |e: CalibrationError| EvalError::Config {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    };
+    CalibrationFile::from_toml(&text)
+        .and_then(|f| f.imu_calibration::<f64>())
+        .map_err(bad)
+}
+
+/// `triaid calibrate`.
+pub fn calibrate(input: &Path, format: Option<Format>, out: &Path) -> Result<()> {
+    let samples = open_input(Some(input), None, format)?.collect::<Result<Vec<_>>>()?;
+    let result = triaid_sensors::calibration::calibrate(&samples, &StillOptions::default())
+        .map_err(|e| EvalError::Invalid(format!("{}: {e}", input.display())))?;
+    let file = result.to_file(&input.display().to_string());
+    let text = file
+        .to_toml()
+        .map_err(|e| EvalError::Invalid(format!("{}: {e}", out.display())))?;
+    triaid_eval::output::write_bytes(out, text.as_bytes())?;
+    print!("{}", calibration_report(input, &result));
+    println!("wrote {}", out.display());
+    Ok(())
+}
+
+/// What `triaid calibrate` prints: the fit, its residual and norm, the coverage verdict, the
+/// gyro bias.
+fn calibration_report(input: &Path, c: &triaid_sensors::Calibration) -> String {
+    use std::fmt::Write as _;
+    let m = &c.mag;
+    let h = m.calibration.hard_iron();
+    let s = m.calibration.soft_iron();
+    let mut r = String::new();
+    let _ = writeln!(
+        r,
+        "{}: {} samples, {} magnetometer values fitted",
+        input.display(),
+        c.samples,
+        m.samples
+    );
+    let _ = writeln!(
+        r,
+        "hard iron:  [{:.3}, {:.3}, {:.3}] µT (± [{:.3}, {:.3}, {:.3}] from the residual)",
+        h.x, h.y, h.z, m.hard_iron_std.x, m.hard_iron_std.y, m.hard_iron_std.z
+    );
+    for i in 0..3 {
+        let label = if i == 0 { "soft iron: " } else { "           " };
+        let _ = writeln!(
+            r,
+            "{label} [{:8.5}, {:8.5}, {:8.5}]{}",
+            s[(i, 0)],
+            s[(i, 1)],
+            s[(i, 2)],
+            if i == 0 {
+                "   (body frame, symmetric, determinant 1)"
+            } else {
+                ""
+            }
+        );
+    }
+    let _ = writeln!(
+        r,
+        "field norm: {:.3} µT (raw ellipsoid semi-axes {:.2}, {:.2}, {:.2})",
+        m.field_norm, m.semi_axes.x, m.semi_axes.y, m.semi_axes.z
+    );
+    let _ = writeln!(
+        r,
+        "residual:   {:.2} % rms of |calibrated| / norm - 1",
+        m.residual * 100.0
+    );
+    let _ = writeln!(
+        r,
+        "coverage:   {} (constraint {:.3}: 1 = the whole sphere, refused below {}, marginal \
+         below {}; {:.0} % of the sphere's directions seen)",
+        m.coverage.verdict,
+        m.coverage.constraint,
+        triaid_sensors::calibration::INSUFFICIENT_CONSTRAINT,
+        triaid_sensors::calibration::MARGINAL_CONSTRAINT,
+        m.coverage.bins * 100.0
+    );
+    if m.coverage.verdict == CoverageVerdict::Marginal {
+        let _ = writeln!(
+            r,
+            "warning: coverage is marginal: the fit is usable, but rotating the sensor through \
+             more orientations (about all three axes, upside down too) gives a better one"
+        );
+    }
+    match &c.still {
+        Some(p) => {
+            let b = p.gyro_mean;
+            let d = b * (180.0 / std::f64::consts::PI);
+            let _ = writeln!(
+                r,
+                "gyro bias:  [{:.5}, {:.5}, {:.5}] rad/s ([{:.3}, {:.3}, {:.3}] deg/s), mean over \
+                 the still period {:.2}-{:.2} s ({} samples)",
+                b.x,
+                b.y,
+                b.z,
+                d.x,
+                d.y,
+                d.z,
+                p.start,
+                p.end,
+                p.samples
+            );
+        }
+        None => {
+            let _ = writeln!(
+                r,
+                "gyro bias:  not calibrated: no still period of {} s or more (hold the sensor \
+                 still for a few seconds while recording)",
+                StillOptions::default().min_duration
+            );
+        }
+    }
+    r
 }

@@ -135,6 +135,10 @@ enum Command {
         /// Output CSV file (default: stdout).
         #[arg(long, value_name = "FILE")]
         out: Option<PathBuf>,
+        /// Calibration file from `triaid calibrate` (TOML), applied to every sample before
+        /// the filter: the magnetometer's hard and soft iron, the gyro bias subtracted.
+        #[arg(long, value_name = "FILE.toml")]
+        calibration: Option<PathBuf>,
     },
     /// Score filters on recordings with ground truth (BROAD's metric).
     ///
@@ -166,9 +170,33 @@ enum Command {
         /// `scale:S`.
         #[arg(long, value_name = "MODEL", conflicts_with = "cross_validate")]
         inject: Option<String>,
+        /// Calibration file from `triaid calibrate` (TOML), applied to every sample of every
+        /// recording (after `--inject`) before the filters: one sensor's calibration.
+        #[arg(long, value_name = "FILE.toml", conflicts_with = "cross_validate")]
+        calibration: Option<PathBuf>,
         /// Recordings or folders of recordings.
         #[arg(value_name = "PATH", required = true)]
         paths: Vec<PathBuf>,
+    },
+    /// Calibrate the magnetometer (hard and soft iron) and the gyro bias from a recording,
+    /// and write the calibration file for `run` and `eval` (`--calibration`).
+    ///
+    /// The recording should turn the sensor through as many orientations as possible (about
+    /// all three axes, upside down too) away from iron and magnets, and hold it still for a
+    /// few seconds once (for the gyro bias). Prints the hard iron (µT), the soft iron (body
+    /// frame, symmetric, unit determinant), the field norm, the fit's residual, the coverage
+    /// verdict and the gyro bias with the still period it came from. Too little rotation is
+    /// an error that says so; nothing is written then.
+    Calibrate {
+        /// Input file: a recording CSV (gzipped or not) or an AH100B capture.
+        #[arg(long, value_name = "FILE")]
+        input: PathBuf,
+        /// Input format (default: from the file name; `.ah100b`/`.bin` = AH100B, else CSV).
+        #[arg(long, value_enum)]
+        format: Option<Format>,
+        /// The calibration file to write (TOML).
+        #[arg(long, value_name = "FILE.toml")]
+        out: PathBuf,
     },
     /// Reproduce a figure of Zhu et al. 2018 on the AH100B model (CSV + PNG).
     Paper {
@@ -224,6 +252,7 @@ fn main() -> ExitCode {
             serial,
             format,
             out,
+            calibration,
         } => commands::run(
             &filter,
             config.as_deref(),
@@ -231,17 +260,26 @@ fn main() -> ExitCode {
             serial.as_deref(),
             format,
             out.as_deref(),
+            calibration.as_deref(),
         ),
         Command::Eval {
             filters,
             json,
             cross_validate,
             inject,
+            calibration,
             paths,
         } => match cross_validate {
             Some(c) => commands::cross_validate(filters.as_deref(), &c, &paths),
-            None => commands::eval(filters.as_deref(), json, inject.as_deref(), &paths),
+            None => commands::eval(
+                filters.as_deref(),
+                json,
+                inject.as_deref(),
+                calibration.as_deref(),
+                &paths,
+            ),
         },
+        Command::Calibrate { input, format, out } => commands::calibrate(&input, format, &out),
         Command::Paper { figure, out } => commands::paper(figure, &out),
     };
     match result {

@@ -231,6 +231,35 @@ where
     B: Fn(&str) -> Result<DynFilter, EvalError> + Sync,
     P: Fn() + Sync,
 {
+    evaluate_files_prepared(
+        files,
+        filters,
+        build,
+        |records| {
+            if let Some(f) = fault {
+                f.apply(records);
+            }
+        },
+        progress,
+    )
+}
+
+/// [`evaluate_files`] with `prepare` applied to every recording after it is read and before
+/// any filter sees it: a fault model ([`GyroFault::apply`]), a calibration
+/// ([`triaid_sensors::calibration::apply_calibration`]), or both in the order the closure
+/// gives.
+pub fn evaluate_files_prepared<B, F, P>(
+    files: &[PathBuf],
+    filters: &[String],
+    build: B,
+    prepare: F,
+    progress: P,
+) -> Result<Evaluation, EvalError>
+where
+    B: Fn(&str) -> Result<DynFilter, EvalError> + Sync,
+    F: Fn(&mut [Record<f64>]) + Sync,
+    P: Fn() + Sync,
+{
     // Fail on an unknown filter before reading any file.
     for f in filters {
         build(f)?;
@@ -239,9 +268,7 @@ where
         .par_iter()
         .map(|path| {
             let mut records = load_recording(path)?;
-            if let Some(f) = fault {
-                f.apply(&mut records);
-            }
+            prepare(&mut records);
             let label = path.display().to_string();
             filters
                 .iter()

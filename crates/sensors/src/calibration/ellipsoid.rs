@@ -216,24 +216,29 @@ pub fn fit_magnetometer(samples: &[Vector3<f64>]) -> Result<MagFit, CalibrationE
         });
     }
     let n = samples.len() as f64;
-    let centre0 = samples.iter().sum::<Vector3<f64>>() / n;
+    // Sums of values divided by the largest component, so that no unit overflows or
+    // underflows.
+    let size = samples.iter().map(|s| s.amax()).fold(0.0, f64::max);
+    if !(size > 0.0) {
+        return Err(CalibrationError::NoSpread);
+    }
+    let centre0 = samples.iter().map(|s| s / size).sum::<Vector3<f64>>() / n * size;
     let mut cov0 = Matrix3::zeros();
     for s in samples {
-        let d = s - centre0;
+        let d = (s - centre0) / size;
         cov0 += d * d.transpose();
     }
     cov0 /= n;
-    let scale0 = cov0.trace().sqrt();
-    let size = samples.iter().map(|s| s.amax()).fold(0.0, f64::max);
+    let scale0 = cov0.trace().sqrt() * size;
     // All equal, or differing only in the last bits.
-    if !(scale0 > 1e-9 * size.max(f64::MIN_POSITIVE)) {
+    if !(scale0 > 1e-9 * size) {
         return Err(CalibrationError::NoSpread);
     }
     let ys: Vec<Vector3<f64>> = samples.iter().map(|s| (s - centre0) / scale0).collect();
     // Flat: the samples lie in a plane (a circle of directions), whatever the iron.
     let flatness = 3.0 * SymmetricEigen::new(cov0).eigenvalues.min().max(0.0) / cov0.trace();
-    if flatness < 1e-3 {
-        return Err(insufficient(&ys));
+    if !(flatness >= 1e-3) {
+        return Err(insufficient());
     }
 
     // 2. Algebraic quadric fit.
@@ -258,24 +263,38 @@ pub fn fit_magnetometer(samples: &[Vector3<f64>]) -> Result<MagFit, CalibrationE
     let mut order: Vec<usize> = (0..10).collect();
     order.sort_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]));
     let (l0, l1) = (eig.eigenvalues[order[0]], eig.eigenvalues[order[1]]);
+    // The best quadric's rms algebraic residual, about the relative radial residual for a
+    // near-sphere (`(|y|² - 1) / 2` with the unit-norm coefficients): far above the fit's
+    // limit, the samples do not lie on one surface at all (a changing field).
+    let algebraic = (l0.max(0.0) / n).sqrt();
+    if !(algebraic <= MAX_RESIDUAL) {
+        return Err(CalibrationError::PoorFit {
+            residual: algebraic,
+        });
+    }
     // A second quadric fitting (almost) as well: the samples do not single one out.
     if !(l1 > 4.0 * l0.max(0.0) && l1 > 1e-12 * scatter.trace()) {
-        return Err(insufficient(&ys));
+        return Err(insufficient());
     }
     let v = eig.eigenvectors.column(order[0]);
     let m = sym(&[v[0], v[1], v[2], v[3], v[4], v[5]]);
     let b = Vector3::new(v[6], v[7], v[8]);
     let Some(m_inv) = m.try_inverse() else {
-        return Err(insufficient(&ys));
+        return Err(insufficient());
     };
     let h = -(m_inv * b);
     let k = h.dot(&(m * h)) - v[9];
+    // The samples fit a quadric well, but not an ellipsoid (a hyperboloid or a cylinder
+    // through a small patch of directions): too few orientations.
     let Some(a) = (k != 0.0).then(|| m / k).and_then(|s| sqrt_pd(&s)) else {
-        return Err(CalibrationError::NotAnEllipsoid);
+        return Err(insufficient());
     };
 
     // 3. Levenberg-Marquardt on |A (y - h)| - 1.
-    let (h, a) = refine(&ys, h, a).ok_or_else(|| insufficient(&ys))?;
+    let (h, a) = refine(&ys, h, a).ok_or_else(|| insufficient())?;
+    // |A u| does not change when an eigenvalue of A changes sign: take the positive definite
+    // factor (AᵀA)^½, the same residuals.
+    let a = sqrt_pd(&(a.transpose() * a)).ok_or(CalibrationError::NotAnEllipsoid)?;
 
     // 4. Back to sensor units, unit-determinant convention.
     let det = a.determinant();
@@ -283,10 +302,12 @@ pub fn fit_magnetometer(samples: &[Vector3<f64>]) -> Result<MagFit, CalibrationE
         return Err(CalibrationError::NotAnEllipsoid);
     }
     let alpha = det.cbrt();
-    let soft = a / alpha;
+    // Symmetric to the last bit (the products above round each triangle differently).
+    let soft = (a + a.transpose()) / (2.0 * alpha);
     let hard = centre0 + h * scale0;
     let field_norm = scale0 / alpha;
-    let calibration = MagCalibration::new(hard, soft).map_err(|_| CalibrationError::NotAnEllipsoid)?;
+    let calibration =
+        MagCalibration::new(hard, soft).map_err(|_| CalibrationError::NotAnEllipsoid)?;
     let mut sum_sq = 0.0;
     let mut unit = Vec::with_capacity(samples.len());
     for s in samples {
@@ -301,7 +322,7 @@ pub fn fit_magnetometer(samples: &[Vector3<f64>]) -> Result<MagFit, CalibrationE
     if coverage.verdict == CoverageVerdict::Insufficient {
         return Err(CalibrationError::InsufficientCoverage {
             constraint: coverage.constraint,
-            bins: coverage.bins,
+            bins: Some(coverage.bins),
         });
     }
     if !(residual <= MAX_RESIDUAL) {
@@ -323,16 +344,11 @@ pub fn fit_magnetometer(samples: &[Vector3<f64>]) -> Result<MagFit, CalibrationE
     })
 }
 
-/// The coverage error before a fit exists: no parameter combination is known to be
-/// constrained (0), and the bins of the directions about the samples' mean.
-fn insufficient(ys: &[Vector3<f64>]) -> CalibrationError {
-    let d: Vec<Vector3<f64>> = ys
-        .iter()
-        .map(|y| y / y.norm().max(f64::MIN_POSITIVE))
-        .collect();
+/// The coverage error before a fit exists: no parameter combination is constrained.
+fn insufficient() -> CalibrationError {
     CalibrationError::InsufficientCoverage {
         constraint: 0.0,
-        bins: Coverage::of(&d).bins,
+        bins: None,
     }
 }
 

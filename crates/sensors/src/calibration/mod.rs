@@ -57,26 +57,21 @@ pub enum CalibrationError {
     )]
     NoSpread,
     /// The samples do not constrain the fit.
-    #[error(
-        "insufficient coverage (constraint {constraint:.3}, below {min}; {bins_pct:.0} % of \
-         the sphere's directions): the samples do not pin the hard and soft iron down. \
-         Rotate the sensor about all three axes, through as many orientations as you can \
-         (upside down too), and record again",
-        min = INSUFFICIENT_CONSTRAINT,
-        bins_pct = bins * 100.0
-    )]
+    #[error("{}", insufficient_message(*constraint, *bins))]
     InsufficientCoverage {
         /// [`Coverage::constraint`] (0 when the samples lie in a plane, or no ellipsoid is
         /// singled out).
         constraint: f64,
-        /// [`Coverage::bins`].
-        bins: f64,
+        /// [`Coverage::bins`] of the fitted directions; `None` when no ellipsoid was fitted.
+        bins: Option<f64>,
     },
-    /// The best quadric through the samples is not an ellipsoid.
+    /// The fitted ellipsoid is degenerate: flattened beyond the condition number
+    /// [`MagCalibration::MAX_CONDITION`](triaid_measurement::MagCalibration::MAX_CONDITION)
+    /// allows.
     #[error(
-        "the magnetometer samples do not lie on an ellipsoid (was the field disturbed while \
-         recording?): record again away from iron and magnets, rotating the sensor through \
-         many orientations"
+        "the fitted ellipsoid is degenerate (one axis more than ten times another): the \
+         samples do not come from one magnetometer in one field; record again away from iron \
+         and magnets, rotating the sensor through many orientations"
     )]
     NotAnEllipsoid,
     /// The ellipsoid fits badly.
@@ -94,6 +89,18 @@ pub enum CalibrationError {
     /// A calibration file could not be parsed or holds invalid values.
     #[error("calibration file: {0}")]
     File(String),
+}
+
+fn insufficient_message(constraint: f64, bins: Option<f64>) -> String {
+    let seen = bins.map_or(String::new(), |b| {
+        format!("; {:.0} % of the sphere's directions seen", b * 100.0)
+    });
+    format!(
+        "insufficient coverage (constraint {constraint:.3}, at least {INSUFFICIENT_CONSTRAINT} \
+         needed{seen}): the samples do not pin the hard and soft iron down. Rotate the sensor \
+         about all three axes, through as many orientations as you can (upside down too), and \
+         record again"
+    )
 }
 
 /// The result of [`calibrate`]: the magnetometer fit and, when the recording has a still
