@@ -9,7 +9,9 @@ use indicatif::{ProgressBar, ProgressStyle};
 use triaid_eval::faults::GyroFault;
 use triaid_eval::{crossval, evaluate, filters, report, EvalError, Tally};
 use triaid_measurement::{ImuCalibration, ImuSample};
-use triaid_sensors::calibration::{CalibrationError, CalibrationFile, CoverageVerdict, StillOptions};
+use triaid_sensors::calibration::{
+    CalibrationError, CalibrationFile, CoverageVerdict, StillOptions,
+};
 
 use crate::Format;
 
@@ -462,15 +464,7 @@ fn calibration_report(input: &Path, c: &triaid_sensors::Calibration) -> String {
                 r,
                 "gyro bias:  [{:.5}, {:.5}, {:.5}] rad/s ([{:.3}, {:.3}, {:.3}] deg/s), mean over \
                  the still period {:.2}-{:.2} s ({} samples)",
-                b.x,
-                b.y,
-                b.z,
-                d.x,
-                d.y,
-                d.z,
-                p.start,
-                p.end,
-                p.samples
+                b.x, b.y, b.z, d.x, d.y, d.z, p.start, p.end, p.samples
             );
         }
         None => {

@@ -262,21 +262,34 @@ mod tests {
         let raw = c.distort(&m).unwrap();
         assert!((c.apply(&raw) - m).norm() < 1e-12);
         let id = MagCalibration::<f32>::identity();
-        assert_eq!(id.apply(&Vector3::new(1.0, 2.0, 3.0)), Vector3::new(1.0, 2.0, 3.0));
+        assert_eq!(
+            id.apply(&Vector3::new(1.0, 2.0, 3.0)),
+            Vector3::new(1.0, 2.0, 3.0)
+        );
     }
 
     #[test]
     fn bad_calibrations_are_errors() {
         let h = Vector3::new(1.0, 2.0, 3.0);
-        assert!(MagCalibration::new(Vector3::new(f64::NAN, 0.0, 0.0), Matrix3::identity()).is_err());
+        assert!(
+            MagCalibration::new(Vector3::new(f64::NAN, 0.0, 0.0), Matrix3::identity()).is_err()
+        );
         let mut s = Matrix3::<f64>::identity();
         s[(1, 2)] = f64::INFINITY;
         assert!(MagCalibration::new(h, s).is_err());
         // Singular, reflecting, ill-conditioned.
-        assert!(MagCalibration::new(h, Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, 0.0))).is_err());
-        assert!(MagCalibration::new(h, Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, -1.0))).is_err());
-        assert!(MagCalibration::new(h, Matrix3::from_diagonal(&Vector3::new(11.0, 1.0, 1.0))).is_err());
-        assert!(MagCalibration::new(h, Matrix3::from_diagonal(&Vector3::new(9.0, 1.0, 1.0))).is_ok());
+        assert!(
+            MagCalibration::new(h, Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, 0.0))).is_err()
+        );
+        assert!(
+            MagCalibration::new(h, Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, -1.0))).is_err()
+        );
+        assert!(
+            MagCalibration::new(h, Matrix3::from_diagonal(&Vector3::new(11.0, 1.0, 1.0))).is_err()
+        );
+        assert!(
+            MagCalibration::new(h, Matrix3::from_diagonal(&Vector3::new(9.0, 1.0, 1.0))).is_ok()
+        );
         let cal = ImuCalibration {
             mag: None,
             gyro_bias: Some(Vector3::new(0.0, f32::NAN, 0.0)),
@@ -287,7 +300,10 @@ mod tests {
     #[test]
     fn imu_calibration_applies_both_and_keeps_the_rest() {
         let cal = ImuCalibration {
-            mag: Some(MagCalibration::new(Vector3::new(1.0, 0.0, 0.0), Matrix3::identity() * 2.0).unwrap()),
+            mag: Some(
+                MagCalibration::new(Vector3::new(1.0, 0.0, 0.0), Matrix3::identity() * 2.0)
+                    .unwrap(),
+            ),
             gyro_bias: Some(Vector3::new(0.01, 0.0, -0.02)),
         };
         let s = ImuSample::new(

@@ -135,7 +135,10 @@ fn hard_and_soft_iron_are_recovered_on_the_simulated_ah100b() {
             .map(|m| (m.norm() / fit.field_norm - 1.0).abs())
             .fold(0.0, f64::max);
         // Six standard deviations of one value's radial noise.
-        assert!(worst < 6.0 * predicted, "a calibrated value off the sphere by {worst}");
+        assert!(
+            worst < 6.0 * predicted,
+            "a calibrated value off the sphere by {worst}"
+        );
     }
 }
 
@@ -276,8 +279,8 @@ fn simulate_with_bias<Tr: Trajectory>(
     seed: u64,
 ) -> (Vec<Record<f64>>, Vec<Vector3<f64>>) {
     let model = Ah100b::default();
-    let mut sim = Simulation::<_, f64>::new(trajectory, Environment::changchun(), model, seed)
-        .unwrap();
+    let mut sim =
+        Simulation::<_, f64>::new(trajectory, Environment::changchun(), model, seed).unwrap();
     let (mut records, mut bias) = (Vec::new(), Vec::new());
     while let Some((r, _)) = sim.step() {
         records.push(r);
@@ -344,7 +347,11 @@ fn the_still_period_is_found_between_motions() {
     }
     let p = longest_still_period(&all, &options).unwrap();
     eprintln!("still {:.3}-{:.3} s", p.start, p.end);
-    assert!((p.start - 30.0).abs() <= options.window, "start {}", p.start);
+    assert!(
+        (p.start - 30.0).abs() <= options.window,
+        "start {}",
+        p.start
+    );
     assert!((p.end - 59.99).abs() <= options.window, "end {}", p.end);
     // Motion alone has no still period.
     assert!(longest_still_period(&samples(&moving(3)), &options).is_none());

@@ -34,13 +34,15 @@ pub const MIN_MAG_SAMPLES: usize = 100;
 /// sensor).
 pub const MAX_RESIDUAL: f64 = 0.10;
 
-/// [`Coverage::constraint`] below which the fit is refused: 0.01. The errors that a given
+/// [`Coverage::constraint`] below which the fit is refused: 0.02. The errors that a given
 /// disturbance of the field causes in the weakest-constrained combination of the parameters
-/// grow as `1 / sqrt(constraint)` (see [`Coverage::constraint`]); at 0.01 they are ten times
-/// those of a full sphere.
-pub const INSUFFICIENT_CONSTRAINT: f64 = 0.01;
-/// [`Coverage::constraint`] below which the fit comes with a warning: 0.1 (errors about three
-/// times those of a full sphere).
+/// grow as `1 / sqrt(constraint)` (see [`Coverage::constraint`]); below 0.02 they are more
+/// than seven times those of a full sphere. (On the public BROAD trials, whose fits leave
+/// about 2 % of residual, the one undisturbed trial below 0.02, at 0.011, puts the hard iron
+/// 3.8-4.8 µT from the three trials above 0.14, which agree with each other within 2.2 µT.)
+pub const INSUFFICIENT_CONSTRAINT: f64 = 0.02;
+/// [`Coverage::constraint`] below which the fit comes with a warning: 0.1 (errors more than
+/// three times those of a full sphere).
 pub const MARGINAL_CONSTRAINT: f64 = 0.1;
 
 /// How well the calibrated directions cover the sphere.

@@ -98,10 +98,10 @@ pub struct GyroSection {
 
 const HEADER: &str = "\
 # triaid calibration (`triaid calibrate`), body frame.
-# [mag]: calibrated = soft_iron * (raw - hard_iron); hard_iron and field_norm in the
-#        magnetometer's units (µT); soft_iron by rows, unitless, symmetric, determinant 1;
-#        residual = rms of |calibrated| / field_norm - 1.
-# [gyro]: bias in rad/s, subtracted from every gyro value.
+# mag: calibrated = soft_iron * (raw - hard_iron); hard_iron and field_norm in the
+#      magnetometer's units (µT); soft_iron by rows, unitless, symmetric, determinant 1;
+#      residual = rms of |calibrated| / field_norm - 1.
+# gyro: bias in rad/s, subtracted from every gyro value.
 ";
 
 impl CalibrationFile {
@@ -141,9 +141,8 @@ impl CalibrationFile {
     /// Parses and validates a file (see [`CalibrationFile::imu_calibration`]); a file with
     /// neither `[mag]` nor `[gyro]` is an error.
     pub fn from_toml(text: &str) -> Result<Self, CalibrationError> {
-        let file: Self = toml::from_str(text).map_err(|e| {
-            CalibrationError::File(e.to_string().trim_end().replace('\n', " "))
-        })?;
+        let file: Self = toml::from_str(text)
+            .map_err(|e| CalibrationError::File(e.to_string().trim_end().replace('\n', " ")))?;
         if file.mag.is_none() && file.gyro.is_none() {
             return Err(CalibrationError::File(
                 "neither a [mag] nor a [gyro] section".into(),
@@ -156,7 +155,8 @@ impl CalibrationFile {
     /// What the filters apply, in `T`: the magnetometer calibration (validated) and the gyro
     /// bias (finite).
     pub fn imu_calibration<T: Real>(&self) -> Result<ImuCalibration<T>, CalibrationError> {
-        let invalid = |e: triaid_measurement::MeasurementError| CalibrationError::File(e.to_string());
+        let invalid =
+            |e: triaid_measurement::MeasurementError| CalibrationError::File(e.to_string());
         let mag = self
             .mag
             .as_ref()
@@ -171,7 +171,10 @@ impl CalibrationFile {
             .map_err(invalid)?;
         let cal = ImuCalibration {
             mag,
-            gyro_bias: self.gyro.as_ref().map(|g| Vector3::from(g.bias.map(T::lit))),
+            gyro_bias: self
+                .gyro
+                .as_ref()
+                .map(|g| Vector3::from(g.bias.map(T::lit))),
         };
         cal.validate().map_err(invalid)?;
         Ok(cal)

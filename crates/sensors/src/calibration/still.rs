@@ -97,7 +97,10 @@ impl Prefix {
 
 /// The longest still stretch of `samples` (in time order), `None` if none lasts
 /// [`StillOptions::min_duration`]. Never panics (non-finite values are never still).
-pub fn longest_still_period(samples: &[ImuSample<f64>], options: &StillOptions) -> Option<StillPeriod> {
+pub fn longest_still_period(
+    samples: &[ImuSample<f64>],
+    options: &StillOptions,
+) -> Option<StillPeriod> {
     let n = samples.len();
     if n < 2 {
         return None;
