@@ -107,3 +107,28 @@ fn injected_iron_is_calibrated_away_on_broad() {
         }
     }
 }
+
+/// `MagCalibration` with the `serde` feature (which this crate turns on): row-major arrays,
+/// validated when read.
+#[test]
+fn mag_calibration_serde_is_row_major_and_validated() {
+    use triaid_measurement::MagCalibration;
+    let soft = Matrix3::new(1.1, 0.02, 0.0, 0.03, 0.9, 0.0, 0.0, 0.0, 1.0);
+    let c = MagCalibration::new(Vector3::new(1.0, 2.0, 3.0), soft).unwrap();
+    let text = toml::to_string(&c).unwrap();
+    assert!(
+        text.contains("soft_iron = [[1.1, 0.02, 0.0], [0.03, 0.9, 0.0], [0.0, 0.0, 1.0]]"),
+        "{text}"
+    );
+    assert_eq!(toml::from_str::<MagCalibration<f64>>(&text).unwrap(), c);
+    let f32_back: MagCalibration<f32> = toml::from_str(&text).unwrap();
+    assert_eq!(f32_back.soft_iron()[(1, 0)], 0.03f32);
+    for bad in [
+        "hard_iron = [1.0, 2.0, 3.0]\nsoft_iron = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]]",
+        "hard_iron = [nan, 2.0, 3.0]\nsoft_iron = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]",
+        "hard_iron = [1.0, 2.0, 3.0]\nsoft_iron = [[20.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]",
+        "hard_iron = [1.0, 2.0, 3.0]\nsoft_iron = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]\nextra = 1",
+    ] {
+        assert!(toml::from_str::<MagCalibration<f64>>(bad).is_err(), "{bad}");
+    }
+}

@@ -293,7 +293,7 @@ pub fn fit_magnetometer(samples: &[Vector3<f64>]) -> Result<MagFit, CalibrationE
     };
 
     // 3. Levenberg-Marquardt on |A (y - h)| - 1.
-    let (h, a) = refine(&ys, h, a).ok_or_else(|| insufficient())?;
+    let (h, a) = refine(&ys, h, a).ok_or_else(insufficient)?;
     // |A u| does not change when an eigenvalue of A changes sign: take the positive definite
     // factor (AᵀA)^½, the same residuals.
     let a = sqrt_pd(&(a.transpose() * a)).ok_or(CalibrationError::NotAnEllipsoid)?;
