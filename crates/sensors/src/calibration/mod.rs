@@ -76,9 +76,10 @@ pub enum CalibrationError {
     NotAnEllipsoid,
     /// The ellipsoid fits badly.
     #[error(
-        "the ellipsoid fit leaves a residual of {pct:.1} % rms (at most {max:.0} %): the field \
-         changed while recording (iron or magnets nearby, a moving cable) or the sensor hardly \
-         turned",
+        "the samples do not lie on one ellipsoid (a residual of {pct:.1} % rms, at most {max:.0} \
+         % accepted): either the field changed while recording (iron or magnets nearby, a \
+         moving cable) or the sensor turned too little; record again away from iron, rotating \
+         the sensor about all three axes",
         pct = residual * 100.0,
         max = MAX_RESIDUAL * 100.0
     )]
