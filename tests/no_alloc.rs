@@ -7,8 +7,8 @@ use std::cell::Cell;
 use nalgebra::{UnitQuaternion, Vector3};
 use triaid::filter::{AttitudeFilter, Variant};
 use triaid::measurement::{
-    so3, AttitudeObserver, GyroConfig, GyroIncrements, ImuSample, IncrementSource, References,
-    TiltCompass, Triad, TriadConfig, Triaid, TriaidConfig,
+    so3, AttitudeObserver, GyroConfig, GyroIncrements, ImuCalibration, ImuSample, IncrementSource,
+    MagCalibration, References, TiltCompass, Triad, TriadConfig, Triaid, TriaidConfig,
 };
 
 struct Counting;
@@ -64,7 +64,15 @@ fn measurement_sources_do_not_allocate_per_sample() {
     let compass = TiltCompass::new(TriadConfig::default(), 0.0).unwrap();
     let mut produced = 0;
     let n = allocations_during(|| {
+        // A calibration, built and validated (an SVD) while watched, applied to every sample.
+        let soft = nalgebra::Matrix3::new(1.0, 0.01, 0.0, 0.01, 1.0, 0.0, 0.0, 0.0, 1.0);
+        let mag = MagCalibration::new(Vector3::zeros(), soft).unwrap();
+        let cal = ImuCalibration {
+            mag: Some(mag),
+            gyro_bias: Some(Vector3::zeros()),
+        };
         for s in &data {
+            let s = &cal.apply(s);
             produced += triaid.push(s).unwrap().is_some() as usize;
             produced += gyro.push(s).unwrap().is_some() as usize;
             if s.mag.is_some() {
