@@ -1,48 +1,64 @@
 //! Sensor calibration applied to samples: the magnetometer's hard and soft iron
 //! ([`MagCalibration`]) and a gyro bias, together as [`ImuCalibration`].
-//!
-//! ## The magnetometer model
-//!
-//! Everything is in the **body frame** (the axes of [`ImuSample::mag`]) and in the
-//! **magnetometer's own units** (µT, or the sensor's unitless scale). A magnetometer near iron
-//! does not measure the local field `m` but
-//!
-//! ```text
-//! raw = D * m + hard_iron
-//! ```
-//!
-//! with `hard_iron` a constant offset (magnetised parts, the sensor's own offset) and `D` the
-//! soft-iron distortion (induced magnetisation, gain and cross-axis errors). As the sensor
-//! turns, `raw` sweeps an ellipsoid centred on `hard_iron` instead of a sphere about zero. The
-//! calibration undoes it:
-//!
-//! ```text
-//! calibrated = soft_iron * (raw - hard_iron)
-//! ```
-//!
-//! so `soft_iron` stands for `D⁻¹`. From the samples alone `D` is known only up to a rotation
-//! and an overall scale: the ellipsoid fit of `triaid-sensors` returns the *symmetric*
-//! `soft_iron` with **unit determinant** (a pure shape, no volume change), and reports the
-//! field norm separately; calibrated values then have the geometric mean of the ellipsoid's
-//! semi-axes as their norm. A rotation left in `D` would be a mounting rotation, which belongs
-//! in the source's explicit mounting, not here. Only the field's direction enters TRIAD and the
-//! filters' headings, and their disturbance tests compare the norm with a reference learned on
-//! the fly, so the scale convention does not change an attitude.
-//!
-//! [`MagCalibration::new`] accepts any finite `soft_iron` with a positive determinant and a
-//! condition number (largest over smallest singular value) up to
-//! [`MagCalibration::MAX_CONDITION`].
 
 use nalgebra::{Matrix3, Vector3};
 
 use crate::{ImuSample, MeasurementError, Real};
 
-/// The hard- and soft-iron calibration of a magnetometer: `soft_iron * (raw - hard_iron)`
-/// (see the [module documentation](self) for the model, the frames and the scale convention).
+/// The hard- and soft-iron calibration of a magnetometer: `soft_iron * (raw - hard_iron)`.
+///
+/// ## The model
+///
+/// Everything is in the **body frame** (the axes of [`ImuSample::mag`]) and in the
+/// **magnetometer's own units** (µT, or the sensor's unitless scale). A magnetometer near iron
+/// does not measure the local field `m` but
+///
+/// ```text
+/// raw = D * m + hard_iron
+/// ```
+///
+/// with `hard_iron` a constant offset (magnetised parts, the sensor's own offset) and `D` the
+/// soft-iron distortion (induced magnetisation, gain and cross-axis errors). As the sensor
+/// turns, `raw` sweeps an ellipsoid centred on `hard_iron` instead of a sphere about zero. The
+/// calibration undoes it:
+///
+/// ```text
+/// calibrated = soft_iron * (raw - hard_iron)
+/// ```
+///
+/// so `soft_iron` stands for `D⁻¹`. From the samples alone `D` is known only up to a rotation
+/// and an overall scale: the ellipsoid fit of `triaid-sensors` returns the *symmetric*
+/// `soft_iron` with **unit determinant** (a pure shape, no volume change), and reports the
+/// field norm separately; calibrated values then have the geometric mean of the ellipsoid's
+/// semi-axes as their norm. A rotation left in `D` would be a mounting rotation, which belongs
+/// in the source's explicit mounting, not here. Only the field's direction enters TRIAD and the
+/// filters' headings, and their disturbance tests compare the norm with a reference learned on
+/// the fly, so the scale convention barely changes an attitude (only the noise figures, given
+/// in µT, see the few per cent of scale).
+///
+/// [`MagCalibration::new`] accepts any finite `soft_iron` with a positive determinant and a
+/// condition number (largest over smallest singular value) up to
+/// [`MagCalibration::MAX_CONDITION`].
+///
+/// ## Use
 ///
 /// Built by [`MagCalibration::new`], which validates; with the `serde` feature it reads and
 /// writes `hard_iron = [x, y, z]` and `soft_iron = [[row 0], [row 1], [row 2]]` (row-major) and
 /// validates when deserialised.
+///
+/// ```
+/// use triaid_measurement::nalgebra::{Matrix3, Vector3};
+/// use triaid_measurement::MagCalibration;
+///
+/// // 15/-8/22 µT of hard iron, and the x axis reading 10 % high.
+/// let soft = Matrix3::from_diagonal(&Vector3::new(1.0 / 1.1, 1.0, 1.0));
+/// let cal = MagCalibration::new(Vector3::new(15.0, -8.0, 22.0), soft)?;
+/// let field = cal.apply(&Vector3::new(37.0, 10.0, -18.0));
+/// assert!((field - Vector3::new(20.0, 18.0, -40.0)).norm() < 1e-12);
+/// // A singular or non-finite soft iron is refused.
+/// assert!(MagCalibration::new(Vector3::zeros(), Matrix3::<f64>::zeros()).is_err());
+/// # Ok::<(), triaid_measurement::MeasurementError>(())
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(
     feature = "serde",

@@ -15,10 +15,32 @@
 //! - [`CalibrationFile`]: the TOML file (`triaid calibrate` writes it, `run` and `eval` read
 //!   it with `--calibration`);
 //! - [`apply_calibration`]: a calibration applied to records.
+//!
+//! ```
+//! use triaid_sensors::calibration::{apply_calibration, calibrate, StillOptions};
+//! use triaid_sensors::trajectory::{SmoothRandom, SmoothRandomConfig};
+//! use triaid_sensors::{Ah100b, Environment, Record, Simulation};
+//!
+//! // A simulated AH100B with 20 µT of hard iron on x, turning richly for a minute (in
+//! // practice: `triaid_sensors::read_recording::<f64>(path)?`).
+//! let mut model = Ah100b::default();
+//! model.mag.hard_iron.x = 20.0;
+//! let motion = SmoothRandom::new(&SmoothRandomConfig { angle_std: 1.0, ..Default::default() });
+//! let mut records: Vec<Record<f64>> =
+//!     Simulation::new(motion, Environment::changchun(), model, 1)?.collect();
+//! let samples: Vec<_> = records.iter().map(|r| r.sample).collect();
+//!
+//! let result = calibrate(&samples, &StillOptions::default())?;
+//! // The module frame's x is the body frame's x.
+//! assert!((result.mag.calibration.hard_iron().x - 20.0).abs() < 0.5);
+//! println!("{}", result.to_file("sim").to_toml()?);
+//! apply_calibration(&mut records, &result.imu_calibration());
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
-mod ellipsoid;
-mod file;
-mod still;
+pub mod ellipsoid;
+pub mod file;
+pub mod still;
 
 pub use ellipsoid::{
     fit_magnetometer, Coverage, CoverageVerdict, MagFit, COVERAGE_BINS, INSUFFICIENT_CONSTRAINT,
