@@ -77,9 +77,10 @@ pub struct Coverage {
     /// eigenvalue of the information matrix `Σ g gᵀ` of the residuals `|A (z - h)| - 1` at
     /// `h = 0, A = I`, divided by its value `2/15` per sample for an even sphere. 1 for the
     /// whole sphere, 0 when some combination is not constrained at all (rotation about one
-    /// axis, or about two axes only). A systematic relative error `ε` of the field moves the
-    /// parameters by up to `ε / sqrt(constraint · 2/15)`, so the fit's sensitivity to a
-    /// disturbance grows as `1 / sqrt(constraint)`. Unitless.
+    /// axis, or about two axes only). A systematic error of the field of rms `ε` (relative)
+    /// moves the parameters (in units of the field norm) by up to
+    /// `ε / sqrt(constraint · 2/15)`, since `|(JᵀJ)⁻¹ Jᵀ δr| <= |δr| / sqrt(λ_min)`: the fit's
+    /// sensitivity to a disturbance grows as `1 / sqrt(constraint)`. Unitless.
     pub constraint: f64,
     /// Fraction of the [`COVERAGE_BINS`] equal-angle bins of the sphere in which the
     /// calibrated directions fall (a bin counts when it holds at least a tenth of an even
