@@ -40,7 +40,12 @@ pub fn read_recording<'py>(
             )))
         }
     };
-    let options = ReaderOptions { mag_freshness };
+    // Strict: a malformed row raises (naming file, line and field), as documented.
+    let options = ReaderOptions {
+        mag_freshness,
+        strict: true,
+        ..Default::default()
+    };
     let read: Result<_, RecordingError> = py.detach(|| {
         let mut reader = open_recording_with::<f64>(&path, options)?;
         let layout = reader.layout()?;

@@ -37,8 +37,8 @@ pub use error_model::{MagneticErrorParams, TriadErrorParams};
 pub use params::{Adxl345, Ah100b, Hmc5883l, L3g4200d};
 pub use protocol::{Ah100bFrame, DecoderStats, FrameDecoder, FrameReader};
 pub use recording::{
-    open_recording, read_recording, MagFreshness, ReaderOptions, Record, RecordingError,
-    RecordingReader, RecordingWriter,
+    open_recording, read_recording, BadRowReason, ColumnMap, MagFreshness, ReadSummary,
+    ReaderOptions, Record, RecordingError, RecordingReader, RecordingWriter, Units,
 };
 pub use simulation::Simulation;
 pub use trajectory::{

@@ -105,10 +105,16 @@ fn broad_freshness_modes_differ_as_documented() {
     let dir = broad_dir();
     let path = dir.join(EXPECTED[0].0);
     let count = |m: MagFreshness| {
-        open_recording_with::<f32>(&path, ReaderOptions { mag_freshness: m })
-            .unwrap()
-            .filter(|r| r.as_ref().unwrap().sample.mag.is_some())
-            .count()
+        open_recording_with::<f32>(
+            &path,
+            ReaderOptions {
+                mag_freshness: m,
+                ..Default::default()
+            },
+        )
+        .unwrap()
+        .filter(|r| r.as_ref().unwrap().sample.mag.is_some())
+        .count()
     };
     let every = count(MagFreshness::EveryRow);
     let changed = count(MagFreshness::Changed);

@@ -186,6 +186,7 @@ fn simulation_writes_a_readable_recording() {
         None,
         ReaderOptions {
             mag_freshness: MagFreshness::EveryRow,
+            ..Default::default()
         },
     )
     .collect::<Result<_, _>>()

@@ -42,9 +42,20 @@ pub enum RecordingError {
         #[source]
         source: io::Error,
     },
-    /// The header line is missing or not one of the accepted layouts.
+    /// The input is not a recording: empty, binary, or a first line without a time, gyro or
+    /// accelerometer column.
     #[error("{location}: bad header: {reason}")]
     Header {
+        /// Where (line 1; line 0 for an empty input).
+        location: Location,
+        /// What is wrong (names what is missing).
+        reason: String,
+    },
+    /// The header names the columns of a recording, but they do not resolve: a sensor with
+    /// some of its axes only, two columns for one field, or an explicitly given column that
+    /// is not there.
+    #[error("{location}: bad columns: {reason}")]
+    Columns {
         /// Where (line 1).
         location: Location,
         /// What is wrong.
@@ -88,6 +99,7 @@ impl RecordingError {
         match self {
             RecordingError::Io { location, .. }
             | RecordingError::Header { location, .. }
+            | RecordingError::Columns { location, .. }
             | RecordingError::ColumnCount { location, .. }
             | RecordingError::Number { location, .. }
             | RecordingError::Value { location, .. } => location,
@@ -98,6 +110,7 @@ impl RecordingError {
         let loc = match self {
             RecordingError::Io { location, .. }
             | RecordingError::Header { location, .. }
+            | RecordingError::Columns { location, .. }
             | RecordingError::ColumnCount { location, .. }
             | RecordingError::Number { location, .. }
             | RecordingError::Value { location, .. } => location,

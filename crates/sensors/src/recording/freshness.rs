@@ -5,6 +5,11 @@
 use super::row::Row;
 
 /// How the reader decides that a row's magnetometer value is fresh (`sample.mag = Some`).
+///
+/// A row whose magnetometer cells are blank or `nan` (the usual way a slower magnetometer is
+/// logged) is never fresh, under every rule; the rules compare a row with its neighbours only
+/// when they have values (a blank row, like the start of the file and a skipped row, leaves
+/// no previous value).
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub enum MagFreshness {
     /// Every row's value is passed as fresh.
@@ -22,9 +27,9 @@ pub enum MagFreshness {
 
 impl MagFreshness {
     /// Whether `row`'s magnetometer value is fresh under this rule, given the previous row's
-    /// value (`None` at the start and after a bad row), the row after it (`None` at the end of
-    /// the input, before a bad row, or when the rule needs no lookahead) and the finest
-    /// resolution written so far in each magnetometer column.
+    /// value (`None` at the start, after a bad row and after a row without a value), the row
+    /// after it (`None` at the end of the input, before a bad row, or when the rule needs no
+    /// lookahead) and the finest resolution written so far in each magnetometer column.
     pub(super) fn is_fresh(
         self,
         prev: Option<[f64; 3]>,
@@ -32,27 +37,31 @@ impl MagFreshness {
         next: Option<&Row>,
         res: &[f64; 3],
     ) -> bool {
-        let changed = prev != Some(row.mag);
+        let Some(mag) = row.mag else { return false };
+        let changed = prev != Some(mag);
         match self {
             MagFreshness::EveryRow => true,
             MagFreshness::Changed => changed,
             MagFreshness::ChangedNotInterpolated => {
-                changed && !next.is_some_and(|n| is_midpoint(prev, row, n, res))
+                changed
+                    && !next
+                        .and_then(|n| n.mag)
+                        .is_some_and(|n| is_midpoint(prev, mag, n, res))
             }
         }
     }
 }
 
-/// Is `row`'s magnetometer the midpoint of `prev` and `next` (to the written precision), with
-/// `next` different from `row`?
-fn is_midpoint(prev: Option<[f64; 3]>, row: &Row, next: &Row, res: &[f64; 3]) -> bool {
+/// Is `mag` the midpoint of `prev` and `next` (to the written precision), with `next`
+/// different from `mag`?
+fn is_midpoint(prev: Option<[f64; 3]>, mag: [f64; 3], next: [f64; 3], res: &[f64; 3]) -> bool {
     let Some(p) = prev else { return false };
-    if next.mag == row.mag || p == row.mag {
+    if next == mag || p == mag {
         return false;
     }
     (0..3).all(|k| {
         let tol = 1.5 * res[k];
-        (2.0 * row.mag[k] - (p[k] + next.mag[k])).abs() <= tol
+        (2.0 * mag[k] - (p[k] + next[k])).abs() <= tol
     })
 }
 
@@ -102,7 +111,10 @@ mod tests {
             RecordingReader::<_, f64>::with_options(
                 s.as_bytes(),
                 None,
-                ReaderOptions { mag_freshness: opt },
+                ReaderOptions {
+                    mag_freshness: opt,
+                    ..Default::default()
+                },
             )
             .map(|r| r.unwrap().sample.mag.is_some())
             .collect()

@@ -1,7 +1,8 @@
-//! The column layout of a recording ([`Layout`]): which optional columns it has, its header
-//! line, the column names, and the parsing of the header line.
+//! The column layout the writer writes ([`Layout`]): which optional columns it has, and its
+//! header line. (The reader finds columns by name: see [`Columns`](super::Columns).)
 
-/// The column layout of a recording, from its header.
+/// The optional columns of a recording: those the writer writes, and those the reader found
+/// ([`RecordingReader::layout`](super::RecordingReader::layout)).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Layout {
     /// The file has the four truth columns `qw,qx,qy,qz`.
@@ -26,46 +27,5 @@ impl Layout {
             h.push_str(",moving");
         }
         h
-    }
-
-    pub(super) fn column_name(&self, index: usize) -> &'static str {
-        const NAMES: [&str; 15] = [
-            "t", "gx", "gy", "gz", "ax", "ay", "az", "mx", "my", "mz", "qw", "qx", "qy", "qz",
-            "moving",
-        ];
-        if index >= 10 && !self.truth {
-            return "moving";
-        }
-        NAMES.get(index).copied().unwrap_or("?")
-    }
-
-    pub(super) fn parse_header(line: &str) -> Result<Self, String> {
-        let names: Vec<&str> = line.split(',').map(str::trim).collect();
-        for layout in [
-            Layout {
-                truth: true,
-                moving: true,
-            },
-            Layout {
-                truth: true,
-                moving: false,
-            },
-            Layout {
-                truth: false,
-                moving: true,
-            },
-            Layout {
-                truth: false,
-                moving: false,
-            },
-        ] {
-            if layout.header().split(',').eq(names.iter().copied()) {
-                return Ok(layout);
-            }
-        }
-        let shown: String = line.chars().take(80).collect();
-        Err(format!(
-            "expected `t,gx,gy,gz,ax,ay,az,mx,my,mz[,qw,qx,qy,qz][,moving]`, found {shown:?}"
-        ))
     }
 }

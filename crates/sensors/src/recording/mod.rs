@@ -1,6 +1,8 @@
-//! Recording CSV files (the format of DESIGN.md and of the BROAD files in `shared/data/broad`).
+//! Recording CSV files (the format of DESIGN.md and of the BROAD files in `shared/data/broad`,
+//! and the files of other loggers, by column name and with declared units).
 //!
-//! A recording is a text table with one header line and one row per sample:
+//! A recording is a text table with one header line and one row per sample. The writer
+//! writes, and the BROAD files hold:
 //!
 //! `t,gx,gy,gz,ax,ay,az,mx,my,mz[,qw,qx,qy,qz][,moving]`
 //!
@@ -11,6 +13,22 @@
 //! - `qw..qz` (optional): truth `nav_from_body` (Hamilton, scalar first, nav = ENU), the literal
 //!   `nan` in all four fields where the truth is missing;
 //! - `moving` (optional): `1` if the sample lies in a scored movement phase, `0` otherwise.
+//!
+//! The reader ([`RecordingReader`]) takes more than that:
+//! - columns found by name in any order, with the usual aliases (`time`, `gyr_x`, `acc_x`,
+//!   `mag_x`, ...; see [`Columns`] for the list), case and separators ignored, unknown columns
+//!   ignored and named in the [`ReadSummary`]; or given explicitly by a [`ColumnMap`];
+//! - units per sensor ([`Units`]: deg/s, g, gauss, mG, nT, ms, ...), converted to s, rad/s,
+//!   m/s² and µT as the values are read;
+//! - 6-axis files (no magnetometer columns): `mag` is `None` on every row;
+//! - blank or `nan` magnetometer cells: no fresh value on that row;
+//! - a UTF-8 byte-order mark, CRLF line ends, quoted fields, `#` comment lines, a tab or `;`
+//!   delimiter when the header has no comma, `moving` written `0.0`/`1.0`/`true`/`false`;
+//! - bad rows skipped and counted by reason ([`BadRowReason`], [`ReadSummary`]), or, with
+//!   [`ReaderOptions::strict`], the first one an error naming its file, line, column and field.
+//!
+//! A file that is not a recording (empty, binary, or without a time, gyro or accelerometer
+//! column) is a [`RecordingError::Header`] that says what is missing.
 //!
 //! Files may be gzip-compressed (detected from the magic bytes `1f 8b`, not the file name).
 //! Reading is streaming: memory use does not grow with the file.
@@ -34,20 +52,26 @@
 //!
 //! [`ImuSample::mag`]: triaid_measurement::ImuSample::mag
 
+mod columns;
 mod error;
 mod freshness;
 mod layout;
 mod reader;
 mod record;
 mod row;
+mod summary;
+mod units;
 mod writer;
 
+pub use columns::{ColumnMap, Columns, Field};
 pub use error::{Location, RecordingError};
 pub use freshness::MagFreshness;
 pub use layout::Layout;
 pub use reader::{
-    open_recording, open_recording_with, read_recording, read_recording_from, ReaderOptions,
-    RecordingReader,
+    open_recording, open_recording_with, read_recording, read_recording_from,
+    read_recording_from_with, read_recording_with, ReaderOptions, Recording, RecordingReader,
 };
 pub use record::{convert_record, Record};
+pub use summary::{BadRowReason, ReadSummary, SkippedRows};
+pub use units::{AccelUnit, GyroUnit, MagUnit, ParseSpecError, TimeUnit, Units, STANDARD_GRAVITY};
 pub use writer::{create_recording, RecordingWriter};

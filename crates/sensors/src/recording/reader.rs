@@ -1,6 +1,8 @@
-//! The streaming reader ([`RecordingReader`]): lines in, the header first (see [`Layout`]),
-//! then the rows (`row.rs`), with one row of lookahead for the freshness decision
-//! (`freshness.rs`); and the functions that open or read whole recordings, gzip or not.
+//! The streaming reader ([`RecordingReader`]): the header first (checked for text, its
+//! delimiter found, its columns resolved: see [`Columns`]), then the rows (`row.rs`, split by
+//! the `csv` crate), with one row of lookahead for the freshness decision (`freshness.rs`);
+//! bad rows skipped and counted, or the first one an error in strict mode; and the functions
+//! that open or read whole recordings, gzip or not.
 
 use std::fs::File;
 use std::io::{self, BufRead, BufReader, Read};
@@ -8,43 +10,90 @@ use std::path::{Path, PathBuf};
 
 use triaid_measurement::Real;
 
-use super::row::{parse_row, to_record, Row};
-use super::{convert_record, Layout, Location, MagFreshness, Record, RecordingError};
+use super::columns::{ColumnMap, Columns, ResolveError};
+use super::row::{to_record, Row, RowParser};
+use super::{
+    convert_record, Layout, Location, MagFreshness, ReadSummary, Record, RecordingError, Units,
+};
 
-/// Options of [`RecordingReader`].
-#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+/// Options of [`RecordingReader`]. The default reads the format of DESIGN.md (columns by
+/// name, SI units and µT) and skips bad rows, counting them.
+///
+/// Build one with the fields you need and `..Default::default()`.
+#[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct ReaderOptions {
     /// Magnetometer freshness rule. Default [`MagFreshness::ChangedNotInterpolated`].
     pub mag_freshness: MagFreshness,
+    /// Columns given by name, for fields the aliases do not find (default: none, every field
+    /// by its aliases). Read with the header: changing it afterwards has no effect.
+    pub columns: ColumnMap,
+    /// Units of the columns (default: s, rad/s, m/s², µT); values are converted to those.
+    pub units: Units,
+    /// Stop at the first bad row with its error (file, line, column, field) instead of
+    /// skipping it and counting it in [`RecordingReader::summary`]. Default `false`.
+    pub strict: bool,
 }
 
 /// Streaming reader of a recording, an iterator of `Result<Record<T>, RecordingError>`.
 ///
-/// After an error the iterator goes on with the next line (so a caller may skip bad rows);
-/// the freshness lookahead restarts after a bad row. An I/O error ends the iteration.
+/// The header is read first: a UTF-8 byte-order mark is dropped, lines starting with `#`
+/// before it are skipped, the delimiter is `,` (or, when the header has none, a tab or `;`),
+/// fields may be quoted, and the columns are found by name (see [`Columns`]). An input that
+/// is not a recording (empty, binary, no time, gyro or accelerometer column) yields one
+/// [`RecordingError::Header`]; inconsistent columns one [`RecordingError::Columns`].
+///
+/// Rows end in LF or CRLF; blank lines are passed over. A bad row (wrong field count, a field
+/// that is not a number, a blank or `nan` time, gyro or accelerometer value, an infinite
+/// value, a time not after the previous row's, a bad truth or movement flag) is skipped and
+/// counted by its [`BadRowReason`] in [`Self::summary`]; with [`ReaderOptions::strict`] it is
+/// yielded as an error naming its line and field and the iteration ends. Blank or `nan`
+/// magnetometer cells are not an error: the row has no fresh value (`mag = None`). The
+/// freshness lookahead restarts after a skipped row. An I/O error ends the iteration.
 pub struct RecordingReader<R, T: Real = f64> {
-    input: R,
+    /// The input before the header is read.
+    input: Option<R>,
+    /// The rows after it.
+    rows: Option<csv::Reader<R>>,
+    record: csv::ByteRecord,
     _t: std::marker::PhantomData<T>,
     path: Option<PathBuf>,
     options: ReaderOptions,
-    layout: Option<Layout>,
-    line_no: u64,
-    buf: String,
+    columns: Option<Columns>,
+    parser: Option<RowParser>,
+    /// Lines before the first data row (comments and the header).
+    header_lines: u64,
+    /// Time of the last row accepted, s.
+    last_t: Option<f64>,
     /// The previous row's magnetometer (for "changed" and the midpoint test).
     prev_mag: Option<[f64; 3]>,
-    /// Finest resolution written so far in each magnetometer column (trailing zeros are often
-    /// dropped, so one field's text can understate the precision).
+    /// Finest resolution written so far in each magnetometer column, µT (trailing zeros are
+    /// often dropped, so one field's text can understate the precision).
     mag_res: [f64; 3],
     /// The row waiting for its successor (lookahead).
     pending: Option<Row>,
     /// An error met while looking ahead, to report after the pending row.
     queued_error: Option<RecordingError>,
+    summary: ReadSummary,
     done: bool,
 }
 
+/// What the next data row turned out to be.
+enum Next {
+    Row(Row),
+    /// A bad row, skipped and counted.
+    Skipped,
+    End,
+    Fatal(RecordingError),
+}
+
+/// Longest header line read, bytes.
+const MAX_HEADER: usize = 1 << 16;
+
 impl<R: BufRead, T: Real> RecordingReader<R, T> {
     /// A reader over `input`, with default options; `path` is used in error messages only.
-    /// The header is read on the first call to `next` (or to [`Self::layout`]).
+    /// The header is read on the first call to `next` (or to [`Self::columns`],
+    /// [`Self::layout`]).
     pub fn new(input: R, path: Option<PathBuf>) -> Self {
         Self::with_options(input, path, ReaderOptions::default())
     }
@@ -52,108 +101,276 @@ impl<R: BufRead, T: Real> RecordingReader<R, T> {
     /// A reader with the given options.
     pub fn with_options(input: R, path: Option<PathBuf>, options: ReaderOptions) -> Self {
         Self {
-            input,
+            input: Some(input),
+            rows: None,
+            record: csv::ByteRecord::new(),
             _t: std::marker::PhantomData,
             path,
             options,
-            layout: None,
-            line_no: 0,
-            buf: String::with_capacity(256),
+            columns: None,
+            parser: None,
+            header_lines: 0,
+            last_t: None,
             prev_mag: None,
             mag_res: [f64::INFINITY; 3],
             pending: None,
             queued_error: None,
+            summary: ReadSummary::default(),
             done: false,
         }
     }
 
-    /// Changes the options (takes effect from the next row).
+    /// Changes the options (takes effect from the next row; the column map only before the
+    /// header is read).
     pub fn set_options(&mut self, options: ReaderOptions) {
+        if let Some(c) = &self.columns {
+            self.parser = Some(RowParser::new(c, options.units));
+        }
         self.options = options;
     }
 
-    /// The column layout, reading the header if not yet done.
-    pub fn layout(&mut self) -> Result<Layout, RecordingError> {
-        if let Some(l) = self.layout {
-            return Ok(l);
-        }
-        let got = self.read_line()?;
-        if !got {
-            return Err(self.error_header("the input is empty"));
-        }
-        let layout = Layout::parse_header(self.buf.trim_end_matches(['\n', '\r']))
-            .map_err(|reason| self.error_header(&reason))?;
-        self.layout = Some(layout);
-        Ok(layout)
+    /// The options.
+    pub fn options(&self) -> &ReaderOptions {
+        &self.options
     }
 
-    fn location(&self, column: Option<usize>) -> Location {
+    /// The columns found in the header, reading it if not yet done.
+    pub fn columns(&mut self) -> Result<&Columns, RecordingError> {
+        self.read_header()?;
+        Ok(self.columns.as_ref().expect("read_header sets the columns"))
+    }
+
+    /// The optional columns (truth, `moving`), reading the header if not yet done. A 6-axis
+    /// file is told by [`Columns::has_mag`].
+    pub fn layout(&mut self) -> Result<Layout, RecordingError> {
+        let c = self.columns()?;
+        Ok(Layout {
+            truth: c.has_truth(),
+            moving: c.has_moving(),
+        })
+    }
+
+    /// What was skipped and ignored so far (complete once the iteration has ended).
+    pub fn summary(&self) -> &ReadSummary {
+        &self.summary
+    }
+
+    fn location(path: &Option<PathBuf>, line: u64, column: Option<usize>) -> Location {
         Location {
-            path: self.path.clone(),
-            line: self.line_no,
+            path: path.clone(),
+            line,
             column,
         }
     }
 
-    fn error_header(&self, reason: &str) -> RecordingError {
+    fn header_error(&self, line: u64, reason: String) -> RecordingError {
         RecordingError::Header {
-            location: self.location(None),
-            reason: reason.to_string(),
+            location: Self::location(&self.path, line, None),
+            reason,
         }
     }
 
-    /// Reads the next line into `buf`; `false` at the end of the input.
-    fn read_line(&mut self) -> Result<bool, RecordingError> {
-        self.buf.clear();
-        self.line_no += 1;
-        match self.input.read_line(&mut self.buf) {
-            Ok(0) => {
-                self.line_no -= 1;
-                Ok(false)
-            }
-            Ok(_) => Ok(true),
-            Err(source) => Err(RecordingError::Io {
-                location: self.location(None),
-                source,
-            }),
-        }
-    }
-
-    /// Parses the line in `buf`.
-    fn parse_row(&self, layout: Layout) -> Result<Row, RecordingError> {
-        let text = self.buf.trim_end_matches(['\n', '\r']);
-        parse_row(text, layout, self.line_no, |column| self.location(column))
-    }
-
-    /// Reads and parses the next data row; `None` at the end of the input.
-    fn next_row(&mut self) -> Option<Result<Row, RecordingError>> {
-        let layout = match self.layout() {
-            Ok(l) => l,
-            Err(e) => {
-                self.done = true;
-                return Some(Err(e));
-            }
-        };
+    /// Reads one line of at most [`MAX_HEADER`] bytes (with its terminator); `None` at the
+    /// end of the input.
+    fn read_bounded_line(input: &mut R, line: &mut Vec<u8>) -> io::Result<Option<bool>> {
+        line.clear();
         loop {
-            match self.read_line() {
-                Ok(true) => {}
-                Ok(false) => return None,
-                Err(e) => {
-                    self.done = true;
-                    return Some(Err(e));
+            let buf = match input.fill_buf() {
+                Ok(b) => b,
+                Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
+                Err(e) => return Err(e),
+            };
+            if buf.is_empty() {
+                return Ok((!line.is_empty()).then_some(true));
+            }
+            let room = MAX_HEADER + 1 - line.len();
+            match buf.iter().take(room).position(|&b| b == b'\n') {
+                Some(i) => {
+                    line.extend_from_slice(&buf[..=i]);
+                    input.consume(i + 1);
+                    return Ok(Some(true));
+                }
+                None => {
+                    let n = buf.len().min(room);
+                    line.extend_from_slice(&buf[..n]);
+                    input.consume(n);
+                    if line.len() > MAX_HEADER {
+                        return Ok(Some(false));
+                    }
                 }
             }
-            // Tolerate blank lines (e.g. a trailing empty line).
-            if self.buf.trim().is_empty() {
+        }
+    }
+
+    fn read_header(&mut self) -> Result<(), RecordingError> {
+        if self.columns.is_some() {
+            return Ok(());
+        }
+        let Some(mut input) = self.input.take() else {
+            return Err(self.header_error(
+                1,
+                "the header could not be read (see the first error)".into(),
+            ));
+        };
+        let mut line = Vec::with_capacity(256);
+        let mut line_no = 0u64;
+        loop {
+            line_no += 1;
+            let got = Self::read_bounded_line(&mut input, &mut line).map_err(|source| {
+                RecordingError::Io {
+                    location: Self::location(&self.path, line_no, None),
+                    source,
+                }
+            })?;
+            match got {
+                None if line_no == 1 => {
+                    return Err(self.header_error(0, "the input is empty".into()))
+                }
+                None => {
+                    return Err(self.header_error(
+                        line_no - 1,
+                        "not a recording: no header line, only blank or `#` comment lines".into(),
+                    ))
+                }
+                Some(false) => {
+                    return Err(self.header_error(
+                        line_no,
+                        format!(
+                            "not a recording: no line break in the first {} KiB",
+                            MAX_HEADER >> 10
+                        ),
+                    ))
+                }
+                Some(true) => {}
+            }
+            if line_no == 1 && line.starts_with(b"\xEF\xBB\xBF") {
+                line.drain(..3);
+            }
+            let text = line.trim_ascii();
+            if let Some(at) = text
+                .iter()
+                .position(|&b| b < 0x20 && b != b'\t' || b == 0x7f)
+            {
+                if text[at] == b'\r' {
+                    return Err(self.header_error(
+                        line_no,
+                        "lines end in a bare CR (classic Mac OS): convert them to LF or CRLF"
+                            .into(),
+                    ));
+                }
+                return Err(self.header_error(
+                    line_no,
+                    format!(
+                        "not a recording: binary data, not a text table (byte 0x{:02x} at offset {at})",
+                        text[at]
+                    ),
+                ));
+            }
+            if std::str::from_utf8(text).is_err() {
+                return Err(self.header_error(
+                    line_no,
+                    "not a recording: binary data, not a text table (not UTF-8)".into(),
+                ));
+            }
+            if text.is_empty() || text.starts_with(b"#") {
                 continue;
             }
-            let row = self.parse_row(layout);
-            if let Ok(r) = &row {
-                for k in 0..3 {
-                    self.mag_res[k] = self.mag_res[k].min(r.mag_res[k]);
+            break;
+        }
+        let text = line.trim_ascii();
+        let count = |c: u8| text.iter().filter(|&&b| b == c).count();
+        let delimiter = if count(b',') > 0 {
+            b','
+        } else if count(b'\t') > 0 {
+            b'\t'
+        } else if count(b';') > 0 {
+            b';'
+        } else {
+            b','
+        };
+        let mut header = csv::ReaderBuilder::new()
+            .has_headers(false)
+            .flexible(true)
+            .delimiter(delimiter)
+            .from_reader(text);
+        let mut names = csv::StringRecord::new();
+        // In-memory UTF-8 text (checked above): reading cannot fail.
+        let _ = header.read_record(&mut names);
+        let names: Vec<String> = names.iter().map(|n| n.trim().to_string()).collect();
+        let columns = Columns::resolve(names, &self.options.columns).map_err(|e| match e {
+            ResolveError::NotARecording(reason) => self.header_error(line_no, reason),
+            ResolveError::Inconsistent(reason) => RecordingError::Columns {
+                location: Self::location(&self.path, line_no, None),
+                reason,
+            },
+        })?;
+        self.summary.ignored_columns = columns.ignored().map(str::to_string).collect();
+        self.parser = Some(RowParser::new(&columns, self.options.units));
+        self.columns = Some(columns);
+        self.header_lines = line_no;
+        self.rows = Some(
+            csv::ReaderBuilder::new()
+                .has_headers(false)
+                .flexible(true)
+                .delimiter(delimiter)
+                .comment(Some(b'#'))
+                .buffer_capacity(1 << 16)
+                .from_reader(input),
+        );
+        Ok(())
+    }
+
+    /// Reads and parses the next data row.
+    fn next_row(&mut self) -> Next {
+        if let Err(e) = self.read_header() {
+            return Next::Fatal(e);
+        }
+        let (Some(rows), Some(parser)) = (self.rows.as_mut(), self.parser.as_ref()) else {
+            return Next::End;
+        };
+        loop {
+            match rows.read_byte_record(&mut self.record) {
+                Ok(true) => {}
+                Ok(false) => return Next::End,
+                Err(e) => {
+                    let line = e.position().map_or(0, |p| p.line() + self.header_lines);
+                    let source = match e.into_kind() {
+                        csv::ErrorKind::Io(source) => source,
+                        other => io::Error::other(format!("{other:?}")),
+                    };
+                    return Next::Fatal(RecordingError::Io {
+                        location: Self::location(&self.path, line, None),
+                        source,
+                    });
                 }
             }
-            return Some(row);
+            // Blank lines (spaces only) are passed over.
+            if self.record.len() == 1 && self.record[0].trim_ascii().is_empty() {
+                continue;
+            }
+            let line = self
+                .record
+                .position()
+                .map_or(0, |p| p.line() + self.header_lines);
+            let path = &self.path;
+            return match parser.parse(&self.record, line, self.last_t, |column| {
+                Self::location(path, line, column)
+            }) {
+                Ok(row) => {
+                    self.last_t = Some(row.t);
+                    if row.mag.is_some() {
+                        for k in 0..3 {
+                            self.mag_res[k] = self.mag_res[k].min(row.mag_res[k]);
+                        }
+                    }
+                    Next::Row(row)
+                }
+                Err((_, e)) if self.options.strict => Next::Fatal(e),
+                Err((reason, _)) => {
+                    self.summary.skip(reason, line);
+                    Next::Skipped
+                }
+            };
         }
     }
 
@@ -161,8 +378,60 @@ impl<R: BufRead, T: Real> RecordingReader<R, T> {
     fn finish(&mut self, row: Row, next: Option<&Row>) -> Record<f64> {
         let rule = self.options.mag_freshness;
         let fresh = rule.is_fresh(self.prev_mag, &row, next, &self.mag_res);
-        self.prev_mag = Some(row.mag);
+        self.prev_mag = row.mag;
+        self.summary.records += 1;
         to_record(&row, fresh)
+    }
+
+    fn next_f64(&mut self) -> Option<Result<Record<f64>, RecordingError>> {
+        if let Some(e) = self.queued_error.take() {
+            self.done = true;
+            return Some(Err(e));
+        }
+        if self.done {
+            return None;
+        }
+        let lookahead = self.options.mag_freshness == MagFreshness::ChangedNotInterpolated;
+        loop {
+            match self.pending.take() {
+                None => match self.next_row() {
+                    Next::Row(row) if lookahead => self.pending = Some(row),
+                    Next::Row(row) => return Some(Ok(self.finish(row, None))),
+                    Next::Skipped => self.prev_mag = None,
+                    Next::End => {
+                        self.done = true;
+                        return None;
+                    }
+                    Next::Fatal(e) => {
+                        self.done = true;
+                        return Some(Err(e));
+                    }
+                },
+                Some(row) => {
+                    return match self.next_row() {
+                        Next::Row(next) => {
+                            let rec = self.finish(row, Some(&next));
+                            self.pending = Some(next);
+                            Some(Ok(rec))
+                        }
+                        Next::Skipped => {
+                            let rec = self.finish(row, None);
+                            self.prev_mag = None;
+                            Some(Ok(rec))
+                        }
+                        Next::End => {
+                            self.done = true;
+                            Some(Ok(self.finish(row, None)))
+                        }
+                        Next::Fatal(e) => {
+                            let rec = self.finish(row, None);
+                            self.queued_error = Some(e);
+                            Some(Ok(rec))
+                        }
+                    }
+                }
+            }
+        }
     }
 }
 
@@ -174,45 +443,34 @@ impl<R: BufRead, T: Real> Iterator for RecordingReader<R, T> {
     }
 }
 
+/// A whole recording read into memory: its records, its columns and what the reader skipped
+/// and ignored.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Recording<T: Real = f64> {
+    /// The records, in file order.
+    pub records: Vec<Record<T>>,
+    /// The columns found in the header.
+    pub columns: Columns,
+    /// Rows skipped (by reason) and columns ignored.
+    pub summary: ReadSummary,
+}
+
 impl<R: BufRead, T: Real> RecordingReader<R, T> {
-    fn next_f64(&mut self) -> Option<Result<Record<f64>, RecordingError>> {
-        if let Some(e) = self.queued_error.take() {
-            return Some(Err(e));
-        }
-        if self.done {
-            return None;
-        }
-        loop {
-            match self.pending.take() {
-                None => match self.next_row()? {
-                    Ok(row) => {
-                        if self.options.mag_freshness != MagFreshness::ChangedNotInterpolated {
-                            return Some(Ok(self.finish(row, None)));
-                        }
-                        self.pending = Some(row);
-                    }
-                    Err(e) => {
-                        self.prev_mag = None;
-                        return Some(Err(e));
-                    }
-                },
-                Some(row) => match self.next_row() {
-                    None => return Some(Ok(self.finish(row, None))),
-                    Some(Ok(next)) => {
-                        let rec = self.finish(row, Some(&next));
-                        self.pending = Some(next);
-                        return Some(Ok(rec));
-                    }
-                    Some(Err(e)) => {
-                        let rec = self.finish(row, None);
-                        self.prev_mag = None;
-                        self.queued_error = Some(e);
-                        return Some(Ok(rec));
-                    }
-                },
-            }
-        }
+    /// Reads the rest of the input into a [`Recording`] (the first error ends it: an I/O
+    /// error, a bad header, or in strict mode a bad row).
+    pub fn read_all(mut self) -> Result<Recording<T>, RecordingError> {
+        self.read_header()?;
+        let records = self.by_ref().collect::<Result<Vec<_>, _>>()?;
+        Ok(Recording {
+            records,
+            columns: self.columns.take().expect("the header was read"),
+            summary: std::mem::take(&mut self.summary),
+        })
     }
+}
+
+fn is_gzip(magic: &[u8]) -> bool {
+    magic.len() >= 2 && magic[0] == 0x1f && magic[1] == 0x8b
 }
 
 /// Opens a recording file, gzip-compressed or not (detected from the magic bytes).
@@ -240,8 +498,7 @@ pub fn open_recording_with<T: Real>(
     let file = File::open(path).map_err(io_err)?;
     let mut input = BufReader::with_capacity(1 << 16, file);
     let magic = input.fill_buf().map_err(io_err)?;
-    let gz = magic.len() >= 2 && magic[0] == 0x1f && magic[1] == 0x8b;
-    let input: Box<dyn BufRead> = if gz {
+    let input: Box<dyn BufRead> = if is_gzip(magic) {
         Box::new(BufReader::with_capacity(
             1 << 16,
             flate2::bufread::MultiGzDecoder::new(input),
@@ -256,9 +513,19 @@ pub fn open_recording_with<T: Real>(
     ))
 }
 
-/// Reads a whole recording into memory (default options).
+/// Reads a whole recording into memory (default options: bad rows are skipped; use
+/// [`read_recording_with`] to see how many).
 pub fn read_recording<T: Real>(path: &Path) -> Result<Vec<Record<T>>, RecordingError> {
     open_recording::<T>(path)?.collect()
+}
+
+/// Reads a whole recording with options into a [`Recording`] (records, columns, and what was
+/// skipped and ignored).
+pub fn read_recording_with<T: Real>(
+    path: &Path,
+    options: ReaderOptions,
+) -> Result<Recording<T>, RecordingError> {
+    open_recording_with::<T>(path, options)?.read_all()
 }
 
 /// Reads a recording from any byte source (gzip detected from the magic bytes), default
@@ -267,6 +534,15 @@ pub fn read_recording_from<T: Real, R: Read>(
     input: R,
     name: Option<&Path>,
 ) -> Result<Vec<Record<T>>, RecordingError> {
+    Ok(read_recording_from_with(input, name, ReaderOptions::default())?.records)
+}
+
+/// [`read_recording_from`] with options, into a [`Recording`].
+pub fn read_recording_from_with<T: Real, R: Read>(
+    input: R,
+    name: Option<&Path>,
+    options: ReaderOptions,
+) -> Result<Recording<T>, RecordingError> {
     let mut input = BufReader::new(input);
     let magic = input.fill_buf().map_err(|source| {
         let mut e = RecordingError::Io {
@@ -282,13 +558,12 @@ pub fn read_recording_from<T: Real, R: Read>(
         }
         e
     })?;
-    let gz = magic.len() >= 2 && magic[0] == 0x1f && magic[1] == 0x8b;
-    let input: Box<dyn BufRead + '_> = if gz {
+    let input: Box<dyn BufRead + '_> = if is_gzip(magic) {
         Box::new(BufReader::new(flate2::bufread::MultiGzDecoder::new(input)))
     } else {
         Box::new(input)
     };
-    RecordingReader::<_, T>::new(input, name.map(Path::to_path_buf)).collect()
+    RecordingReader::<_, T>::with_options(input, name.map(Path::to_path_buf), options).read_all()
 }
 
 #[cfg(test)]
@@ -296,9 +571,18 @@ mod tests {
     use std::io::Write;
 
     use super::*;
+    use crate::recording::BadRowReason;
 
     fn read_str(s: &str) -> Vec<Result<Record<f64>, RecordingError>> {
         RecordingReader::<_, f64>::new(s.as_bytes(), None).collect()
+    }
+
+    fn read_strict(s: &str) -> Vec<Result<Record<f64>, RecordingError>> {
+        let options = ReaderOptions {
+            strict: true,
+            ..Default::default()
+        };
+        RecordingReader::<_, f64>::with_options(s.as_bytes(), None, options).collect()
     }
 
     const HEAD: &str = "t,gx,gy,gz,ax,ay,az,mx,my,mz,qw,qx,qy,qz,moving\n";
@@ -349,7 +633,7 @@ mod tests {
             ),
         ];
         for (text, want) in cases {
-            let all = read_str(text);
+            let all = read_strict(text);
             let err = all
                 .into_iter()
                 .find_map(Result::err)
@@ -360,13 +644,27 @@ mod tests {
     }
 
     #[test]
-    fn reader_goes_on_after_a_bad_row() {
+    fn a_bad_row_is_skipped_and_counted_or_ends_a_strict_read() {
         let s =
             format!("{HEAD}0,1,2,3,4,5,6,7,8,9,1,0,0,0,0\nbad\n0.2,1,2,3,4,5,6,7,8,9,1,0,0,0,0\n");
-        let all = read_str(&s);
-        assert_eq!(all.len(), 3);
-        assert!(all[0].is_ok() && all[1].is_err() && all[2].is_ok());
-        assert_eq!(all[2].as_ref().unwrap().line, 4);
+        let mut reader = RecordingReader::<_, f64>::new(s.as_bytes(), None);
+        let all: Vec<_> = reader.by_ref().collect();
+        assert_eq!(all.len(), 2);
+        assert!(all.iter().all(Result::is_ok));
+        assert_eq!(all[1].as_ref().unwrap().line, 4);
+        let summary = reader.summary();
+        assert_eq!(summary.records, 2);
+        assert_eq!(summary.skipped_for(BadRowReason::FieldCount), 1);
+        assert_eq!(summary.skipped[0].first_line, 3);
+        // Strict: the row before, then the error, then nothing.
+        let all = read_strict(&s);
+        assert_eq!(all.len(), 2);
+        assert!(all[0].is_ok());
+        let e = all[1].as_ref().unwrap_err().to_string();
+        assert!(
+            e.contains("line 3") && e.contains("expected 15 fields, found 1"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -1,11 +1,14 @@
-//! Row parsing: one data line of a recording, split and checked against its [`Layout`], into a
-//! [`Row`] (values as `f64`, before the freshness decision), and a row into a [`Record`].
+//! Row parsing: one data row's fields, checked against the file's [`Columns`] and converted
+//! from its [`Units`], into a [`Row`] (values as `f64` in s, rad/s, m/s², µT, before the
+//! freshness decision), and a row into a [`Record`].
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use triaid_measurement::{ImuSample, Real};
 
+use super::columns::{Columns, Field, FIELDS};
 use super::freshness::text_resolution;
-use super::{Layout, Location, Record, RecordingError};
+use super::units::TimeUnit;
+use super::{BadRowReason, Location, Record, RecordingError, Units};
 
 /// One parsed row before the freshness decision.
 #[derive(Debug, Clone, Copy)]
@@ -13,132 +16,272 @@ pub(super) struct Row {
     pub(super) t: f64,
     pub(super) gyro: [f64; 3],
     pub(super) accel: [f64; 3],
-    pub(super) mag: [f64; 3],
-    /// Rounding resolution of each mag field as written (one unit of its last decimal).
+    /// `None` for a 6-axis file or a row whose magnetometer cells are blank or `nan`.
+    pub(super) mag: Option<[f64; 3]>,
+    /// Rounding resolution of each mag field as written (one unit of its last decimal), µT.
     pub(super) mag_res: [f64; 3],
     pub(super) truth: Option<[f64; 4]>,
     pub(super) moving: Option<bool>,
     pub(super) line: u64,
 }
 
-/// Parses one data line (`text`, without its line ending) of a file with the given layout;
-/// `line` is its line number, `location` gives the location of an error in a column.
-pub(super) fn parse_row(
-    text: &str,
-    layout: Layout,
-    line: u64,
-    location: impl Fn(Option<usize>) -> Location,
-) -> Result<Row, RecordingError> {
-    let expected = layout.columns();
-    let mut fields = [""; 15];
-    let mut found = 0usize;
-    for f in text.split(',') {
-        if found < 15 {
-            fields[found] = f;
+/// A bad row: why (for the counts) and the error naming its line and field (for strict mode).
+pub(super) type BadRow = (BadRowReason, RecordingError);
+
+/// The fields of one data row.
+pub(super) trait Fields {
+    /// Number of fields.
+    fn count(&self) -> usize;
+    /// Field `i` (0-based), as written (not trimmed).
+    fn field(&self, i: usize) -> &[u8];
+}
+
+impl Fields for csv::ByteRecord {
+    #[inline]
+    fn count(&self) -> usize {
+        self.len()
+    }
+    #[inline]
+    fn field(&self, i: usize) -> &[u8] {
+        self.get(i).unwrap_or(&[])
+    }
+}
+
+/// One field's value: a number, or missing (blank, `nan`, `na`, `null`, `none`).
+enum Cell {
+    Value(f64),
+    Missing,
+}
+
+#[inline]
+fn cell(bytes: &[u8]) -> Option<Cell> {
+    let b = bytes.trim_ascii();
+    if b.is_empty() {
+        return Some(Cell::Missing);
+    }
+    let s = std::str::from_utf8(b).ok()?;
+    match s.parse::<f64>() {
+        Ok(x) if x.is_nan() => Some(Cell::Missing),
+        Ok(x) => Some(Cell::Value(x)),
+        Err(_) => ["na", "null", "none"]
+            .iter()
+            .any(|m| s.eq_ignore_ascii_case(m))
+            .then_some(Cell::Missing),
+    }
+}
+
+/// Parses the data rows of one file: where each field is and how to convert it.
+#[derive(Debug, Clone)]
+pub(super) struct RowParser {
+    count: usize,
+    index: [Option<usize>; FIELDS],
+    time: TimeUnit,
+    units: Units,
+}
+
+impl RowParser {
+    pub(super) fn new(columns: &Columns, units: Units) -> Self {
+        let mut index = [None; FIELDS];
+        for f in Field::ALL {
+            index[f as usize] = columns.index(f);
         }
-        found += 1;
+        Self {
+            count: columns.count(),
+            index,
+            time: units
+                .time
+                .or(columns.time_unit_from_name())
+                .unwrap_or_default(),
+            units,
+        }
     }
-    if found != expected {
-        return Err(RecordingError::ColumnCount {
-            location: location(None),
-            expected,
-            found,
-        });
-    }
-    let num = |i: usize| -> Result<f64, RecordingError> {
-        let s = fields[i].trim();
-        s.parse::<f64>().map_err(|_| RecordingError::Number {
-            location: location(Some(i + 1)),
-            name: layout.column_name(i),
-            text: s.chars().take(40).collect(),
-        })
-    };
-    let finite = |i: usize, x: f64| -> Result<f64, RecordingError> {
-        if x.is_finite() {
-            Ok(x)
-        } else {
-            Err(RecordingError::Value {
-                location: location(Some(i + 1)),
-                name: layout.column_name(i),
-                reason: "must be finite",
+
+    /// Parses one data row; `line` is its line number, `last_t` the time of the last row
+    /// accepted (s), `location` gives the location of an error in a column (1-based).
+    pub(super) fn parse(
+        &self,
+        fields: &impl Fields,
+        line: u64,
+        last_t: Option<f64>,
+        location: impl Fn(Option<usize>) -> Location,
+    ) -> Result<Row, BadRow> {
+        let found = fields.count();
+        if found != self.count {
+            return Err((
+                BadRowReason::FieldCount,
+                RecordingError::ColumnCount {
+                    location: location(None),
+                    expected: self.count,
+                    found,
+                },
+            ));
+        }
+        // Column of a field (present by construction where it is asked for).
+        let col = |f: Field| self.index[f as usize].unwrap_or(0);
+        let value = |f: Field, reason: BadRowReason, why: &'static str| {
+            (
+                reason,
+                RecordingError::Value {
+                    location: location(Some(col(f) + 1)),
+                    name: f.name(),
+                    reason: why,
+                },
+            )
+        };
+        let read = |f: Field| -> Result<Cell, BadRow> {
+            let bytes = fields.field(col(f));
+            cell(bytes).ok_or_else(|| {
+                let text = String::from_utf8_lossy(bytes.trim_ascii());
+                (
+                    BadRowReason::NotANumber,
+                    RecordingError::Number {
+                        location: location(Some(col(f) + 1)),
+                        name: f.name(),
+                        text: text.chars().take(40).collect(),
+                    },
+                )
             })
-        }
-    };
-    let mut v = [0.0f64; 10];
-    for (i, slot) in v.iter_mut().enumerate() {
-        *slot = finite(i, num(i)?)?;
-    }
-    let mut mag_res = [0.0; 3];
-    for (k, r) in mag_res.iter_mut().enumerate() {
-        *r = text_resolution(fields[7 + k].trim());
-    }
-    let truth = if layout.truth {
-        let mut q = [0.0f64; 4];
-        let mut nan = 0;
-        for (k, slot) in q.iter_mut().enumerate() {
-            let x = num(10 + k)?;
-            if x.is_nan() {
-                nan += 1;
-            } else if x.is_infinite() {
-                return Err(RecordingError::Value {
-                    location: location(Some(11 + k)),
-                    name: layout.column_name(10 + k),
-                    reason: "must be finite or nan",
-                });
+        };
+        // A value that must be there and finite.
+        let required = |f: Field, missing: BadRowReason| -> Result<f64, BadRow> {
+            match read(f)? {
+                Cell::Value(x) if x.is_finite() => Ok(x),
+                Cell::Value(_) => Err(value(f, BadRowReason::NonFinite, "must be finite")),
+                Cell::Missing => Err(value(f, missing, "missing (blank or nan)")),
             }
-            *slot = x;
+        };
+
+        let t = self
+            .time
+            .to_seconds(required(Field::T, BadRowReason::TimeMissing)?);
+        let mut gyro = [0.0; 3];
+        for (k, f) in [Field::Gx, Field::Gy, Field::Gz].into_iter().enumerate() {
+            gyro[k] = self
+                .units
+                .gyro
+                .to_rad_per_second(required(f, BadRowReason::GyroMissing)?);
         }
-        match nan {
-            4 => None,
-            0 => {
-                let n2: f64 = q.iter().map(|x| x * x).sum();
-                if !(n2 > 1e-12) {
-                    return Err(RecordingError::Value {
-                        location: location(Some(11)),
-                        name: "qw",
-                        reason: "truth quaternion has zero length",
-                    });
+        let mut accel = [0.0; 3];
+        for (k, f) in [Field::Ax, Field::Ay, Field::Az].into_iter().enumerate() {
+            accel[k] = self
+                .units
+                .accel
+                .to_metre_per_second_squared(required(f, BadRowReason::AccelMissing)?);
+        }
+        let mut mag_res = [0.0; 3];
+        let mag = if self.index[Field::Mx as usize].is_some() {
+            let mut m = [0.0; 3];
+            let mut present = true;
+            for (k, f) in [Field::Mx, Field::My, Field::Mz].into_iter().enumerate() {
+                match read(f)? {
+                    Cell::Value(x) if x.is_finite() => {
+                        m[k] = self.units.mag.to_microtesla(x);
+                        let text = std::str::from_utf8(fields.field(col(f)).trim_ascii());
+                        mag_res[k] = self
+                            .units
+                            .mag
+                            .to_microtesla(text_resolution(text.unwrap_or("")));
+                    }
+                    Cell::Value(_) => {
+                        return Err(value(f, BadRowReason::NonFinite, "must be finite"))
+                    }
+                    Cell::Missing => present = false,
                 }
-                Some(q)
             }
-            _ => {
-                let first = q.iter().position(|x| x.is_nan()).unwrap_or(0);
-                return Err(RecordingError::Value {
-                    location: location(Some(11 + first)),
-                    name: layout.column_name(10 + first),
-                    reason: "truth must be nan in all four fields or in none",
-                });
+            present.then_some(m)
+        } else {
+            None
+        };
+        let truth = if self.index[Field::Qw as usize].is_some() {
+            let fs = [Field::Qw, Field::Qx, Field::Qy, Field::Qz];
+            let mut q = [0.0f64; 4];
+            let mut first_missing = None;
+            for (k, f) in fs.into_iter().enumerate() {
+                match read(f)? {
+                    Cell::Value(x) if x.is_finite() => q[k] = x,
+                    Cell::Value(_) => {
+                        return Err(value(f, BadRowReason::Truth, "must be finite or nan"))
+                    }
+                    Cell::Missing => {
+                        first_missing.get_or_insert(f);
+                    }
+                }
+            }
+            match first_missing {
+                None => {
+                    let n2: f64 = q.iter().map(|x| x * x).sum();
+                    if !(n2 > 1e-12) {
+                        return Err(value(
+                            Field::Qw,
+                            BadRowReason::Truth,
+                            "truth quaternion has zero length",
+                        ));
+                    }
+                    Some(q)
+                }
+                Some(f) => {
+                    let all = fs
+                        .iter()
+                        .all(|g| matches!(cell(fields.field(col(*g))), Some(Cell::Missing)));
+                    if !all {
+                        return Err(value(
+                            f,
+                            BadRowReason::Truth,
+                            "truth must be nan in all four fields or in none",
+                        ));
+                    }
+                    None
+                }
+            }
+        } else {
+            None
+        };
+        let moving = if self.index[Field::Moving as usize].is_some() {
+            let text = fields.field(col(Field::Moving)).trim_ascii();
+            let flag = match text {
+                b"0" => Some(false),
+                b"1" => Some(true),
+                _ if text.eq_ignore_ascii_case(b"false") => Some(false),
+                _ if text.eq_ignore_ascii_case(b"true") => Some(true),
+                _ => match read(Field::Moving) {
+                    Ok(Cell::Value(x)) if x == 0.0 => Some(false),
+                    Ok(Cell::Value(x)) if x == 1.0 => Some(true),
+                    _ => None,
+                },
+            };
+            match flag {
+                Some(b) => Some(b),
+                None => {
+                    return Err(value(
+                        Field::Moving,
+                        BadRowReason::Moving,
+                        "must be 0 or 1 (or true, false)",
+                    ))
+                }
+            }
+        } else {
+            None
+        };
+        if let Some(last) = last_t {
+            if !(t > last) {
+                return Err(value(
+                    Field::T,
+                    BadRowReason::TimeNotIncreasing,
+                    "time must increase from row to row",
+                ));
             }
         }
-    } else {
-        None
-    };
-    let moving = if layout.moving {
-        let i = expected - 1;
-        match fields[i].trim() {
-            "0" => Some(false),
-            "1" => Some(true),
-            _ => {
-                return Err(RecordingError::Value {
-                    location: location(Some(i + 1)),
-                    name: "moving",
-                    reason: "must be 0 or 1",
-                })
-            }
-        }
-    } else {
-        None
-    };
-    Ok(Row {
-        t: v[0],
-        gyro: [v[1], v[2], v[3]],
-        accel: [v[4], v[5], v[6]],
-        mag: [v[7], v[8], v[9]],
-        mag_res,
-        truth,
-        moving,
-        line,
-    })
+        Ok(Row {
+            t,
+            gyro,
+            accel,
+            mag,
+            mag_res,
+            truth,
+            moving,
+            line,
+        })
+    }
 }
 
 fn v3<T: Real>(a: [f64; 3]) -> Vector3<T> {
@@ -151,7 +294,7 @@ pub(super) fn to_record(row: &Row, fresh: bool) -> Record<f64> {
             t: row.t,
             gyro: v3(row.gyro),
             accel: v3(row.accel),
-            mag: fresh.then(|| v3(row.mag)),
+            mag: row.mag.filter(|_| fresh).map(v3),
         },
         truth: row
             .truth

@@ -1,0 +1,169 @@
+//! What the reader skipped and ignored: the reasons a row can be bad ([`BadRowReason`]) and
+//! the counts of one read ([`ReadSummary`]).
+
+use std::fmt;
+
+/// Why a data row was skipped (or, in strict mode, why reading stopped).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[non_exhaustive]
+pub enum BadRowReason {
+    /// The row has more or fewer fields than the header.
+    FieldCount,
+    /// A field is not a number.
+    NotANumber,
+    /// The time is blank or `nan`.
+    TimeMissing,
+    /// A gyro field is blank or `nan` (the sample has no representation for a missing gyro).
+    GyroMissing,
+    /// An accelerometer field is blank or `nan`.
+    AccelMissing,
+    /// A value is infinite.
+    NonFinite,
+    /// The time is not after the previous row's.
+    TimeNotIncreasing,
+    /// The truth quaternion is `nan` in some fields but not all, infinite, or of zero length.
+    Truth,
+    /// The movement flag is not 0, 1, `true` or `false`.
+    Moving,
+}
+
+impl BadRowReason {
+    /// A short, stable name (`field-count`, `not-a-number`, `time-missing`, `gyro-missing`,
+    /// `accel-missing`, `non-finite`, `time-not-increasing`, `truth`, `moving`), as reports
+    /// print it.
+    pub fn name(self) -> &'static str {
+        match self {
+            BadRowReason::FieldCount => "field-count",
+            BadRowReason::NotANumber => "not-a-number",
+            BadRowReason::TimeMissing => "time-missing",
+            BadRowReason::GyroMissing => "gyro-missing",
+            BadRowReason::AccelMissing => "accel-missing",
+            BadRowReason::NonFinite => "non-finite",
+            BadRowReason::TimeNotIncreasing => "time-not-increasing",
+            BadRowReason::Truth => "truth",
+            BadRowReason::Moving => "moving",
+        }
+    }
+}
+
+impl fmt::Display for BadRowReason {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// The skipped rows of one reason.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SkippedRows {
+    /// Why.
+    pub reason: BadRowReason,
+    /// How many rows.
+    pub count: u64,
+    /// Line of the first one (1-based; the header is line 1).
+    pub first_line: u64,
+}
+
+/// What one read did besides yielding records: the rows it skipped, by reason, and the
+/// columns it ignored. See [`RecordingReader::summary`](super::RecordingReader::summary).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct ReadSummary {
+    /// Records yielded.
+    pub records: u64,
+    /// Rows skipped, by reason (sorted by reason; only reasons that occurred).
+    pub skipped: Vec<SkippedRows>,
+    /// Header names of the columns that hold no field, in header order.
+    pub ignored_columns: Vec<String>,
+}
+
+impl ReadSummary {
+    /// Rows skipped, all reasons.
+    pub fn skipped_rows(&self) -> u64 {
+        self.skipped.iter().map(|s| s.count).sum()
+    }
+
+    /// The count for `reason` (0 if none).
+    pub fn skipped_for(&self, reason: BadRowReason) -> u64 {
+        self.skipped
+            .iter()
+            .find(|s| s.reason == reason)
+            .map_or(0, |s| s.count)
+    }
+
+    pub(super) fn skip(&mut self, reason: BadRowReason, line: u64) {
+        match self.skipped.binary_search_by(|s| s.reason.cmp(&reason)) {
+            Ok(i) => self.skipped[i].count += 1,
+            Err(i) => self.skipped.insert(
+                i,
+                SkippedRows {
+                    reason,
+                    count: 1,
+                    first_line: line,
+                },
+            ),
+        }
+    }
+
+    /// One line on the skipped rows, e.g. `skipped 2 of 1002 rows (gyro-missing 1 from line 7,
+    /// not-a-number 1 from line 9)`; `None` when none was skipped.
+    pub fn skipped_line(&self) -> Option<String> {
+        let n = self.skipped_rows();
+        if n == 0 {
+            return None;
+        }
+        let parts: Vec<String> = self
+            .skipped
+            .iter()
+            .map(|s| format!("{} {} from line {}", s.reason, s.count, s.first_line))
+            .collect();
+        Some(format!(
+            "skipped {n} of {} rows ({})",
+            n + self.records,
+            parts.join(", ")
+        ))
+    }
+
+    /// One line on the ignored columns, e.g. ``ignored columns `temp`, `pressure` ``; `None`
+    /// when none was ignored.
+    pub fn ignored_line(&self) -> Option<String> {
+        if self.ignored_columns.is_empty() {
+            return None;
+        }
+        let names: Vec<String> = self
+            .ignored_columns
+            .iter()
+            .map(|c| format!("`{c}`"))
+            .collect();
+        Some(format!(
+            "ignored {} column{} {}",
+            names.len(),
+            if names.len() == 1 { "" } else { "s" },
+            names.join(", ")
+        ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn counts_by_reason_with_the_first_line() {
+        let mut s = ReadSummary {
+            records: 10,
+            ..Default::default()
+        };
+        assert_eq!(s.skipped_line(), None);
+        s.skip(BadRowReason::NotANumber, 9);
+        s.skip(BadRowReason::GyroMissing, 7);
+        s.skip(BadRowReason::NotANumber, 12);
+        assert_eq!(s.skipped_rows(), 3);
+        assert_eq!(s.skipped_for(BadRowReason::NotANumber), 2);
+        assert_eq!(s.skipped_for(BadRowReason::Moving), 0);
+        assert_eq!(
+            s.skipped_line().unwrap(),
+            "skipped 3 of 13 rows (not-a-number 2 from line 9, gyro-missing 1 from line 7)"
+        );
+        s.ignored_columns = vec!["temp".into()];
+        assert_eq!(s.ignored_line().unwrap(), "ignored 1 column `temp`");
+    }
+}
