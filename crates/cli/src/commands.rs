@@ -6,9 +6,11 @@ use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 
 use indicatif::{ProgressBar, ProgressStyle};
+use triaid_eval::evaluate::{EvalOptions, FileReading};
 use triaid_eval::faults::GyroFault;
 use triaid_eval::{crossval, evaluate, filters, report, EvalError, Tally};
 use triaid_measurement::ImuSample;
+use triaid_sensors::recording::{ReaderOptions, RecordingReader};
 
 use crate::Format;
 
@@ -35,13 +37,18 @@ pub fn eval(
     json: bool,
     inject: Option<&str>,
     paths: &[PathBuf],
+    reader: &ReaderOptions,
 ) -> Result<()> {
     let names = filters::parse_filter_list(filter_list)?;
     let fault = inject.map(str::parse::<GyroFault>).transpose()?;
-    let files = evaluate::find_recordings(paths)?;
+    let files = evaluate::find_recordings_with(paths, reader)?;
     let bar = progress_bar((files.len() * names.len()) as u64, "eval");
+    let options = EvalOptions {
+        reader: reader.clone(),
+        fault,
+    };
     let result =
-        evaluate::evaluate_files_with_fault(&files, &names, filters::build_filter, fault, || {
+        evaluate::evaluate_files_with(&files, &names, filters::build_filter, &options, || {
             bar.inc(1)
         });
     bar.finish_and_clear();
@@ -68,6 +75,7 @@ pub fn cross_validate(
     filter_list: Option<&str>,
     candidates: &Path,
     paths: &[PathBuf],
+    reader: &ReaderOptions,
 ) -> Result<()> {
     let names = filters::parse_filter_list(filter_list)?;
     let [filter] = names.as_slice() else {
@@ -80,18 +88,26 @@ pub fn cross_validate(
         source,
     })?;
     let candidates = crossval::parse_candidates(&text, candidates)?;
-    let files = evaluate::find_recordings(paths)?;
+    let files = evaluate::find_recordings_with(paths, reader)?;
     let bar = progress_bar((files.len() * candidates.len()) as u64, "cross-validate");
-    let table = crossval::score_candidates(
+    let table = crossval::score_candidates_with(
         &files,
         filter,
         &candidates,
         crossval::Criterion::Total,
+        reader,
         || bar.inc(1),
     );
     bar.finish_and_clear();
-    let table = table?;
+    let (table, reading) = table?;
     print!("{}", table.markdown());
+    let notable: Vec<&FileReading> = reading.iter().filter(|r| r.is_notable()).collect();
+    if !notable.is_empty() {
+        println!("\nReading:");
+        for r in notable {
+            println!("- {}: {}", r.file, r.notes());
+        }
+    }
     if table.recordings.iter().any(|r| r.contains("disturbed_")) {
         println!("\n{}", report::BROAD_CREDIT);
     }
@@ -171,9 +187,10 @@ fn infer_format(path: &Path) -> Format {
     }
 }
 
-/// Samples from a file or a port, one at a time; errors name file and line.
+/// Samples from a port, one at a time; errors name the port.
 type SampleIter<'a> = Box<dyn Iterator<Item = Result<ImuSample<f64>>> + 'a>;
 
+#[cfg(feature = "serial")]
 fn frames_to_samples<'a, R: std::io::Read + 'a>(
     frames: triaid_sensors::FrameReader<R>,
     name: PathBuf,
@@ -188,24 +205,125 @@ fn frames_to_samples<'a, R: std::io::Read + 'a>(
     }))
 }
 
-fn open_input<'a>(
+/// The input of `run`: samples one at a time (errors name file and line), and after the
+/// last one what there is to say about the input, or an error when it held no sample.
+enum Input {
+    Csv {
+        reader: RecordingReader<Box<dyn std::io::BufRead>, f64>,
+        path: PathBuf,
+        magnetometer: bool,
+    },
+    Capture {
+        frames: triaid_sensors::FrameReader<std::fs::File>,
+        conv: triaid_sensors::protocol::FrameToSample,
+        path: PathBuf,
+    },
+    Port(SampleIter<'static>),
+}
+
+impl Input {
+    fn next(&mut self) -> Option<Result<ImuSample<f64>>> {
+        match self {
+            Input::Csv { reader, path, .. } => reader.next().map(|r| {
+                r.map(|r| r.sample)
+                    .map_err(|e| evaluate::recording_error(path, e))
+            }),
+            Input::Capture { frames, conv, path } => frames.next().map(|f| {
+                f.map(|f| conv.convert::<f64>(&f))
+                    .map_err(|source| EvalError::Io {
+                        path: path.clone(),
+                        source,
+                    })
+            }),
+            Input::Port(samples) => samples.next(),
+        }
+    }
+
+    /// After the last sample: a note on the input (rows skipped, columns ignored, bytes
+    /// discarded), or an error when no sample was read.
+    fn finish(&self, samples: u64) -> Result<Option<String>> {
+        match self {
+            Input::Csv {
+                reader,
+                path,
+                magnetometer,
+            } => {
+                let summary = reader.summary();
+                let mut notes: Vec<String> = Vec::new();
+                if !magnetometer {
+                    notes.push("6-axis (no magnetometer columns)".into());
+                }
+                notes.extend(summary.skipped_line());
+                notes.extend(summary.ignored_line());
+                if samples == 0 {
+                    let why = summary
+                        .skipped_line()
+                        .unwrap_or_else(|| "the header has no rows after it".into());
+                    return Err(EvalError::Recording {
+                        path: path.clone(),
+                        message: format!("no valid samples: {why}"),
+                    });
+                }
+                Ok(
+                    (!notes.is_empty())
+                        .then(|| format!("{}: {}", path.display(), notes.join("; "))),
+                )
+            }
+            Input::Capture { frames, path, .. } => {
+                let st = frames.stats();
+                if st.frames == 0 {
+                    return Err(EvalError::Recording {
+                        path: path.clone(),
+                        message: format!(
+                            "no valid AH100B frame in {} bytes (57-byte `TM` frames; {} bad \
+                             CRC, {} bad header); is it a CSV recording? (--format csv)",
+                            st.bytes, st.bad_crc, st.bad_header
+                        ),
+                    });
+                }
+                Ok((st.rejected_bytes > 0).then(|| {
+                    format!(
+                        "{}: AH100B: {} frames, {} bytes discarded in {} runs ({} bad CRC, {} \
+                         bad header)",
+                        path.display(),
+                        st.frames,
+                        st.rejected_bytes,
+                        st.rejected_runs,
+                        st.bad_crc,
+                        st.bad_header
+                    )
+                }))
+            }
+            Input::Port(_) => Ok(None),
+        }
+    }
+}
+
+fn open_input(
     input: Option<&Path>,
     serial: Option<&str>,
     format: Option<Format>,
-) -> Result<SampleIter<'a>> {
+    reader: &ReaderOptions,
+) -> Result<Input> {
     if let Some(port) = serial {
-        return open_serial(port);
+        return open_serial(port).map(Input::Port);
     }
     let path = input.ok_or_else(|| EvalError::Invalid("--input or --serial is required".into()))?;
     match format.unwrap_or_else(|| infer_format(path)) {
         Format::Csv => {
-            let reader = triaid_sensors::open_recording::<f64>(path)
-                .map_err(|e| evaluate::recording_error(path, e))?;
-            let p = path.to_path_buf();
-            Ok(Box::new(reader.map(move |r| {
-                r.map(|r| r.sample)
-                    .map_err(|e| evaluate::recording_error(&p, e))
-            })))
+            let mut csv =
+                triaid_sensors::recording::open_recording_with::<f64>(path, reader.clone())
+                    .map_err(|e| evaluate::recording_error(path, e))?;
+            // A file that is not a recording fails here, before any output.
+            let magnetometer = csv
+                .columns()
+                .map_err(|e| evaluate::recording_error(path, e))?
+                .has_mag();
+            Ok(Input::Csv {
+                reader: csv,
+                path: path.to_path_buf(),
+                magnetometer,
+            })
         }
         Format::Ah100b => {
             let frames =
@@ -213,20 +331,24 @@ fn open_input<'a>(
                     path: path.to_path_buf(),
                     source,
                 })?;
-            Ok(frames_to_samples(frames, path.to_path_buf()))
+            Ok(Input::Capture {
+                frames,
+                conv: triaid_sensors::protocol::FrameToSample::new(100.0),
+                path: path.to_path_buf(),
+            })
         }
     }
 }
 
 #[cfg(feature = "serial")]
-fn open_serial<'a>(port: &str) -> Result<SampleIter<'a>> {
+fn open_serial(port: &str) -> Result<SampleIter<'static>> {
     let frames = triaid_sensors::protocol::open_serial(port)
         .map_err(|e| EvalError::Invalid(format!("{port}: {e}")))?;
     Ok(frames_to_samples(frames, PathBuf::from(port)))
 }
 
 #[cfg(not(feature = "serial"))]
-fn open_serial<'a>(port: &str) -> Result<SampleIter<'a>> {
+fn open_serial(port: &str) -> Result<SampleIter<'static>> {
     Err(EvalError::Invalid(format!(
         "{port}: this build cannot read serial ports (build triaid-cli with `--features serial`)"
     )))
@@ -240,6 +362,7 @@ pub fn run(
     serial: Option<&str>,
     format: Option<Format>,
     out: Option<&Path>,
+    reader: &ReaderOptions,
 ) -> Result<()> {
     let mut f = match config {
         Some(path) => {
@@ -251,13 +374,13 @@ pub fn run(
         }
         None => filters::build_filter(filter)?,
     };
-    let samples = open_input(input, serial, format)?;
+    let mut samples = open_input(input, serial, format, reader)?;
     let mut tally = Tally::new();
     let mut body = String::new();
     let mut columns: Option<(bool, bool)> = None;
     let mut stdout_rows = out.is_none();
     let mut stdout = std::io::stdout().lock();
-    for s in samples {
+    while let Some(s) = samples.next() {
         let s = s?;
         tally.record(f.update(&s));
         let Some(q) = f.nav_from_body() else { continue };
@@ -297,6 +420,7 @@ pub fn run(
             body.clear();
         }
     }
+    let note = samples.finish(tally.samples)?;
     match out {
         Some(path) => {
             if columns.is_none() {
@@ -310,6 +434,9 @@ pub fn run(
         }
     }
     let _ = stdout_rows;
+    if let Some(note) = note {
+        eprintln!("{note}");
+    }
     eprintln!("{}", summary_line(filter, &tally));
     Ok(())
 }

@@ -14,6 +14,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand, ValueEnum};
+use triaid_sensors::recording::{ColumnMap, ReaderOptions, Units};
 
 /// Attitude and heading estimation with TRIAD-based angular increments (TRIAID).
 ///
@@ -34,8 +35,9 @@ struct Cli {
 /// Input/output format of sample files.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum Format {
-    /// Recording CSV: `t,gx,gy,gz,ax,ay,az,mx,my,mz[,qw,qx,qy,qz][,moving]` (s, rad/s, m/s²,
-    /// µT), gzip-compressed when the name ends in `.gz`.
+    /// Recording CSV: written as `t,gx,gy,gz,ax,ay,az,mx,my,mz[,qw,qx,qy,qz][,moving]` (s,
+    /// rad/s, m/s², µT), gzip-compressed when the name ends in `.gz`; read with its columns in
+    /// any order under the usual names (see `--columns`, `--units`).
     Csv,
     /// The AH100B's binary stream (57-byte `TM` frames, 100 Hz).
     Ah100b,
@@ -58,6 +60,52 @@ fn parse_duration(text: &str) -> Result<f64, String> {
     match text.trim().parse::<f64>() {
         Ok(d) if d.is_finite() && d > 0.0 => Ok(d),
         _ => Err("must be a positive number of seconds".into()),
+    }
+}
+
+/// `--units`: `SENSOR=UNIT,...`.
+fn parse_units(text: &str) -> Result<Units, String> {
+    text.parse::<Units>().map_err(|e| e.to_string())
+}
+
+/// `--columns`: `FIELD=COLUMN,...`.
+fn parse_columns(text: &str) -> Result<ColumnMap, String> {
+    text.parse::<ColumnMap>().map_err(|e| e.to_string())
+}
+
+/// How recording CSV files are read (`run` and `eval`).
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct ReadArgs {
+    /// Columns by name where the usual names do not find them: `FIELD=COLUMN,...` with FIELD
+    /// one of t, gx, gy, gz, ax, ay, az, mx, my, mz, qw, qx, qy, qz, moving (e.g.
+    /// `--columns t=Zeit,gx=rate_x`). Without it columns are found by name in any order,
+    /// case and `_`/`-`/spaces ignored: t/time/timestamp/time_s (time_ms, time_us, time_ns
+    /// carry their unit), gx/gyro_x/gyr_x/wx/omega_x, ax/acc_x/accel_x, mx/mag_x/magn_x,
+    /// qw/quat_w, moving/movement; other columns are ignored (and named in the summary).
+    #[arg(long, value_name = "MAP", value_parser = parse_columns)]
+    pub columns: Option<ColumnMap>,
+    /// Units of the CSV columns: `SENSOR=UNIT,...`: time=s|ms|us|ns, gyro=rad/s|deg/s,
+    /// accel=m/s^2|g|mg (milli-g), mag=uT|gauss|mG|nT (default s, rad/s, m/s², µT); values
+    /// are converted to those as they are read.
+    #[arg(long, value_name = "UNITS", value_parser = parse_units)]
+    pub units: Option<Units>,
+    /// Stop at the first bad CSV row (wrong field count, not a number, blank or nan time,
+    /// gyro or accelerometer, time not increasing, bad truth or `moving`) with its file, line
+    /// and column, instead of skipping it and counting it by reason in the summary. Blank or
+    /// nan magnetometer cells are never bad: that row has no fresh magnetometer value.
+    #[arg(long)]
+    pub strict: bool,
+}
+
+impl ReadArgs {
+    /// The reader options these arguments give.
+    pub fn options(&self) -> ReaderOptions {
+        ReaderOptions {
+            columns: self.columns.clone().unwrap_or_default(),
+            units: self.units.unwrap_or_default(),
+            strict: self.strict,
+            ..Default::default()
+        }
     }
 }
 
@@ -109,7 +157,9 @@ enum Command {
     /// Writes `t,qw,qx,qy,qz` (s; quaternion `nav_from_body`, ENU) and, where the filter has
     /// them, the gyro bias (`bx,by,bz`, rad/s) and the attitude standard deviation
     /// (`sx,sy,sz`, rad, body frame); prints the samples read, fused and rejected (by reason)
-    /// to stderr.
+    /// to stderr, and a line on the input where CSV rows were skipped (by reason) or columns
+    /// ignored. An input with no valid sample (a CSV read as `--format ah100b`, a header
+    /// without rows) is an error.
     Run {
         #[arg(long, value_name = "NAME", help = filter_help("Filter"))]
         filter: String,
@@ -135,6 +185,8 @@ enum Command {
         /// Output CSV file (default: stdout).
         #[arg(long, value_name = "FILE")]
         out: Option<PathBuf>,
+        #[command(flatten)]
+        read: ReadArgs,
     },
     /// Score filters on recordings with ground truth (BROAD's metric).
     ///
@@ -143,8 +195,9 @@ enum Command {
     /// inclination only. Prints a markdown table (files x filters, total / heading /
     /// inclination, the mean row over files with equal weight, and for BROAD trials the
     /// means of the undisturbed and the disturbed trials), then ns per sample and rejected
-    /// samples per filter; or with `--json` exactly one JSON object:
-    /// {"results":[...],"mean":[...]}.
+    /// samples per filter, and a line per file with rows skipped (by reason), columns ignored
+    /// or no magnetometer; or with `--json` exactly one JSON object:
+    /// {"results":[...],"mean":[...]} (plus "reading":[...] for such files).
     Eval {
         #[arg(long, value_name = "LIST", help = filter_help(
             "Comma-separated filter names (default: all)"
@@ -169,6 +222,8 @@ enum Command {
         /// Recordings or folders of recordings.
         #[arg(value_name = "PATH", required = true)]
         paths: Vec<PathBuf>,
+        #[command(flatten)]
+        read: ReadArgs,
     },
     /// Reproduce a figure of Zhu et al. 2018 on the AH100B model (CSV + PNG).
     Paper {
@@ -224,6 +279,7 @@ fn main() -> ExitCode {
             serial,
             format,
             out,
+            read,
         } => commands::run(
             &filter,
             config.as_deref(),
@@ -231,6 +287,7 @@ fn main() -> ExitCode {
             serial.as_deref(),
             format,
             out.as_deref(),
+            &read.options(),
         ),
         Command::Eval {
             filters,
@@ -238,9 +295,16 @@ fn main() -> ExitCode {
             cross_validate,
             inject,
             paths,
+            read,
         } => match cross_validate {
-            Some(c) => commands::cross_validate(filters.as_deref(), &c, &paths),
-            None => commands::eval(filters.as_deref(), json, inject.as_deref(), &paths),
+            Some(c) => commands::cross_validate(filters.as_deref(), &c, &paths, &read.options()),
+            None => commands::eval(
+                filters.as_deref(),
+                json,
+                inject.as_deref(),
+                &paths,
+                &read.options(),
+            ),
         },
         Command::Paper { figure, out } => commands::paper(figure, &out),
     };

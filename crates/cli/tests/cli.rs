@@ -261,10 +261,13 @@ fn bad_input_fails_with_one_line_naming_file_line_and_field() {
     let broken = dir.path().join("broken.csv");
     std::fs::write(&broken, lines.join("\n") + "\n").unwrap();
     let out = dir.path().join("out.csv");
+    // With --strict the bad row is an error naming file, line and field (by default it is
+    // skipped and counted: see `bad_rows_are_skipped_and_counted_or_stop_a_strict_read`).
     let o = triaid(&[
         "run",
         "--filter",
         "gyro",
+        "--strict",
         "--input",
         p(&broken),
         "--out",
@@ -274,7 +277,7 @@ fn bad_input_fails_with_one_line_naming_file_line_and_field() {
     let err = String::from_utf8(o.stderr).unwrap();
     assert_eq!(err.lines().count(), 1, "{err}");
     assert!(
-        err.contains("broken.csv") && err.contains("6") && err.contains("ax"),
+        err.contains("broken.csv") && err.contains("line 6") && err.contains("(ax)"),
         "{err}"
     );
     assert!(!out.exists(), "nothing written half-way");
@@ -283,7 +286,7 @@ fn bad_input_fails_with_one_line_naming_file_line_and_field() {
         2,
         "no temporary file left"
     );
-    let o = triaid(&["eval", "--json", p(&broken)]);
+    let o = triaid(&["eval", "--strict", "--json", p(&broken)]);
     assert!(!o.status.success());
     assert!(o.stdout.is_empty());
     // A folder with no recording in it (an index file is not one), a config that is not text.

@@ -14,9 +14,10 @@ use std::path::{Path, PathBuf};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::evaluate::{evaluate_records, load_recording};
+use crate::evaluate::{evaluate_records, load_recording_with, FileReading};
 use crate::filters::build_filter_from_toml;
 use crate::{EvalError, Scores};
+use triaid_sensors::recording::ReaderOptions;
 
 /// Which score the cross-validation minimises.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -79,14 +80,38 @@ pub fn score_candidates(
     criterion: Criterion,
     progress: impl Fn() + Sync,
 ) -> Result<ScoreTable, EvalError> {
+    let reader = ReaderOptions::default();
+    Ok(score_candidates_with(files, filter, candidates, criterion, &reader, progress)?.0)
+}
+
+/// [`score_candidates`] with the files read with `reader` options; also says how each file
+/// was read (rows skipped, columns ignored).
+pub fn score_candidates_with(
+    files: &[PathBuf],
+    filter: &str,
+    candidates: &[Candidate],
+    criterion: Criterion,
+    reader: &ReaderOptions,
+    progress: impl Fn() + Sync,
+) -> Result<(ScoreTable, Vec<FileReading>), EvalError> {
     // Every candidate must build before any file is read.
     for c in candidates {
         build_filter_from_toml(filter, &c.overlay, Path::new(&c.label))?;
     }
-    let records = files
+    let loaded = files
         .par_iter()
-        .map(|f| load_recording(f))
+        .map(|f| load_recording_with(f, reader))
         .collect::<Result<Vec<_>, _>>()?;
+    let reading = files
+        .iter()
+        .zip(&loaded)
+        .map(|(f, r)| FileReading {
+            file: f.display().to_string(),
+            summary: r.summary.clone(),
+            magnetometer: r.columns.has_mag(),
+        })
+        .collect();
+    let records: Vec<_> = loaded.into_iter().map(|r| r.records).collect();
     let jobs: Vec<(usize, usize)> = (0..files.len())
         .flat_map(|f| (0..candidates.len()).map(move |c| (f, c)))
         .collect();
@@ -104,11 +129,12 @@ pub fn score_candidates(
     for (f, c, s) in results {
         scores[f][c] = s;
     }
-    Ok(ScoreTable {
+    let table = ScoreTable {
         candidates: candidates.iter().map(|c| c.label.clone()).collect(),
         recordings: files.iter().map(|f| f.display().to_string()).collect(),
         scores,
-    })
+    };
+    Ok((table, reading))
 }
 
 /// The kind of motion of a recording, from its file name: the leading trial number, the

@@ -6,7 +6,9 @@ use std::path::{Path, PathBuf};
 use rayon::prelude::*;
 use serde::Serialize;
 use triaid_filter::AttitudeFilter;
-use triaid_sensors::recording::{open_recording, read_recording, RecordingError};
+use triaid_sensors::recording::{
+    open_recording_with, read_recording_with, ReadSummary, ReaderOptions, Recording, RecordingError,
+};
 
 use crate::faults::GyroFault;
 use crate::metric::{mean_scores, MeanScores, Scores};
@@ -51,6 +53,16 @@ fn is_recording_name(p: &Path) -> bool {
 /// header, so an index such as BROAD's `trials.csv` is skipped. Fails on a path that does not
 /// exist, or a folder without recordings.
 pub fn find_recordings(paths: &[PathBuf]) -> Result<Vec<PathBuf>, EvalError> {
+    find_recordings_with(paths, &ReaderOptions::default())
+}
+
+/// [`find_recordings`], with the headers of a folder's files resolved with `options` (its
+/// column map). A file whose header is a recording's but whose columns do not resolve is an
+/// error, not skipped.
+pub fn find_recordings_with(
+    paths: &[PathBuf],
+    options: &ReaderOptions,
+) -> Result<Vec<PathBuf>, EvalError> {
     let mut out = Vec::new();
     for p in paths {
         let meta = std::fs::metadata(p).map_err(|source| EvalError::Io {
@@ -72,7 +84,7 @@ pub fn find_recordings(paths: &[PathBuf]) -> Result<Vec<PathBuf>, EvalError> {
         found.sort();
         let before = out.len();
         for f in found {
-            let header_ok = match open_recording::<f64>(&f) {
+            let header_ok = match open_recording_with::<f64>(&f, options.clone()) {
                 Ok(mut r) => match r.layout() {
                     Ok(_) => true,
                     Err(RecordingError::Header { .. }) => false,
@@ -91,9 +103,62 @@ pub fn find_recordings(paths: &[PathBuf]) -> Result<Vec<PathBuf>, EvalError> {
     Ok(out)
 }
 
-/// Reads a whole recording (`f64`), with errors naming file, line and field.
+/// Reads a whole recording (`f64`, default reader options: bad rows skipped), with errors
+/// naming file, line and field.
 pub fn load_recording(path: &Path) -> Result<Vec<Record<f64>>, EvalError> {
-    read_recording::<f64>(path).map_err(|e| recording_error(path, e))
+    Ok(load_recording_with(path, &ReaderOptions::default())?.records)
+}
+
+/// Reads a whole recording (`f64`) with reader options (column map, units, strict), with its
+/// columns and what was skipped; errors name file, line and field.
+pub fn load_recording_with(
+    path: &Path,
+    options: &ReaderOptions,
+) -> Result<Recording<f64>, EvalError> {
+    read_recording_with::<f64>(path, options.clone()).map_err(|e| recording_error(path, e))
+}
+
+/// How one file was read: rows skipped by reason, columns ignored, whether it has a
+/// magnetometer.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FileReading {
+    /// The recording, as given.
+    pub file: String,
+    /// Rows skipped and columns ignored.
+    pub summary: ReadSummary,
+    /// Whether the file has magnetometer columns (`false`: a 6-axis recording).
+    pub magnetometer: bool,
+}
+
+impl FileReading {
+    /// Whether there is anything to say: rows skipped, columns ignored, or no magnetometer.
+    pub fn is_notable(&self) -> bool {
+        self.summary.skipped_rows() > 0
+            || !self.summary.ignored_columns.is_empty()
+            || !self.magnetometer
+    }
+
+    /// The notes as one line (`skipped 1 of 1000 rows (...); ignored 1 column `temp``), empty
+    /// when there is nothing to say.
+    pub fn notes(&self) -> String {
+        let mut parts: Vec<String> = Vec::new();
+        if !self.magnetometer {
+            parts.push("6-axis (no magnetometer columns)".into());
+        }
+        parts.extend(self.summary.skipped_line());
+        parts.extend(self.summary.ignored_line());
+        parts.join("; ")
+    }
+}
+
+/// Options of an evaluation besides the filters: how files are read, and a gyro fault to
+/// apply after reading.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct EvalOptions {
+    /// How recordings are read (column map, units, strict).
+    pub reader: ReaderOptions,
+    /// Gyro fault model applied to every recording after it is read (see [`crate::faults`]).
+    pub fault: Option<GyroFault>,
 }
 
 /// The result of one filter on one file.
@@ -146,6 +211,10 @@ pub struct Evaluation {
     pub results: Vec<FileResult>,
     /// One entry per filter.
     pub mean: Vec<FilterMean>,
+    /// How each file was read (rows skipped, columns ignored), files in the order given;
+    /// empty when built from results alone.
+    #[serde(skip)]
+    pub reading: Vec<FileReading>,
 }
 
 impl Evaluation {
@@ -166,7 +235,11 @@ impl Evaluation {
                 })
             })
             .collect();
-        Self { results, mean }
+        Self {
+            results,
+            mean,
+            reading: Vec::new(),
+        }
     }
 
     /// The result of `filter` on `file`, if present.
@@ -231,19 +304,45 @@ where
     B: Fn(&str) -> Result<DynFilter, EvalError> + Sync,
     P: Fn() + Sync,
 {
+    let options = EvalOptions {
+        fault,
+        ..Default::default()
+    };
+    evaluate_files_with(files, filters, build, &options, progress)
+}
+
+/// [`evaluate_files`] with options: how the files are read, and a gyro fault model applied
+/// to every recording after it is read. The evaluation's [`Evaluation::reading`] says what
+/// was skipped and ignored in each file.
+pub fn evaluate_files_with<B, P>(
+    files: &[PathBuf],
+    filters: &[String],
+    build: B,
+    options: &EvalOptions,
+    progress: P,
+) -> Result<Evaluation, EvalError>
+where
+    B: Fn(&str) -> Result<DynFilter, EvalError> + Sync,
+    P: Fn() + Sync,
+{
     // Fail on an unknown filter before reading any file.
     for f in filters {
         build(f)?;
     }
-    let per_file: Vec<Result<Vec<FileResult>, EvalError>> = files
+    type PerFile = (Vec<FileResult>, FileReading);
+    let per_file: Vec<Result<PerFile, EvalError>> = files
         .par_iter()
         .map(|path| {
-            let mut records = load_recording(path)?;
-            if let Some(f) = fault {
+            let Recording {
+                mut records,
+                columns,
+                summary,
+            } = load_recording_with(path, &options.reader)?;
+            if let Some(f) = options.fault {
                 f.apply(&mut records);
             }
             let label = path.display().to_string();
-            filters
+            let results = filters
                 .iter()
                 .map(|name| {
                     let mut filter = build(name)?;
@@ -251,12 +350,23 @@ where
                     progress();
                     Ok(r)
                 })
-                .collect()
+                .collect::<Result<Vec<_>, EvalError>>()?;
+            let reading = FileReading {
+                file: label,
+                summary,
+                magnetometer: columns.has_mag(),
+            };
+            Ok((results, reading))
         })
         .collect();
     let mut results = Vec::with_capacity(files.len() * filters.len());
+    let mut reading = Vec::with_capacity(files.len());
     for r in per_file {
-        results.extend(r?);
+        let (r, how) = r?;
+        results.extend(r);
+        reading.push(how);
     }
-    Ok(Evaluation::from_results(results, filters))
+    let mut evaluation = Evaluation::from_results(results, filters);
+    evaluation.reading = reading;
+    Ok(evaluation)
 }

@@ -6,7 +6,7 @@ use std::path::Path;
 
 use serde::Serialize;
 
-use crate::evaluate::Evaluation;
+use crate::evaluate::{Evaluation, FileReading};
 use crate::metric::mean_scores;
 
 /// The credit that must accompany results on BROAD files (CC BY 4.0).
@@ -88,7 +88,9 @@ fn short_name(file: &str) -> String {
 /// The markdown report: a table of files × filters with `total / heading / inclination` RMSE
 /// (deg) in each cell and the mean row (for BROAD trials also the means of the undisturbed
 /// and the disturbed trials, see [`broad_groups`]), then a table of cost per sample and rejections per
-/// filter, then the BROAD credit where BROAD files were scored.
+/// filter, then a line per file whose reading is worth a note (rows skipped, columns
+/// ignored, no magnetometer; see [`FileReading`]), then the BROAD credit where BROAD files
+/// were scored.
 pub fn markdown(eval: &Evaluation) -> String {
     let filters: Vec<&str> = eval.mean.iter().map(|m| m.filter.as_str()).collect();
     let mut files: Vec<&str> = Vec::new();
@@ -185,6 +187,17 @@ pub fn markdown(eval: &Evaluation) -> String {
             num(pct)
         );
     }
+    let notable: Vec<&FileReading> = eval.reading.iter().filter(|r| r.is_notable()).collect();
+    if !notable.is_empty() {
+        let _ = writeln!(
+            s,
+            "\nReading (skipped rows are bad rows, counted by reason; `--strict` stops at the \
+             first):"
+        );
+        for r in notable {
+            let _ = writeln!(s, "- {}: {}", short_name(&r.file), r.notes());
+        }
+    }
     if mentions_broad(eval) {
         let _ = writeln!(s, "\n{BROAD_CREDIT}");
     }
@@ -212,16 +225,31 @@ struct JsonMean<'a> {
 }
 
 #[derive(Serialize)]
+struct JsonReading<'a> {
+    file: &'a str,
+    records: u64,
+    skipped_rows: u64,
+    skipped: std::collections::BTreeMap<&'static str, u64>,
+    ignored_columns: &'a [String],
+    magnetometer: bool,
+}
+
+#[derive(Serialize)]
 struct JsonReport<'a> {
     results: Vec<JsonResult<'a>>,
     mean: Vec<JsonMean<'a>>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    reading: Vec<JsonReading<'a>>,
 }
 
 /// The JSON object of the `eval --json` contract (one line):
 /// `{"results":[{"file","filter","total_rmse_deg","heading_rmse_deg"|null,
 /// "inclination_rmse_deg","samples","rejected","ns_per_sample"}...],
 /// "mean":[{"filter","total_rmse_deg"|null,"heading_rmse_deg"|null,"inclination_rmse_deg"}...]}`.
-/// A value that could not be computed (no scored sample) is `null`.
+/// A value that could not be computed (no scored sample) is `null`. When a file's reading is
+/// worth a note (see [`FileReading::is_notable`]) a third key, `"reading"`, lists those files:
+/// `[{"file","records","skipped_rows","skipped":{REASON:COUNT},"ignored_columns":[...],
+/// "magnetometer"}...]`.
 pub fn json(eval: &Evaluation) -> String {
     let report = JsonReport {
         results: eval
@@ -246,6 +274,24 @@ pub fn json(eval: &Evaluation) -> String {
                 total_rmse_deg: m.scores.total_rmse_deg,
                 heading_rmse_deg: m.scores.heading_rmse_deg,
                 inclination_rmse_deg: m.scores.inclination_rmse_deg,
+            })
+            .collect(),
+        reading: eval
+            .reading
+            .iter()
+            .filter(|r| r.is_notable())
+            .map(|r| JsonReading {
+                file: &r.file,
+                records: r.summary.records,
+                skipped_rows: r.summary.skipped_rows(),
+                skipped: r
+                    .summary
+                    .skipped
+                    .iter()
+                    .map(|k| (k.reason.name(), k.count))
+                    .collect(),
+                ignored_columns: &r.summary.ignored_columns,
+                magnetometer: r.magnetometer,
             })
             .collect(),
     };

@@ -76,7 +76,14 @@ pub(super) fn text_resolution(s: &str) -> f64 {
         Some(i) => (mantissa.len() - i - 1) as i32,
         None => 0,
     };
-    10f64.powi(exp - decimals)
+    // Powers of ten up to 1e-12 from a table (this runs on every magnetometer field).
+    const TENTHS: [f64; 13] = [
+        1.0, 1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12,
+    ];
+    match usize::try_from(decimals - exp) {
+        Ok(k) if k < TENTHS.len() => TENTHS[k],
+        _ => 10f64.powi(exp - decimals),
+    }
 }
 
 #[cfg(test)]

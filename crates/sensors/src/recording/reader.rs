@@ -13,7 +13,8 @@ use triaid_measurement::Real;
 use super::columns::{ColumnMap, Columns, ResolveError};
 use super::row::{to_record, Row, RowParser};
 use super::{
-    convert_record, Layout, Location, MagFreshness, ReadSummary, Record, RecordingError, Units,
+    convert_record, BadRowReason, Layout, Location, MagFreshness, ReadSummary, Record,
+    RecordingError, Units,
 };
 
 /// Options of [`RecordingReader`]. The default reads the format of DESIGN.md (columns by
@@ -55,7 +56,7 @@ pub struct RecordingReader<R, T: Real = f64> {
     input: Option<R>,
     /// The rows after it.
     rows: Option<csv::Reader<R>>,
-    record: csv::ByteRecord,
+    record: csv::StringRecord,
     _t: std::marker::PhantomData<T>,
     path: Option<PathBuf>,
     options: ReaderOptions,
@@ -103,7 +104,7 @@ impl<R: BufRead, T: Real> RecordingReader<R, T> {
         Self {
             input: Some(input),
             rows: None,
-            record: csv::ByteRecord::new(),
+            record: csv::StringRecord::new(),
             _t: std::marker::PhantomData,
             path,
             options,
@@ -329,9 +330,23 @@ impl<R: BufRead, T: Real> RecordingReader<R, T> {
             return Next::End;
         };
         loop {
-            match rows.read_byte_record(&mut self.record) {
+            match rows.read_record(&mut self.record) {
                 Ok(true) => {}
                 Ok(false) => return Next::End,
+                Err(e) if matches!(e.kind(), csv::ErrorKind::Utf8 { .. }) => {
+                    // Not text: a bad row (the reader goes on after it).
+                    let line = e.position().map_or(0, |p| p.line() + self.header_lines);
+                    let err = RecordingError::Value {
+                        location: Self::location(&self.path, line, None),
+                        name: "row",
+                        reason: "not UTF-8 text",
+                    };
+                    if self.options.strict {
+                        return Next::Fatal(err);
+                    }
+                    self.summary.skip(BadRowReason::NotANumber, line);
+                    return Next::Skipped;
+                }
                 Err(e) => {
                     let line = e.position().map_or(0, |p| p.line() + self.header_lines);
                     let source = match e.into_kind() {
@@ -571,7 +586,6 @@ mod tests {
     use std::io::Write;
 
     use super::*;
-    use crate::recording::BadRowReason;
 
     fn read_str(s: &str) -> Vec<Result<Record<f64>, RecordingError>> {
         RecordingReader::<_, f64>::new(s.as_bytes(), None).collect()

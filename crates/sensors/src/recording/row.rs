@@ -33,17 +33,17 @@ pub(super) trait Fields {
     /// Number of fields.
     fn count(&self) -> usize;
     /// Field `i` (0-based), as written (not trimmed).
-    fn field(&self, i: usize) -> &[u8];
+    fn field(&self, i: usize) -> &str;
 }
 
-impl Fields for csv::ByteRecord {
+impl Fields for csv::StringRecord {
     #[inline]
     fn count(&self) -> usize {
         self.len()
     }
     #[inline]
-    fn field(&self, i: usize) -> &[u8] {
-        self.get(i).unwrap_or(&[])
+    fn field(&self, i: usize) -> &str {
+        self.get(i).unwrap_or("")
     }
 }
 
@@ -54,12 +54,11 @@ enum Cell {
 }
 
 #[inline]
-fn cell(bytes: &[u8]) -> Option<Cell> {
-    let b = bytes.trim_ascii();
-    if b.is_empty() {
+fn cell(text: &str) -> Option<Cell> {
+    let s = text.trim_ascii();
+    if s.is_empty() {
         return Some(Cell::Missing);
     }
-    let s = std::str::from_utf8(b).ok()?;
     match s.parse::<f64>() {
         Ok(x) if x.is_nan() => Some(Cell::Missing),
         Ok(x) => Some(Cell::Value(x)),
@@ -129,9 +128,9 @@ impl RowParser {
             )
         };
         let read = |f: Field| -> Result<Cell, BadRow> {
-            let bytes = fields.field(col(f));
-            cell(bytes).ok_or_else(|| {
-                let text = String::from_utf8_lossy(bytes.trim_ascii());
+            let text = fields.field(col(f));
+            cell(text).ok_or_else(|| {
+                let text = text.trim_ascii();
                 (
                     BadRowReason::NotANumber,
                     RecordingError::Number {
@@ -176,11 +175,8 @@ impl RowParser {
                 match read(f)? {
                     Cell::Value(x) if x.is_finite() => {
                         m[k] = self.units.mag.to_microtesla(x);
-                        let text = std::str::from_utf8(fields.field(col(f)).trim_ascii());
-                        mag_res[k] = self
-                            .units
-                            .mag
-                            .to_microtesla(text_resolution(text.unwrap_or("")));
+                        let text = fields.field(col(f)).trim_ascii();
+                        mag_res[k] = self.units.mag.to_microtesla(text_resolution(text));
                     }
                     Cell::Value(_) => {
                         return Err(value(f, BadRowReason::NonFinite, "must be finite"))
@@ -239,10 +235,10 @@ impl RowParser {
         let moving = if self.index[Field::Moving as usize].is_some() {
             let text = fields.field(col(Field::Moving)).trim_ascii();
             let flag = match text {
-                b"0" => Some(false),
-                b"1" => Some(true),
-                _ if text.eq_ignore_ascii_case(b"false") => Some(false),
-                _ if text.eq_ignore_ascii_case(b"true") => Some(true),
+                "0" => Some(false),
+                "1" => Some(true),
+                _ if text.eq_ignore_ascii_case("false") => Some(false),
+                _ if text.eq_ignore_ascii_case("true") => Some(true),
                 _ => match read(Field::Moving) {
                     Ok(Cell::Value(x)) if x == 0.0 => Some(false),
                     Ok(Cell::Value(x)) if x == 1.0 => Some(true),
