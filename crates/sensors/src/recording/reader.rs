@@ -38,8 +38,8 @@ pub struct ReaderOptions {
 
 /// Streaming reader of a recording, an iterator of `Result<Record<T>, RecordingError>`.
 ///
-/// The header is read first: a UTF-8 byte-order mark is dropped, lines starting with `#`
-/// before it are skipped, the delimiter is `,` (or, when the header has none, a tab or `;`),
+/// The header is read first: a UTF-8 byte-order mark is dropped, blank lines and lines
+/// starting with `#` before it are skipped (after it, a `#` line is a bad row), the delimiter is `,` (or, when the header has none, a tab or `;`),
 /// fields may be quoted, and the columns are found by name (see [`Columns`]). An input that
 /// is not a recording (empty, binary, no time, gyro or accelerometer column) yields one
 /// [`RecordingError::Header`]; inconsistent columns one [`RecordingError::Columns`].
@@ -314,7 +314,10 @@ impl<R: BufRead, T: Real> RecordingReader<R, T> {
                 .has_headers(false)
                 .flexible(true)
                 .delimiter(delimiter)
-                .comment(Some(b'#'))
+                // Rows end at LF only: a CR before it stays in the last field and is trimmed
+                // with the spaces (the csv crate's CRLF handling reports the line of the
+                // previous row for every row after the first).
+                .terminator(csv::Terminator::Any(b'\n'))
                 .buffer_capacity(1 << 16)
                 .from_reader(input),
         );
@@ -679,6 +682,29 @@ mod tests {
             e.contains("line 3") && e.contains("expected 15 fields, found 1"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn bom_crlf_quotes_comments_and_blank_lines() {
+        let s = "\u{feff}# logger v2\r\n\"time\",\"gx\",gy,gz,ax,ay,az,moving\r\n\
+                 0,1,2,3,4,5,6,0.0\r\n\r\n  \r\n0.1,1,\"2\",3,4,5,6,true\r\n\
+                 0.2,1,2,3,4,5,6,1.0\r\n";
+        let mut reader = RecordingReader::<_, f64>::new(s.as_bytes(), None);
+        let r: Vec<Record<f64>> = reader.by_ref().map(Result::unwrap).collect();
+        assert_eq!(r.iter().map(|r| r.line).collect::<Vec<_>>(), [3, 6, 7]);
+        assert_eq!(
+            r.iter().map(|r| r.moving).collect::<Vec<_>>(),
+            [Some(false), Some(true), Some(true)]
+        );
+        assert!(r.iter().all(|r| r.sample.mag.is_none()));
+        assert_eq!(r[1].sample.gyro.y, 2.0);
+        assert_eq!(reader.summary().skipped_rows(), 0);
+        // Tab-separated, and a strict error on a CRLF file names the right line.
+        let s = "t\tgx\tgy\tgz\tax\tay\taz\r\n0\t1\t2\t3\t4\t5\t6\r\n1\t1\t2\tx\t4\t5\t6\r\n";
+        let all = read_strict(s);
+        assert!(all[0].is_ok());
+        let e = all[1].as_ref().unwrap_err().to_string();
+        assert!(e.contains("line 3, column 4 (gz): not a number"), "{e}");
     }
 
     #[test]
