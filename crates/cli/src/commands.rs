@@ -253,8 +253,7 @@ impl Input {
                 if !magnetometer {
                     notes.push("6-axis (no magnetometer columns)".into());
                 }
-                notes.extend(summary.skipped_line());
-                notes.extend(summary.ignored_line());
+                notes.extend(summary.line());
                 if samples == 0 {
                     let why = summary
                         .skipped_line()

@@ -196,6 +196,7 @@ fn a_messy_copy_of_a_trial_gives_the_clean_result() {
         p(&messy),
     ]);
     let (a, b) = (eskf_total(&want), eskf_total(&got));
+    println!("eskf total RMSE: clean {a} deg, messy {b} deg");
     assert!((a - b).abs() <= 0.1, "eskf total {a} clean, {b} messy");
     let reading = &got["reading"][0];
     assert_eq!(reading["skipped_rows"], 1);
@@ -257,10 +258,16 @@ fn a_messy_copy_of_a_trial_gives_the_clean_result() {
             && e.contains(&format!("line {nan_line}, column 7 (gy): missing")),
         "{e}"
     );
-    // Without the units the same file gives a different answer: it is not silently right.
+    // Without the units the same file gives a different answer, but not silently: the
+    // reading notes say which values look like undeclared units.
     let raw = json(&["eval", "--json", "--filters", "eskf", p(&messy)]);
     let c = raw["results"][0]["total_rmse_deg"].as_f64();
     assert!(c.is_none_or(|c| (c - a).abs() > 1.0), "{c:?}");
+    let notes = raw["reading"][0]["notes"].to_string();
+    for hint in ["declare accel=g", "declare mag=gauss", "declare time=ms"] {
+        assert!(notes.contains(hint), "{notes}");
+    }
+    assert!(!notes.contains("gyro"), "{notes}");
 }
 
 /// A small file in the canonical layout with one row changed.

@@ -131,11 +131,10 @@ pub struct FileReading {
 }
 
 impl FileReading {
-    /// Whether there is anything to say: rows skipped, columns ignored, or no magnetometer.
+    /// Whether there is anything to say: rows skipped, columns ignored, values that look
+    /// like undeclared units, or no magnetometer.
     pub fn is_notable(&self) -> bool {
-        self.summary.skipped_rows() > 0
-            || !self.summary.ignored_columns.is_empty()
-            || !self.magnetometer
+        self.summary.line().is_some() || !self.magnetometer
     }
 
     /// The notes as one line (`skipped 1 of 1000 rows (...); ignored 1 column `temp``), empty
@@ -145,8 +144,7 @@ impl FileReading {
         if !self.magnetometer {
             parts.push("6-axis (no magnetometer columns)".into());
         }
-        parts.extend(self.summary.skipped_line());
-        parts.extend(self.summary.ignored_line());
+        parts.extend(self.summary.line());
         parts.join("; ")
     }
 }

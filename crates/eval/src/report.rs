@@ -231,6 +231,7 @@ struct JsonReading<'a> {
     skipped_rows: u64,
     skipped: std::collections::BTreeMap<&'static str, u64>,
     ignored_columns: &'a [String],
+    notes: &'a [String],
     magnetometer: bool,
 }
 
@@ -249,7 +250,7 @@ struct JsonReport<'a> {
 /// A value that could not be computed (no scored sample) is `null`. When a file's reading is
 /// worth a note (see [`FileReading::is_notable`]) a third key, `"reading"`, lists those files:
 /// `[{"file","records","skipped_rows","skipped":{REASON:COUNT},"ignored_columns":[...],
-/// "magnetometer"}...]`.
+/// "notes":[...],"magnetometer"}...]`.
 pub fn json(eval: &Evaluation) -> String {
     let report = JsonReport {
         results: eval
@@ -291,6 +292,7 @@ pub fn json(eval: &Evaluation) -> String {
                     .map(|k| (k.reason.name(), k.count))
                     .collect(),
                 ignored_columns: &r.summary.ignored_columns,
+                notes: &r.summary.notes,
                 magnetometer: r.magnetometer,
             })
             .collect(),

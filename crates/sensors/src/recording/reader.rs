@@ -76,7 +76,94 @@ pub struct RecordingReader<R, T: Real = f64> {
     /// An error met while looking ahead, to report after the pending row.
     queued_error: Option<RecordingError>,
     summary: ReadSummary,
+    units_check: UnitsCheck,
     done: bool,
+}
+
+/// Plausibility of the values' units, from the first rows: the accelerometer's mean norm
+/// (about 9.8 m/s² whatever the motion), the magnetometer's (25-65 µT on Earth), the spacing
+/// of the rows.
+#[derive(Debug, Default)]
+struct UnitsCheck {
+    rows: u32,
+    accel_sum: f64,
+    mags: u32,
+    mag_sum: f64,
+    last_t: Option<f64>,
+    dts: Vec<f64>,
+    done: bool,
+}
+
+impl UnitsCheck {
+    /// Rows looked at.
+    const ROWS: u32 = 1000;
+
+    fn add(&mut self, row: &Row) {
+        if self.rows >= Self::ROWS {
+            return;
+        }
+        self.rows += 1;
+        let norm = |v: &[f64; 3]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        self.accel_sum += norm(&row.accel);
+        if let Some(m) = &row.mag {
+            self.mags += 1;
+            self.mag_sum += norm(m);
+        }
+        if let Some(t) = self.last_t {
+            self.dts.push(row.t - t);
+        }
+        self.last_t = Some(row.t);
+    }
+
+    /// The notes, once.
+    fn notes(&mut self) -> Vec<String> {
+        if std::mem::replace(&mut self.done, true) || self.rows == 0 {
+            return Vec::new();
+        }
+        let mut notes = Vec::new();
+        let n = self.rows;
+        let accel = self.accel_sum / f64::from(n);
+        let hint = if accel < 2.5 {
+            Some("in g? (declare accel=g)")
+        } else if accel > 100.0 {
+            Some("in milli-g? (declare accel=mg)")
+        } else {
+            None
+        };
+        if let Some(hint) = hint {
+            notes.push(format!(
+                "the accelerometer norm is {accel:.3} m/s² on average over the first {n} rows, \
+                 not about 9.8: {hint}"
+            ));
+        }
+        if self.mags > 0 {
+            let mag = self.mag_sum / f64::from(self.mags);
+            let hint = if mag < 2.0 {
+                Some("in gauss? (declare mag=gauss)")
+            } else if mag > 5000.0 {
+                Some("in nT? (declare mag=nT)")
+            } else {
+                None
+            };
+            if let Some(hint) = hint {
+                notes.push(format!(
+                    "the magnetometer norm is {mag:.4} µT on average over the first {n} rows \
+                     (the Earth's field is 25-65 µT): {hint}"
+                ));
+            }
+        }
+        if !self.dts.is_empty() {
+            self.dts.sort_by(f64::total_cmp);
+            let dt = self.dts[self.dts.len() / 2];
+            if dt > 0.5 {
+                notes.push(format!(
+                    "rows are {dt} s apart (median over the first {n} rows): is the time in ms, \
+                     us or ns? (declare time=ms)"
+                ));
+            }
+        }
+        notes
+    }
 }
 
 /// What the next data row turned out to be.
@@ -117,6 +204,7 @@ impl<R: BufRead, T: Real> RecordingReader<R, T> {
             pending: None,
             queued_error: None,
             summary: ReadSummary::default(),
+            units_check: UnitsCheck::default(),
             done: false,
         }
     }
@@ -335,7 +423,11 @@ impl<R: BufRead, T: Real> RecordingReader<R, T> {
         loop {
             match rows.read_record(&mut self.record) {
                 Ok(true) => {}
-                Ok(false) => return Next::End,
+                Ok(false) => {
+                    let notes = self.units_check.notes();
+                    self.summary.notes.extend(notes);
+                    return Next::End;
+                }
                 Err(e) if matches!(e.kind(), csv::ErrorKind::Utf8 { .. }) => {
                     // Not text: a bad row (the reader goes on after it).
                     let line = e.position().map_or(0, |p| p.line() + self.header_lines);
@@ -376,6 +468,7 @@ impl<R: BufRead, T: Real> RecordingReader<R, T> {
             }) {
                 Ok(row) => {
                     self.last_t = Some(row.t);
+                    self.units_check.add(&row);
                     if row.mag.is_some() {
                         for k in 0..3 {
                             self.mag_res[k] = self.mag_res[k].min(row.mag_res[k]);
@@ -705,6 +798,68 @@ mod tests {
         assert!(all[0].is_ok());
         let e = all[1].as_ref().unwrap_err().to_string();
         assert!(e.contains("line 3, column 4 (gz): not a number"), "{e}");
+    }
+
+    #[test]
+    fn not_a_recording_says_what_is_missing() {
+        let header_error = |bytes: &[u8]| -> String {
+            let r: Result<Vec<Record<f64>>, _> =
+                read_recording_from(bytes, Some(Path::new("x.csv")));
+            match r {
+                Err(e @ RecordingError::Header { .. }) => e.to_string(),
+                other => panic!("{other:?}"),
+            }
+        };
+        let e = header_error(&[0x54, 0x4d, 0x0f, 0x01, 0x31, 0x00, 0x00, 0x10, b'\n']);
+        assert!(
+            e.starts_with("x.csv: line 1: bad header: not a recording: binary data"),
+            "{e}"
+        );
+        let e = header_error(b"\xff\xfe,\xfa\n1,2\n");
+        assert!(
+            e.contains("binary data, not a text table (not UTF-8)"),
+            "{e}"
+        );
+        let e = header_error(b"0.1,0.2,0.3\n");
+        assert!(e.contains("holds numbers, not column names"), "{e}");
+        let e = header_error(b"# only a comment\n\n");
+        assert!(e.contains("no header line"), "{e}");
+        let e = header_error(&vec![b'a'; 70_000]);
+        assert!(e.contains("no line break in the first 64 KiB"), "{e}");
+        // Inconsistent columns are another error (a folder scan does not skip them).
+        let r: Result<Vec<Record<f64>>, _> =
+            read_recording_from(&b"t,gx,gy,gz,ax,ay,az,mx\n"[..], None);
+        assert!(matches!(r, Err(RecordingError::Columns { .. })), "{r:?}");
+    }
+
+    #[test]
+    fn six_axis_files_units_and_blank_magnetometer_cells() {
+        // 7 columns: no magnetometer on any row.
+        let s = "t,gx,gy,gz,ax,ay,az\n0,1,2,3,4,5,6\n0.01,1,2,3,4,5,6\n";
+        let mut reader = RecordingReader::<_, f64>::new(s.as_bytes(), None);
+        assert!(!reader.columns().unwrap().has_mag());
+        assert!(reader.all(|r| r.unwrap().sample.mag.is_none()));
+        // Units are converted; blank or nan magnetometer cells are no fresh value; an
+        // unknown column is ignored and named.
+        let s = "time_ms,gyr_x,gyr_y,gyr_z,acc_x,acc_y,acc_z,mag_x,mag_y,mag_z,temp\n\
+                 0,180,0,-90,1,0,0,0.5,0,0,20\n\
+                 10,180,0,-90,1,0,0,,,,20\n\
+                 20,180,0,-90,1,0,0,nan,NaN,nan,20\n\
+                 30,180,0,-90,1,0,0,0.25,0,0,20\n";
+        let options = ReaderOptions {
+            units: "gyro=deg/s,accel=g,mag=gauss".parse().unwrap(),
+            ..Default::default()
+        };
+        let mut reader = RecordingReader::<_, f64>::with_options(s.as_bytes(), None, options);
+        let r: Vec<Record<f64>> = reader.by_ref().map(Result::unwrap).collect();
+        assert_eq!(r[1].sample.t, 0.01, "time_ms carries its unit");
+        assert_eq!(r[0].sample.gyro.x, std::f64::consts::PI);
+        assert_eq!(r[0].sample.gyro.z, -std::f64::consts::FRAC_PI_2);
+        assert_eq!(r[0].sample.accel.x, 9.80665);
+        let fresh: Vec<Option<f64>> = r.iter().map(|r| r.sample.mag.map(|m| m.x)).collect();
+        assert_eq!(fresh, [Some(50.0), None, None, Some(25.0)]);
+        assert_eq!(reader.summary().ignored_columns, ["temp"]);
+        assert_eq!(reader.summary().skipped_rows(), 0);
     }
 
     #[test]

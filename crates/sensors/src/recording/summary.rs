@@ -73,6 +73,9 @@ pub struct ReadSummary {
     pub skipped: Vec<SkippedRows>,
     /// Header names of the columns that hold no field, in header order.
     pub ignored_columns: Vec<String>,
+    /// Values that look like undeclared units (an accelerometer norm near 1, a field of
+    /// 0.5 "µT", rows seconds apart), one sentence each; filled when the input ends.
+    pub notes: Vec<String>,
 }
 
 impl ReadSummary {
@@ -87,6 +90,18 @@ impl ReadSummary {
             .iter()
             .find(|s| s.reason == reason)
             .map_or(0, |s| s.count)
+    }
+
+    /// Every note on the read as one line: skipped rows, ignored columns, the [`Self::notes`];
+    /// `None` when there is nothing to say.
+    pub fn line(&self) -> Option<String> {
+        let parts: Vec<String> = self
+            .skipped_line()
+            .into_iter()
+            .chain(self.ignored_line())
+            .chain(self.notes.iter().cloned())
+            .collect();
+        (!parts.is_empty()).then(|| parts.join("; "))
     }
 
     pub(super) fn skip(&mut self, reason: BadRowReason, line: u64) {
