@@ -209,7 +209,7 @@ fn frames_to_samples<'a, R: std::io::Read + 'a>(
 /// last one what there is to say about the input, or an error when it held no sample.
 enum Input {
     Csv {
-        reader: RecordingReader<Box<dyn std::io::BufRead>, f64>,
+        reader: Box<RecordingReader<Box<dyn std::io::BufRead>, f64>>,
         path: PathBuf,
         magnetometer: bool,
     },
@@ -319,7 +319,7 @@ fn open_input(
                 .map_err(|e| evaluate::recording_error(path, e))?
                 .has_mag();
             Ok(Input::Csv {
-                reader: csv,
+                reader: Box::new(csv),
                 path: path.to_path_buf(),
                 magnetometer,
             })

@@ -632,6 +632,33 @@ pub fn read_recording<T: Real>(path: &Path) -> Result<Vec<Record<T>>, RecordingE
 
 /// Reads a whole recording with options into a [`Recording`] (records, columns, and what was
 /// skipped and ignored).
+///
+/// ```
+/// use triaid_sensors::recording::{read_recording_with, ColumnMap, Field, ReaderOptions};
+/// # let dir = std::env::temp_dir().join(format!("triaid-doc-{}", std::process::id()));
+/// # std::fs::create_dir_all(&dir)?;
+/// # let path = dir.join("my_imu.csv");
+/// # std::fs::write(&path, "Zeit,gyr_x,gyr_y,gyr_z,acc_x,acc_y,acc_z,mag_x,mag_y,mag_z\n\
+/// #     0,1,0,0,0,0,1,0.2,0,-0.4\n10,1,0,0,0,0,1,,,\n20,1,nan,0,0,0,1,,,\n\
+/// #     30,1,0,0,0,0,1,0.21,0,-0.4\n")?;
+/// let options = ReaderOptions {
+///     units: "time=ms,gyro=deg/s,accel=g,mag=gauss".parse()?,
+///     columns: ColumnMap::new().with(Field::T, "Zeit"),
+///     ..Default::default()
+/// };
+/// let rec = read_recording_with::<f64>(&path, options)?;
+/// assert_eq!(
+///     rec.summary.line().unwrap(),
+///     "skipped 1 of 4 rows (gyro-missing 1 from line 4)"
+/// );
+/// assert_eq!(rec.records.len(), 3);
+/// assert!(rec.columns.has_mag());
+/// assert_eq!(rec.records[1].sample.mag, None); // blank cells: not fresh
+/// assert_eq!(rec.records[2].sample.t, 0.03); // ms
+/// assert_eq!(rec.records[0].sample.accel.z, 9.80665); // g
+/// # std::fs::remove_dir_all(&dir)?;
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 pub fn read_recording_with<T: Real>(
     path: &Path,
     options: ReaderOptions,

@@ -240,8 +240,8 @@ impl RowParser {
                 _ if text.eq_ignore_ascii_case("false") => Some(false),
                 _ if text.eq_ignore_ascii_case("true") => Some(true),
                 _ => match read(Field::Moving) {
-                    Ok(Cell::Value(x)) if x == 0.0 => Some(false),
-                    Ok(Cell::Value(x)) if x == 1.0 => Some(true),
+                    Ok(Cell::Value(0.0)) => Some(false),
+                    Ok(Cell::Value(1.0)) => Some(true),
                     _ => None,
                 },
             };
