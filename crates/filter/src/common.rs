@@ -127,3 +127,46 @@ pub(crate) fn initial_triad<T: Real>(
         triad,
     })
 }
+
+/// What a filter remembers of a time jump (a step longer than its longest step), so that a
+/// gap in the data restarts it instead of leaving it to refuse every later sample: the sample
+/// after a jump is refused ([`MeasurementError::TimeJump`]) and its time kept; when the next
+/// valid sample follows that time within the longest step, the data has resumed on the new
+/// time base and the filter restarts from it. A single wild timestamp is refused and
+/// forgotten: the sample after it continues the old time base.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub(crate) struct Gap {
+    after: Option<f64>,
+}
+
+impl Gap {
+    /// Whether `sample` resumes the data after a gap (the caller resets the filter before
+    /// taking it), given the last accepted time and the longest step.
+    pub fn resumes<T: Real>(
+        &mut self,
+        sample: &ImuSample<T>,
+        last_t: Option<f64>,
+        max_dt: Option<f64>,
+    ) -> bool {
+        let (Some(last), Some(max)) = (last_t, max_dt) else {
+            return false;
+        };
+        let jump = sample.t - last > max;
+        if !jump || sample.check_all().is_err() {
+            if !jump {
+                self.after = None;
+            }
+            return false;
+        }
+        match self.after {
+            Some(a) if sample.t > a && sample.t - a <= max => {
+                self.after = None;
+                true
+            }
+            _ => {
+                self.after = Some(sample.t);
+                false
+            }
+        }
+    }
+}

@@ -181,3 +181,55 @@ fn a_million_f32_steps_of_every_variant_stay_finite_and_unit() {
         );
     }
 }
+
+/// A gap in the data longer than a filter's longest step: the first sample after it is
+/// refused as a time jump, the next one (continuing the new time base) restarts the filter,
+/// and every later sample is taken. A single wild timestamp is refused and forgotten: the
+/// samples after it continue the old time base with the estimate the wild sample left
+/// untouched.
+#[test]
+fn a_gap_restarts_the_filter_and_a_wild_timestamp_is_forgotten() {
+    let s = Sensors::default();
+    for v in Variant::ALL {
+        let mut sim = Sim::new(s, 5);
+        let mut f = v.build::<f64>().unwrap();
+        f.update(&sim.first().sample).unwrap();
+        for _ in 0..300 {
+            f.update(&sim.advance().sample).unwrap();
+        }
+        // A wild timestamp (100 s ahead), then the data as before.
+        let next = sim.advance().sample;
+        let wild = ImuSample {
+            t: next.t + 100.0,
+            ..next
+        };
+        let before = (f.nav_from_body(), f.attitude_covariance(), f.gyro_bias());
+        let jumped = f.update(&wild).is_err();
+        // TRIAD per sample takes any step (it has no longest step).
+        let bounded = v != Variant::Triad;
+        assert_eq!(jumped, bounded, "{v}: wild timestamp");
+        if !bounded {
+            // It took the wild sample as a step: the rest does not apply.
+            continue;
+        }
+        // The estimate is untouched (the filter only notes the jump's time).
+        let after = (f.nav_from_body(), f.attitude_covariance(), f.gyro_bias());
+        assert!(after == before, "{v}: the wild sample changed the estimate");
+        f.update(&next)
+            .unwrap_or_else(|e| panic!("{v}: after a wild sample: {e}"));
+        assert!(f.status().initialised);
+        // A 5 s gap: the data go on from later.
+        let mut after: Vec<ImuSample<f64>> = (0..100)
+            .map(|_| sim.advance().sample)
+            .map(|x| ImuSample { t: x.t + 5.0, ..x })
+            .collect();
+        let first = after.remove(0);
+        let r = f.update(&first).map(|_| ()).map_err(|e| e.to_string());
+        assert!(r.is_err(), "{v}: the sample after the gap was taken");
+        for (k, x) in after.iter().enumerate() {
+            f.update(x)
+                .unwrap_or_else(|e| panic!("{v}: sample {k} after the gap refused: {e}"));
+        }
+        assert!(f.nav_from_body().is_some(), "{v}: estimate after the gap");
+    }
+}

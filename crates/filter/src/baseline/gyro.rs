@@ -4,7 +4,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use triaid_measurement::{so3, GyroConfig, GyroIncrements, ImuSample, IncrementSource, Real};
 
 use super::{fresh_status, fused_zero, InitConfig};
-use crate::common::{check_max_dt, check_positive, check_sample};
+use crate::common::{check_max_dt, check_positive, check_sample, Gap};
 use crate::{AttitudeFilter, FilterError, StepStatus};
 
 /// Configuration of [`GyroFilter`].
@@ -81,6 +81,7 @@ pub struct GyroFilter<T: Real> {
     bias: Vector3<T>,
     rest: Option<RestAverage<T>>,
     last_t: Option<f64>,
+    gap: Gap,
     status: StepStatus<T>,
 }
 
@@ -109,6 +110,7 @@ impl<T: Real> GyroFilter<T> {
             bias: Vector3::zeros(),
             rest: None,
             last_t: None,
+            gap: Gap::default(),
             status: StepStatus::default(),
         })
     }
@@ -121,6 +123,12 @@ impl<T: Real> GyroFilter<T> {
 
 impl<T: Real> AttitudeFilter<T> for GyroFilter<T> {
     fn update(&mut self, sample: &ImuSample<T>) -> Result<&StepStatus<T>, FilterError> {
+        if self
+            .gap
+            .resumes(sample, self.last_t, self.config.gyro.max_dt)
+        {
+            self.reset();
+        }
         check_sample(sample, self.last_t, self.config.gyro.max_dt)?;
         let Some(q) = self.q else {
             let q0 = self.config.init.initial(sample)?;

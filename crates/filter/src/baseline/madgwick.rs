@@ -69,6 +69,7 @@ pub struct Madgwick<T: Real> {
     config: MadgwickConfig<T>,
     q: Option<UnitQuaternion<T>>,
     last_t: Option<f64>,
+    gap: crate::common::Gap,
     status: StepStatus<T>,
     /// Whether `status` already holds the record of a regular step (gyro and gravity fused,
     /// nothing else but the heading), so that a step only rewrites `t` and the heading.
@@ -87,6 +88,7 @@ impl<T: Real> Madgwick<T> {
             config,
             q: None,
             last_t: None,
+            gap: crate::common::Gap::default(),
             status: StepStatus::default(),
             steady: false,
             min_gradient: T::default_epsilon().sqrt(),
@@ -114,6 +116,9 @@ fn check_sample_norms<T: Real>(
 
 impl<T: Real> AttitudeFilter<T> for Madgwick<T> {
     fn update(&mut self, sample: &ImuSample<T>) -> Result<&StepStatus<T>, FilterError> {
+        if self.gap.resumes(sample, self.last_t, self.config.max_dt) {
+            self.reset();
+        }
         let (dt, an, mn) = check_sample_norms(sample, self.last_t, self.config.max_dt)?;
         let (Some(q), Some(dt)) = (self.q, dt) else {
             self.q = Some(self.config.init.initial(sample)?);

@@ -54,6 +54,7 @@ pub struct Mahony<T: Real> {
     q: Option<UnitQuaternion<T>>,
     integral: Vector3<T>,
     last_t: Option<f64>,
+    gap: crate::common::Gap,
     status: StepStatus<T>,
 }
 
@@ -69,6 +70,7 @@ impl<T: Real> Mahony<T> {
             q: None,
             integral: Vector3::zeros(),
             last_t: None,
+            gap: crate::common::Gap::default(),
             status: StepStatus::default(),
         })
     }
@@ -76,6 +78,9 @@ impl<T: Real> Mahony<T> {
 
 impl<T: Real> AttitudeFilter<T> for Mahony<T> {
     fn update(&mut self, sample: &ImuSample<T>) -> Result<&StepStatus<T>, FilterError> {
+        if self.gap.resumes(sample, self.last_t, self.config.max_dt) {
+            self.reset();
+        }
         let dt = check_sample(sample, self.last_t, self.config.max_dt)?;
         let (Some(q), Some(dt)) = (self.q, dt) else {
             self.q = Some(self.config.init.initial(sample)?);

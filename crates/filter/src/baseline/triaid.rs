@@ -4,7 +4,7 @@ use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use triaid_measurement::{so3, ImuSample, IncrementSource, Real, Triaid, TriaidConfig};
 
 use super::fresh_status;
-use crate::common::{check_max_dt, check_sample, initial_triad, Initial};
+use crate::common::{check_max_dt, check_sample, initial_triad, Gap, Initial};
 use crate::{AttitudeFilter, FilterError, FusionOutcome, StepStatus};
 
 /// Configuration of [`TriaidFilter`].
@@ -46,6 +46,7 @@ pub struct TriaidFilter<T: Real> {
     q: Option<UnitQuaternion<T>>,
     covariance: Matrix3<T>,
     last_t: Option<f64>,
+    gap: Gap,
     status: StepStatus<T>,
 }
 
@@ -59,6 +60,7 @@ impl<T: Real> TriaidFilter<T> {
             q: None,
             covariance: Matrix3::zeros(),
             last_t: None,
+            gap: Gap::default(),
             status: StepStatus::default(),
         })
     }
@@ -66,6 +68,13 @@ impl<T: Real> TriaidFilter<T> {
 
 impl<T: Real> AttitudeFilter<T> for TriaidFilter<T> {
     fn update(&mut self, sample: &ImuSample<T>) -> Result<&StepStatus<T>, FilterError> {
+        // The TRIAID source refuses steps beyond its longest one: a gap restarts the filter.
+        if self
+            .gap
+            .resumes(sample, self.last_t, self.config.triaid.max_dt)
+        {
+            self.reset();
+        }
         check_sample(sample, self.last_t, None)?;
         let Some(q) = self.q else {
             let Initial {

@@ -318,6 +318,13 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
 
 impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
     fn update(&mut self, sample: &ImuSample<T>) -> Result<&StepStatus<T>, FilterError> {
+        if self
+            .state
+            .gap
+            .resumes(sample, self.state.last_t, self.config.gyro.max_dt)
+        {
+            self.reset();
+        }
         let dt = check_sample(sample, self.state.last_t, self.config.gyro.max_dt)?;
         match (self.state.x, dt) {
             (Some(_), Some(dt)) => {

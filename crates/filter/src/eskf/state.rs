@@ -16,6 +16,7 @@ use super::gravity::GravityState;
 use super::gyro_fault::GyroMonitor;
 use super::heading::HeadingState;
 use super::zero_rate::RestState;
+use crate::common::Gap;
 
 /// A named slice of the error state: `LEN` components from `start`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -206,6 +207,8 @@ pub(crate) struct State<T: Real, S> {
     pub gyro: GyroMonitor<T>,
     /// Time of the last accepted sample, s.
     pub last_t: Option<f64>,
+    /// A time jump not yet resolved (see [`Gap`]).
+    pub gap: Gap,
 }
 
 impl<T: Real, S> State<T, S> {
@@ -223,6 +226,7 @@ impl<T: Real, S> State<T, S> {
             rest: RestState::new(),
             gyro: GyroMonitor::new(),
             last_t: None,
+            gap: Gap::default(),
         }
     }
 
