@@ -149,6 +149,11 @@ impl<T: Real> MagGate<T> {
     }
 }
 
+/// Smallest horizontal part of the field, as a fraction of its norm, for a heading
+/// observation (below it, near the magnetic poles or with the field along the vertical, the
+/// heading is ill-defined: the value is rejected as degenerate).
+const MIN_HORIZONTAL_FRACTION: f64 = 0.1;
+
 /// Scalar heading innovations gathered between two updates (see
 /// [`HeadingConfig::period`](super::HeadingConfig::period)), combined by their information.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -333,7 +338,8 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         let norm = mag.norm();
         let h_nav = x.nav_from_body.transform_vector(mag);
         let hor2 = h_nav.x * h_nav.x + h_nav.y * h_nav.y;
-        if !(hor2 > (norm * T::lit(0.1)) * (norm * T::lit(0.1))) {
+        let min_hor = norm * T::lit(MIN_HORIZONTAL_FRACTION);
+        if !(hor2 > min_hor * min_hor) {
             return Err(FusionOutcome::Rejected {
                 reason: RejectReason::Degenerate,
                 test_ratio: None,

@@ -65,6 +65,10 @@ impl<T: Real> RestConfig<T> {
     }
 }
 
+/// At rest, a single sample's rate may reach this many times
+/// [`RestConfig::gyro_threshold`] (the low-passed rate must stay below it).
+const REST_SAMPLE_RATE_FACTOR: f64 = 2.0;
+
 /// The running state of rest detection.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct RestDetector<T: Real> {
@@ -111,7 +115,7 @@ impl<T: Real> RestDetector<T> {
         self.gyro_lp = Some(g);
         self.accel_lp = Some(f);
         let quiet = g.norm() < cfg.gyro_threshold
-            && rate.norm() < cfg.gyro_threshold * T::lit(2.0)
+            && rate.norm() < cfg.gyro_threshold * T::lit(REST_SAMPLE_RATE_FACTOR)
             && (accel - f).norm() < cfg.accel_threshold;
         if quiet {
             let since = *self.since.get_or_insert(t);
