@@ -71,19 +71,26 @@ pub struct TriaidFusionConfig<T> {
     /// Treatment of the correlation. Default exact.
     pub correlation: TriaidCorrelation,
     /// Factor on each frame's covariance (unitless, >= 1). Use
-    /// [`SHARED_SAMPLES_VARIANCE_SCALE`](crate::presets::SHARED_SAMPLES_VARIANCE_SCALE) when the same samples are also fused as gravity
+    /// [`SHARED_SAMPLES_VARIANCE_SCALE`] when the same samples are also fused as gravity
     /// and heading observations, so that their information is not counted twice. Default 1.
+    ///
+    /// [`SHARED_SAMPLES_VARIANCE_SCALE`]: crate::presets::SHARED_SAMPLES_VARIANCE_SCALE
     pub noise_scale: T,
     /// Chi-square gate on the fused components of the frame innovation (squared Mahalanobis
-    /// distance); `None` disables it. Default [`CHI2_999_3DOF`](crate::presets::CHI2_999_3DOF) (99.9 %;
-    /// [`CHI2_999_1DOF`](crate::presets::CHI2_999_1DOF) is that for the heading alone).
+    /// distance); `None` disables it. Default [`CHI2_999_3DOF`] (99.9 %;
+    /// [`CHI2_999_1DOF`] is that for the heading alone).
+    ///
+    /// [`CHI2_999_3DOF`]: crate::presets::CHI2_999_3DOF
+    /// [`CHI2_999_1DOF`]: crate::presets::CHI2_999_1DOF
     pub gate: Option<T>,
     /// Which components of the frame innovation are fused. Default all.
     pub components: FrameComponents,
     /// With [`FrameComponents::Heading`] (and gyro propagation): time over which the frames'
     /// heading innovations are gathered into one update, s, as for
     /// [`HeadingConfig::period`] (the gate then applies to their combination); 0 fuses each
-    /// frame. Default [`UPDATE_PERIOD`](crate::presets::UPDATE_PERIOD).
+    /// frame. Default [`UPDATE_PERIOD`].
+    ///
+    /// [`UPDATE_PERIOD`]: crate::presets::UPDATE_PERIOD
     pub period: f64,
     /// External-acceleration test: a frame is not fused when its accelerometer direction is
     /// more than this angle (rad) away from the low-passed accelerometer (rotated into the
@@ -105,10 +112,14 @@ pub struct TriaidFusionConfig<T> {
 )]
 pub struct GravityConfig<T> {
     /// Time constant of the low-pass (in the gyro-rotated body frame), s; `None` fuses each
-    /// raw sample. Default [`ACCEL_LOWPASS_TAU`](crate::presets::ACCEL_LOWPASS_TAU).
+    /// raw sample. Default [`ACCEL_LOWPASS_TAU`].
+    ///
+    /// [`ACCEL_LOWPASS_TAU`]: crate::presets::ACCEL_LOWPASS_TAU
     pub tau: Option<f64>,
     /// Standard deviation of the observed up direction per tilt axis, rad, for each fused
-    /// sample (sensor noise and model mismatch). Default [`GRAVITY_NOISE_STD`](crate::presets::GRAVITY_NOISE_STD).
+    /// sample (sensor noise and model mismatch). Default [`GRAVITY_NOISE_STD`].
+    ///
+    /// [`GRAVITY_NOISE_STD`]: crate::presets::GRAVITY_NOISE_STD
     pub noise_std: T,
     /// Growth of the noise with the recent linear acceleration: the standard deviation becomes
     /// `noise_std + acceleration_gain * |a_lin| / g`, with `|a_lin|` the low-passed norm of the
@@ -116,7 +127,9 @@ pub struct GravityConfig<T> {
     /// already removes the linear acceleration; on BROAD any positive gain made it worse).
     pub acceleration_gain: T,
     /// Time constant of the linear-acceleration estimate, s. Default
-    /// [`LINEAR_ACCELERATION_TAU`](crate::presets::LINEAR_ACCELERATION_TAU).
+    /// [`LINEAR_ACCELERATION_TAU`].
+    ///
+    /// [`LINEAR_ACCELERATION_TAU`]: crate::presets::LINEAR_ACCELERATION_TAU
     pub acceleration_tau: f64,
     /// Samples with `||a| - g| / g` above this are not fed to the low-pass (unitless); `None`
     /// feeds every sample. Default `None`: leaving samples out breaks the averaging of the
@@ -129,7 +142,9 @@ pub struct GravityConfig<T> {
     /// vector changes over `tau`, so fusing it at every sample adds no information over
     /// fusing it every `period`, each update weighted as the samples since the previous one
     /// (its white-equivalent variance divided by their number). 0 fuses every sample.
-    /// Default [`UPDATE_PERIOD`](crate::presets::UPDATE_PERIOD).
+    /// Default [`UPDATE_PERIOD`].
+    ///
+    /// [`UPDATE_PERIOD`]: crate::presets::UPDATE_PERIOD
     pub period: f64,
     /// Detection of sustained external acceleration (longer than the low-pass averages out),
     /// only with a low-pass; `None` disables it. Default `None`: with
@@ -151,8 +166,10 @@ pub struct GravityConfig<T> {
 /// gyro keeps the prediction within a fraction of a degree per minute. The gate widens during
 /// a rejection by the unmodelled gyro errors (scale error times the rotation measured,
 /// bias instability times the time). The rejection is bounded in time so that a truly wrong
-/// attitude recovers. Rejections are reported as [`RejectReason::ExternalAcceleration`](crate::RejectReason::ExternalAcceleration) (the
+/// attitude recovers. Rejections are reported as [`RejectReason::ExternalAcceleration`] (the
 /// TRIAD frames are rejected with it).
+///
+/// [`RejectReason::ExternalAcceleration`]: crate::RejectReason::ExternalAcceleration
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
@@ -165,22 +182,32 @@ pub struct GravityConfig<T> {
 )]
 pub struct ExternalAccelerationConfig<T> {
     /// Angle always accepted (model mismatch: gyro scale errors, accelerations the low-pass
-    /// has not averaged out yet), rad. Default [`EXTERNAL_ACCELERATION_FLOOR`](crate::presets::EXTERNAL_ACCELERATION_FLOOR).
+    /// has not averaged out yet), rad. Default [`EXTERNAL_ACCELERATION_FLOOR`].
+    ///
+    /// [`EXTERNAL_ACCELERATION_FLOOR`]: crate::presets::EXTERNAL_ACCELERATION_FLOOR
     pub floor: T,
     /// Width of the statistical part of the gate, standard deviations (unitless). Default
-    /// [`EXTERNAL_ACCELERATION_SIGMAS`](crate::presets::EXTERNAL_ACCELERATION_SIGMAS).
+    /// [`EXTERNAL_ACCELERATION_SIGMAS`].
+    ///
+    /// [`EXTERNAL_ACCELERATION_SIGMAS`]: crate::presets::EXTERNAL_ACCELERATION_SIGMAS
     pub sigmas: T,
     /// Longest continuous rejection, s: after it, the observation is fused again, without the
     /// test, until the angle is back within the gate. Default
-    /// [`EXTERNAL_ACCELERATION_MAX_REJECTION`](crate::presets::EXTERNAL_ACCELERATION_MAX_REJECTION).
+    /// [`EXTERNAL_ACCELERATION_MAX_REJECTION`].
+    ///
+    /// [`EXTERNAL_ACCELERATION_MAX_REJECTION`]: crate::presets::EXTERNAL_ACCELERATION_MAX_REJECTION
     pub max_rejection: f64,
     /// Unmodelled relative rate error (scale factor, misalignment) allowed for in the gate,
     /// unitless: the gate widens by this times the rotation angle the gyro has measured since
     /// the observation was last fused, so that after fast rotations a drifted estimate is
-    /// corrected rather than taken for an acceleration. Default [`GYRO_SCALE_ERROR`](crate::presets::GYRO_SCALE_ERROR).
+    /// corrected rather than taken for an acceleration. Default [`GYRO_SCALE_ERROR`].
+    ///
+    /// [`GYRO_SCALE_ERROR`]: crate::presets::GYRO_SCALE_ERROR
     pub gyro_scale_error: T,
     /// Unmodelled bias instability allowed for in the gate, rad/s: the gate widens by this
-    /// times the time since the observation was last fused. Default [`BIAS_INSTABILITY`](crate::presets::BIAS_INSTABILITY).
+    /// times the time since the observation was last fused. Default [`BIAS_INSTABILITY`].
+    ///
+    /// [`BIAS_INSTABILITY`]: crate::presets::BIAS_INSTABILITY
     pub bias_instability: T,
     /// Confirmation by the norm: an angle beyond the gate counts as acceleration only when
     /// the low-passed vector's norm is also more than this fraction away from the gravity
@@ -203,10 +230,14 @@ pub struct ExternalAccelerationConfig<T> {
 )]
 pub struct HeadingConfig<T> {
     /// Magnetometer white noise, standard deviation per axis, magnetometer units (µT).
-    /// Default [`MAG_NOISE_STD`](crate::presets::MAG_NOISE_STD).
+    /// Default [`MAG_NOISE_STD`].
+    ///
+    /// [`MAG_NOISE_STD`]: crate::presets::MAG_NOISE_STD
     pub mag_noise_std: T,
     /// Extra heading noise (model mismatch), standard deviation, rad. Default
-    /// [`HEADING_NOISE_FLOOR`](crate::presets::HEADING_NOISE_FLOOR).
+    /// [`HEADING_NOISE_FLOOR`].
+    ///
+    /// [`HEADING_NOISE_FLOOR`]: crate::presets::HEADING_NOISE_FLOOR
     pub noise_floor: T,
     /// Chi-square gate on the 1-D innovation; `None` disables it. Default `None`.
     pub gate: Option<T>,
@@ -220,7 +251,9 @@ pub struct HeadingConfig<T> {
     /// heading-only gain is not the optimal one: on the simulated consistency runs the heading
     /// variances differ by under 3 % after the start-up and the attitudes by under 0.05 of
     /// their standard deviation (`tests/eskf_sim.rs`); BROAD is unchanged at two decimals.
-    /// Default [`UPDATE_PERIOD`](crate::presets::UPDATE_PERIOD).
+    /// Default [`UPDATE_PERIOD`].
+    ///
+    /// [`UPDATE_PERIOD`]: crate::presets::UPDATE_PERIOD
     pub period: f64,
 }
 
@@ -239,18 +272,26 @@ pub struct EskfConfig<T> {
     /// Which increments propagate. Default gyro.
     pub propagation: Propagation,
     /// Gyro increments; `noise_density` is the angle random walk, rad/s/√Hz.
-    /// Default: [`GyroConfig::default`] with [`GYRO_NOISE_DENSITY`](crate::presets::GYRO_NOISE_DENSITY).
+    /// Default: [`GyroConfig::default`] with [`GYRO_NOISE_DENSITY`].
+    ///
+    /// [`GYRO_NOISE_DENSITY`]: crate::presets::GYRO_NOISE_DENSITY
     pub gyro: GyroConfig<T>,
-    /// Gyro bias random walk, rad/s²/√Hz. Default [`BIAS_RANDOM_WALK`](crate::presets::BIAS_RANDOM_WALK).
+    /// Gyro bias random walk, rad/s²/√Hz. Default [`BIAS_RANDOM_WALK`].
+    ///
+    /// [`BIAS_RANDOM_WALK`]: crate::presets::BIAS_RANDOM_WALK
     pub bias_random_walk: T,
     /// Relative rate error (scale factor and misalignment), standard deviation, unitless: each
     /// gyro increment adds `(gyro_scale_std |dtheta|)²` rad² of attitude variance per axis, so
     /// fast rotations make the filter trust its vector observations sooner. Default 0.
     pub gyro_scale_std: T,
-    /// Initial bias standard deviation per axis, rad/s. Default [`INITIAL_BIAS_STD`](crate::presets::INITIAL_BIAS_STD).
+    /// Initial bias standard deviation per axis, rad/s. Default [`INITIAL_BIAS_STD`].
+    ///
+    /// [`INITIAL_BIAS_STD`]: crate::presets::INITIAL_BIAS_STD
     pub initial_bias_std: T,
     /// Initial standard deviation of the TRIAD reference heading (the anchor), rad.
-    /// Default [`ANCHOR_HEADING_STD`](crate::presets::ANCHOR_HEADING_STD).
+    /// Default [`ANCHOR_HEADING_STD`].
+    ///
+    /// [`ANCHOR_HEADING_STD`]: crate::presets::ANCHOR_HEADING_STD
     pub anchor_heading_std: T,
     /// Random walk of the anchor heading, rad/√s. Default 0.
     pub anchor_heading_random_walk: T,

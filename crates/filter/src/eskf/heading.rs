@@ -26,20 +26,30 @@ use crate::{FilterError, FusionOutcome, RejectReason};
 )]
 pub struct MagDisturbanceConfig<T> {
     /// Largest relative deviation of the field norm from its reference (unitless, 0.05 = 5 %).
-    /// Default [`FIELD_NORM_TOLERANCE`](crate::presets::FIELD_NORM_TOLERANCE).
+    /// Default [`FIELD_NORM_TOLERANCE`].
+    ///
+    /// [`FIELD_NORM_TOLERANCE`]: crate::presets::FIELD_NORM_TOLERANCE
     pub norm_tolerance: T,
     /// Largest deviation of the dip from its reference, rad. Default
-    /// [`FIELD_DIP_TOLERANCE`](crate::presets::FIELD_DIP_TOLERANCE).
+    /// [`FIELD_DIP_TOLERANCE`].
+    ///
+    /// [`FIELD_DIP_TOLERANCE`]: crate::presets::FIELD_DIP_TOLERANCE
     pub dip_tolerance: T,
     /// Time constant with which the reference follows the undisturbed field, s. Default
-    /// [`FIELD_REFERENCE_TAU`](crate::presets::FIELD_REFERENCE_TAU).
+    /// [`FIELD_REFERENCE_TAU`].
+    ///
+    /// [`FIELD_REFERENCE_TAU`]: crate::presets::FIELD_REFERENCE_TAU
     pub reference_tau: f64,
     /// A new field that stays within the tolerances of itself (norm and dip) for this long,
     /// s, while in motion, replaces the reference. `None`: never re-learn. Default
-    /// [`FIELD_RELEARN_AFTER`](crate::presets::FIELD_RELEARN_AFTER).
+    /// [`FIELD_RELEARN_AFTER`].
+    ///
+    /// [`FIELD_RELEARN_AFTER`]: crate::presets::FIELD_RELEARN_AFTER
     pub relearn_after: Option<f64>,
     /// Time constant of the candidate reference while disturbed, s. Default
-    /// [`FIELD_CANDIDATE_TAU`](crate::presets::FIELD_CANDIDATE_TAU).
+    /// [`FIELD_CANDIDATE_TAU`].
+    ///
+    /// [`FIELD_CANDIDATE_TAU`]: crate::presets::FIELD_CANDIDATE_TAU
     pub candidate_tau: f64,
 }
 

@@ -590,10 +590,14 @@ mod tests {
             Some(d2 * 0.5),
             up.as_ref(),
         );
-        assert!(
-            matches!(gated, FusionOutcome::Rejected { reason: RejectReason::InnovationGate, test_ratio: Some(t) } if (t - 2.0).abs() < 1e-6),
-            "{gated:?}"
-        );
+        let gated_ratio = match gated {
+            FusionOutcome::Rejected {
+                reason: RejectReason::InnovationGate,
+                test_ratio: Some(t),
+            } => t,
+            other => panic!("not gated: {other:?}"),
+        };
+        assert!((gated_ratio - 2.0).abs() < 1e-6, "{gated_ratio}");
         assert_eq!((p2, pending2), (p0, pending0));
         worst
     }

@@ -55,8 +55,9 @@
 //! - **TRIAID as the propagation (no gyro).** The last frame's error is kept in the state
 //!   ([`FRAME`]): with `dA` the measured increment,
 //!   `dtheta_n = dA (dtheta_{n-1} - delta_{n-1}) + delta_n`, `delta_{n-1}` the [`FRAME`]
-//!   slice, and the new frame error `delta_n` enters both slices. [`TriaidCorrelation::Independent`] instead adds the increment's eq. 14
-//!   covariance as white process noise (overconfident; for comparison only).
+//!   slice, and the new frame error `delta_n` enters both slices.
+//!   [`TriaidCorrelation::Independent`] instead adds the increment's eq. 14 covariance as
+//!   white process noise (overconfident; for comparison only).
 //!
 //! # Gravity
 //! The accelerometer is low-passed in the body frame, with the past samples rotated into the
@@ -95,9 +96,9 @@
 //! rotated into the nav frame and magnetic north; the gain is projected so that the correction
 //! rotates the estimate only about the vertical and leaves the bias alone, so a disturbance can
 //! never tilt it (the Joseph form keeps the covariance right for the projected gain). The same
-//! projection applies to the heading component of TRIAD frame innovations. Fresh values only. A disturbance is detected from the field
-//! norm and dip against a reference learned while undisturbed and re-learned when a new field
-//! stays stable (see [`MagDisturbanceConfig`]).
+//! projection applies to the heading component of TRIAD frame innovations. Fresh values only.
+//! A disturbance is detected from the field norm and dip against a reference learned while
+//! undisturbed and re-learned when a new field stays stable (see [`MagDisturbanceConfig`]).
 
 mod config;
 mod frame;

@@ -28,27 +28,39 @@ use crate::{FilterError, FusionOutcome, RejectReason};
 )]
 pub struct RestConfig<T> {
     /// Largest gyro rate at rest (norm of the low-passed rate minus the bias estimate), rad/s.
-    /// Default [`REST_GYRO_THRESHOLD`](crate::presets::REST_GYRO_THRESHOLD).
+    /// Default [`REST_GYRO_THRESHOLD`].
+    ///
+    /// [`REST_GYRO_THRESHOLD`]: crate::presets::REST_GYRO_THRESHOLD
     pub gyro_threshold: T,
     /// Largest deviation of the accelerometer from its low-passed value at rest, m/s².
-    /// Default [`REST_ACCEL_THRESHOLD`](crate::presets::REST_ACCEL_THRESHOLD).
+    /// Default [`REST_ACCEL_THRESHOLD`].
+    ///
+    /// [`REST_ACCEL_THRESHOLD`]: crate::presets::REST_ACCEL_THRESHOLD
     pub accel_threshold: T,
     /// Time the conditions must hold before rest is declared, s. Default
-    /// [`REST_MIN_DURATION`](crate::presets::REST_MIN_DURATION).
+    /// [`REST_MIN_DURATION`].
+    ///
+    /// [`REST_MIN_DURATION`]: crate::presets::REST_MIN_DURATION
     pub min_duration: f64,
-    /// Time constant of the low-pass filters, s. Default [`REST_TAU`](crate::presets::REST_TAU).
+    /// Time constant of the low-pass filters, s. Default [`REST_TAU`].
+    ///
+    /// [`REST_TAU`]: crate::presets::REST_TAU
     pub tau: f64,
     /// ESKF only: smallest rate, rad/s, that a zero-rate update may still take for the bias
     /// (model mismatch: bias instability). A zero-rate update is not fused when the low-passed
     /// bias-corrected rate is beyond the chi-square gate (99.9 %, 3 degrees of freedom) of the
     /// bias covariance plus the low-passed gyro noise plus this floor squared: a slow rotation
     /// below `gyro_threshold` (an aircraft rolling into a turn) is then not learnt as bias.
-    /// `None` fuses every sample at rest. Default [`REST_RATE_FLOOR`](crate::presets::REST_RATE_FLOOR).
+    /// `None` fuses every sample at rest. Default [`REST_RATE_FLOOR`].
+    ///
+    /// [`REST_RATE_FLOOR`]: crate::presets::REST_RATE_FLOOR
     pub rate_floor: Option<T>,
     /// ESKF only: time over which the raw rates at rest are averaged into one zero-rate
     /// update, s (the mean over a time `T` measures the bias with variance `nd² / T`, the
     /// information of the samples fused one by one, for a bias constant over `T`). 0 fuses
-    /// every sample. Default [`UPDATE_PERIOD`](crate::presets::UPDATE_PERIOD).
+    /// every sample. Default [`UPDATE_PERIOD`].
+    ///
+    /// [`UPDATE_PERIOD`]: crate::presets::UPDATE_PERIOD
     pub period: f64,
 }
 
