@@ -26,20 +26,30 @@ use crate::{FilterError, FusionOutcome, RejectReason};
 )]
 pub struct MagDisturbanceConfig<T> {
     /// Largest relative deviation of the field norm from its reference (unitless, 0.05 = 5 %).
-    /// Default [`FIELD_NORM_TOLERANCE`](crate::presets::FIELD_NORM_TOLERANCE).
+    /// Default [`FIELD_NORM_TOLERANCE`].
+    ///
+    /// [`FIELD_NORM_TOLERANCE`]: crate::presets::FIELD_NORM_TOLERANCE
     pub norm_tolerance: T,
     /// Largest deviation of the dip from its reference, rad. Default
-    /// [`FIELD_DIP_TOLERANCE`](crate::presets::FIELD_DIP_TOLERANCE).
+    /// [`FIELD_DIP_TOLERANCE`].
+    ///
+    /// [`FIELD_DIP_TOLERANCE`]: crate::presets::FIELD_DIP_TOLERANCE
     pub dip_tolerance: T,
     /// Time constant with which the reference follows the undisturbed field, s. Default
-    /// [`FIELD_REFERENCE_TAU`](crate::presets::FIELD_REFERENCE_TAU).
+    /// [`FIELD_REFERENCE_TAU`].
+    ///
+    /// [`FIELD_REFERENCE_TAU`]: crate::presets::FIELD_REFERENCE_TAU
     pub reference_tau: f64,
     /// A new field that stays within the tolerances of itself (norm and dip) for this long,
     /// s, while in motion, replaces the reference. `None`: never re-learn. Default
-    /// [`FIELD_RELEARN_AFTER`](crate::presets::FIELD_RELEARN_AFTER).
+    /// [`FIELD_RELEARN_AFTER`].
+    ///
+    /// [`FIELD_RELEARN_AFTER`]: crate::presets::FIELD_RELEARN_AFTER
     pub relearn_after: Option<f64>,
     /// Time constant of the candidate reference while disturbed, s. Default
-    /// [`FIELD_CANDIDATE_TAU`](crate::presets::FIELD_CANDIDATE_TAU).
+    /// [`FIELD_CANDIDATE_TAU`].
+    ///
+    /// [`FIELD_CANDIDATE_TAU`]: crate::presets::FIELD_CANDIDATE_TAU
     pub candidate_tau: f64,
 }
 
@@ -148,6 +158,11 @@ impl<T: Real> MagGate<T> {
         }
     }
 }
+
+/// Smallest horizontal part of the field, as a fraction of its norm, for a heading
+/// observation (below it, near the magnetic poles or with the field along the vertical, the
+/// heading is ill-defined: the value is rejected as degenerate).
+const MIN_HORIZONTAL_FRACTION: f64 = 0.1;
 
 /// Scalar heading innovations gathered between two updates (see
 /// [`HeadingConfig::period`](super::HeadingConfig::period)), combined by their information.
@@ -333,7 +348,8 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         let norm = mag.norm();
         let h_nav = x.nav_from_body.transform_vector(mag);
         let hor2 = h_nav.x * h_nav.x + h_nav.y * h_nav.y;
-        if !(hor2 > (norm * T::lit(0.1)) * (norm * T::lit(0.1))) {
+        let min_hor = norm * T::lit(MIN_HORIZONTAL_FRACTION);
+        if !(hor2 > min_hor * min_hor) {
             return Err(FusionOutcome::Rejected {
                 reason: RejectReason::Degenerate,
                 test_ratio: None,
