@@ -2,33 +2,14 @@
 //! with hard and soft iron, a recording turned about one axis only, bad calibration files, and
 //! the vendored BROAD trial 05 (BROAD, CC BY 4.0, see tests/data/README.md of the workspace).
 
+mod common;
+use common::{ok, p, triaid};
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use triaid_sensors::trajectory::{SmoothRandom, SmoothRandomConfig};
 use triaid_sensors::{Ah100b, Environment, Simulation};
-
-fn triaid(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_triaid"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn ok(args: &[&str]) -> Output {
-    let o = triaid(args);
-    assert!(
-        o.status.success(),
-        "triaid {args:?} failed: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    o
-}
-
-fn p(path: &Path) -> &str {
-    path.to_str().unwrap()
-}
 
 /// 60 s of the AH100B turning richly (the `random` motion with 1 rad of tilt per axis), with
 /// 15/-8/22 µT hard iron and a 1.2/1.0/0.9 soft iron (module frame) if `iron`; the same

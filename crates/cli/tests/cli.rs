@@ -1,28 +1,10 @@
 //! End-to-end tests of the `triaid` command on small generated data.
 
+mod common;
+use common::{ok, p, triaid};
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn triaid(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_triaid"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn ok(args: &[&str]) -> Output {
-    let o = triaid(args);
-    assert!(
-        o.status.success(),
-        "triaid {args:?} failed: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    o
-}
-
-fn p(path: &Path) -> &str {
-    path.to_str().unwrap()
-}
+use std::process::Command;
 
 fn simulate(dir: &Path, scenario: &str, duration: &str) -> PathBuf {
     let out = dir.join(format!("{scenario}.csv"));

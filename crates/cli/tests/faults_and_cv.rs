@@ -1,15 +1,10 @@
 //! End-to-end tests of `triaid eval --inject` and `triaid eval --cross-validate` on the
 //! vendored BROAD trials (tests/data of the workspace; BROAD, CC BY 4.0, see its README).
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
+use common::triaid;
 
-fn triaid(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_triaid"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
+use std::path::{Path, PathBuf};
 
 fn trial() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))

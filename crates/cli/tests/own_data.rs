@@ -2,38 +2,14 @@
 //! units, blank magnetometer cells, bad rows, a byte-order mark and CRLF, 6-axis files, files
 //! that are not recordings, and the commands of the root README's "Bring your own data".
 
+mod common;
+use common::{ok, p, triaid, triaid_in};
+
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 use triaid_sensors::recording::{read_recording_with, ReaderOptions, Record};
-
-fn triaid_in(dir: Option<&Path>, args: &[&str]) -> Output {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_triaid"));
-    c.args(args);
-    if let Some(d) = dir {
-        c.current_dir(d);
-    }
-    c.output().expect("the binary runs")
-}
-
-fn triaid(args: &[&str]) -> Output {
-    triaid_in(None, args)
-}
-
-fn ok(args: &[&str]) -> Output {
-    let o = triaid(args);
-    assert!(
-        o.status.success(),
-        "triaid {args:?} failed: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    o
-}
-
-fn p(path: &Path) -> &str {
-    path.to_str().unwrap()
-}
 
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
