@@ -281,7 +281,8 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             _ => GyroHealth::Healthy,
         };
         let body_change = self.propagate(inc);
-        if gyro_propagation && self.config.gyro_fault.is_some() {
+        // The rotation since the last frame is only needed to bridge with frames.
+        if gyro_propagation && self.config.gyro_fault.is_some() && self.config.triaid.is_some() {
             self.state.gyro.advance(&body_change.0, frame.is_some());
         }
         if health.is_faulted() {
