@@ -108,3 +108,59 @@ fn the_demo_explains_its_table_on_screen_and_in_the_summary() {
     assert!(summary.starts_with(&report.table));
     assert!(summary.contains(text.as_str()));
 }
+
+#[test]
+fn the_eskf_holds_its_tilt_through_the_flights_sustained_accelerations_and_recovers() {
+    let records = demo_records().unwrap();
+    let phases = demo_phases(&records);
+    let mut f = build_filter("eskf").unwrap();
+    let run = run_filter(
+        f.as_mut(),
+        &records,
+        RunOptions {
+            keep_series: true,
+            keep_estimates: false,
+        },
+    );
+    let series = run.series.as_ref().unwrap();
+    let scores = inclination_by_phase(series, &phases);
+    for (phase, score) in phases.iter().zip(&scores) {
+        if phase.motion == Motion::Steady {
+            continue;
+        }
+        // The external-acceleration test: the estimate follows the 3 s low-pass only until
+        // the residual through the second low-pass (2 s) passes the 1 deg floor. For a step
+        // of A deg that takes t = sqrt(2 * 3 s * 2 s * 1 deg / A), when the first low-pass's
+        // residual is A (1 - exp(-t / 3 s)): 3.7 deg for this flight's largest tilt of the
+        // specific force (13.8 deg); afterwards the gyro alone carries the tilt (its drift
+        // over the whole flight, dead reckoning from the rest bias, is under 2 deg). Without
+        // the test the estimate tilts with the specific force (RMSE 9-13 deg in these phases).
+        let bound = 3.7 + 2.0;
+        assert!(
+            score.inclination_rmse_deg < bound,
+            "{:?} phase at {:.1}-{:.1} s: inclination RMSE {:.2} deg",
+            phase.motion,
+            phase.start,
+            phase.end,
+            score.inclination_rmse_deg
+        );
+    }
+    // Recovery: the last 5 s lie 11 s after the turn; the 3 s low-pass has forgotten all but
+    // exp(-11 / 3) = 2.5 % of the turn's specific-force tilt (0.3 deg) and the gravity
+    // observation is fused again, so the tilt error carried out of the turn (about 2 deg) is
+    // corrected: below 1 deg, where the estimate stayed tilted by 12.5 deg before the test
+    // existed and gyro dead reckoning has drifted by 1.8 deg.
+    let end = *series.t.last().unwrap();
+    let last: Vec<f64> = series
+        .t
+        .iter()
+        .zip(&series.error_deg)
+        .filter(|(t, _)| **t > end - 5.0)
+        .map(|(_, e)| e.inclination)
+        .collect();
+    let rmse = (last.iter().map(|e| e * e).sum::<f64>() / last.len() as f64).sqrt();
+    assert!(
+        rmse < 1.0,
+        "inclination RMSE over the last 5 s: {rmse:.2} deg"
+    );
+}

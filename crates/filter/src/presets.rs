@@ -111,11 +111,20 @@ pub const SHARED_SAMPLES_STD_SCALE: f64 = SQRT_2;
 /// five standard deviations of the direction noise.
 pub const FRAME_MAX_ACCEL_DEVIATION: f64 = 1.5f64.to_radians();
 
-// External acceleration (opt-in).
+// External acceleration.
 
-/// Angle always accepted by the external-acceleration test, rad: 2 deg (gyro scale errors,
-/// accelerations the low-pass has not averaged out yet).
-pub const EXTERNAL_ACCELERATION_FLOOR: f64 = 2f64.to_radians();
+/// Angle always accepted by the external-acceleration test, rad: 1 deg (gyro scale errors,
+/// accelerations the two low-passes have not averaged out yet). Chosen with
+/// [`EXTERNAL_ACCELERATION_PERSISTENCE_TAU`] inside the region where no public BROAD trial
+/// changes (2 s with 0.75-1.5 deg, 1-3 s with 1 deg leave all 15 unchanged; 0.5 deg at 2 s,
+/// 1 deg at 0.7 s and 0.75 deg at 1 s do not), at twice the floor where the first trial
+/// changes.
+pub const EXTERNAL_ACCELERATION_FLOOR: f64 = 1f64.to_radians();
+/// Time constant of the external-acceleration test's second low-pass, s: "sustained" is
+/// what keeps one direction for longer than about 2 s (a turn, a take-off run), while a
+/// hand's back-and-forth motion (0.5 Hz and faster) changes sign within it and is averaged
+/// out a further `2 pi f tau` (6) times.
+pub const EXTERNAL_ACCELERATION_PERSISTENCE_TAU: f64 = 2.0;
 /// Width of the statistical part of the external-acceleration gate, standard deviations.
 pub const EXTERNAL_ACCELERATION_SIGMAS: f64 = 3.0;
 /// Longest continuous external-acceleration rejection, s.
@@ -223,7 +232,7 @@ impl<T: Real> Default for GravityConfig<T> {
             norm_gate: None,
             gate: None,
             period: UPDATE_PERIOD,
-            external_acceleration: None,
+            external_acceleration: Some(ExternalAccelerationConfig::default()),
         }
     }
 }
@@ -237,6 +246,7 @@ impl<T: Real> Default for ExternalAccelerationConfig<T> {
             gyro_scale_error: T::lit(GYRO_SCALE_ERROR),
             bias_instability: T::lit(BIAS_INSTABILITY),
             norm_tolerance: None,
+            persistence_tau: Some(EXTERNAL_ACCELERATION_PERSISTENCE_TAU),
         }
     }
 }

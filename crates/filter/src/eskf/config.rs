@@ -148,19 +148,21 @@ pub struct GravityConfig<T> {
     /// [`UPDATE_PERIOD`]: crate::presets::UPDATE_PERIOD
     pub period: f64,
     /// Detection of sustained external acceleration (longer than the low-pass averages out),
-    /// only with a low-pass; `None` disables it. Default `None`: with
-    /// [`ExternalAccelerationConfig::default`] the simulated aircraft flight of the demo
-    /// improves from 9.2 to 1.9 deg inclination RMSE, but on BROAD the real gyro-propagated
-    /// tilt drifts faster than the covariance says (scale errors, bias changes), the detector
-    /// then mistakes the drift for acceleration, and the mean inclination grows from 0.68 to
-    /// 0.88 deg; a widening gate and a norm confirmation did not close the gap.
+    /// only with a low-pass; `None` disables it. Default
+    /// `Some(ExternalAccelerationConfig::default())`: on the demo's simulated aircraft flight
+    /// (take-off roll, coordinated turn) it takes `eskf` from 10.9 to 2.6 deg total RMSE (9.2
+    /// to 1.8 deg inclination), and it changes none of the 15 public BROAD trials. (Without
+    /// its second low-pass, [`ExternalAccelerationConfig::persistence_tau`] `None`, it took the
+    /// residual of a fast back-and-forth motion for acceleration and BROAD's mean grew from
+    /// 1.98 to 2.19 deg.)
     pub external_acceleration: Option<ExternalAccelerationConfig<T>>,
 }
 
-/// Sustained external acceleration (opt-in, see [`GravityConfig::external_acceleration`]):
-/// the low-passed accelerometer direction is compared with
-/// the up direction predicted by the gyro-propagated attitude, and the gravity observation
-/// (and the TRIAD frames) are not fused while the angle exceeds
+/// Sustained external acceleration (see [`GravityConfig::external_acceleration`]): the
+/// low-passed accelerometer direction is compared with the up direction predicted by the
+/// gyro-propagated attitude, the difference passes a second low-pass
+/// ([`Self::persistence_tau`]), and the gravity observation (and the TRIAD frames) are not
+/// fused while its angle exceeds
 /// `floor + sigmas * sqrt(tilt variance of the prediction + noise left in the low-pass)`.
 /// An acceleration that lasts longer than the low-pass tilts the filtered vector by
 /// `atan(|a_lin| / g)` (9 deg at 1.6 m/s²; the bank angle in a coordinated turn), while the
@@ -216,6 +218,17 @@ pub struct ExternalAccelerationConfig<T> {
     /// forward 1.3 %; a drifted attitude changes nothing); `None`: the angle alone decides.
     /// Default `None`.
     pub norm_tolerance: Option<T>,
+    /// Time constant, s, of the second low-pass through which the residual (the low-passed
+    /// specific force's direction minus the predicted up direction, body frame) passes before
+    /// the test; `None`: the angle of the low-passed vector itself is tested. A sustained
+    /// acceleration (a coordinated turn, a take-off run) keeps its direction for many
+    /// seconds and passes; what a back-and-forth motion leaves in the first low-pass changes
+    /// sign with the motion and is averaged out, so the test can use a narrower floor without
+    /// taking a hand's motion for acceleration. Default
+    /// [`EXTERNAL_ACCELERATION_PERSISTENCE_TAU`].
+    ///
+    /// [`EXTERNAL_ACCELERATION_PERSISTENCE_TAU`]: crate::presets::EXTERNAL_ACCELERATION_PERSISTENCE_TAU
+    pub persistence_tau: Option<f64>,
 }
 
 /// Heading (magnetometer) observation settings.

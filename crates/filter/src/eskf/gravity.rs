@@ -1,6 +1,6 @@
 //! The gravity observation: the accelerometer low-passed in the gyro-rotated body frame (with
 //! its sensitivity to the bias estimate and the variance of the noise left in it), fused as
-//! a 2-D tilt observation every period with its white-equivalent variance, and the opt-in
+//! a 2-D tilt observation every period with its white-equivalent variance, and the
 //! sustained external-acceleration test.
 
 use nalgebra::{Matrix2, Matrix3, SMatrix, UnitQuaternion, Vector2, Vector3};
@@ -37,6 +37,9 @@ pub(crate) struct GravityState<T: Real> {
     pub recovering: bool,
     /// Rotation angle measured by the gyro during the current rejection, rad.
     pub rejected_rotation: T,
+    /// The external-acceleration residual (low-passed specific force direction minus the
+    /// predicted up, body frame, unitless) through its second low-pass.
+    pub residual_lp: Vector3<T>,
 }
 
 impl<T: Real> GravityState<T> {
@@ -52,6 +55,7 @@ impl<T: Real> GravityState<T> {
             rejected_since: None,
             recovering: false,
             rejected_rotation: T::zero(),
+            residual_lp: Vector3::zeros(),
         }
     }
 
@@ -114,7 +118,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         let gs = &self.state.gravity;
         let ext = match (&gc.external_acceleration, gc.tau, gs.accel_lp) {
             (Some(ec), Some(_), Some(lp)) => {
-                self.external_acceleration(ec, &lp, gc.noise_std, sample.t)
+                self.external_acceleration(ec, &lp, gc.noise_std, sample.t, dt, &body_change.1)
             }
             _ => None,
         };
@@ -262,6 +266,8 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         lp: &Vector3<T>,
         noise_std: T,
         t: f64,
+        dt: f64,
+        end_from_start: &Matrix3<T>,
     ) -> Option<T> {
         self.state.x?;
         let n = lp.norm();
@@ -269,8 +275,18 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             return None;
         }
         let up = self.state.predicted_up();
-        let cos = (up.dot(lp) / n).clamp(-T::one(), T::one());
-        let angle = cos.acos();
+        let angle = if let Some(tau) = ec.persistence_tau {
+            // The residual rotates with the body like the low-pass; its length is the chord
+            // between the two unit vectors, 2 sin(angle / 2).
+            let gs = &mut self.state.gravity;
+            let prev = end_from_start * gs.residual_lp;
+            gs.residual_lp = prev + (lp / n - up - prev) * lowpass_alpha::<T>(dt, tau);
+            let half_chord = (gs.residual_lp.norm() * T::lit(0.5)).min(T::one());
+            half_chord.asin() * T::lit(2.0)
+        } else {
+            let cos = (up.dot(lp) / n).clamp(-T::one(), T::one());
+            cos.acos()
+        };
         // Expected squared angle: the prediction's tilt variance (the attitude covariance off
         // the up axis, trace minus the up-up part) plus the sensor noise left in the low-pass
         // (two axes).

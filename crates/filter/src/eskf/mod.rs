@@ -85,8 +85,9 @@
 //! of 38; with the factor 2.6 and 2.7, bias 2.7).
 //!
 //! Sustained accelerations (an aircraft's take-off roll, a coordinated turn) outlast the
-//! low-pass; an opt-in detector ([`ExternalAccelerationConfig`]) compares the filtered
-//! direction with the gyro-propagated prediction and stops the update while they disagree.
+//! low-pass; a detector ([`ExternalAccelerationConfig`], on by default) passes the difference
+//! between the filtered direction and the gyro-propagated prediction through a second
+//! low-pass and stops the update while it stays beyond its gate.
 //! Zero-rate updates at rest are not fused when the low-passed rate shows a rotation beyond
 //! the bias uncertainty ([`RestConfig::rate_floor`]), so that a slow roll into a turn is not
 //! learnt as bias.
