@@ -129,13 +129,13 @@ fn the_eskf_holds_its_tilt_through_the_flights_sustained_accelerations_and_recov
             continue;
         }
         // The external-acceleration test: the estimate follows the 3 s low-pass only until
-        // the residual through the second low-pass (2 s) passes the 1 deg floor. For a step
-        // of A deg that takes t = sqrt(2 * 3 s * 2 s * 1 deg / A), when the first low-pass's
-        // residual is A (1 - exp(-t / 3 s)): 3.7 deg for this flight's largest tilt of the
+        // the residual through the second low-pass (2 s) passes the 0.5 deg floor. For a step
+        // of A deg that takes t = sqrt(2 * 3 s * 2 s * 0.5 deg / A), when the first low-pass's
+        // residual is A (1 - exp(-t / 3 s)): 2.7 deg for this flight's largest tilt of the
         // specific force (13.8 deg); afterwards the gyro alone carries the tilt (its drift
         // over the whole flight, dead reckoning from the rest bias, is under 2 deg). Without
         // the test the estimate tilts with the specific force (RMSE 9-13 deg in these phases).
-        let bound = 3.7 + 2.0;
+        let bound = 2.7 + 2.0;
         assert!(
             score.inclination_rmse_deg < bound,
             "{:?} phase at {:.1}-{:.1} s: inclination RMSE {:.2} deg",

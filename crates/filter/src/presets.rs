@@ -113,13 +113,13 @@ pub const FRAME_MAX_ACCEL_DEVIATION: f64 = 1.5f64.to_radians();
 
 // External acceleration.
 
-/// Angle always accepted by the external-acceleration test, rad: 1 deg (gyro scale errors,
-/// accelerations the two low-passes have not averaged out yet). Chosen with
-/// [`EXTERNAL_ACCELERATION_PERSISTENCE_TAU`] inside the region where no public BROAD trial
-/// changes (2 s with 0.75-1.5 deg, 1-3 s with 1 deg leave all 15 unchanged; 0.5 deg at 2 s,
-/// 1 deg at 0.7 s and 0.75 deg at 1 s do not), at twice the floor where the first trial
-/// changes.
-pub const EXTERNAL_ACCELERATION_FLOOR: f64 = 1f64.to_radians();
+/// Angle always accepted by the external-acceleration test, rad: 0.5 deg, three times the
+/// tilt that a calibrated accelerometer's residual bias makes (3 mg = 0.17 deg, the AH100B's
+/// six-face calibration, `triaid-sensors` params), which turns with the body and shows as a
+/// residual that the gyro cannot explain. Not tuned: with the allowance's hysteresis, any
+/// floor from 0 to 1.5 deg with [`EXTERNAL_ACCELERATION_PERSISTENCE_TAU`] 1-3 s moves the
+/// public BROAD mean by under 0.005 deg (a second low-pass of 0.3-0.7 s does move it).
+pub const EXTERNAL_ACCELERATION_FLOOR: f64 = 0.5f64.to_radians();
 /// Time constant of the external-acceleration test's second low-pass, s: "sustained" is
 /// what keeps one direction for longer than about 2 s (a turn, a take-off run), while a
 /// hand's back-and-forth motion (0.5 Hz and faster) changes sign within it and is averaged

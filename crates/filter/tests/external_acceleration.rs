@@ -60,18 +60,18 @@ fn run(v: Variant, detector: bool) -> (f64, f64) {
 #[test]
 fn sustained_acceleration_is_rejected_and_does_not_tilt() {
     // Bound: the estimate follows the low-passed vector only until the residual through the
-    // second low-pass passes the gate (floor 1 deg + 3 sigma of the prediction, a few
+    // second low-pass passes the gate (floor 0.5 deg + 3 sigma of the prediction, a few
     // hundredths of a degree here). For a step of A = atan(1.5 / 9.81) = 8.7 deg through the
-    // 3 s and 2 s low-passes that takes t = sqrt(2 * 3 s * 2 s * 1 deg / A) = 1.2 s, when the
-    // first low-pass is A (1 - exp(-t / 3 s)) = 2.8 deg off the prediction: the most the
+    // 3 s and 2 s low-passes that takes t = sqrt(2 * 3 s * 2 s * 0.5 deg / A) = 0.83 s, when
+    // the first low-pass is A (1 - exp(-t / 3 s)) = 2.1 deg off the prediction: the most the
     // estimate can have followed. Afterwards the gyro alone carries the tilt: its white noise
     // (1e-4 rad/s/sqrt(Hz)) adds 1e-4 * sqrt(25 s) = 0.03 deg over the episode, the bias
-    // learnt at rest (0.01 deg/s or better) at most 0.25 deg. 2.8 + 0.03 + 0.25 + the TRIAD
-    // start (0.3 deg) < 3.4 deg. Without the detector the estimate tilts towards 8.7 deg.
+    // learnt at rest (0.01 deg/s or better) at most 0.25 deg. 2.1 + 0.03 + 0.25 + the TRIAD
+    // start (0.3 deg) < 2.7 deg. Without the detector the estimate tilts towards 8.7 deg.
     for v in [Variant::Eskf, Variant::EskfGyroVector] {
         let (worst, rejected) = run(v, true);
         let (worst_off, _) = run(v, false);
-        assert!(worst < 3.4, "{v}: inclination error {worst} deg");
+        assert!(worst < 2.7, "{v}: inclination error {worst} deg");
         // Rejected for most of the 25 s episode.
         assert!(rejected > 10.0, "{v}: rejected for {rejected} s");
         assert!(worst_off > 5.0, "{v}: without the detector {worst_off} deg");

@@ -150,11 +150,11 @@ pub struct GravityConfig<T> {
     /// Detection of sustained external acceleration (longer than the low-pass averages out),
     /// only with a low-pass; `None` disables it. Default
     /// `Some(ExternalAccelerationConfig::default())`: on the demo's simulated aircraft flight
-    /// (take-off roll, coordinated turn) it takes `eskf` from 10.9 to 2.6 deg total RMSE (9.2
-    /// to 1.8 deg inclination), and it changes none of the 15 public BROAD trials. (Without
-    /// its second low-pass, [`ExternalAccelerationConfig::persistence_tau`] `None`, it took the
-    /// residual of a fast back-and-forth motion for acceleration and BROAD's mean grew from
-    /// 1.98 to 2.19 deg.)
+    /// (take-off roll, coordinated turn) it takes `eskf` from 10.9 to 1.8 deg total RMSE (9.2
+    /// to 1.2 deg inclination), and it changes none of the 15 public BROAD trials by more
+    /// than 0.01 deg. (Without its second low-pass,
+    /// [`ExternalAccelerationConfig::persistence_tau`] `None`, it took the residual of a fast
+    /// back-and-forth motion for acceleration and BROAD's mean grew from 1.98 to 2.19 deg.)
     pub external_acceleration: Option<ExternalAccelerationConfig<T>>,
 }
 
@@ -168,7 +168,9 @@ pub struct GravityConfig<T> {
 /// `atan(|a_lin| / g)` (9 deg at 1.6 m/s²; the bank angle in a coordinated turn), while the
 /// gyro keeps the prediction within a fraction of a degree per minute. The gate widens during
 /// a rejection by the unmodelled gyro errors (scale error times the rotation measured,
-/// bias instability times the time). The rejection is bounded in time so that a truly wrong
+/// bias instability times the time), and keeps that allowance, once the observation is fused
+/// again, until the angle is back inside the gate without it (no limit cycle of single
+/// accepted samples). The rejection is bounded in time so that a truly wrong
 /// attitude recovers. Rejections are reported as [`RejectReason::ExternalAcceleration`] (the
 /// TRIAD frames are rejected with it).
 ///

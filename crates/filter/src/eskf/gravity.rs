@@ -301,7 +301,8 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             }
             None => T::zero(),
         };
-        let gate = ec.floor + drift + ec.sigmas * var.max(T::zero()).sqrt();
+        let base = ec.floor + ec.sigmas * var.max(T::zero()).sqrt();
+        let gate = base + drift;
         // Confirmation by the norm: a sustained linear acceleration that tilts the filtered
         // vector also changes its length, a drifted attitude does not.
         let g = gs.magnitude;
@@ -321,8 +322,15 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             return None;
         }
         if !accelerated {
-            gs.rejected_since = None;
-            gs.rejected_rotation = T::zero();
+            // Inside the gate. After a rejection the allowance for unmodelled gyro errors is
+            // kept until the angle is back inside the gate without it (the fused updates take
+            // it there): were it dropped at the first accepted sample, the gate would shrink
+            // at once and reject again, and the observation would be fused in a limit cycle
+            // of single samples.
+            if angle <= base || !norm_off {
+                gs.rejected_since = None;
+                gs.rejected_rotation = T::zero();
+            }
             return None;
         }
         if gs.rejected_since.is_none() {
