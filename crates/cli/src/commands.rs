@@ -152,6 +152,7 @@ pub fn demo(out: &Path) -> Result<()> {
 /// `triaid simulate`.
 pub fn simulate(
     scenario: &str,
+    gyro_range: Option<triaid_sensors::GyroFullScale>,
     duration: Option<f64>,
     seed: u64,
     format: Format,
@@ -169,7 +170,11 @@ pub fn simulate(
             out.display()
         )));
     }
-    let mut sim = triaid_eval::scenario::scenario(scenario, duration, seed)?.simulation(seed)?;
+    let mut scenario = triaid_eval::scenario::scenario(scenario, duration, seed)?;
+    if let Some(fs) = gyro_range {
+        scenario = scenario.with_gyro_full_scale(fs);
+    }
+    let mut sim = scenario.simulation(seed)?;
     triaid_eval::output::write_atomically(out, |w| match format {
         Format::Csv if gzip => {
             let z = flate2::write::GzEncoder::new(w, flate2::Compression::default());

@@ -63,6 +63,15 @@ fn parse_duration(text: &str) -> Result<f64, String> {
     }
 }
 
+/// `--gyro-range`: 250, 500 or 2000 (deg/s).
+fn parse_gyro_range(text: &str) -> Result<triaid_sensors::GyroFullScale, String> {
+    text.trim()
+        .parse::<u32>()
+        .ok()
+        .and_then(triaid_sensors::GyroFullScale::from_dps)
+        .ok_or_else(|| "must be 250, 500 or 2000 (deg/s, the L3G4200D's settings)".into())
+}
+
 /// `--units`: `SENSOR=UNIT,...`.
 fn parse_units(text: &str) -> Result<Units, String> {
     text.parse::<Units>().map_err(|e| e.to_string())
@@ -133,9 +142,14 @@ enum Command {
     /// Simulate the AH100B on a scenario and write the samples (CSV with truth and
     /// `moving`, or the AH100B byte stream).
     Simulate {
-        /// Scenario: static, constant-rate, paper-ramp, random, flight, magnetic-disturbance.
+        /// Scenario: static, constant-rate, paper-ramp, random, flight, flight-roll (the
+        /// flight with an aileron roll at 110 s, peak 360 deg/s), magnetic-disturbance.
         #[arg(long, value_name = "NAME")]
         scenario: String,
+        /// The gyro's full-scale setting, deg/s: 250, 500 or 2000 (the L3G4200D's; the
+        /// module ships at 2000). Rates beyond it are clipped, as the chip does.
+        #[arg(long, value_name = "DPS", value_parser = parse_gyro_range)]
+        gyro_range: Option<triaid_sensors::GyroFullScale>,
         /// Duration, s (positive; default: the scenario's own, 60 s for static and
         /// constant-rate, 120 s for random, flight and magnetic-disturbance, the ramp's
         /// length for paper-ramp).
@@ -298,11 +312,12 @@ fn main() -> ExitCode {
         Command::Demo { out } => commands::demo(&out),
         Command::Simulate {
             scenario,
+            gyro_range,
             duration,
             seed,
             format,
             out,
-        } => commands::simulate(&scenario, duration, seed, format, &out),
+        } => commands::simulate(&scenario, gyro_range, duration, seed, format, &out),
         Command::Run {
             filter,
             config,

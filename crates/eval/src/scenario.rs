@@ -3,9 +3,9 @@
 use nalgebra::Vector3;
 use triaid_sensors::simulation::{level, Simulation};
 use triaid_sensors::trajectory::{
-    ConstantRate, Flight, Ramp, SmoothRandom, SmoothRandomConfig, Static, Trajectory,
+    ConstantRate, Flight, Ramp, SmoothProfile, SmoothRandom, SmoothRandomConfig, Static, Trajectory,
 };
-use triaid_sensors::{Ah100b, Disturbance, Environment};
+use triaid_sensors::{Ah100b, Disturbance, Environment, GyroFullScale};
 
 use crate::EvalError;
 
@@ -16,6 +16,7 @@ pub const SCENARIO_NAMES: &[&str] = &[
     "paper-ramp",
     "random",
     "flight",
+    "flight-roll",
     "magnetic-disturbance",
 ];
 
@@ -41,6 +42,18 @@ pub fn demo_flight() -> Flight {
     }
 }
 
+/// The demo's flight with an aileron roll in its last level stretch: a full turn about the
+/// forward axis from 110 to 111.5 s (smoothstep, peak 360 deg/s: beyond the gyro's 250 dps
+/// setting, inside 500), the fast manoeuvre that saturates a gyro set to a small range.
+pub fn roll_flight() -> Flight {
+    Flight {
+        roll: SmoothProfile {
+            knots: vec![(110.0, 0.0), (111.5, 2.0 * std::f64::consts::PI)],
+        },
+        ..demo_flight()
+    }
+}
+
 /// Builds scenario `name` (see [`SCENARIO_NAMES`]) with an optional duration (s; default
 /// the scenario's own) and a seed for the random motion.
 ///
@@ -49,6 +62,7 @@ pub fn demo_flight() -> Flight {
 /// - `paper-ramp`: the paper's Fig. 3 ramp (increment grows by 0.01° per sample to 5°).
 /// - `random`: smooth random rotation and acceleration (1 Hz band), 120 s.
 /// - `flight`: the demo's flight, 120 s.
+/// - `flight-roll`: the demo's flight with an aileron roll at 110 s ([`roll_flight`]).
 /// - `magnetic-disturbance`: the flight with a 25 µT field offset from 40 to 60 s and a
 ///   magnet passing 10 cm away at 90 s.
 pub fn scenario(name: &str, duration: Option<f64>, seed: u64) -> Result<Scenario, EvalError> {
@@ -99,6 +113,10 @@ pub fn scenario(name: &str, duration: Option<f64>, seed: u64) -> Result<Scenario
             duration: d(120.0),
             ..Flight::default()
         }),
+        "flight-roll" => Box::new(Flight {
+            duration: d(120.0),
+            ..roll_flight()
+        }),
         _ => {
             return Err(EvalError::Invalid(format!(
                 "unknown scenario `{name}` (known: {})",
@@ -130,6 +148,12 @@ pub fn scenario(name: &str, duration: Option<f64>, seed: u64) -> Result<Scenario
 }
 
 impl Scenario {
+    /// The scenario with the module's gyro at full-scale setting `fs`.
+    pub fn with_gyro_full_scale(mut self, fs: GyroFullScale) -> Self {
+        self.model = self.model.with_gyro_full_scale(fs);
+        self
+    }
+
     /// The simulation of this scenario with `seed`.
     pub fn simulation(self, seed: u64) -> Result<Simulation<DynTrajectory, f64>, EvalError> {
         Simulation::new(self.trajectory, self.environment, self.model, seed)

@@ -174,6 +174,7 @@ impl<T: Real> Default for GyroFaultConfig<T> {
             bridge_noise_scale: T::lit(BRIDGE_NOISE_SCALE),
             bridge_rate_noise: T::lit(BRIDGE_RATE_NOISE),
             saturation_excess: T::lit(SATURATION_EXCESS),
+            clip_frames: false,
         }
     }
 }

@@ -42,7 +42,7 @@ pub use calibration::{
 };
 pub use environment::{Disturbance, EarthField, Environment, NorthReference, Site};
 pub use error_model::{MagneticErrorParams, TriadErrorParams};
-pub use params::{Adxl345, Ah100b, Hmc5883l, L3g4200d};
+pub use params::{Adxl345, Ah100b, GyroFullScale, Hmc5883l, L3g4200d};
 pub use protocol::{Ah100bFrame, DecoderStats, FrameDecoder, FrameReader};
 pub use recording::{
     open_recording, read_recording, BadRowReason, ColumnMap, MagFreshness, ReadSummary,

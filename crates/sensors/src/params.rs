@@ -202,6 +202,57 @@ pub struct Ah100b {
     pub body_from_module: UnitQuaternion<f64>,
 }
 
+/// A full-scale setting of the L3G4200D gyro (§2: "±250/500/2000 dps at 8.75/17.50/70
+/// mdps/digit"); the module ships at 2000 dps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum GyroFullScale {
+    /// ±250 dps, 8.75 mdps per digit.
+    Dps250,
+    /// ±500 dps, 17.5 mdps per digit.
+    Dps500,
+    /// ±2000 dps, 70 mdps per digit.
+    Dps2000,
+}
+
+impl GyroFullScale {
+    /// The setting of a range in dps (250, 500 or 2000).
+    pub fn from_dps(dps: u32) -> Option<Self> {
+        match dps {
+            250 => Some(Self::Dps250),
+            500 => Some(Self::Dps500),
+            2000 => Some(Self::Dps2000),
+            _ => None,
+        }
+    }
+
+    /// The range, rad/s.
+    pub fn range(self) -> f64 {
+        DEG * match self {
+            Self::Dps250 => 250.0,
+            Self::Dps500 => 500.0,
+            Self::Dps2000 => 2000.0,
+        }
+    }
+
+    /// One output step, rad/s.
+    pub fn resolution(self) -> f64 {
+        DEG * match self {
+            Self::Dps250 => 8.75e-3,
+            Self::Dps500 => 17.5e-3,
+            Self::Dps2000 => 70e-3,
+        }
+    }
+}
+
+impl Ah100b {
+    /// The module with its gyro at full-scale setting `fs` (range and output step).
+    pub fn with_gyro_full_scale(mut self, fs: GyroFullScale) -> Self {
+        self.gyro.range = Some(fs.range());
+        self.gyro.resolution = Some(fs.resolution());
+        self
+    }
+}
+
 impl Default for Ah100b {
     fn default() -> Self {
         let mg = 1e-3 * STANDARD_GRAVITY;

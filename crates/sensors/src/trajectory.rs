@@ -330,8 +330,8 @@ impl Trajectory for SmoothRandom {
 /// A scalar channel made of C¹ pieces: between knots `(t_i, v_i)` and `(t_{i+1}, v_{i+1})`
 /// the value follows the smoothstep `v_i + (v_{i+1} - v_i) s(u)`, `s(u) = 3u² - 2u³`; before the
 /// first knot and after the last the value is held. Value, derivative, second derivative and
-/// integral are exact.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// integral are exact. `Default`: no knots, the value 0 throughout.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct SmoothProfile {
     /// Knots `(time s, value)`, times strictly increasing.
     pub knots: Vec<(f64, f64)>,
@@ -405,6 +405,10 @@ pub struct Flight {
     pub pitch: SmoothProfile,
     /// Heading rate (clockwise from north, NED yaw rate), rad/s.
     pub yaw_rate: SmoothProfile,
+    /// Roll added to the coordinated bank about the forward axis, rad (an aileron roll: a
+    /// knot at 0 and one at 2π a second later). Default none.
+    #[serde(default)]
+    pub roll: SmoothProfile,
     /// Heading at t = 0, rad clockwise from north.
     pub initial_heading: f64,
     /// Gravity used for the coordinated bank, m/s².
@@ -438,6 +442,7 @@ impl Default for Flight {
                     (155.0, 0.0),
                 ],
             },
+            roll: SmoothProfile::default(),
             initial_heading: 30.0 * d,
             gravity: crate::params::STANDARD_GRAVITY,
             duration: 180.0,
@@ -453,8 +458,9 @@ impl Trajectory for Flight {
         let psi = self.initial_heading + self.yaw_rate.integral(t);
         // Coordinated bank phi = atan(c), c = V psi' / g.
         let c = v * r / self.gravity;
-        let phi = c.atan();
-        let dphi = (dv * r + v * dr) / self.gravity / (1.0 + c * c);
+        let (roll, droll, _) = self.roll.eval(t);
+        let phi = c.atan() + roll;
+        let dphi = (dv * r + v * dr) / self.gravity / (1.0 + c * c) + droll;
         let ned_from_frd = UnitQuaternion::from_euler_angles(phi, th, psi);
         // Euler rates to FRD body rates (ZYX).
         let (sp, cp) = phi.sin_cos();
@@ -600,9 +606,26 @@ mod tests {
         // fall with h.
         let sr = SmoothRandom::new(&SmoothRandomConfig::default());
         let fl = Flight::default();
+        // An aileron roll in the climb: a full turn about the forward axis in 1.5 s.
+        let rolling = Flight {
+            roll: SmoothProfile {
+                knots: vec![(40.0, 0.0), (41.5, 2.0 * std::f64::consts::PI)],
+            },
+            ..Flight::default()
+        };
+        // The smoothstep's peak rate is 1.5 times the mean: 360 deg/s.
+        let peak = (0..150)
+            .map(|k| rolling.state(40.0 + k as f64 * 0.01).angular_rate.norm())
+            .fold(0.0, f64::max);
+        assert!(
+            (peak.to_degrees() - 360.0).abs() < 1.0,
+            "{}",
+            peak.to_degrees()
+        );
         for (name, tr, end) in [
             ("smooth", &sr as &dyn Trajectory, 30.0),
             ("flight", &fl, fl.duration),
+            ("rolling flight", &rolling, 60.0),
         ] {
             let e1 = integration_error(tr, 2e-3, end);
             let e2 = integration_error(tr, 1e-3, end);

@@ -429,3 +429,47 @@ fn disturbances_show_in_the_simulated_field() {
     assert!((norm_at(3.0) - (e + Vector3::new(30.0, 0.0, 0.0)).norm()).abs() < 0.06);
     assert!((norm_at(6.0) - (e + Vector3::new(0.0, 0.0, -12.5)).norm()).abs() < 1e-6);
 }
+
+#[test]
+fn gyro_full_scale_settings_clip_and_step_as_the_datasheet_says() {
+    use triaid_sensors::GyroFullScale;
+    // 300 deg/s about body x (= module x): beyond the 250 dps setting, inside 500 and 2000.
+    let rate = 300.0 * DEG;
+    for (fs, clipped) in [
+        (GyroFullScale::Dps250, true),
+        (GyroFullScale::Dps500, false),
+        (GyroFullScale::Dps2000, false),
+    ] {
+        assert_eq!(
+            GyroFullScale::from_dps((fs.range() / DEG).round() as u32),
+            Some(fs)
+        );
+        let model = Ah100b::default().with_gyro_full_scale(fs);
+        let sim = Simulation::<_, f64>::new(
+            ConstantRate {
+                initial: UnitQuaternion::identity(),
+                rate: Vector3::new(rate, 0.0, 0.0),
+                duration: 2.0,
+            },
+            Environment::changchun(),
+            model,
+            9,
+        )
+        .unwrap();
+        // After the 40 Hz bandwidth has settled (0.1 s = 25 time constants).
+        for r in sim.skip(10) {
+            let gx = r.sample.gyro.x;
+            if clipped {
+                // Clipped at the nominal range (quantisation comes first, so the clipped value
+                // need not be a multiple of the step).
+                assert!((gx / fs.range() - 1.0).abs() < 1e-12, "{fs:?}: {gx}");
+            } else {
+                let k = gx / fs.resolution();
+                assert!((k - k.round()).abs() < 1e-6, "{fs:?}: {gx} off the step");
+                // Scale factor (2/3 % sigma: 5 sigma = 10 deg/s), bias and noise (< 1 deg/s).
+                assert!((gx - rate).abs() < 11.0 * DEG, "{fs:?}: {gx}");
+            }
+        }
+    }
+    assert_eq!(GyroFullScale::from_dps(1000), None);
+}

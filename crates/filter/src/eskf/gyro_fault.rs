@@ -58,6 +58,16 @@ pub struct GyroFaultConfig<T> {
     /// range (unitless). Default
     /// [`SATURATION_EXCESS`](crate::presets::SATURATION_EXCESS).
     pub saturation_excess: T,
+    /// Whether the TRIAD frames may take over a clipped gyro (see `follow_clip_bridge`): at a
+    /// frame, the whole rotation since the last frame before the clipping is taken from the
+    /// frames where they measure the clipped axes better than the clipped gyro, and the
+    /// rotation lost to clipping is carried in the covariance as a linear (one-signed) sum.
+    /// Default false: in a clean field (the simulated AH100B's 250 dps flight with an aileron
+    /// roll) it takes `eskf` from 4.98 to 1.89 deg total RMSE (healthy 1.87), but on BROAD's
+    /// fast handheld rotations the frames err by 10-60 deg (centripetal acceleration,
+    /// magnetometer latency) beyond what their covariance, inflated by the measured
+    /// acceleration and field deviation, admits, and `saturate:500` grows from 8.9 to 18 deg.
+    pub clip_frames: bool,
 }
 
 /// Consecutive repeats of an exact value that count as evidence (a clipped axis, a frozen
@@ -80,8 +90,22 @@ pub(crate) struct GyroMonitor<T: Real> {
     last_frame: Option<ObservationFrame<T>>,
     /// The body rotation propagated since that frame (`start_from_end`).
     since_frame: UnitQuaternion<T>,
+    /// While clipping has lost rotation: the last frame before it was lost, the body rotation
+    /// propagated since, and per axis the standard deviation of the rotation lost, rad (the
+    /// excess of consecutive clipped samples has one sign, so it adds up linearly).
+    clip: Option<ClipBridge<T>>,
     /// Whether the frames were used for propagation at this sample.
     pub bridged: bool,
+}
+
+/// The anchor of a saturation bridge (see [`GyroMonitor::bridge`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct ClipBridge<T: Real> {
+    anchor: ObservationFrame<T>,
+    /// The non-gravity acceleration at the anchor, as an angle (see `acceleration_angle`).
+    anchor_acceleration: T,
+    since_anchor: UnitQuaternion<T>,
+    lost: Vector3<T>,
 }
 
 impl<T: Real> GyroMonitor<T> {
@@ -93,6 +117,7 @@ impl<T: Real> GyroMonitor<T> {
             range: None,
             last_frame: None,
             since_frame: UnitQuaternion::identity(),
+            clip: None,
             bridged: false,
         }
     }
@@ -180,6 +205,94 @@ impl<T: Real> GyroMonitor<T> {
         } else {
             self.since_frame * step
         };
+        if let Some(c) = &mut self.clip {
+            c.since_anchor *= step;
+        }
+    }
+
+    /// The saturation bridge at one sample, before the frame of the sample is recorded:
+    /// opens at the first clipped sample, anchored at the last frame before it.
+    fn open_clip_bridge(&mut self, health: GyroHealth, acceleration: T) {
+        if let (GyroHealth::Saturated(_), None, Some(anchor)) = (health, self.clip, self.last_frame)
+        {
+            self.clip = Some(ClipBridge {
+                anchor,
+                anchor_acceleration: acceleration,
+                since_anchor: self.since_frame,
+                lost: Vector3::zeros(),
+            });
+        }
+    }
+
+    /// The saturation bridge after the clipped increment `inc` was formed: the rotation lost
+    /// to clipping is followed (its variance added to `inc` as the square of a linear sum, not
+    /// a sum of squares), and at a frame the whole rotation since the anchor is taken from the
+    /// frames where they measure the clipped axes better: their TRIAID increment's variance
+    /// (eq. 14, times [`GyroFaultConfig::bridge_noise_scale`], plus the non-gravity
+    /// acceleration at both frames as an angle squared) below that of the rotation lost.
+    /// The step is then `since_anchor⁻¹ Exp(dtheta)`: over the bridge the rotation telescopes
+    /// to the change between the anchor and this frame, so neither the clipping nor the
+    /// frames in between leave an error. A bridge that the frames do not close by the first
+    /// frame after the clipping ends is dropped. Returns whether the frames propagated.
+    fn follow_clip_bridge(
+        &mut self,
+        config: &GyroFaultConfig<T>,
+        health: GyroHealth,
+        inc: &mut AngularIncrement<T>,
+        frame: Option<&ObservationFrame<T>>,
+        acceleration: T,
+    ) -> bool {
+        let Some(mut c) = self.clip else {
+            return false;
+        };
+        if let GyroHealth::Saturated(axes) = health {
+            let r = config.range.or(self.range).unwrap_or_else(T::zero);
+            let excess = r * config.saturation_excess * inc.dt;
+            for i in 0..3 {
+                if axes & (1 << i) != 0 {
+                    // (lost + excess)² - lost² - excess² (the excess² is already in `inc`).
+                    inc.covariance[(i, i)] += T::lit(2.0) * c.lost[i] * excess;
+                    c.lost[i] += excess;
+                }
+            }
+        }
+        self.clip = Some(c);
+        let Some(frame) = frame else {
+            return false;
+        };
+        let e = EndpointNoise::new(&c.anchor, frame);
+        let da = e.end_from_start();
+        let extra = c.anchor_acceleration * c.anchor_acceleration + acceleration * acceleration;
+        let cov = (e.end_covariance() + da * e.start_covariance() * da.transpose())
+            * config.bridge_noise_scale
+            + Matrix3::from_diagonal_element(extra);
+        let dtheta = so3::log_matrix(&da.transpose());
+        let step = so3::log(&(c.since_anchor.inverse() * so3::exp(&dtheta)));
+        // The correction the frames make to the rotation propagated since the anchor, at
+        // the end of this sample (the gyro's own step `inc.dtheta` is what they replace).
+        let correction = step - inc.dtheta;
+        // Where clipping lost nothing the two measure the same rotation: the frames must
+        // agree with the gyro there within three of their standard deviations, else what
+        // they carry (acceleration, latency, disturbance) is more than their covariance says.
+        let frames_better = (0..3).all(|i| {
+            if c.lost[i] > T::zero() {
+                cov[(i, i)] < c.lost[i] * c.lost[i]
+            } else {
+                correction[i] * correction[i] <= T::lit(9.0) * cov[(i, i)]
+            }
+        });
+        if frames_better {
+            inc.dtheta = step;
+            inc.covariance = cov;
+            inc.carries_gyro_bias = false;
+            self.clip = None;
+            true
+        } else {
+            if !health.is_faulted() {
+                self.clip = None;
+            }
+            false
+        }
     }
 
     /// The bridged increment for a faulted gyro, from the gyro's own increment `inc` and the
@@ -200,9 +313,10 @@ impl<T: Real> GyroMonitor<T> {
         let mut out = *inc;
         if let GyroHealth::Saturated(axes) = health {
             // A clipped axis says `|w| >= R` with its sign: the range is kept as the rate,
-            // with the unknown excess as noise; the other axes are the gyro's. (Frames in
-            // place of the whole rate were tried: on BROAD's fast rotations their noise
-            // costs more than the clipping.)
+            // with the unknown excess as noise; the other axes are the gyro's. (Frames at
+            // each sample in place of the whole rate were tried: on BROAD's fast rotations
+            // their noise costs more than the clipping; see `bridge_clipping` for when they
+            // take over.)
             let r = config.range.or(self.range).unwrap_or_else(T::zero);
             let excess = r * config.saturation_excess * inc.dt;
             for i in 0..3 {
@@ -243,13 +357,35 @@ impl<T: Real, S: triaid_measurement::IncrementSource<T> + Clone> super::Eskf<T, 
         let Some(config) = self.config.gyro_fault.as_ref() else {
             return GyroHealth::Healthy;
         };
+        // What TRIAD carries besides the attitude, as an angle (only for `clip_frames`): the
+        // non-gravity acceleration, at least |(|f| - g) / g| rad, and a field disturbance, at
+        // least the field norm's relative deviation from the reference.
+        let acceleration = if config.clip_frames {
+            let g = self.state.gravity.magnitude;
+            let field = match (sample.mag, self.state.heading.gate.reference) {
+                (Some(m), Some(r)) if r.norm > T::zero() => ((m.norm() - r.norm) / r.norm).abs(),
+                _ => T::zero(),
+            };
+            let ga = ((sample.accel.norm() - g) / g).abs();
+            (ga * ga + field * field).sqrt()
+        } else {
+            T::zero()
+        };
         let monitor = &mut self.state.gyro;
         let health = monitor.check(config, sample);
+        if config.clip_frames {
+            monitor.open_clip_bridge(health, acceleration);
+        }
         let frame_inc = frame.and_then(|f| monitor.push_frame(f, health == GyroHealth::Frozen));
         if health.is_faulted() {
             self.status.gyro_health = health;
             monitor.bridged = health == GyroHealth::Frozen && frame_inc.is_some();
             *inc = monitor.bridge(config, health, inc, frame_inc);
+        }
+        if config.clip_frames
+            && monitor.follow_clip_bridge(config, health, inc, frame, acceleration)
+        {
+            monitor.bridged = true;
         }
         health
     }
