@@ -1,5 +1,6 @@
 //! Filters by name: every variant of `triaid-filter` ([`VARIANT_NAMES`]) and, with the
-//! `peers` feature, the peer filters (`peer-vqf`, `peer-madgwick`, `peer-mahony`).
+//! `peers` feature, the peer filters (`peer-vqf`, `peer-vqf-6d`, `peer-madgwick`,
+//! `peer-mahony`).
 
 use triaid_filter::{AnyFilter, FilterError, Variant, VariantConfig, VARIANT_NAMES};
 
@@ -7,7 +8,7 @@ use crate::evaluate::DynFilter;
 use crate::EvalError;
 
 /// Names of the peer filters (available with the `peers` feature).
-pub const PEER_NAMES: &[&str] = &["peer-vqf", "peer-madgwick", "peer-mahony"];
+pub const PEER_NAMES: &[&str] = &["peer-vqf", "peer-vqf-6d", "peer-madgwick", "peer-mahony"];
 
 /// Every filter name this build knows: the variants, then the peers if enabled.
 pub fn filter_names() -> Vec<&'static str> {

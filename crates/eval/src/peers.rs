@@ -1,5 +1,5 @@
 //! Peer filters from other crates behind [`AttitudeFilter`] (the `peers` feature):
-//! VQF (`vqf-rs`), and Madgwick and Mahony from the `ahrs` crate, each with its crate's
+//! VQF (`vqf-rs`, 9D, and 6D: `vqf-6d`, never given the magnetometer), and Madgwick and Mahony from the `ahrs` crate, each with its crate's
 //! default parameters.
 //!
 //! Frames: VQF's earth frame is ENU already, and its 9D quaternion rotates sensor coordinates
@@ -20,10 +20,12 @@ use triaid_measurement::{ImuSample, MeasurementError};
 
 use crate::evaluate::DynFilter;
 
-/// Builds the peer `name` (without its `peer-` prefix): `vqf`, `madgwick` or `mahony`.
+/// Builds the peer `name` (without its `peer-` prefix): `vqf`, `vqf-6d`, `madgwick` or
+/// `mahony`.
 pub fn build(name: &str) -> Option<DynFilter> {
     match name {
         "vqf" => Some(Box::new(PeerVqf::new())),
+        "vqf-6d" => Some(Box::new(PeerVqf::six_d())),
         "madgwick" => Some(Box::new(AhrsPeer::new(AhrsKind::Madgwick))),
         "mahony" => Some(Box::new(AhrsPeer::new(AhrsKind::Mahony))),
         _ => None,
@@ -51,8 +53,10 @@ fn check(s: &ImuSample<f64>, last_t: f64) -> Result<(), FilterError> {
     Ok(())
 }
 
-/// VQF (Laidig and Seel 2023) from `vqf-rs`, default parameters, 9D output.
+/// VQF (Laidig and Seel 2023) from `vqf-rs`, default parameters: 9D output, or 6D (no
+/// magnetometer, scored on inclination).
 pub struct PeerVqf {
+    six_d: bool,
     vqf: Option<vqf_rs::VQF>,
     first: Option<ImuSample<f64>>,
     last_t: f64,
@@ -61,9 +65,10 @@ pub struct PeerVqf {
 }
 
 impl PeerVqf {
-    /// A VQF that will be created on the second sample (it needs the sample period).
+    /// A VQF (9D) that will be created on the second sample (it needs the sample period).
     pub fn new() -> Self {
         Self {
+            six_d: false,
             vqf: None,
             first: None,
             last_t: f64::NAN,
@@ -72,8 +77,17 @@ impl PeerVqf {
         }
     }
 
+    /// As [`Self::new`], 6D: the magnetometer is never passed to VQF, the output is its 6D
+    /// quaternion.
+    pub fn six_d() -> Self {
+        Self {
+            six_d: true,
+            ..Self::new()
+        }
+    }
+
     fn feed(&mut self, s: &ImuSample<f64>) {
-        if let Some(m) = s.mag {
+        if let (Some(m), false) = (s.mag, self.six_d) {
             self.last_mag = Some([m.x, m.y, m.z]);
         }
         if let Some(v) = self.vqf.as_mut() {
@@ -110,7 +124,8 @@ impl AttitudeFilter<f64> for PeerVqf {
     }
 
     fn nav_from_body(&self) -> Option<UnitQuaternion<f64>> {
-        let q = self.vqf.as_ref()?.quat_9d();
+        let v = self.vqf.as_ref()?;
+        let q = if self.six_d { v.quat_6d() } else { v.quat_9d() };
         Some(UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
             q.0, q.1, q.2, q.3,
         )))
@@ -126,11 +141,15 @@ impl AttitudeFilter<f64> for PeerVqf {
     }
 
     fn uses_magnetometer(&self) -> bool {
-        true
+        !self.six_d
     }
 
     fn reset(&mut self) {
-        *self = Self::new();
+        *self = if self.six_d {
+            Self::six_d()
+        } else {
+            Self::new()
+        };
     }
 }
 

@@ -6,7 +6,7 @@ use std::time::Instant;
 use nalgebra::UnitQuaternion;
 use serde::Serialize;
 use triaid_filter::{AttitudeFilter, FilterError, Fusion, FusionOutcome, RejectReason, StepStatus};
-use triaid_measurement::{MeasurementError, Real};
+use triaid_measurement::{ImuSample, MeasurementError, Real};
 
 use crate::metric::{is_scored, AttitudeError, ErrorAccumulator, Scores};
 use crate::Record;
@@ -198,7 +198,9 @@ pub struct Run {
 }
 
 /// Feeds every record's sample to `filter` (from its current state) and scores the estimate
-/// after each sample against the record's truth, BROAD's way.
+/// after each sample against the record's truth, BROAD's way. A filter that does not use the
+/// magnetometer ([`AttitudeFilter::uses_magnetometer`] false before the run) is fed the
+/// samples without it, so that it never sees one.
 ///
 /// The cost per sample is the wall-clock time of the loop that calls `update` and reads
 /// `nav_from_body` (it includes tallying the status, a few ns); scoring happens afterwards.
@@ -209,9 +211,18 @@ pub fn run_filter<T: Real, F: AttitudeFilter<T> + ?Sized>(
 ) -> Run {
     let mut tally = Tally::new();
     let mut estimates: Vec<Option<UnitQuaternion<T>>> = Vec::with_capacity(records.len());
+    let without_mag = !filter.uses_magnetometer();
     let start = Instant::now();
     for r in records {
-        tally.record(filter.update(&r.sample));
+        let status = if without_mag {
+            filter.update(&ImuSample {
+                mag: None,
+                ..r.sample
+            })
+        } else {
+            filter.update(&r.sample)
+        };
+        tally.record(status);
         estimates.push(filter.nav_from_body());
     }
     let elapsed = start.elapsed();

@@ -73,6 +73,9 @@ variants! {
     EskfGyroVector = "eskf-gyro-vector" => VariantConfig::Eskf(presets::eskf_gyro_vector());
     /// ESKF propagated by TRIAID increments (no gyro), with vector observations.
     EskfTriaid = "eskf-triaid" => VariantConfig::Eskf(presets::eskf_triaid());
+    /// ESKF without a magnetometer (6-axis): gyro propagation, gravity, zero rate; scored on
+    /// inclination.
+    Eskf6d = "eskf-6d" => VariantConfig::Eskf(presets::eskf_6d());
 }
 
 impl Variant {

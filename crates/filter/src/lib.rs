@@ -43,8 +43,8 @@ pub use baseline::{
 };
 pub use eskf::{
     ConfiguredSource, Eskf, EskfConfig, ExternalAccelerationConfig, FieldReference,
-    FrameComponents, GravityConfig, HeadingConfig, MagDisturbanceConfig, Propagation, RestConfig,
-    TriaidCorrelation, TriaidFusionConfig,
+    FrameComponents, GravityConfig, HeadingConfig, MagDisturbanceConfig, MagnetometerUse,
+    Propagation, RestConfig, TriaidCorrelation, TriaidFusionConfig,
 };
 pub use status::{FilterError, Fusion, FusionOutcome, GyroHealth, RejectReason, StepStatus};
 pub use traits::AttitudeFilter;

@@ -6,7 +6,7 @@
 //! The layers, from the bottom: the sensor defaults of `triaid-measurement`
 //! ([`TriadConfig::default`], [`GyroConfig::default`]: the AH100B's chips), then the ESKF's
 //! own defaults below (the classic AHRS, `eskf-gyro-vector`), then each variant's changes
-//! ([`eskf`], [`eskf_gyro_triaid`], [`eskf_triaid`], [`triaid`]). A configuration file read
+//! ([`eskf`], [`eskf_gyro_triaid`], [`eskf_triaid`], [`eskf_6d`], [`triaid`]). A configuration file read
 //! by `triaid-eval` is laid over a variant's defaults. The baselines' own defaults
 //! (Madgwick's gain, ...) are with their filters.
 //!
@@ -18,8 +18,8 @@ use triaid_measurement::{GyroConfig, Real, TriadConfig, VectorNoise};
 
 use crate::eskf::{
     EskfConfig, ExternalAccelerationConfig, FrameComponents, GravityConfig, GyroFaultConfig,
-    HeadingConfig, MagDisturbanceConfig, Propagation, RestConfig, TriaidCorrelation,
-    TriaidFusionConfig,
+    HeadingConfig, MagDisturbanceConfig, MagnetometerUse, Propagation, RestConfig,
+    TriaidCorrelation, TriaidFusionConfig,
 };
 use crate::TriaidFilterConfig;
 
@@ -74,6 +74,13 @@ pub const ANCHOR_HEADING_STD: f64 = 0.05;
 /// m/s²: the real sensor's model mismatch (about the [`GRAVITY_NOISE_STD`] of the gravity
 /// observation at 1 g) rather than its white noise alone (0.05 m/s² measured at rest).
 pub const FRAME_ACCEL_NOISE_STD: f64 = 0.1;
+
+/// Standard deviation of a heading about which nothing is known, rad: `pi / sqrt(3)`, that
+/// of a heading spread evenly over the circle (the start of a 6-axis ESKF).
+pub const UNKNOWN_HEADING_STD: f64 = core::f64::consts::PI / 1.732_050_807_568_877_2;
+/// Longest wait for a first fresh magnetometer value before the ESKF starts 6-axis, s: ten
+/// periods of a slow (10 Hz) magnetometer.
+pub const MAG_WAIT: f64 = 1.0;
 
 // Physics.
 
@@ -195,6 +202,10 @@ impl<T: Real> Default for EskfConfig<T> {
                 mag_noise: VectorNoise::white(T::lit(MAG_NOISE_STD)),
                 ..TriadConfig::default()
             },
+            magnetometer: MagnetometerUse::Auto,
+            mag_wait: MAG_WAIT,
+            initial_heading: T::zero(),
+            initial_heading_std: T::lit(UNKNOWN_HEADING_STD),
         }
     }
 }
@@ -328,7 +339,19 @@ pub fn eskf_gyro_triaid<T: Real>() -> EskfConfig<T> {
         }),
         gravity: None,
         heading: None,
+        // Its only tilt reference is the frames, which need the magnetometer.
+        magnetometer: MagnetometerUse::Required,
         ..base
+    }
+}
+
+/// `eskf-6d`: the classic AHRS without a magnetometer ([`MagnetometerUse::Off`]): gyro
+/// propagation, gravity and zero rate; the heading is unobserved.
+pub fn eskf_6d<T: Real>() -> EskfConfig<T> {
+    EskfConfig {
+        heading: None,
+        magnetometer: MagnetometerUse::Off,
+        ..EskfConfig::default()
     }
 }
 
@@ -340,6 +363,7 @@ pub fn eskf_triaid<T: Real>() -> EskfConfig<T> {
         propagation: Propagation::Triaid,
         triaid: Some(variant_frames(&base)),
         zero_rate: None,
+        magnetometer: MagnetometerUse::Required,
         ..base
     }
 }

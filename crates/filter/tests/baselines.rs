@@ -26,7 +26,19 @@ fn every_variant_holds_a_consistent_static_attitude() {
             );
             f.update(&s).unwrap();
         }
-        let err = f.nav_from_body().unwrap().angle_to(&q);
+        // A filter without a magnetometer holds its tilt (its heading is its own): the angle
+        // between the body-frame up directions (by atan2, exact near 0 where the acos of the
+        // inclination metric is not).
+        let est = f.nav_from_body().unwrap();
+        let err = if f.uses_magnetometer() {
+            est.angle_to(&q)
+        } else {
+            let (a, b) = (
+                est.inverse_transform_vector(&Vector3::z()),
+                q.inverse_transform_vector(&Vector3::z()),
+            );
+            a.cross(&b).norm().atan2(a.dot(&b))
+        };
         assert!(err < 1e-9, "{v}: moved by {err} rad");
     }
 }
@@ -48,6 +60,7 @@ fn gyro_aided_variants_track_a_moving_simulation() {
         Variant::Eskf,
         Variant::EskfGyroTriaid,
         Variant::EskfGyroVector,
+        Variant::Eskf6d,
     ] {
         let mut sim = Sim::new(s, 21);
         let mut f = v.build::<f64>().unwrap();

@@ -39,7 +39,19 @@ fn observation_equal_to_prediction_changes_nothing() {
         let mut f = Eskf::new(v.eskf_config::<f64>().unwrap()).unwrap();
         f.update(&sample(0.0)).unwrap();
         let q0 = f.nav_from_body().unwrap();
-        assert!(q0.angle_to(&q) < 1e-12, "{v}: TRIAD init");
+        let uses_mag = f.uses_magnetometer();
+        if uses_mag {
+            assert!(q0.angle_to(&q) < 1e-12, "{v}: TRIAD init");
+        } else {
+            // 6-axis: the tilt of the accelerometer, the configured heading (0).
+            let (up, up0) = (
+                q.inverse_transform_vector(&Vector3::z()),
+                q0.inverse_transform_vector(&Vector3::z()),
+            );
+            assert!(up.cross(&up0).norm() < 1e-12, "{v}: tilt init");
+            let yaw = q0.euler_angles().2;
+            assert!(yaw.abs() < 1e-12, "{v}: initial yaw {yaw}");
+        }
         let (mut gravity_updates, mut heading_updates) = (0, 0);
         for k in 1..200 {
             let st = *f.update(&sample(k as f64 * 0.01)).unwrap();
@@ -62,7 +74,7 @@ fn observation_equal_to_prediction_changes_nothing() {
                 "{v}: {gravity_updates} gravity updates"
             );
             assert!(
-                heading_updates >= 19,
+                heading_updates >= 19 || !uses_mag && heading_updates == 0,
                 "{v}: {heading_updates} heading updates"
             );
         }

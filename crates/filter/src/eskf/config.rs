@@ -24,6 +24,27 @@ pub enum Propagation {
     Triaid,
 }
 
+/// Whether the ESKF uses the magnetometer (see the module documentation, "Without a
+/// magnetometer").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+pub enum MagnetometerUse {
+    /// Uses it when the recording has one (the default): a fresh value within
+    /// [`EskfConfig::mag_wait`] of the first sample starts the filter by TRIAD, as with
+    /// [`Self::Required`]; without one the filter starts 6-axis, and the first fresh value
+    /// that arrives later re-anchors the heading.
+    #[default]
+    Auto,
+    /// Never: 6-axis from the first sample; magnetometer values are ignored (the filter
+    /// reports [`uses_magnetometer`](crate::AttitudeFilter::uses_magnetometer) false, so it
+    /// is scored on inclination).
+    Off,
+    /// Always: samples are refused until the first fresh value starts the filter by TRIAD.
+    /// Required by TRIAID propagation.
+    Required,
+}
+
 /// How consecutive TRIAID increments, which share a frame, are treated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -322,6 +343,22 @@ pub struct EskfConfig<T> {
     /// TRIAD settings of the initialisation. Default [`TriadConfig::default`] with the
     /// magnetometer noise of `heading`.
     pub init: TriadConfig<T>,
+    /// Whether the magnetometer is used. Default [`MagnetometerUse::Auto`].
+    pub magnetometer: MagnetometerUse,
+    /// With [`MagnetometerUse::Auto`]: how long samples without a fresh magnetometer value
+    /// are refused at the start, s, before the filter starts 6-axis. Default
+    /// [`MAG_WAIT`].
+    ///
+    /// [`MAG_WAIT`]: crate::presets::MAG_WAIT
+    pub mag_wait: f64,
+    /// Heading of a 6-axis start, rad: the yaw (ENU, about nav `z`, aerospace ZYX order) of
+    /// the initial attitude. Default 0.
+    pub initial_heading: T,
+    /// Standard deviation of the heading of a 6-axis start, rad: nothing but heading
+    /// information (a magnetometer) reduces it. Default [`UNKNOWN_HEADING_STD`].
+    ///
+    /// [`UNKNOWN_HEADING_STD`]: crate::presets::UNKNOWN_HEADING_STD
+    pub initial_heading_std: T,
 }
 
 impl<T: Real> EskfConfig<T> {
@@ -339,6 +376,18 @@ impl<T: Real> EskfConfig<T> {
         )?;
         check_max_dt(self.gyro.max_dt)?;
         self.init.validate()?;
+        check_non_negative_f64(self.mag_wait, "mag_wait")?;
+        check_positive(self.initial_heading_std, "initial_heading_std")?;
+        if !self.initial_heading.is_finite() {
+            return Err(invalid("initial_heading", "must be finite"));
+        }
+        if self.propagation == Propagation::Triaid && self.magnetometer != MagnetometerUse::Required
+        {
+            return Err(invalid(
+                "magnetometer",
+                "must be required for TRIAID propagation (TRIAD frames need it)",
+            ));
+        }
         if !self.declination.is_finite() {
             return Err(invalid("declination", "must be finite"));
         }

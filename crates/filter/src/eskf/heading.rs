@@ -162,7 +162,7 @@ impl<T: Real> MagGate<T> {
 /// Smallest horizontal part of the field, as a fraction of its norm, for a heading
 /// observation (below it, near the magnetic poles or with the field along the vertical, the
 /// heading is ill-defined: the value is rejected as degenerate).
-const MIN_HORIZONTAL_FRACTION: f64 = 0.1;
+pub(super) const MIN_HORIZONTAL_FRACTION: f64 = 0.1;
 
 /// Scalar heading innovations gathered between two updates (see
 /// [`HeadingConfig::period`](super::HeadingConfig::period)), combined by their information.

@@ -19,6 +19,20 @@ pub(crate) struct Jacobian<T: Real, const M: usize> {
     pub anchor: Option<SVector<T, M>>,
 }
 
+/// A restriction of the Kalman gain to part of the attitude (the Joseph form keeps the
+/// covariance right for any gain).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum GainProjection<'a, T> {
+    /// The optimal gain.
+    None,
+    /// Heading only, about the body-frame up direction given: the first component's gain
+    /// keeps only its attitude part along `up`, no bias or frame part, and the anchor's own.
+    Heading(&'a Vector3<T>),
+    /// Tilt only (a filter without heading information): every component's attitude gain
+    /// loses its part along the body-frame `up` given; the rest of the gain is kept.
+    Tilt(&'a Vector3<T>),
+}
+
 /// The kernels read and write the attitude and bias slices: they must be active.
 const fn check_active<const A: usize>() {
     assert!(ATT.end() <= A && BIAS.end() <= A && A <= N);
@@ -104,10 +118,9 @@ pub(crate) fn rotate_attitude<T: Real, const A: usize>(p: &mut Cov<T>, m: &Matri
 /// `P <- (I - K H) P (I - K H)ᵀ + K R Kᵀ` (multiplied out), with innovation `y` (taken at
 /// the nominal state; `H pending` is subtracted, so that it is the innovation at the state
 /// corrected by the estimate fused so far), Jacobian `h`, noise `r` and an optional
-/// chi-square `gate` on the squared Mahalanobis distance. With `heading_up` (the body-frame
-/// up direction) the gain of the first component is restricted to heading: its attitude
-/// part keeps only its component along `up`, the bias and frame parts nothing, the anchor
-/// heading its own (the Joseph form keeps the covariance right for such a gain). The error
+/// chi-square `gate` on the squared Mahalanobis distance. With `projection` the gain is
+/// restricted to heading or to tilt ([`GainProjection`]; the Joseph form keeps the
+/// covariance right for such a gain). The error
 /// estimate `K (y - H pending)` is added to `pending`. On a rejection nothing changes.
 // Index loops over fixed sizes are the clearest form of this kernel (several arrays
 // indexed together).
@@ -119,7 +132,7 @@ pub(crate) fn joseph_update<T: Real, const A: usize, const M: usize>(
     h: &Jacobian<T, M>,
     r: &SMatrix<T, M, M>,
     gate: Option<T>,
-    heading_up: Option<&Vector3<T>>,
+    projection: GainProjection<'_, T>,
 ) -> FusionOutcome<T> {
     const { check_active::<A>() };
     let anchor_active = ANCHOR.end() <= A;
@@ -199,7 +212,16 @@ pub(crate) fn joseph_update<T: Real, const A: usize, const M: usize>(
             }
         }
     }
-    if let Some(up) = heading_up {
+    if let GainProjection::Tilt(up) = projection {
+        let a0 = ATT.start;
+        for km in k.iter_mut() {
+            let along = up.x * km[a0] + up.y * km[a0 + 1] + up.z * km[a0 + 2];
+            for i in 0..3 {
+                km[a0 + i] -= up[i] * along;
+            }
+        }
+    }
+    if let GainProjection::Heading(up) = projection {
         let k0 = &mut k[0];
         let (a0, b0) = (ATT.start, BIAS.start);
         let along = up.x * k0[a0] + up.y * k0[a0 + 1] + up.z * k0[a0 + 2];
@@ -493,7 +515,7 @@ mod tests {
 
     /// One random update, kernel against `K = P Hᵀ S⁻¹` (projected with `up`), `dx += K (y -
     /// H dx)` and `(I - K H) P (I - K H)ᵀ + K R Kᵀ`.
-    fn joseph_case<const A: usize, const M: usize>(rng: &mut StdRng, projected: bool) -> f64 {
+    fn joseph_case<const A: usize, const M: usize>(rng: &mut StdRng, kind: usize) -> f64 {
         let p0 = random_cov(rng, A);
         let mut pending0 = StateVec::<f64>::zeros();
         for i in 0..A {
@@ -513,11 +535,19 @@ mod tests {
         let l = SMatrix::<f64, M, M>::from_fn(|_, _| rng.gen_range(-1.0..1.0));
         let r = (l * l.transpose() + SMatrix::<f64, M, M>::identity()) * 1e-3;
         let y = random_vector::<M>(rng, 0.05);
-        let up = projected.then(|| random_vector::<3>(rng, 1.0).normalize());
+        // 0: optimal gain; 1: heading-projected; 2: tilt-projected.
+        let v = random_vector::<3>(rng, 1.0).normalize();
+        let up = (kind == 1).then_some(v);
+        let tilt_up = (kind == 2).then_some(v);
+        let projection = match kind {
+            1 => GainProjection::Heading(&v),
+            2 => GainProjection::Tilt(&v),
+            _ => GainProjection::None,
+        };
 
         let (mut p, mut pending) = (p0, pending0);
         let outcome =
-            joseph_update::<f64, A, M>(&mut p.data.0, &mut pending, &y, &h, &r, None, up.as_ref());
+            joseph_update::<f64, A, M>(&mut p.data.0, &mut pending, &y, &h, &r, None, projection);
 
         // The dense formulas.
         let s = hd * p0 * hd.transpose() + r;
@@ -529,6 +559,12 @@ mod tests {
                 .copy_from(&(up * along));
             k.fixed_view_mut::<3, 1>(BIAS.start, 0).fill(0.0);
             k.fixed_view_mut::<3, 1>(FRAME.start, 0).fill(0.0);
+        }
+        if let Some(up) = &tilt_up {
+            let ka = k.fixed_view::<3, M>(ATT.start, 0).into_owned();
+            let along = up.transpose() * ka;
+            k.fixed_view_mut::<3, M>(ATT.start, 0)
+                .copy_from(&(ka - up * along));
         }
         let ye = y - hd * pending0;
         let want_pending = pending0 + k * ye;
@@ -549,6 +585,13 @@ mod tests {
                 .copy_from(&(up * along));
             ka.fixed_view_mut::<3, 1>(BIAS.start, 0).fill(0.0);
             ka.fixed_view_mut::<3, 1>(FRAME.start, 0).fill(0.0);
+        }
+        if let Some(up) = &tilt_up {
+            // |K - up upᵀ K| <= |K| + |up| |up|ᵀ |K| entrywise.
+            let k3 = ka.fixed_view::<3, M>(ATT.start, 0).into_owned();
+            let up = up.abs();
+            ka.fixed_view_mut::<3, M>(ATT.start, 0)
+                .copy_from(&(k3 + up * (up.transpose() * k3)));
         }
         let u = p0.abs() * ha.transpose();
         let magnitude = p0.abs()
@@ -588,7 +631,7 @@ mod tests {
             &h,
             &r,
             Some(d2 * 0.5),
-            up.as_ref(),
+            projection,
         );
         let gated_ratio = match gated {
             FusionOutcome::Rejected {
@@ -603,11 +646,11 @@ mod tests {
     }
 
     #[test]
-    fn joseph_update_is_the_dense_formula_with_the_projected_gain() {
+    fn joseph_update_is_the_dense_formula_with_the_projected_gains() {
         let mut rng = StdRng::seed_from_u64(4);
         let mut worst: f64 = 0.0;
         for case in 0..300 {
-            let projected = case % 2 == 1;
+            let projected = case % 3;
             worst = worst.max(joseph_case::<6, 1>(&mut rng, projected));
             worst = worst.max(joseph_case::<7, 1>(&mut rng, projected));
             worst = worst.max(joseph_case::<N, 1>(&mut rng, projected));

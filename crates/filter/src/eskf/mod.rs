@@ -107,6 +107,7 @@ mod gyro_fault;
 mod heading;
 mod kernels;
 mod propagate;
+mod six_axis;
 mod state;
 mod update;
 mod zero_rate;
@@ -116,7 +117,7 @@ use triaid_measurement::{ImuSample, IncrementSource, Real};
 
 pub use config::{
     EskfConfig, ExternalAccelerationConfig, FrameComponents, GravityConfig, HeadingConfig,
-    Propagation, TriaidCorrelation, TriaidFusionConfig,
+    MagnetometerUse, Propagation, TriaidCorrelation, TriaidFusionConfig,
 };
 pub use gyro_fault::GyroFaultConfig;
 pub use heading::{FieldReference, MagDisturbanceConfig};
@@ -187,7 +188,8 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     }
 
     /// The full error-state covariance (slices [`ATT`], [`BIAS`], [`ANCHOR`], [`FRAME`]; see
-    /// [`block`]).
+    /// [`block`]). While [`six_axis`](Self::six_axis), the heading variance is kept apart
+    /// (it is in [`AttitudeFilter::attitude_covariance`]).
     pub fn covariance(&self) -> &SMatrix<T, N, N> {
         &self.state.p
     }
@@ -261,6 +263,26 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         Ok(())
     }
 
+    /// The first sample of a run (see [`MagnetometerUse`]): a TRIAD start with a fresh
+    /// magnetometer value, a 6-axis start without one (at once with
+    /// [`MagnetometerUse::Off`], after [`EskfConfig::mag_wait`] with
+    /// [`MagnetometerUse::Auto`]), otherwise the refusal of [`Self::initialise`].
+    fn start(&mut self, sample: &ImuSample<T>) -> Result<(), FilterError> {
+        match (self.config.magnetometer, sample.mag) {
+            (MagnetometerUse::Off, _) => self.initialise_tilt(sample),
+            (MagnetometerUse::Auto, None) => {
+                sample.check_all()?;
+                let since = *self.state.waiting_since.get_or_insert(sample.t);
+                if sample.t - since >= self.config.mag_wait || !self.mag_wanted() {
+                    self.initialise_tilt(sample)
+                } else {
+                    self.initialise(sample)
+                }
+            }
+            _ => self.initialise(sample),
+        }
+    }
+
     /// One sample after the first, `dt` (s) after the previous one: the sequence of its
     /// operations. Everything that can fail (the TRIAD frame, the increment) happens before
     /// the state changes; the observations are fused at one linearisation point and injected
@@ -320,6 +342,19 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
 
 impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
     fn update(&mut self, sample: &ImuSample<T>) -> Result<&StepStatus<T>, FilterError> {
+        // Without the magnetometer, the filter never sees it (a bad value is still refused).
+        let without_mag;
+        let sample = match (self.config.magnetometer, sample.mag) {
+            (MagnetometerUse::Off, Some(_)) => {
+                sample.check_all()?;
+                without_mag = ImuSample {
+                    mag: None,
+                    ..*sample
+                };
+                &without_mag
+            }
+            _ => sample,
+        };
         if self
             .state
             .gap
@@ -329,12 +364,25 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
         }
         let dt = check_sample(sample, self.state.last_t, self.config.gyro.max_dt)?;
         match (self.state.x, dt) {
+            (Some(_), Some(dt)) if self.state.six_axis && sample.mag.is_some() => {
+                // A 6-axis step, then the heading re-anchored on the value when it is used.
+                self.step(
+                    &ImuSample {
+                        mag: None,
+                        ..*sample
+                    },
+                    dt,
+                )?;
+                if self.mag_wanted() {
+                    self.reanchor(sample);
+                }
+            }
             (Some(_), Some(dt)) => {
                 // `step` fails only before it changes the state.
                 self.step(sample, dt)?;
             }
             _ => {
-                self.initialise(sample)?;
+                self.start(sample)?;
                 self.status = StepStatus {
                     t: sample.t,
                     initialised: true,
@@ -350,9 +398,16 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
     }
 
     fn attitude_covariance(&self) -> Option<Matrix3<T>> {
-        self.state
-            .x
-            .map(|_| block(&self.state.p, ATT, ATT).into_owned())
+        self.state.x.map(|_| {
+            let p = block(&self.state.p, ATT, ATT).into_owned();
+            if self.state.six_axis {
+                // The heading variance kept apart (see `six_axis.rs`).
+                let up = self.state.predicted_up();
+                p + up * up.transpose() * self.state.heading_var
+            } else {
+                p
+            }
+        })
     }
 
     fn gyro_bias(&self) -> Option<Vector3<T>> {
@@ -366,8 +421,14 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
         &self.status
     }
 
+    /// With [`MagnetometerUse::Auto`], true until a start without one (and again after a
+    /// re-anchoring or a reset).
     fn uses_magnetometer(&self) -> bool {
-        true
+        match self.config.magnetometer {
+            MagnetometerUse::Off => false,
+            MagnetometerUse::Required => true,
+            MagnetometerUse::Auto => !self.six_axis(),
+        }
     }
 
     fn reset(&mut self) {

@@ -209,6 +209,14 @@ pub(crate) struct State<T: Real, S> {
     pub last_t: Option<f64>,
     /// A time jump not yet resolved (see [`Gap`]).
     pub gap: Gap,
+    /// Whether the heading is unanchored (6-axis: started without a magnetometer, none
+    /// since).
+    pub six_axis: bool,
+    /// While six-axis: the heading variance kept out of `p`, rad² (see `six_axis.rs`).
+    pub heading_var: T,
+    /// Time of the first sample refused for want of a magnetometer value, s (see
+    /// [`EskfConfig::mag_wait`]).
+    pub waiting_since: Option<f64>,
 }
 
 impl<T: Real, S> State<T, S> {
@@ -227,6 +235,9 @@ impl<T: Real, S> State<T, S> {
             gyro: GyroMonitor::new(),
             last_t: None,
             gap: Gap::default(),
+            six_axis: false,
+            heading_var: T::zero(),
+            waiting_since: None,
         }
     }
 

@@ -6,15 +6,16 @@ use nalgebra::{Rotation3, SMatrix, SVector, UnitQuaternion, Vector3};
 use triaid_measurement::{so3, IncrementSource, Real};
 
 use super::heading::heading_row;
-use super::kernels::{self, Jacobian};
+use super::kernels::{self, GainProjection, Jacobian};
 use super::state::{with_active, StateVec, ANCHOR, ATT, BIAS};
 use super::Eskf;
 use crate::FusionOutcome;
 
 impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     /// The Kalman update with innovation `y` (taken at the nominal state), Jacobian `h` and
-    /// noise `r`, on the active states (see [`kernels::joseph_update`], also for
-    /// `heading_up`). The error estimate is accumulated in `pending`, not injected.
+    /// noise `r`, on the active states (see [`kernels::joseph_update`]): with `heading_up`
+    /// its gain is restricted to heading; without it, and six-axis, to tilt. The error
+    /// estimate is accumulated in `pending`, not injected.
     pub(super) fn fuse<const M: usize>(
         &mut self,
         y: &SVector<T, M>,
@@ -26,6 +27,12 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         // The rows of P beyond the active states are zero, so are those of U, K and V: the
         // arithmetic is done on the active states only, with sizes known at compile time.
         let s = &mut self.state;
+        let tilt_up = s.six_axis.then(|| s.predicted_up());
+        let projection = match (heading_up, tilt_up.as_ref()) {
+            (Some(up), _) => GainProjection::Heading(up),
+            (None, Some(up)) => GainProjection::Tilt(up),
+            (None, None) => GainProjection::None,
+        };
         with_active!(self.coef.active, A => kernels::joseph_update::<T, A, M>(
             &mut s.p.data.0,
             &mut s.pending,
@@ -33,7 +40,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             h,
             r,
             gate,
-            heading_up,
+            projection,
         ))
     }
 
@@ -81,6 +88,12 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
                 c[(1, col)] = sin * c0 + cos * c1;
             }
             x.nav_from_triad = Rotation3::from_matrix_unchecked(c);
+        }
+        if s.six_axis {
+            // The heading part of the covariance joins the heading variance kept apart,
+            // about the up direction it was taken about (see `six_axis.rs`).
+            let up = s.predicted_up();
+            s.heading_var += super::six_axis::drop_heading(&mut s.p, &up);
         }
         s.x = Some(x);
         // Reset Jacobian of the body-frame attitude error: G = I - [dth/2]x.
