@@ -108,7 +108,7 @@ pub fn cross_validate(
         &files,
         filter,
         &candidates,
-        crossval::Criterion::Total,
+        crossval::Criterion::for_filter(filter)?,
         reader,
         || bar.inc(1),
     );

@@ -30,6 +30,17 @@ pub enum Criterion {
 }
 
 impl Criterion {
+    /// The criterion for the filter `name`: inclination for a filter without a magnetometer
+    /// (scored on inclination only, as BROAD does), total otherwise.
+    pub fn for_filter(name: &str) -> Result<Self, EvalError> {
+        let f = crate::filters::build_filter(name)?;
+        Ok(if f.uses_magnetometer() {
+            Criterion::Total
+        } else {
+            Criterion::Inclination
+        })
+    }
+
     fn of(self, s: &Scores) -> f64 {
         match self {
             Criterion::Total => s.total_rmse_deg,

@@ -36,9 +36,17 @@ pub const CHI2_999_3DOF: f64 = 16.27;
 
 /// Magnetometer white noise, standard deviation per axis, µT: the BROAD IMU's (0.77 µT
 /// measured at rest on the trials; 0.7 is the figure the ESKF was tuned with). Used by the
-/// heading observation, the ESKF's initial TRIAD and the TRIAD frames of the variants, and
-/// the `triaid` variant.
+/// `triaid` variant; the ESKF's heading observation, initial TRIAD and TRIAD frames use it
+/// relative to the field ([`MAG_NOISE_RELATIVE`]).
 pub const MAG_NOISE_STD: f64 = 0.7;
+/// Earth's field norm where BROAD was recorded, µT: 44 (the first fresh value of the 15
+/// public trials reads 41.5 to 46.9 µT, mean 43.8).
+pub const BROAD_FIELD_NORM: f64 = 44.0;
+/// The ESKF's magnetometer white noise, standard deviation per axis, as a fraction of the
+/// field norm (unitless; the ESKF measures the field in units of its first value's norm, so
+/// that µT, gauss or raw counts give the same estimate): [`MAG_NOISE_STD`] over
+/// [`BROAD_FIELD_NORM`], 0.016.
+pub const MAG_NOISE_RELATIVE: f64 = MAG_NOISE_STD / BROAD_FIELD_NORM;
 /// Gyro angle random walk of the ESKF, rad/s/√Hz: 0.01 deg/s/√Hz (tuning; the BROAD IMU
 /// measured 1.7e-3 rad/s per sample at rest, the `triaid-measurement` default is the
 /// L3G4200D datasheet's 0.03 deg/s/√Hz; a larger figure looked better on the tuning trials
@@ -199,7 +207,7 @@ impl<T: Real> Default for EskfConfig<T> {
             gyro_fault: Some(GyroFaultConfig::default()),
             declination: T::zero(),
             init: TriadConfig {
-                mag_noise: VectorNoise::white(T::lit(MAG_NOISE_STD)),
+                mag_noise: VectorNoise::white(T::lit(MAG_NOISE_RELATIVE)),
                 ..TriadConfig::default()
             },
             magnetometer: MagnetometerUse::Auto,
@@ -255,7 +263,7 @@ impl<T: Real> Default for ExternalAccelerationConfig<T> {
 impl<T: Real> Default for HeadingConfig<T> {
     fn default() -> Self {
         Self {
-            mag_noise_std: T::lit(MAG_NOISE_STD),
+            mag_noise_std: T::lit(MAG_NOISE_RELATIVE),
             noise_floor: T::lit(HEADING_NOISE_FLOOR),
             gate: None,
             period: UPDATE_PERIOD,

@@ -87,8 +87,9 @@ pub enum FrameComponents {
     ))
 )]
 pub struct TriaidFusionConfig<T> {
-    /// TRIAD frame construction (anchor, minimum angle, sensor noise). Default
-    /// [`TriadConfig::default`].
+    /// TRIAD frame construction (anchor, minimum angle, sensor noise; in the ESKF the
+    /// magnetometer noise is a fraction of the field norm, see
+    /// [`HeadingConfig::mag_noise_std`]). Default [`TriadConfig::default`].
     pub triad: TriadConfig<T>,
     /// Treatment of the correlation. Default exact.
     pub correlation: TriaidCorrelation,
@@ -251,10 +252,14 @@ pub struct ExternalAccelerationConfig<T> {
     ))
 )]
 pub struct HeadingConfig<T> {
-    /// Magnetometer white noise, standard deviation per axis, magnetometer units (µT).
-    /// Default [`MAG_NOISE_STD`].
+    /// Magnetometer white noise, standard deviation per axis, as a fraction of the field
+    /// norm (unitless): the ESKF takes the norm of the first magnetometer value it uses as
+    /// the field's unit and scales every value by it, so that this figure, the TRIAD noise of
+    /// [`EskfConfig::init`] and [`TriaidFusionConfig::triad`] and the disturbance gates
+    /// (relative already) are the same in µT, gauss or raw counts. Default
+    /// [`MAG_NOISE_RELATIVE`] (0.7 µT in a 44 µT field).
     ///
-    /// [`MAG_NOISE_STD`]: crate::presets::MAG_NOISE_STD
+    /// [`MAG_NOISE_RELATIVE`]: crate::presets::MAG_NOISE_RELATIVE
     pub mag_noise_std: T,
     /// Extra heading noise (model mismatch), standard deviation, rad. Default
     /// [`HEADING_NOISE_FLOOR`].
@@ -340,8 +345,9 @@ pub struct EskfConfig<T> {
     pub gyro_fault: Option<GyroFaultConfig<T>>,
     /// Magnetic declination, rad, positive east (0: `+y` is magnetic north). Default 0.
     pub declination: T,
-    /// TRIAD settings of the initialisation. Default [`TriadConfig::default`] with the
-    /// magnetometer noise of `heading`.
+    /// TRIAD settings of the initialisation, the magnetometer noise as a fraction of the field
+    /// norm (see [`HeadingConfig::mag_noise_std`]). Default [`TriadConfig::default`] with
+    /// the magnetometer noise of `heading`.
     pub init: TriadConfig<T>,
     /// Whether the magnetometer is used. Default [`MagnetometerUse::Auto`].
     pub magnetometer: MagnetometerUse,

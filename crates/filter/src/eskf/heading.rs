@@ -260,10 +260,13 @@ fn small_atan2<T: Real>(s: T, c: T) -> T {
 }
 
 impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
-    /// Fuses a fresh magnetometer value (body frame) as a heading observation, after the
-    /// disturbance test. The correction turns the estimate only about the nav vertical.
+    /// Fuses a fresh magnetometer value (body frame, magnetometer units: it is scaled as every
+    /// value is, see [`HeadingConfig::mag_noise_std`](super::HeadingConfig::mag_noise_std))
+    /// as a heading observation, after the disturbance test. The correction turns the
+    /// estimate only about the nav vertical.
     pub fn correct_heading(&mut self, mag: &Vector3<T>) -> FusionOutcome<T> {
-        let outcome = self.observe_heading(mag);
+        let mag = mag * self.state.mag_scale.unwrap_or_else(T::one);
+        let outcome = self.observe_heading(&mag);
         self.inject();
         outcome
     }

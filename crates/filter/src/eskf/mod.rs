@@ -200,14 +200,23 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         self.state.x.map(|x| x.nav_from_triad)
     }
 
-    /// The magnetic field reference (norm, dip) learned so far, if any.
+    /// The magnetic field reference (norm in magnetometer units, dip) learned so far, if
+    /// any.
     pub fn field_reference(&self) -> Option<FieldReference<T>> {
-        self.state.heading.gate.reference
+        let scale = self.state.mag_scale.unwrap_or_else(T::one);
+        self.state.heading.gate.reference.map(|r| FieldReference {
+            norm: r.norm / scale,
+            dip: r.dip,
+        })
     }
 
     /// Initialises from one sample (TRIAD); any previous state is replaced.
+    /// The magnetometer value, if any, is taken as the field's unit (see
+    /// [`HeadingConfig::mag_noise_std`]).
     pub fn initialise(&mut self, sample: &ImuSample<T>) -> Result<(), FilterError> {
         sample.check_all()?;
+        let scale = sample.mag.map(|m| T::one() / m.norm());
+        let sample = &Self::scaled(sample, scale);
         let triad_cfg = self.config.triaid.map_or(self.config.init, |c| c.triad);
         let init = initial_triad(sample, &triad_cfg, self.config.declination)?;
         let mut source = self.state.source.clone();
@@ -259,8 +268,20 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         state.gravity = gravity::GravityState::started(&sample.accel);
         state.heading.gate = gate;
         state.last_t = Some(sample.t);
+        state.mag_scale = scale;
         self.state = state;
         Ok(())
+    }
+
+    /// `sample` with its magnetometer value multiplied by `scale` (when both are there).
+    fn scaled(sample: &ImuSample<T>, scale: Option<T>) -> ImuSample<T> {
+        match (sample.mag, scale) {
+            (Some(m), Some(k)) => ImuSample {
+                mag: Some(m * k),
+                ..*sample
+            },
+            _ => *sample,
+        }
     }
 
     /// The first sample of a run (see [`MagnetometerUse`]): a TRIAD start with a fresh
@@ -365,7 +386,8 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
         let dt = check_sample(sample, self.state.last_t, self.config.gyro.max_dt)?;
         match (self.state.x, dt) {
             (Some(_), Some(dt)) if self.state.six_axis && sample.mag.is_some() => {
-                // A 6-axis step, then the heading re-anchored on the value when it is used.
+                // A 6-axis step, then the heading re-anchored on the value when it is used,
+                // the value's norm the field's unit from then on.
                 self.step(
                     &ImuSample {
                         mag: None,
@@ -374,12 +396,15 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
                     dt,
                 )?;
                 if self.mag_wanted() {
-                    self.reanchor(sample);
+                    let scale = sample.mag.map(|m| T::one() / m.norm());
+                    if self.reanchor(&Self::scaled(sample, scale)) {
+                        self.state.mag_scale = scale;
+                    }
                 }
             }
             (Some(_), Some(dt)) => {
                 // `step` fails only before it changes the state.
-                self.step(sample, dt)?;
+                self.step(&Self::scaled(sample, self.state.mag_scale), dt)?;
             }
             _ => {
                 self.start(sample)?;

@@ -130,21 +130,22 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     }
 
     /// Re-anchors the heading of a 6-axis filter on the fresh magnetometer value of `sample`
-    /// (after the sample's 6-axis step; see the module documentation). Leaves the filter
-    /// 6-axis when the value cannot give a heading (degenerate geometry), to try the next.
-    pub(super) fn reanchor(&mut self, sample: &ImuSample<T>) {
+    /// (after the sample's 6-axis step; see the module documentation); whether it did. Leaves
+    /// the filter 6-axis when the value cannot give a heading (degenerate geometry), to try
+    /// the next.
+    pub(super) fn reanchor(&mut self, sample: &ImuSample<T>) -> bool {
         let (Some(mag), Some(mut x)) = (sample.mag, self.state.x) else {
-            return;
+            return false;
         };
         let triad_cfg = self.config.triaid.map_or(self.config.init, |c| c.triad);
         let Ok(init) = initial_triad(sample, &triad_cfg, self.config.declination) else {
-            return;
+            return false;
         };
         let h_nav = x.nav_from_body.transform_vector(&mag);
         let hor2 = h_nav.x * h_nav.x + h_nav.y * h_nav.y;
         let min_hor = mag.norm() * T::lit(MIN_HORIZONTAL_FRACTION);
         if !(hor2 > min_hor * min_hor) {
-            return;
+            return false;
         }
         // The turn about nav z from the measured horizontal field to magnetic north.
         let (nx, ny) = self.coef.north;
@@ -192,5 +193,6 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             innovation_variance: Vector3::new(var, T::zero(), T::zero()),
             test_ratio: T::zero(),
         });
+        true
     }
 }

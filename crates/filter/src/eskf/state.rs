@@ -217,6 +217,11 @@ pub(crate) struct State<T: Real, S> {
     /// Time of the first sample refused for want of a magnetometer value, s (see
     /// [`EskfConfig::mag_wait`]).
     pub waiting_since: Option<f64>,
+    /// The magnetometer's unit inside the filter: `1 / norm` of the first fresh value used
+    /// (at a TRIAD start or a re-anchoring), 1 / magnetometer units. Every value is
+    /// multiplied by it before use, so that the magnetometer noise figures are fractions of
+    /// the field norm and µT, gauss or a sensor's raw counts give the same estimate.
+    pub mag_scale: Option<T>,
 }
 
 impl<T: Real, S> State<T, S> {
@@ -238,6 +243,7 @@ impl<T: Real, S> State<T, S> {
             six_axis: false,
             heading_var: T::zero(),
             waiting_since: None,
+            mag_scale: None,
         }
     }
 

@@ -169,14 +169,17 @@ pub fn eskf_config(variant: Variant, s: &Sensors) -> EskfConfig<f64> {
     c.gyro_rate_noise = 0.0;
     c.initial_bias_std = 1f64.to_radians();
     c.anchor_heading_std = 0.0;
+    // The ESKF's magnetometer noise is a fraction of the field norm (it measures the field
+    // in units of its first value's norm, here the simulated field's to the noise).
+    let mag_rel = s.mag_std / s.field.norm();
     c.init.accel_noise = VectorNoise::white(s.accel_std);
-    c.init.mag_noise = VectorNoise::white(s.mag_std);
+    c.init.mag_noise = VectorNoise::white(mag_rel);
     if let Some(t) = c.triaid.as_mut() {
         t.triad.accel_noise = VectorNoise::white(s.accel_std);
-        t.triad.mag_noise = VectorNoise::white(s.mag_std);
+        t.triad.mag_noise = VectorNoise::white(mag_rel);
     }
     if let Some(h) = c.heading.as_mut() {
-        h.mag_noise_std = s.mag_std * split;
+        h.mag_noise_std = mag_rel * split;
         h.noise_floor = 0.0;
     }
     // The accelerometer is split between gravity and the frames only when the frames fuse
