@@ -1,5 +1,7 @@
 //! Cost of one update of every filter variant, f32 and f64, measured in the same run as the
-//! Rust peers: the `ahrs` crate's Madgwick and Mahony, and `vqf-rs` (VQF 9D).
+//! Rust peers: the `ahrs` crate's Madgwick and Mahony, and `vqf-rs` (VQF 9D, and 6D next to
+//! `eskf-6d`). Filters without a magnetometer get the samples without it, as `eval` feeds
+//! them.
 //!
 //! Input: 60 s of the simulated AH100B (100 Hz, magnetometer fresh at 75 Hz) on the built-in
 //! flight, replayed cyclically with timestamps shifted so time keeps increasing. Each
@@ -52,15 +54,20 @@ fn ours<T: Real>(c: &mut Criterion, ty: &str) {
     let mut group = c.benchmark_group("filter_update");
     for variant in Variant::ALL {
         let mut warm = variant.build::<T>().expect("default config");
+        let with_mag = warm.uses_magnetometer();
+        let fed = |s: &ImuSample<T>| ImuSample {
+            mag: s.mag.filter(|_| with_mag),
+            ..*s
+        };
         for s in data.iter().take(200) {
-            let _ = warm.update(s);
+            let _ = warm.update(&fed(s));
         }
         let offset = data[199].t + 0.01;
         let rest: Vec<_> = data
             .iter()
             .map(|s| ImuSample {
                 t: s.t + offset,
-                ..*s
+                ..fed(s)
             })
             .collect();
         group.bench_function(BenchmarkId::new(variant.name(), ty), |b| {
@@ -113,6 +120,16 @@ fn peer_vqf(c: &mut Criterion) {
                 let v = |x: &Vector3<f64>| [x.x, x.y, x.z];
                 f.update(v(&s.gyro), v(&s.accel), s.mag.as_ref().map(v));
                 black_box(f.quat_9d());
+            })
+        })
+    });
+    group.bench_function(BenchmarkId::new("peer-vqf-rs-6d", "f64"), |b| {
+        b.iter_custom(|iters| {
+            let mut f = vqf_rs::VQF::new(0.01, None, None, None);
+            cycle(&data, iters, |s| {
+                let v = |x: &Vector3<f64>| [x.x, x.y, x.z];
+                f.update(v(&s.gyro), v(&s.accel), None);
+                black_box(f.quat_6d());
             })
         })
     });

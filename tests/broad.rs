@@ -36,7 +36,7 @@ const TRIAL_05: &[Row] = &[
     ("madgwick", 2.66, 0.57),
     ("mahony", 1.21, 0.53),
     ("eskf", 0.79, 0.35),
-    ("eskf-gyro-triaid", 2.80, 0.41),
+    ("eskf-gyro-triaid", 2.81, 0.41),
     ("eskf-gyro-vector", 0.82, 0.35),
     ("eskf-triaid", 10.07, 4.27),
 ];
@@ -48,7 +48,7 @@ const TRIAL_28: &[Row] = &[
     ("triaid", 76.22, 37.27),
     ("madgwick", 4.57, 2.26),
     ("mahony", 46.23, 15.72),
-    ("eskf", 2.11, 1.30),
+    ("eskf", 2.10, 1.30),
     ("eskf-gyro-triaid", 9.85, 7.40),
     ("eskf-gyro-vector", 1.91, 1.30),
     ("eskf-triaid", 76.20, 37.19),
@@ -62,7 +62,7 @@ const ALL_TRIALS: &[Row] = &[
     ("madgwick", 7.31, 1.88),
     ("mahony", 30.56, 6.74),
     ("eskf", 1.98, 0.66),
-    ("eskf-gyro-triaid", 4.90, 1.79),
+    ("eskf-gyro-triaid", 5.00, 1.79),
     ("eskf-gyro-vector", 2.13, 0.66),
     ("eskf-triaid", 42.28, 18.82),
 ];

@@ -99,6 +99,28 @@
 //! projection applies to the heading component of TRIAD frame innovations. Fresh values only.
 //! A disturbance is detected from the field norm and dip against a reference learned while
 //! undisturbed and re-learned when a new field stays stable (see [`MagDisturbanceConfig`]).
+//! The field is measured in units of the norm of the first value the filter uses (every
+//! value is scaled by it), so that the magnetometer noise figures are fractions of the field
+//! norm ([`HeadingConfig::mag_noise_std`]) and µT, gauss or raw counts give the same
+//! estimate; the disturbance gates are relative already.
+//!
+//! # Without a magnetometer
+//! [`EskfConfig::magnetometer`] says whether the filter uses one ([`MagnetometerUse`]):
+//! `Auto` (every variant that can do without: `eskf`, `eskf-gyro-vector`) starts by TRIAD
+//! when a fresh value arrives within [`EskfConfig::mag_wait`] of the first sample (the
+//! samples before it are refused, as before) and 6-axis otherwise; `Off` (`eskf-6d`) is
+//! 6-axis from the first sample and never looks at the magnetometer; `Required`
+//! (`eskf-gyro-triaid`, `eskf-triaid`, whose only heading or propagation is the TRIAD
+//! frames) refuses samples until the first fresh value. A 6-axis start takes the tilt from
+//! the accelerometer and the heading from [`EskfConfig::initial_heading`]; the heading is
+//! unobservable, its variance (from [`EskfConfig::initial_heading_std`], a heading spread
+//! over the circle) is kept apart from the covariance and only grows, every update's gain
+//! is restricted to the tilt, and the gyro bias about the vertical is left to the zero-rate
+//! updates and to the tilt it causes once the body turns (see `six_axis.rs`). With `Auto`, a
+//! fresh value arriving later re-anchors the heading by a reset (the estimate turned about
+//! the vertical onto the measured field), not by a linearised update across a large error.
+//! [`AttitudeFilter::uses_magnetometer`] is false while 6-axis, so the filter is scored on
+//! inclination.
 
 mod config;
 mod frame;
