@@ -425,8 +425,12 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
                 }
             }
             (Some(_), Some(dt)) => {
-                // `step` fails only before it changes the state.
-                self.step(&Self::scaled(sample, self.state.mag_scale), dt)?;
+                // `step` fails only before it changes the state. The magnetometer value in
+                // the field's unit (no copy of a sample without one).
+                match (sample.mag, self.state.mag_scale) {
+                    (Some(_), Some(k)) => self.step(&Self::scaled(sample, Some(k)), dt)?,
+                    _ => self.step(sample, dt)?,
+                }
             }
             _ => {
                 self.start(sample)?;
