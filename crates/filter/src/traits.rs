@@ -32,7 +32,11 @@ pub trait AttitudeFilter<T: Real> {
     /// Status of the last step (the same record `update` returned).
     fn status(&self) -> &StepStatus<T>;
 
-    /// Whether the filter uses the magnetometer (and so estimates absolute heading).
+    /// Whether the filter uses the magnetometer (and so estimates absolute heading). A
+    /// filter that decides when it starts (the ESKF with
+    /// [`MagnetometerUse::Auto`](crate::MagnetometerUse::Auto)) answers true until it has
+    /// started without one. A filter that answers false is scored on inclination only, and
+    /// `triaid-eval` feeds it the samples without their magnetometer values.
     fn uses_magnetometer(&self) -> bool;
 
     /// Forgets all state; the next sample initialises the filter again.

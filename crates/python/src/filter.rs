@@ -415,8 +415,9 @@ impl Filter {
     /// Filter(filter, config=None, *, strict=False, **options)
     ///
     /// `filter`: a variant name (`triaid.VARIANTS`: gyro, triad, triaid, madgwick, mahony,
-    /// eskf, eskf-gyro-triaid, eskf-gyro-vector, eskf-triaid). `config`: a dict or TOML text
-    /// of the variant's configuration keys (SI units: s, rad, rad/s, m/s², µT), laid over its
+    /// eskf, eskf-gyro-triaid, eskf-gyro-vector, eskf-triaid, eskf-6d). `config`: a dict or
+    /// TOML text of the variant's configuration keys (SI units: s, rad, rad/s, m/s², µT; the
+    /// ESKF's magnetometer noise as a fraction of the field norm), laid over its
     /// defaults as `triaid run --config` does; `options`: more keys, laid over `config`.
     /// Unknown keys and out-of-range values raise `ValueError` naming the key.
     #[new]
