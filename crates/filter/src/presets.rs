@@ -6,7 +6,7 @@
 //! The layers, from the bottom: the sensor defaults of `triaid-measurement`
 //! ([`TriadConfig::default`], [`GyroConfig::default`]: the AH100B's chips), then the ESKF's
 //! own defaults below (the classic AHRS, `eskf-gyro-vector`), then each variant's changes
-//! ([`eskf`], [`eskf_gyro_triaid`], [`eskf_triaid`], [`triaid`]). A configuration file read
+//! ([`eskf`], [`eskf_gyro_triaid`], [`eskf_triaid`], [`eskf_6d`], [`triaid`]). A configuration file read
 //! by `triaid-eval` is laid over a variant's defaults. The baselines' own defaults
 //! (Madgwick's gain, ...) are with their filters.
 //!
@@ -18,8 +18,8 @@ use triaid_measurement::{GyroConfig, Real, TriadConfig, VectorNoise};
 
 use crate::eskf::{
     EskfConfig, ExternalAccelerationConfig, FrameComponents, GravityConfig, GyroFaultConfig,
-    HeadingConfig, MagDisturbanceConfig, Propagation, RestConfig, TriaidCorrelation,
-    TriaidFusionConfig,
+    HeadingConfig, MagDisturbanceConfig, MagnetometerUse, Propagation, RestConfig,
+    TriaidCorrelation, TriaidFusionConfig,
 };
 use crate::TriaidFilterConfig;
 
@@ -36,9 +36,17 @@ pub const CHI2_999_3DOF: f64 = 16.27;
 
 /// Magnetometer white noise, standard deviation per axis, µT: the BROAD IMU's (0.77 µT
 /// measured at rest on the trials; 0.7 is the figure the ESKF was tuned with). Used by the
-/// heading observation, the ESKF's initial TRIAD and the TRIAD frames of the variants, and
-/// the `triaid` variant.
+/// `triaid` variant; the ESKF's heading observation, initial TRIAD and TRIAD frames use it
+/// relative to the field ([`MAG_NOISE_RELATIVE`]).
 pub const MAG_NOISE_STD: f64 = 0.7;
+/// Earth's field norm where BROAD was recorded, µT: 44 (the first fresh value of the 15
+/// public trials reads 41.5 to 46.9 µT, mean 43.8).
+pub const BROAD_FIELD_NORM: f64 = 44.0;
+/// The ESKF's magnetometer white noise, standard deviation per axis, as a fraction of the
+/// field norm (unitless; the ESKF measures the field in units of its first value's norm, so
+/// that µT, gauss or raw counts give the same estimate): [`MAG_NOISE_STD`] over
+/// [`BROAD_FIELD_NORM`], 0.016.
+pub const MAG_NOISE_RELATIVE: f64 = MAG_NOISE_STD / BROAD_FIELD_NORM;
 /// Gyro angle random walk of the ESKF, rad/s/√Hz: 0.01 deg/s/√Hz (tuning; the BROAD IMU
 /// measured 1.7e-3 rad/s per sample at rest, the `triaid-measurement` default is the
 /// L3G4200D datasheet's 0.03 deg/s/√Hz; a larger figure looked better on the tuning trials
@@ -74,6 +82,13 @@ pub const ANCHOR_HEADING_STD: f64 = 0.05;
 /// m/s²: the real sensor's model mismatch (about the [`GRAVITY_NOISE_STD`] of the gravity
 /// observation at 1 g) rather than its white noise alone (0.05 m/s² measured at rest).
 pub const FRAME_ACCEL_NOISE_STD: f64 = 0.1;
+
+/// Standard deviation of a heading about which nothing is known, rad: `pi / sqrt(3)`, that
+/// of a heading spread evenly over the circle (the start of a 6-axis ESKF).
+pub const UNKNOWN_HEADING_STD: f64 = core::f64::consts::PI / 1.732_050_807_568_877_2;
+/// Longest wait for a first fresh magnetometer value before the ESKF starts 6-axis, s: ten
+/// periods of a slow (10 Hz) magnetometer.
+pub const MAG_WAIT: f64 = 1.0;
 
 // Physics.
 
@@ -202,9 +217,13 @@ impl<T: Real> Default for EskfConfig<T> {
             gyro_fault: Some(GyroFaultConfig::default()),
             declination: T::zero(),
             init: TriadConfig {
-                mag_noise: VectorNoise::white(T::lit(MAG_NOISE_STD)),
+                mag_noise: VectorNoise::white(T::lit(MAG_NOISE_RELATIVE)),
                 ..TriadConfig::default()
             },
+            magnetometer: MagnetometerUse::Auto,
+            mag_wait: MAG_WAIT,
+            initial_heading: T::zero(),
+            initial_heading_std: T::lit(UNKNOWN_HEADING_STD),
         }
     }
 }
@@ -255,7 +274,7 @@ impl<T: Real> Default for ExternalAccelerationConfig<T> {
 impl<T: Real> Default for HeadingConfig<T> {
     fn default() -> Self {
         Self {
-            mag_noise_std: T::lit(MAG_NOISE_STD),
+            mag_noise_std: T::lit(MAG_NOISE_RELATIVE),
             noise_floor: T::lit(HEADING_NOISE_FLOOR),
             gate: None,
             period: UPDATE_PERIOD,
@@ -339,7 +358,19 @@ pub fn eskf_gyro_triaid<T: Real>() -> EskfConfig<T> {
         }),
         gravity: None,
         heading: None,
+        // Its only tilt reference is the frames, which need the magnetometer.
+        magnetometer: MagnetometerUse::Required,
         ..base
+    }
+}
+
+/// `eskf-6d`: the classic AHRS without a magnetometer ([`MagnetometerUse::Off`]): gyro
+/// propagation, gravity and zero rate; the heading is unobserved.
+pub fn eskf_6d<T: Real>() -> EskfConfig<T> {
+    EskfConfig {
+        heading: None,
+        magnetometer: MagnetometerUse::Off,
+        ..EskfConfig::default()
     }
 }
 
@@ -351,6 +382,7 @@ pub fn eskf_triaid<T: Real>() -> EskfConfig<T> {
         propagation: Propagation::Triaid,
         triaid: Some(variant_frames(&base)),
         zero_rate: None,
+        magnetometer: MagnetometerUse::Required,
         ..base
     }
 }

@@ -162,7 +162,7 @@ impl<T: Real> MagGate<T> {
 /// Smallest horizontal part of the field, as a fraction of its norm, for a heading
 /// observation (below it, near the magnetic poles or with the field along the vertical, the
 /// heading is ill-defined: the value is rejected as degenerate).
-const MIN_HORIZONTAL_FRACTION: f64 = 0.1;
+pub(super) const MIN_HORIZONTAL_FRACTION: f64 = 0.1;
 
 /// Scalar heading innovations gathered between two updates (see
 /// [`HeadingConfig::period`](super::HeadingConfig::period)), combined by their information.
@@ -260,10 +260,13 @@ fn small_atan2<T: Real>(s: T, c: T) -> T {
 }
 
 impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
-    /// Fuses a fresh magnetometer value (body frame) as a heading observation, after the
-    /// disturbance test. The correction turns the estimate only about the nav vertical.
+    /// Fuses a fresh magnetometer value (body frame, magnetometer units: it is scaled as every
+    /// value is, see [`HeadingConfig::mag_noise_std`](super::HeadingConfig::mag_noise_std))
+    /// as a heading observation, after the disturbance test. The correction turns the
+    /// estimate only about the nav vertical.
     pub fn correct_heading(&mut self, mag: &Vector3<T>) -> FusionOutcome<T> {
-        let outcome = self.observe_heading(mag);
+        let mag = mag * self.state.mag_scale.unwrap_or_else(T::one);
+        let outcome = self.observe_heading(&mag);
         self.inject();
         outcome
     }

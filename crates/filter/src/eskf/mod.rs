@@ -100,6 +100,28 @@
 //! projection applies to the heading component of TRIAD frame innovations. Fresh values only.
 //! A disturbance is detected from the field norm and dip against a reference learned while
 //! undisturbed and re-learned when a new field stays stable (see [`MagDisturbanceConfig`]).
+//! The field is measured in units of the norm of the first value the filter uses (every
+//! value is scaled by it), so that the magnetometer noise figures are fractions of the field
+//! norm ([`HeadingConfig::mag_noise_std`]) and µT, gauss or raw counts give the same
+//! estimate; the disturbance gates are relative already.
+//!
+//! # Without a magnetometer
+//! [`EskfConfig::magnetometer`] says whether the filter uses one ([`MagnetometerUse`]):
+//! `Auto` (every variant that can do without: `eskf`, `eskf-gyro-vector`) starts by TRIAD
+//! when a fresh value arrives within [`EskfConfig::mag_wait`] of the first sample (the
+//! samples before it are refused, as before) and 6-axis otherwise; `Off` (`eskf-6d`) is
+//! 6-axis from the first sample and never looks at the magnetometer; `Required`
+//! (`eskf-gyro-triaid`, `eskf-triaid`, whose only heading or propagation is the TRIAD
+//! frames) refuses samples until the first fresh value. A 6-axis start takes the tilt from
+//! the accelerometer and the heading from [`EskfConfig::initial_heading`]; the heading is
+//! unobservable, its variance (from [`EskfConfig::initial_heading_std`], a heading spread
+//! over the circle) is kept apart from the covariance and only grows, every update's gain
+//! is restricted to the tilt, and the gyro bias about the vertical is left to the zero-rate
+//! updates and to the tilt it causes once the body turns (see `six_axis.rs`). With `Auto`, a
+//! fresh value arriving later re-anchors the heading by a reset (the estimate turned about
+//! the vertical onto the measured field), not by a linearised update across a large error.
+//! [`AttitudeFilter::uses_magnetometer`] is false while 6-axis, so the filter is scored on
+//! inclination.
 
 mod config;
 mod frame;
@@ -108,6 +130,7 @@ mod gyro_fault;
 mod heading;
 mod kernels;
 mod propagate;
+mod six_axis;
 mod state;
 mod update;
 mod zero_rate;
@@ -117,7 +140,7 @@ use triaid_measurement::{ImuSample, IncrementSource, Real};
 
 pub use config::{
     EskfConfig, ExternalAccelerationConfig, FrameComponents, GravityConfig, HeadingConfig,
-    Propagation, TriaidCorrelation, TriaidFusionConfig,
+    MagnetometerUse, Propagation, TriaidCorrelation, TriaidFusionConfig,
 };
 pub use gyro_fault::GyroFaultConfig;
 pub use heading::{FieldReference, MagDisturbanceConfig};
@@ -188,7 +211,8 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     }
 
     /// The full error-state covariance (slices [`ATT`], [`BIAS`], [`ANCHOR`], [`FRAME`]; see
-    /// [`block`]).
+    /// [`block`]). While [`six_axis`](Self::six_axis), the heading variance is kept apart
+    /// (it is in [`AttitudeFilter::attitude_covariance`]).
     pub fn covariance(&self) -> &SMatrix<T, N, N> {
         &self.state.p
     }
@@ -199,14 +223,23 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         self.state.x.map(|x| x.nav_from_triad)
     }
 
-    /// The magnetic field reference (norm, dip) learned so far, if any.
+    /// The magnetic field reference (norm in magnetometer units, dip) learned so far, if
+    /// any.
     pub fn field_reference(&self) -> Option<FieldReference<T>> {
-        self.state.heading.gate.reference
+        let scale = self.state.mag_scale.unwrap_or_else(T::one);
+        self.state.heading.gate.reference.map(|r| FieldReference {
+            norm: r.norm / scale,
+            dip: r.dip,
+        })
     }
 
     /// Initialises from one sample (TRIAD); any previous state is replaced.
+    /// The magnetometer value, if any, is taken as the field's unit (see
+    /// [`HeadingConfig::mag_noise_std`]).
     pub fn initialise(&mut self, sample: &ImuSample<T>) -> Result<(), FilterError> {
         sample.check_all()?;
+        let scale = sample.mag.map(|m| T::one() / m.norm());
+        let sample = &Self::scaled(sample, scale);
         let triad_cfg = self.config.triaid.map_or(self.config.init, |c| c.triad);
         let init = initial_triad(sample, &triad_cfg, self.config.declination)?;
         let mut source = self.state.source.clone();
@@ -258,8 +291,40 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         state.gravity = gravity::GravityState::started(&sample.accel);
         state.heading.gate = gate;
         state.last_t = Some(sample.t);
+        state.mag_scale = scale;
         self.state = state;
         Ok(())
+    }
+
+    /// `sample` with its magnetometer value multiplied by `scale` (when both are there).
+    fn scaled(sample: &ImuSample<T>, scale: Option<T>) -> ImuSample<T> {
+        match (sample.mag, scale) {
+            (Some(m), Some(k)) => ImuSample {
+                mag: Some(m * k),
+                ..*sample
+            },
+            _ => *sample,
+        }
+    }
+
+    /// The first sample of a run (see [`MagnetometerUse`]): a TRIAD start with a fresh
+    /// magnetometer value, a 6-axis start without one (at once with
+    /// [`MagnetometerUse::Off`], after [`EskfConfig::mag_wait`] with
+    /// [`MagnetometerUse::Auto`]), otherwise the refusal of [`Self::initialise`].
+    fn start(&mut self, sample: &ImuSample<T>) -> Result<(), FilterError> {
+        match (self.config.magnetometer, sample.mag) {
+            (MagnetometerUse::Off, _) => self.initialise_tilt(sample),
+            (MagnetometerUse::Auto, None) => {
+                sample.check_all()?;
+                let since = *self.state.waiting_since.get_or_insert(sample.t);
+                if sample.t - since >= self.config.mag_wait || !self.mag_wanted() {
+                    self.initialise_tilt(sample)
+                } else {
+                    self.initialise(sample)
+                }
+            }
+            _ => self.initialise(sample),
+        }
     }
 
     /// One sample after the first, `dt` (s) after the previous one: the sequence of its
@@ -321,6 +386,19 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
 
 impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
     fn update(&mut self, sample: &ImuSample<T>) -> Result<&StepStatus<T>, FilterError> {
+        // Without the magnetometer, the filter never sees it (a bad value is still refused).
+        let without_mag;
+        let sample = match (self.config.magnetometer, sample.mag) {
+            (MagnetometerUse::Off, Some(_)) => {
+                sample.check_all()?;
+                without_mag = ImuSample {
+                    mag: None,
+                    ..*sample
+                };
+                &without_mag
+            }
+            _ => sample,
+        };
         if self
             .state
             .gap
@@ -330,12 +408,33 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
         }
         let dt = check_sample(sample, self.state.last_t, self.config.gyro.max_dt)?;
         match (self.state.x, dt) {
+            (Some(_), Some(dt)) if self.state.six_axis && sample.mag.is_some() => {
+                // A 6-axis step, then the heading re-anchored on the value when it is used,
+                // the value's norm the field's unit from then on.
+                self.step(
+                    &ImuSample {
+                        mag: None,
+                        ..*sample
+                    },
+                    dt,
+                )?;
+                if self.mag_wanted() {
+                    let scale = sample.mag.map(|m| T::one() / m.norm());
+                    if self.reanchor(&Self::scaled(sample, scale)) {
+                        self.state.mag_scale = scale;
+                    }
+                }
+            }
             (Some(_), Some(dt)) => {
-                // `step` fails only before it changes the state.
-                self.step(sample, dt)?;
+                // `step` fails only before it changes the state. The magnetometer value in
+                // the field's unit (no copy of a sample without one).
+                match (sample.mag, self.state.mag_scale) {
+                    (Some(_), Some(k)) => self.step(&Self::scaled(sample, Some(k)), dt)?,
+                    _ => self.step(sample, dt)?,
+                }
             }
             _ => {
-                self.initialise(sample)?;
+                self.start(sample)?;
                 self.status = StepStatus {
                     t: sample.t,
                     initialised: true,
@@ -351,9 +450,16 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
     }
 
     fn attitude_covariance(&self) -> Option<Matrix3<T>> {
-        self.state
-            .x
-            .map(|_| block(&self.state.p, ATT, ATT).into_owned())
+        self.state.x.map(|_| {
+            let p = block(&self.state.p, ATT, ATT).into_owned();
+            if self.state.six_axis {
+                // The heading variance kept apart (see `six_axis.rs`).
+                let up = self.state.predicted_up();
+                p + up * up.transpose() * self.state.heading_var
+            } else {
+                p
+            }
+        })
     }
 
     fn gyro_bias(&self) -> Option<Vector3<T>> {
@@ -367,8 +473,14 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
         &self.status
     }
 
+    /// With [`MagnetometerUse::Auto`], true until a start without one (and again after a
+    /// re-anchoring or a reset).
     fn uses_magnetometer(&self) -> bool {
-        true
+        match self.config.magnetometer {
+            MagnetometerUse::Off => false,
+            MagnetometerUse::Required => true,
+            MagnetometerUse::Auto => !self.six_axis(),
+        }
     }
 
     fn reset(&mut self) {

@@ -209,6 +209,19 @@ pub(crate) struct State<T: Real, S> {
     pub last_t: Option<f64>,
     /// A time jump not yet resolved (see [`Gap`]).
     pub gap: Gap,
+    /// Whether the heading is unanchored (6-axis: started without a magnetometer, none
+    /// since).
+    pub six_axis: bool,
+    /// While six-axis: the heading variance kept out of `p`, rad² (see `six_axis.rs`).
+    pub heading_var: T,
+    /// Time of the first sample refused for want of a magnetometer value, s (see
+    /// [`EskfConfig::mag_wait`]).
+    pub waiting_since: Option<f64>,
+    /// The magnetometer's unit inside the filter: `1 / norm` of the first fresh value used
+    /// (at a TRIAD start or a re-anchoring), 1 / magnetometer units. Every value is
+    /// multiplied by it before use, so that the magnetometer noise figures are fractions of
+    /// the field norm and µT, gauss or a sensor's raw counts give the same estimate.
+    pub mag_scale: Option<T>,
 }
 
 impl<T: Real, S> State<T, S> {
@@ -227,6 +240,10 @@ impl<T: Real, S> State<T, S> {
             gyro: GyroMonitor::new(),
             last_t: None,
             gap: Gap::default(),
+            six_axis: false,
+            heading_var: T::zero(),
+            waiting_since: None,
+            mag_scale: None,
         }
     }
 
