@@ -1,6 +1,6 @@
-//! The bodies of the subcommands (`eval`, `demo`, `simulate`, `run`, `calibrate`, `paper`): opening the
-//! inputs (recording CSV, AH100B streams, a serial port), progress bars, writing the results,
-//! the one-line run summary. The arguments are declared in `main.rs`.
+//! The bodies of the subcommands `eval`, `demo`, `simulate`, `calibrate` and `paper`:
+//! progress bars, the checks on output paths, writing the results. `run` is in `run.rs` (a
+//! live port in `live.rs`), the inputs in `input.rs`; the arguments are declared in `main.rs`.
 
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
@@ -8,13 +8,14 @@ use std::path::{Path, PathBuf};
 use indicatif::{ProgressBar, ProgressStyle};
 use triaid_eval::evaluate::{EvalOptions, FileReading};
 use triaid_eval::faults::GyroFault;
-use triaid_eval::{crossval, evaluate, filters, report, EvalError, Tally};
-use triaid_measurement::{ImuCalibration, ImuSample};
+use triaid_eval::{crossval, evaluate, filters, report, EvalError};
+use triaid_measurement::ImuCalibration;
 use triaid_sensors::calibration::{
     CalibrationError, CalibrationFile, CoverageVerdict, StillOptions,
 };
-use triaid_sensors::recording::{ReaderOptions, RecordingReader};
+use triaid_sensors::recording::ReaderOptions;
 
+use crate::input::open_input;
 use crate::Format;
 
 /// Errors of the binary: the library's, plus the binary's own messages.
@@ -159,6 +160,7 @@ pub fn simulate(
 ) -> Result<()> {
     // Gzip by the name's extension, as `triaid_sensors::recording::create_recording` does
     // (readers detect gzip by its magic bytes).
+    check_output_folder(out)?;
     let gzip = out
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("gz"));
@@ -188,323 +190,6 @@ pub fn simulate(
     Ok(())
 }
 
-fn infer_format(path: &Path) -> Format {
-    let name = path
-        .file_name()
-        .and_then(|n| n.to_str())
-        .unwrap_or("")
-        .to_ascii_lowercase();
-    if name.ends_with(".ah100b") || name.ends_with(".bin") {
-        Format::Ah100b
-    } else {
-        Format::Csv
-    }
-}
-
-/// Samples from a port, one at a time; errors name the port.
-type SampleIter<'a> = Box<dyn Iterator<Item = Result<ImuSample<f64>>> + 'a>;
-
-#[cfg(feature = "serial")]
-fn frames_to_samples<'a, R: std::io::Read + 'a>(
-    frames: triaid_sensors::FrameReader<R>,
-    name: PathBuf,
-) -> SampleIter<'a> {
-    let mut conv = triaid_sensors::protocol::FrameToSample::new(100.0);
-    Box::new(frames.map(move |f| {
-        f.map(|f| conv.convert::<f64>(&f))
-            .map_err(|source| EvalError::Io {
-                path: name.clone(),
-                source,
-            })
-    }))
-}
-
-/// The input of `run`: samples one at a time (errors name file and line), and after the
-/// last one what there is to say about the input, or an error when it held no sample.
-enum Input {
-    Csv {
-        reader: Box<RecordingReader<Box<dyn std::io::BufRead>, f64>>,
-        path: PathBuf,
-        magnetometer: bool,
-    },
-    Capture {
-        frames: triaid_sensors::FrameReader<std::fs::File>,
-        conv: triaid_sensors::protocol::FrameToSample,
-        path: PathBuf,
-    },
-    Port(SampleIter<'static>),
-}
-
-impl Input {
-    fn next(&mut self) -> Option<Result<ImuSample<f64>>> {
-        match self {
-            Input::Csv { reader, path, .. } => reader.next().map(|r| {
-                r.map(|r| r.sample)
-                    .map_err(|e| evaluate::recording_error(path, e))
-            }),
-            Input::Capture { frames, conv, path } => frames.next().map(|f| {
-                f.map(|f| conv.convert::<f64>(&f))
-                    .map_err(|source| EvalError::Io {
-                        path: path.clone(),
-                        source,
-                    })
-            }),
-            Input::Port(samples) => samples.next(),
-        }
-    }
-
-    /// After the last sample: a note on the input (rows skipped, columns ignored, bytes
-    /// discarded), or an error when no sample was read.
-    fn finish(&self, samples: u64) -> Result<Option<String>> {
-        match self {
-            Input::Csv {
-                reader,
-                path,
-                magnetometer,
-            } => {
-                let summary = reader.summary();
-                let mut notes: Vec<String> = Vec::new();
-                if !magnetometer {
-                    notes.push("6-axis (no magnetometer columns)".into());
-                }
-                notes.extend(summary.line());
-                if samples == 0 {
-                    let why = summary
-                        .skipped_line()
-                        .unwrap_or_else(|| "the header has no rows after it".into());
-                    return Err(EvalError::Recording {
-                        path: path.clone(),
-                        message: format!("no valid samples: {why}"),
-                    });
-                }
-                Ok(
-                    (!notes.is_empty())
-                        .then(|| format!("{}: {}", path.display(), notes.join("; "))),
-                )
-            }
-            Input::Capture { frames, path, .. } => {
-                let st = frames.stats();
-                if st.frames == 0 {
-                    return Err(EvalError::Recording {
-                        path: path.clone(),
-                        message: format!(
-                            "no valid AH100B frame in {} bytes (57-byte `TM` frames; {} bad \
-                             CRC, {} bad header); is it a CSV recording? (--format csv)",
-                            st.bytes, st.bad_crc, st.bad_header
-                        ),
-                    });
-                }
-                Ok((st.rejected_bytes > 0).then(|| {
-                    format!(
-                        "{}: AH100B: {} frames, {} bytes discarded in {} runs ({} bad CRC, {} \
-                         bad header)",
-                        path.display(),
-                        st.frames,
-                        st.rejected_bytes,
-                        st.rejected_runs,
-                        st.bad_crc,
-                        st.bad_header
-                    )
-                }))
-            }
-            Input::Port(_) => Ok(None),
-        }
-    }
-}
-
-fn open_input(
-    input: Option<&Path>,
-    serial: Option<&str>,
-    format: Option<Format>,
-    reader: &ReaderOptions,
-) -> Result<Input> {
-    if let Some(port) = serial {
-        return open_serial(port).map(Input::Port);
-    }
-    let path = input.ok_or_else(|| EvalError::Invalid("--input or --serial is required".into()))?;
-    match format.unwrap_or_else(|| infer_format(path)) {
-        Format::Csv => {
-            let mut csv =
-                triaid_sensors::recording::open_recording_with::<f64>(path, reader.clone())
-                    .map_err(|e| evaluate::recording_error(path, e))?;
-            // A file that is not a recording fails here, before any output.
-            let magnetometer = csv
-                .columns()
-                .map_err(|e| evaluate::recording_error(path, e))?
-                .has_mag();
-            Ok(Input::Csv {
-                reader: Box::new(csv),
-                path: path.to_path_buf(),
-                magnetometer,
-            })
-        }
-        Format::Ah100b => {
-            let frames =
-                triaid_sensors::protocol::open_capture(path).map_err(|source| EvalError::Io {
-                    path: path.to_path_buf(),
-                    source,
-                })?;
-            Ok(Input::Capture {
-                frames,
-                conv: triaid_sensors::protocol::FrameToSample::new(100.0),
-                path: path.to_path_buf(),
-            })
-        }
-    }
-}
-
-#[cfg(feature = "serial")]
-fn open_serial(port: &str) -> Result<SampleIter<'static>> {
-    let frames = triaid_sensors::protocol::open_serial(port)
-        .map_err(|e| EvalError::Invalid(format!("{port}: {e}")))?;
-    Ok(frames_to_samples(frames, PathBuf::from(port)))
-}
-
-#[cfg(not(feature = "serial"))]
-fn open_serial(port: &str) -> Result<SampleIter<'static>> {
-    Err(EvalError::Invalid(format!(
-        "{port}: this build cannot read serial ports (build triaid-cli with `--features serial`)"
-    )))
-}
-
-/// How `run` reads its input and what is done to each sample before the filter sees it
-/// (`--columns`/`--units`/`--strict`, `--inject`, `--calibration`).
-#[derive(Debug, Clone, Copy)]
-pub struct Prepare<'a> {
-    /// How a recording is read.
-    pub reader: &'a ReaderOptions,
-    /// A gyro fault model.
-    pub inject: Option<&'a str>,
-    /// A calibration file.
-    pub calibration: Option<&'a Path>,
-}
-
-/// `triaid run`.
-pub fn run(
-    filter: &str,
-    config: Option<&Path>,
-    input: Option<&Path>,
-    serial: Option<&str>,
-    format: Option<Format>,
-    prepare: Prepare<'_>,
-    out: Option<&Path>,
-) -> Result<()> {
-    let Prepare {
-        reader,
-        inject,
-        calibration,
-    } = prepare;
-    let mut injector = inject
-        .map(str::parse::<GyroFault>)
-        .transpose()?
-        .map(triaid_eval::faults::FaultInjector::new);
-    let calibration = calibration.map(load_calibration).transpose()?;
-    let mut f = match config {
-        Some(path) => {
-            let text = std::fs::read_to_string(path).map_err(|source| EvalError::Io {
-                path: path.to_path_buf(),
-                source,
-            })?;
-            filters::build_filter_from_toml(filter, &text, path)?
-        }
-        None => filters::build_filter(filter)?,
-    };
-    let mut samples = open_input(input, serial, format, reader)?;
-    let mut tally = Tally::new();
-    let mut body = String::new();
-    let mut columns: Option<(bool, bool)> = None;
-    let mut stdout_rows = out.is_none();
-    let mut stdout = std::io::stdout().lock();
-    while let Some(s) = samples.next() {
-        let mut s = s?;
-        if let Some(i) = injector.as_mut() {
-            i.apply(&mut s);
-        }
-        if let Some(c) = &calibration {
-            s = c.apply(&s);
-        }
-        tally.record(f.update(&s));
-        let Some(q) = f.nav_from_body() else { continue };
-        let (bias, cov) = (f.gyro_bias(), f.attitude_covariance());
-        let cols = *columns.get_or_insert_with(|| {
-            let mut h = String::from("t,qw,qx,qy,qz");
-            if bias.is_some() {
-                h.push_str(",bx,by,bz");
-            }
-            if cov.is_some() {
-                h.push_str(",sx,sy,sz");
-            }
-            h.push('\n');
-            body.push_str(&h);
-            (bias.is_some(), cov.is_some())
-        });
-        use std::fmt::Write as _;
-        let _ = write!(body, "{},{},{},{},{}", s.t, q.w, q.i, q.j, q.k);
-        if cols.0 {
-            let b = bias.unwrap_or_default();
-            let _ = write!(body, ",{},{},{}", b.x, b.y, b.z);
-        }
-        if cols.1 {
-            let c = cov.unwrap_or_default();
-            let _ = write!(
-                body,
-                ",{},{},{}",
-                c[(0, 0)].max(0.0).sqrt(),
-                c[(1, 1)].max(0.0).sqrt(),
-                c[(2, 2)].max(0.0).sqrt()
-            );
-        }
-        body.push('\n');
-        // Streaming to stdout (serial ports never end): flush in chunks.
-        if stdout_rows && body.len() > 1 << 16 {
-            stdout_write(&mut stdout, &body)?;
-            body.clear();
-        }
-    }
-    let note = samples.finish(tally.samples)?;
-    match out {
-        Some(path) => {
-            if columns.is_none() {
-                body.push_str("t,qw,qx,qy,qz\n");
-            }
-            triaid_eval::output::write_bytes(path, body.as_bytes())?;
-        }
-        None => {
-            stdout_write(&mut stdout, &body)?;
-            stdout_rows = false;
-        }
-    }
-    let _ = stdout_rows;
-    if let Some(note) = note {
-        eprintln!("{note}");
-    }
-    eprintln!("{}", summary_line(filter, &tally));
-    Ok(())
-}
-
-fn stdout_write(out: &mut impl Write, text: &str) -> Result<()> {
-    out.write_all(text.as_bytes())
-        .and_then(|_| out.flush())
-        .map_err(|source| EvalError::Io {
-            path: PathBuf::from("<stdout>"),
-            source,
-        })
-}
-
-/// The summary of a run: samples read, fused and rejected by reason.
-pub fn summary_line(filter: &str, tally: &Tally) -> String {
-    let mut s = format!(
-        "{filter}: read {} samples, fused {}, rejected {}",
-        tally.samples, tally.fused_samples, tally.rejected_samples
-    );
-    let lines = tally.rejection_lines();
-    if !lines.is_empty() {
-        let parts: Vec<String> = lines.iter().map(|(k, n)| format!("{k} {n}")).collect();
-        s.push_str(&format!(" ({})", parts.join(", ")));
-    }
-    s
-}
-
 /// `triaid paper`.
 pub fn paper(figure: u8, out: &Path) -> Result<()> {
     let files = triaid_eval::paper::figure(figure, out)?;
@@ -514,8 +199,25 @@ pub fn paper(figure: u8, out: &Path) -> Result<()> {
     Ok(())
 }
 
+/// Checks that the folder of an output file exists: a file output never creates folders (a
+/// mistyped folder is an error, as for a shell's `>`); `demo --out DIR` and `paper --out DIR`
+/// name folders, which they create.
+pub fn check_output_folder(path: &Path) -> Result<()> {
+    match path.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() && !dir.is_dir() => {
+            Err(EvalError::Invalid(format!(
+                "{}: the folder `{}` does not exist (create it first: output files never \
+                 create folders)",
+                path.display(),
+                dir.display()
+            )))
+        }
+        _ => Ok(()),
+    }
+}
+
 /// Reads a calibration file (`--calibration`); errors name the file.
-fn load_calibration(path: &Path) -> Result<ImuCalibration<f64>> {
+pub fn load_calibration(path: &Path) -> Result<ImuCalibration<f64>> {
     let text = std::fs::read_to_string(path).map_err(|source| EvalError::Io {
         path: path.to_path_buf(),
         source,
@@ -530,8 +232,14 @@ fn load_calibration(path: &Path) -> Result<ImuCalibration<f64>> {
 }
 
 /// `triaid calibrate`.
-pub fn calibrate(input: &Path, format: Option<Format>, out: &Path) -> Result<()> {
-    let mut reader = open_input(Some(input), None, format, &ReaderOptions::default())?;
+pub fn calibrate(
+    input: &Path,
+    format: Option<Format>,
+    read: &ReaderOptions,
+    out: &Path,
+) -> Result<()> {
+    check_output_folder(out)?;
+    let mut reader = open_input(input, format, read)?;
     let mut samples = Vec::new();
     while let Some(s) = reader.next() {
         samples.push(s?);

@@ -5,10 +5,15 @@
 //! naming the file, line and field, and exits with status 1.
 //!
 //! This file declares the arguments (clap) and dispatches; the commands' bodies are in
-//! `commands.rs`.
+//! `commands.rs`, `run.rs` and `live.rs` (a serial port), the inputs in `input.rs`, Ctrl-C in
+//! `interrupt.rs`.
 #![forbid(unsafe_code)]
 
 mod commands;
+mod input;
+mod interrupt;
+mod live;
+mod run;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -55,11 +60,30 @@ fn filter_help(what: &str) -> String {
     s
 }
 
-/// `--duration`: a positive, finite number of seconds.
+/// The longest `simulate --duration`, s: one day.
+const MAX_DURATION_S: f64 = 86_400.0;
+
+/// `--duration`: a positive number of seconds, at most [`MAX_DURATION_S`].
 fn parse_duration(text: &str) -> Result<f64, String> {
     match text.trim().parse::<f64>() {
-        Ok(d) if d.is_finite() && d > 0.0 => Ok(d),
+        Ok(d) if d.is_finite() && d > 0.0 && d <= MAX_DURATION_S => Ok(d),
+        Ok(d) if d > MAX_DURATION_S => Err(format!(
+            "{d} s is longer than the {MAX_DURATION_S} s (one day) this command simulates: at \
+             100 Hz a day is 8.64 million samples, about {CSV_GB_PER_DAY} GB of CSV, and takes \
+             minutes; simulate longer spans in pieces (--seed)"
+        )),
         _ => Err("must be a positive number of seconds".into()),
+    }
+}
+
+/// Size of a day of simulated CSV, GB (rounded; measured: about 230 bytes a row).
+const CSV_GB_PER_DAY: f64 = 2.0;
+
+/// `--every`: a whole number from 1.
+fn parse_every(text: &str) -> Result<u64, String> {
+    match text.trim().parse::<u64>() {
+        Ok(n) if n >= 1 => Ok(n),
+        _ => Err(format!("must be a whole number from 1 to {}", u64::MAX)),
     }
 }
 
@@ -73,7 +97,7 @@ fn parse_columns(text: &str) -> Result<ColumnMap, String> {
     text.parse::<ColumnMap>().map_err(|e| e.to_string())
 }
 
-/// How recording CSV files are read (`run` and `eval`).
+/// How recording CSV files are read (`run`, `eval` and `calibrate`).
 #[derive(Debug, Clone, Default, clap::Args)]
 pub struct ReadArgs {
     /// Columns by name where the usual names do not find them: `FIELD=COLUMN,...` with FIELD
@@ -136,9 +160,9 @@ enum Command {
         /// Scenario: static, constant-rate, paper-ramp, random, flight, magnetic-disturbance.
         #[arg(long, value_name = "NAME")]
         scenario: String,
-        /// Duration, s (positive; default: the scenario's own, 60 s for static and
-        /// constant-rate, 120 s for random, flight and magnetic-disturbance, the ramp's
-        /// length for paper-ramp).
+        /// Duration, s (positive, at most 86400 = one day; default: the scenario's own, 60 s
+        /// for static and constant-rate, 120 s for random, flight and magnetic-disturbance, the
+        /// ramp's length for paper-ramp).
         #[arg(long, value_name = "S", allow_negative_numbers = true, value_parser = parse_duration)]
         duration: Option<f64>,
         /// Random seed of the sensor noise and of the `random` motion (0 to 2^64 - 1).
@@ -148,7 +172,9 @@ enum Command {
         /// Output format.
         #[arg(long, value_enum, default_value_t = Format::Csv)]
         format: Format,
-        /// Output file; CSV is gzip-compressed when the name ends in `.gz`.
+        /// Output file; CSV is gzip-compressed when the name ends in `.gz`. Its folder must
+        /// exist. Written as `FILE.XXXXXX.part` beside it and renamed when complete; on an
+        /// error or Ctrl-C the partial file is removed.
         #[arg(long, value_name = "FILE")]
         out: PathBuf,
     },
@@ -160,6 +186,13 @@ enum Command {
     /// to stderr, and a line on the input where CSV rows were skipped (by reason) or columns
     /// ignored. An input with no valid sample (a CSV read as `--format ah100b`, a header
     /// without rows) is an error.
+    ///
+    /// With `--serial PORT` (a build with `--features serial`) it reads a live AH100B
+    /// (115200 baud 8N1, output mode 1: 57-byte frames at 100 Hz) and writes each estimate as
+    /// soon as its frame is decoded; resynchronisations (bad CRC, bad header, stray bytes)
+    /// are reported on stderr with their counts as they happen, and the end of the stream
+    /// (the device gone) with every count, as an error (status 1). Ctrl-C stops it with
+    /// the counts (status 0).
     Run {
         #[arg(long, value_name = "NAME", help = filter_help("Filter"))]
         filter: String,
@@ -175,8 +208,9 @@ enum Command {
             conflicts_with = "serial"
         )]
         input: Option<PathBuf>,
-        /// Read an AH100B from this serial port instead, 115200 baud (needs a build with
-        /// `--features serial`).
+        /// Read a live AH100B from this serial port instead (`/dev/ttyUSB0`, `COM3`):
+        /// 115200 baud 8N1, the module in output mode 1 (Euler angles plus sensors, its
+        /// default) at 100 Hz; needs a build with `--features serial`.
         #[arg(long, value_name = "PORT")]
         serial: Option<String>,
         /// Input format (default: from the file name; `.ah100b`/`.bin` = AH100B, else CSV).
@@ -185,9 +219,14 @@ enum Command {
         /// Gyro fault model applied to the input before the filter (as `eval --inject`).
         #[arg(long, value_name = "MODEL")]
         inject: Option<String>,
-        /// Output CSV file (default: stdout).
+        /// Output CSV file (default: stdout); its folder must exist. From a file it is
+        /// written whole when the run ends (or not at all); from a serial port row by row as
+        /// the estimates come.
         #[arg(long, value_name = "FILE")]
         out: Option<PathBuf>,
+        /// Write one row per N estimates (default 1: every sample's).
+        #[arg(long, value_name = "N", default_value_t = 1, value_parser = parse_every)]
+        every: u64,
         /// Calibration file from `triaid calibrate` (TOML), applied to every sample before
         /// the filter: the magnetometer's hard and soft iron, the gyro bias subtracted.
         #[arg(long, value_name = "FILE.toml")]
@@ -252,23 +291,28 @@ enum Command {
         /// Input format (default: from the file name; `.ah100b`/`.bin` = AH100B, else CSV).
         #[arg(long, value_enum)]
         format: Option<Format>,
-        /// The calibration file to write (TOML).
+        /// The calibration file to write (TOML); its folder must exist.
         #[arg(long, value_name = "FILE.toml")]
         out: PathBuf,
+        #[command(flatten)]
+        read: ReadArgs,
     },
     /// Reproduce a figure of Zhu et al. 2018 on the AH100B model (CSV + PNG).
     Paper {
         /// Figure: 3 (increment error vs increment size), 4 (vs noise level), 5 (TRIAID vs
-        /// gyro increments, with their lag), 6 (integrated gyro vs TRIAID vs truth).
+        /// gyro increments, with their lag), 6 (integrated gyro vs TRIAID vs truth; also
+        /// `fig6-error.png`, their errors).
         #[arg(long, value_name = "N", value_parser = clap::value_parser!(u8).range(3..=6))]
         figure: u8,
-        /// Output folder for `figN.csv` and `figN.png` (created if missing).
+        /// Output folder for `figN.csv` and `figN.png` (and `fig6-error.png`; created if
+        /// missing).
         #[arg(long, value_name = "DIR", default_value = "triaid-paper")]
         out: PathBuf,
     },
 }
 
 fn main() -> ExitCode {
+    interrupt::install();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => {
@@ -311,21 +355,23 @@ fn main() -> ExitCode {
             format,
             inject,
             out,
+            every,
             calibration,
             read,
-        } => commands::run(
-            &filter,
-            config.as_deref(),
-            input.as_deref(),
-            serial.as_deref(),
-            format,
-            commands::Prepare {
-                reader: &read.options(),
-                inject: inject.as_deref(),
-                calibration: calibration.as_deref(),
-            },
-            out.as_deref(),
-        ),
+        } => run::Source::of(input.as_deref(), serial.as_deref(), format).and_then(|source| {
+            run::run(
+                &filter,
+                config.as_deref(),
+                source,
+                run::Prepare {
+                    reader: &read.options(),
+                    inject: inject.as_deref(),
+                    calibration: calibration.as_deref(),
+                },
+                every,
+                out.as_deref(),
+            )
+        }),
         Command::Eval {
             filters,
             json,
@@ -345,7 +391,12 @@ fn main() -> ExitCode {
                 &read.options(),
             ),
         },
-        Command::Calibrate { input, format, out } => commands::calibrate(&input, format, &out),
+        Command::Calibrate {
+            input,
+            format,
+            out,
+            read,
+        } => commands::calibrate(&input, format, &read.options(), &out),
         Command::Paper { figure, out } => commands::paper(figure, &out),
     };
     match result {

@@ -1,8 +1,14 @@
-//! Writing output files whole or not at all: into a temporary file in the destination's
-//! folder, renamed over the destination only once everything is written.
+//! Writing output files whole or not at all: into a temporary file next to the destination
+//! (`NAME.XXXXXX.part`, visible, so that a large one left by a crash is easy to find), renamed
+//! over the destination only once everything is written and removed on every error.
+//!
+//! The temporary files being written are also listed ([`remove_partial_files`]), so that an
+//! interrupt handler (the CLI's Ctrl-C) can remove them before the process exits: a signal
+//! ends the process without running the destructors that would.
 
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 
 use crate::EvalError;
 
@@ -24,15 +30,62 @@ where
         _ => PathBuf::from("."),
     };
     create_folder(&dir)?;
-    let tmp = temp_file_in(&dir, ".part").map_err(io_err)?;
+    let tmp = temp_file_for(path, &dir, ".part").map_err(io_err)?;
+    let listed = Listed::new(tmp.path());
     {
         let mut w = BufWriter::new(tmp.as_file());
         write(&mut w).map_err(io_err)?;
         w.flush().map_err(io_err)?;
     }
     tmp.as_file().sync_all().map_err(io_err)?;
+    // Renamed with the list locked, so that an interrupt removes either the temporary file
+    // or nothing (never the finished output).
+    let _guard = listed.finish();
     tmp.persist(path).map_err(|e| io_err(e.error))?;
     Ok(())
+}
+
+/// Temporary files being written now (see [`remove_partial_files`]).
+static PARTIAL: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+fn partial() -> std::sync::MutexGuard<'static, Vec<PathBuf>> {
+    PARTIAL.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// A temporary file's entry in [`PARTIAL`], taken out when dropped (on error the temporary
+/// file's own destructor removes the file).
+struct Listed(PathBuf);
+
+impl Listed {
+    fn new(path: &Path) -> Self {
+        partial().push(path.to_path_buf());
+        Self(path.to_path_buf())
+    }
+
+    /// Takes the entry out and keeps the list locked until the guard is dropped.
+    fn finish(self) -> std::sync::MutexGuard<'static, Vec<PathBuf>> {
+        let mut list = partial();
+        list.retain(|p| p != &self.0);
+        std::mem::forget(self);
+        list
+    }
+}
+
+impl Drop for Listed {
+    fn drop(&mut self) {
+        partial().retain(|p| p != &self.0);
+    }
+}
+
+/// Removes every temporary file being written now and returns their paths: for an interrupt
+/// handler that then exits the process (the writers' own cleanup never runs then). Later
+/// renames of those files fail, so call it only on the way out.
+pub fn remove_partial_files() -> Vec<PathBuf> {
+    let list = partial();
+    for p in list.iter() {
+        let _ = std::fs::remove_file(p);
+    }
+    list.clone()
 }
 
 /// Creates `dir` and its parents if missing; the error names the folder.
@@ -43,13 +96,23 @@ pub(crate) fn create_folder(dir: &Path) -> Result<(), EvalError> {
     })
 }
 
-/// A new temporary file in `dir` (`.triaid-XXXX{suffix}`), removed on drop unless
-/// persisted, with the mode `File::create` gives (on unix `0o666` less the umask, cleared by
+/// A new temporary file in `dir` for the output `path`: `NAME.XXXXXX{suffix}` with NAME the
+/// output's file name (visible, beside the output), removed on drop unless persisted, with the
+/// mode `File::create` gives (on unix `0o666` less the umask, cleared by
 /// open(2) itself) rather than a temporary file's owner-only `0o600`, which a rename would
 /// keep.
-pub(crate) fn temp_file_in(dir: &Path, suffix: &str) -> std::io::Result<tempfile::NamedTempFile> {
+pub(crate) fn temp_file_for(
+    path: &Path,
+    dir: &Path,
+    suffix: &str,
+) -> std::io::Result<tempfile::NamedTempFile> {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "triaid".into());
     let mut builder = tempfile::Builder::new();
-    builder.prefix(".triaid-").suffix(suffix);
+    let prefix = format!("{name}.");
+    builder.prefix(&prefix).suffix(suffix);
     #[cfg(unix)]
     {
         use std::os::unix::fs::PermissionsExt;
@@ -80,6 +143,43 @@ mod tests {
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
         write_bytes(&p, b"whole").unwrap();
         assert_eq!(std::fs::read(&p).unwrap(), b"whole");
+    }
+
+    #[test]
+    fn the_temporary_file_is_visible_beside_the_output_and_listed_while_written() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("out.csv");
+        let mut seen = Vec::new();
+        write_atomically(&p, |w| {
+            w.write_all(b"x")?;
+            for e in std::fs::read_dir(dir.path())? {
+                seen.push(e?.path());
+            }
+            Ok(())
+        })
+        .unwrap();
+        let [tmp] = seen.as_slice() else {
+            panic!("one temporary file: {seen:?}")
+        };
+        let name = tmp.file_name().unwrap().to_str().unwrap();
+        assert!(
+            name.starts_with("out.csv.") && name.ends_with(".part"),
+            "{name}"
+        );
+        // Listed while written (for the interrupt handler), no longer once renamed.
+        assert!(!partial().contains(tmp));
+        let r = write_atomically(&p, |_| {
+            assert!(partial().iter().any(|q| q.parent() == Some(dir.path())));
+            Err(std::io::Error::other("boom"))
+        });
+        assert!(r.is_err());
+        assert!(!partial().iter().any(|q| q.parent() == Some(dir.path())));
+        assert_eq!(
+            std::fs::read(&p).unwrap(),
+            b"x",
+            "the output is left as it was"
+        );
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
     }
 
     #[cfg(unix)]

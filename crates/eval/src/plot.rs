@@ -198,7 +198,7 @@ pub fn save(chart: &Chart, path: &Path, size: (u32, u32)) -> Result<(), EvalErro
                 source,
             };
             crate::output::create_folder(dir)?;
-            let tmp = crate::output::temp_file_in(dir, ".png").map_err(io_err)?;
+            let tmp = crate::output::temp_file_for(path, dir, ".png").map_err(io_err)?;
             draw(
                 BitMapBackend::new(tmp.path(), size).into_drawing_area(),
                 chart,

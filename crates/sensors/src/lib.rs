@@ -48,6 +48,10 @@ pub use recording::{
     open_recording, read_recording, BadRowReason, ColumnMap, MagFreshness, ReadSummary,
     ReaderOptions, Record, RecordingError, RecordingReader, RecordingWriter, Units,
 };
+/// The serial port crate (feature `serial`), for callers that open or fake ports themselves
+/// (the CLI's tests make pseudo-terminal pairs with `serialport::TTYPort::pair`).
+#[cfg(feature = "serial")]
+pub use serialport;
 pub use simulation::Simulation;
 pub use trajectory::{
     ConstantRate, Flight, Ramp, Replay, SmoothRandom, SmoothRandomConfig, Static, Trajectory,

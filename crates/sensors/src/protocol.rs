@@ -389,14 +389,24 @@ pub fn open_capture(path: &Path) -> io::Result<FrameReader<std::fs::File>> {
 pub fn open_serial(
     port: &str,
 ) -> Result<FrameReader<Box<dyn serialport::SerialPort>>, serialport::Error> {
-    let p = serialport::new(port, BAUD)
+    open_serial_port(port, std::time::Duration::from_millis(100)).map(FrameReader::new)
+}
+
+/// Opens a serial port at 115200 8N1, no flow control (feature `serial`), exclusively, with
+/// the given read timeout: a read returns `ErrorKind::TimedOut` after it without data, and
+/// `BrokenPipe` (or another error) once the device is gone.
+#[cfg(feature = "serial")]
+pub fn open_serial_port(
+    port: &str,
+    timeout: std::time::Duration,
+) -> Result<Box<dyn serialport::SerialPort>, serialport::Error> {
+    serialport::new(port, BAUD)
         .data_bits(serialport::DataBits::Eight)
         .parity(serialport::Parity::None)
         .stop_bits(serialport::StopBits::One)
         .flow_control(serialport::FlowControl::None)
-        .timeout(std::time::Duration::from_millis(100))
-        .open()?;
-    Ok(FrameReader::new(p))
+        .timeout(timeout)
+        .open()
 }
 
 /// Turns frames into samples: time stamps `t0 + k / rate_hz`, mapping through
@@ -424,6 +434,19 @@ impl FrameToSample {
             count: 0,
             last_mag: None,
         }
+    }
+
+    /// Counts `n` frames as lost (sent but not received, e.g. rejected for a bad CRC): the next
+    /// frame's time stamp is `n` periods later than it would be.
+    pub fn skip(&mut self, n: u64) {
+        self.count += n;
+    }
+
+    /// Frames a rejected run of `bytes` bytes most likely held: a corrupted frame is rejected
+    /// as one run of 57 bytes (the decoder resynchronises on the next frame's sync), garbage
+    /// between frames (a few bytes) holds none. Rounded to the nearest whole frame.
+    pub fn frames_in_run(bytes: u64) -> u64 {
+        (bytes + FRAME_LEN as u64 / 2) / FRAME_LEN as u64
     }
 
     /// The sample of the next frame.
@@ -539,5 +562,19 @@ mod tests {
             s.bytes,
             57 * s.frames + s.rejected_bytes + d.buffered() as u64
         );
+    }
+
+    #[test]
+    fn lost_frames_keep_the_time_stamps_of_the_frames_after_them() {
+        assert_eq!(FrameToSample::frames_in_run(0), 0);
+        assert_eq!(FrameToSample::frames_in_run(5), 0);
+        assert_eq!(FrameToSample::frames_in_run(57), 1);
+        assert_eq!(FrameToSample::frames_in_run(57 + 20), 1);
+        assert_eq!(FrameToSample::frames_in_run(114), 2);
+        let mut c = FrameToSample::new(100.0);
+        let f = example();
+        assert_eq!(c.convert::<f64>(&f).t, 0.0);
+        c.skip(2);
+        assert!((c.convert::<f64>(&f).t - 0.03).abs() < 1e-12);
     }
 }

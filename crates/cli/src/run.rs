@@ -1,0 +1,229 @@
+//! `triaid run`: one filter over a file (or, with the `serial` feature, a live AH100B, see
+//! `live.rs`), its estimates as CSV rows, and the one-line summary of what it fused.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use triaid_eval::evaluate::DynFilter;
+use triaid_eval::faults::{FaultInjector, GyroFault};
+use triaid_eval::{filters, EvalError, Tally};
+use triaid_measurement::{ImuCalibration, ImuSample};
+use triaid_sensors::recording::ReaderOptions;
+
+use crate::commands::{check_output_folder, load_calibration, Result};
+use crate::input::open_input;
+use crate::Format;
+
+/// How `run` reads its input and what is done to each sample before the filter sees it
+/// (`--columns`/`--units`/`--strict`, `--inject`, `--calibration`).
+#[derive(Debug, Clone, Copy)]
+pub struct Prepare<'a> {
+    /// How a recording is read.
+    pub reader: &'a ReaderOptions,
+    /// A gyro fault model.
+    pub inject: Option<&'a str>,
+    /// A calibration file.
+    pub calibration: Option<&'a Path>,
+}
+
+/// Where `run` reads from.
+#[derive(Debug, Clone, Copy)]
+pub enum Source<'a> {
+    /// A file, in this format (default: from its name).
+    File(&'a Path, Option<Format>),
+    /// A serial port with an AH100B.
+    Serial(&'a str),
+}
+
+impl<'a> Source<'a> {
+    /// The source of `--input` or `--serial` (clap requires exactly one).
+    pub fn of(
+        input: Option<&'a Path>,
+        serial: Option<&'a str>,
+        format: Option<Format>,
+    ) -> Result<Self> {
+        match (serial, input) {
+            (Some(port), None) => Ok(Source::Serial(port)),
+            (None, Some(path)) => Ok(Source::File(path, format)),
+            _ => Err(EvalError::Invalid(
+                "exactly one of --input and --serial is needed".into(),
+            )),
+        }
+    }
+}
+
+/// What is done to each sample before the filter: the fault model, then the calibration.
+pub struct Preparation {
+    injector: Option<FaultInjector>,
+    calibration: Option<ImuCalibration<f64>>,
+}
+
+impl Preparation {
+    pub(crate) fn new(p: &Prepare<'_>) -> Result<Self> {
+        Ok(Self {
+            injector: p
+                .inject
+                .map(str::parse::<GyroFault>)
+                .transpose()?
+                .map(FaultInjector::new),
+            calibration: p.calibration.map(load_calibration).transpose()?,
+        })
+    }
+
+    /// The sample the filter sees.
+    pub fn apply(&mut self, mut s: ImuSample<f64>) -> ImuSample<f64> {
+        if let Some(i) = self.injector.as_mut() {
+            i.apply(&mut s);
+        }
+        match &self.calibration {
+            Some(c) => c.apply(&s),
+            None => s,
+        }
+    }
+}
+
+/// The estimate rows: the header `t,qw,qx,qy,qz[,bx,by,bz][,sx,sy,sz]` (the optional columns
+/// where the filter has them, decided at its first estimate), then one row per estimate.
+#[derive(Debug, Default)]
+pub struct EstimateRows {
+    /// Whether the bias and the attitude std columns are written, once decided.
+    columns: Option<(bool, bool)>,
+}
+
+impl EstimateRows {
+    /// The header when no estimate was written (no optional columns).
+    pub const BARE_HEADER: &'static str = "t,qw,qx,qy,qz\n";
+
+    /// Whether a row (and so the header) has been written.
+    pub fn started(&self) -> bool {
+        self.columns.is_some()
+    }
+
+    /// Appends the filter's estimate at `t` to `out` (the header before the first row);
+    /// false (nothing appended) while the filter has no estimate.
+    pub fn push(&mut self, out: &mut String, t: f64, f: &DynFilter) -> bool {
+        use std::fmt::Write as _;
+        let Some(q) = f.nav_from_body() else {
+            return false;
+        };
+        let (bias, cov) = (f.gyro_bias(), f.attitude_covariance());
+        let cols = *self.columns.get_or_insert_with(|| {
+            out.push_str("t,qw,qx,qy,qz");
+            if bias.is_some() {
+                out.push_str(",bx,by,bz");
+            }
+            if cov.is_some() {
+                out.push_str(",sx,sy,sz");
+            }
+            out.push('\n');
+            (bias.is_some(), cov.is_some())
+        });
+        let _ = write!(out, "{},{},{},{},{}", t, q.w, q.i, q.j, q.k);
+        if cols.0 {
+            let b = bias.unwrap_or_default();
+            let _ = write!(out, ",{},{},{}", b.x, b.y, b.z);
+        }
+        if cols.1 {
+            let c = cov.unwrap_or_default();
+            let _ = write!(
+                out,
+                ",{},{},{}",
+                c[(0, 0)].max(0.0).sqrt(),
+                c[(1, 1)].max(0.0).sqrt(),
+                c[(2, 2)].max(0.0).sqrt()
+            );
+        }
+        out.push('\n');
+        true
+    }
+}
+
+/// `triaid run`: `every` writes one row per `every` estimates (1: each sample's).
+pub fn run(
+    filter: &str,
+    config: Option<&Path>,
+    source: Source<'_>,
+    prepare: Prepare<'_>,
+    every: u64,
+    out: Option<&Path>,
+) -> Result<()> {
+    if let Some(path) = out {
+        check_output_folder(path)?;
+    }
+    let mut preparation = Preparation::new(&prepare)?;
+    let mut f = match config {
+        Some(path) => {
+            let text = std::fs::read_to_string(path).map_err(|source| EvalError::Io {
+                path: path.to_path_buf(),
+                source,
+            })?;
+            filters::build_filter_from_toml(filter, &text, path)?
+        }
+        None => filters::build_filter(filter)?,
+    };
+    let (path, format) = match source {
+        Source::File(path, format) => (path, format),
+        Source::Serial(port) => {
+            return crate::live::run_serial(port, filter, &mut f, &mut preparation, every, out)
+        }
+    };
+    let mut samples = open_input(path, format, prepare.reader)?;
+    let mut tally = Tally::new();
+    let mut rows = EstimateRows::default();
+    let mut body = String::new();
+    let mut estimates = 0u64;
+    let mut stdout = std::io::stdout().lock();
+    while let Some(s) = samples.next() {
+        let s = preparation.apply(s?);
+        tally.record(f.update(&s));
+        if f.nav_from_body().is_none() {
+            continue;
+        }
+        estimates += 1;
+        if (estimates - 1) % every == 0 {
+            rows.push(&mut body, s.t, &f);
+        }
+        // To stdout in chunks, so that memory stays bounded on long inputs.
+        if out.is_none() && body.len() > 1 << 16 {
+            stdout_write(&mut stdout, &body)?;
+            body.clear();
+        }
+    }
+    let note = samples.finish(tally.samples)?;
+    if !rows.started() {
+        body.push_str(EstimateRows::BARE_HEADER);
+    }
+    match out {
+        Some(path) => triaid_eval::output::write_bytes(path, body.as_bytes())?,
+        None => stdout_write(&mut stdout, &body)?,
+    }
+    if let Some(note) = note {
+        eprintln!("{note}");
+    }
+    eprintln!("{}", summary_line(filter, &tally));
+    Ok(())
+}
+
+/// Writes `text` and flushes; errors name `<stdout>`.
+pub fn stdout_write(out: &mut impl Write, text: &str) -> Result<()> {
+    out.write_all(text.as_bytes())
+        .and_then(|_| out.flush())
+        .map_err(|source| EvalError::Io {
+            path: PathBuf::from("<stdout>"),
+            source,
+        })
+}
+
+/// The summary of a run: samples read, fused and rejected by reason.
+pub fn summary_line(filter: &str, tally: &Tally) -> String {
+    let mut s = format!(
+        "{filter}: read {} samples, fused {}, rejected {}",
+        tally.samples, tally.fused_samples, tally.rejected_samples
+    );
+    let lines = tally.rejection_lines();
+    if !lines.is_empty() {
+        let parts: Vec<String> = lines.iter().map(|(k, n)| format!("{k} {n}")).collect();
+        s.push_str(&format!(" ({})", parts.join(", ")));
+    }
+    s
+}
