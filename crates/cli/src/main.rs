@@ -67,7 +67,7 @@ const MAX_DURATION_S: f64 = 86_400.0;
 fn parse_duration(text: &str) -> Result<f64, String> {
     match text.trim().parse::<f64>() {
         Ok(d) if d.is_finite() && d > 0.0 && d <= MAX_DURATION_S => Ok(d),
-        Ok(d) if d > MAX_DURATION_S => Err(format!(
+        Ok(d) if d.is_finite() && d > MAX_DURATION_S => Err(format!(
             "{d} s is longer than the {MAX_DURATION_S} s (one day) this command simulates: at \
              100 Hz a day is 8.64 million samples, about {CSV_GB_PER_DAY} GB of CSV, and takes \
              minutes; simulate longer spans in pieces (--seed)"

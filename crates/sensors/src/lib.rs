@@ -11,7 +11,9 @@
 //! - [`protocol`]: the AH100B's own serial protocol (57-byte 'TM' frames): decoder, encoder,
 //!   captured files and (feature `serial`) a real serial port.
 //!
-//! ## Conventions (DESIGN.md)
+//! ## Conventions
+//!
+//! The project's conventions, stated here (they hold for every crate of the workspace):
 //! - SI units: s, rad, rad/s, m/s²; magnetometer in µT (the AH100B wire format is unitless,
 //!   about 200 for the Earth's field, see [`params::Ah100b::mag_units_per_ut`]).
 //! - Navigation frame ENU (x east, y magnetic north unless stated, z up).

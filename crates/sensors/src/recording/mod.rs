@@ -1,5 +1,6 @@
-//! Recording CSV files (the format of DESIGN.md and of the BROAD files in `shared/data/broad`,
-//! and the files of other loggers, by column name and with declared units).
+//! Recording CSV files (the format stated below, which is that of the BROAD files in
+//! `shared/data/broad`, and the files of other loggers, by column name and with declared
+//! units).
 //!
 //! A recording is a text table with one header line and one row per sample. The writer
 //! writes, and the BROAD files hold:

@@ -17,8 +17,8 @@ use super::{
     RecordingError, Units,
 };
 
-/// Options of [`RecordingReader`]. The default reads the format of DESIGN.md (columns by
-/// name, SI units and µT) and skips bad rows, counting them.
+/// Options of [`RecordingReader`]. The default reads the recording format of [`crate::recording`]
+/// (columns by name, SI units and µT) and skips bad rows, counting them.
 ///
 /// Build one with the fields you need and `..Default::default()`.
 #[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]

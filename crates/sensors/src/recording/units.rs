@@ -197,7 +197,8 @@ impl MagUnit {
 }
 
 /// The units of a recording's columns; the reader converts every value to s, rad/s, m/s² and
-/// µT. The default is those units (the format of DESIGN.md and of the BROAD files).
+/// µT. The default is those units (the recording format of [`crate::recording`] and of the
+/// BROAD files).
 ///
 /// As text (`FromStr`, `Display`; the CLI's `--units`): comma-separated `SENSOR=UNIT` pairs,
 /// any subset, e.g. `gyro=deg/s,accel=g,mag=gauss,time=ms`:
