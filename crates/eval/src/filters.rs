@@ -1,7 +1,7 @@
 //! Filters by name: every variant of `triaid-filter` ([`VARIANT_NAMES`]) and, with the
 //! `peers` feature, the peer filters (`peer-vqf`, `peer-madgwick`, `peer-mahony`).
 
-use triaid_filter::{AnyFilter, FilterError, Variant, VariantConfig, VARIANT_NAMES};
+use triaid_filter::{AnyFilter, FilterError, OverlayError, Variant, VariantConfig, VARIANT_NAMES};
 
 use crate::evaluate::DynFilter;
 use crate::EvalError;
@@ -78,24 +78,6 @@ fn build_peer(name: &str, _peer: &str) -> Result<DynFilter, EvalError> {
     Err(unknown(name))
 }
 
-/// The keys of the TOML table `user` laid over `config` (`text` is the table's source, used
-/// to name the line of an unknown key).
-fn overlaid(
-    config: VariantConfig<f64>,
-    user: toml::Table,
-    text: &str,
-    cfg_err: &dyn Fn(String) -> EvalError,
-) -> Result<VariantConfig<f64>, EvalError> {
-    use VariantConfig as V;
-    Ok(match config {
-        V::Gyro(c) => V::Gyro(overlay(c, user, text, cfg_err)?),
-        V::Triad(c) => V::Triad(overlay(c, user, text, cfg_err)?),
-        V::Triaid(c) => V::Triaid(overlay(c, user, text, cfg_err)?),
-        V::Madgwick(c) => V::Madgwick(overlay(c, user, text, cfg_err)?),
-        V::Mahony(c) => V::Mahony(overlay(c, user, text, cfg_err)?),
-        V::Eskf(c) => V::Eskf(overlay(c, user, text, cfg_err)?),
-    })
-}
 /// Builds the filter `name` from the TOML configuration `text` (read from `path`, used in
 /// messages): the keys of the variant's configuration type (`EskfConfig` for the `eskf*`
 /// variants, `GyroFilterConfig`, `TriadFilterConfig`, `TriaidFilterConfig`,
@@ -118,9 +100,7 @@ pub fn any_filter_from_toml(
     path: &std::path::Path,
 ) -> Result<AnyFilter<f64>, EvalError> {
     let variant = configurable_variant(name, path)?;
-    let user: toml::Table =
-        toml::from_str(text).map_err(|e| config_error(path, one_line(&e.to_string())))?;
-    build_overlaid(variant, user, text, path)
+    build(variant.default_config().overlay_toml(text), path)
 }
 
 /// As [`any_filter_from_toml`], from a table already parsed or built in code (the Python
@@ -132,7 +112,7 @@ pub fn any_filter_from_table(
     origin: &std::path::Path,
 ) -> Result<AnyFilter<f64>, EvalError> {
     let variant = configurable_variant(name, origin)?;
-    build_overlaid(variant, user, "", origin)
+    build(variant.default_config().overlay_table(user), origin)
 }
 
 fn config_error(path: &std::path::Path, message: String) -> EvalError {
@@ -152,90 +132,16 @@ fn configurable_variant(name: &str, path: &std::path::Path) -> Result<Variant, E
     name.parse().map_err(|_| unknown(name))
 }
 
-fn build_overlaid(
-    variant: Variant,
-    user: toml::Table,
-    text: &str,
+/// The filter of an overlaid configuration (the layering is
+/// [`VariantConfig::overlay_toml`]'s); errors name `path`.
+fn build(
+    config: Result<VariantConfig<f64>, OverlayError>,
     path: &std::path::Path,
 ) -> Result<AnyFilter<f64>, EvalError> {
-    let cfg_err = |message: String| config_error(path, message);
-    overlaid(variant.default_config(), user, text, &cfg_err)?
+    config
+        .map_err(|e| config_error(path, e.0))?
         .build()
-        .map_err(|e| cfg_err(e.to_string()))
-}
-
-fn one_line(s: &str) -> String {
-    s.split_whitespace().collect::<Vec<_>>().join(" ")
-}
-
-/// Lays the user's table over the serialised defaults and deserialises the result.
-///
-/// Done twice. Through TOML first, for errors that name the key (and its line). TOML has no
-/// null, so there a default of `None` (an observation a variant leaves out, say) is absent
-/// and would come back as the type's default, `Some(..)`; the configuration itself is
-/// therefore built through JSON, where `None` stays `null`. (JSON has no non-finite numbers:
-/// a default of NaN or infinity would fail here, which the tests would show.)
-fn overlay<C>(
-    defaults: C,
-    user: toml::Table,
-    text: &str,
-    cfg_err: &dyn Fn(String) -> EvalError,
-) -> Result<C, EvalError>
-where
-    C: serde::Serialize + serde::de::DeserializeOwned,
-{
-    let mut base = match toml::Value::try_from(&defaults) {
-        Ok(toml::Value::Table(t)) => t,
-        _ => toml::Table::new(),
-    };
-    merge(&mut base, user.clone());
-    toml::Value::Table(base).try_into::<C>().map_err(|e| {
-        let msg = one_line(&e.to_string());
-        // Name the line of an unknown key where it can be found.
-        let line = msg
-            .split('`')
-            .nth(1)
-            .and_then(|key| {
-                text.lines().position(|l| {
-                    let l = l.trim_start();
-                    l.starts_with(key) && l[key.len()..].trim_start().starts_with('=')
-                })
-            })
-            .map(|i| format!("line {}: ", i + 1))
-            .unwrap_or_default();
-        cfg_err(format!("{line}{msg}"))
-    })?;
-    let json_err = |e: serde_json::Error| cfg_err(one_line(&e.to_string()));
-    let mut base = serde_json::to_value(&defaults).map_err(json_err)?;
-    merge_json(&mut base, serde_json::to_value(&user).map_err(json_err)?);
-    serde_json::from_value(base).map_err(json_err)
-}
-
-fn merge(base: &mut toml::Table, user: toml::Table) {
-    for (k, v) in user {
-        match (base.get_mut(&k), v) {
-            (Some(toml::Value::Table(b)), toml::Value::Table(u)) => merge(b, u),
-            (_, v) => {
-                base.insert(k, v);
-            }
-        }
-    }
-}
-
-fn merge_json(base: &mut serde_json::Value, user: serde_json::Value) {
-    match (base, user) {
-        (serde_json::Value::Object(b), serde_json::Value::Object(u)) => {
-            for (k, v) in u {
-                match b.get_mut(&k) {
-                    Some(slot) => merge_json(slot, v),
-                    None => {
-                        b.insert(k, v);
-                    }
-                }
-            }
-        }
-        (slot, v) => *slot = v,
-    }
+        .map_err(|e| config_error(path, e.to_string()))
 }
 
 #[cfg(test)]

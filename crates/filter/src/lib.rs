@@ -10,7 +10,9 @@
 //!
 //! Every variant is selectable by name ([`VARIANT_NAMES`], [`Variant`], [`AnyFilter::from_name`])
 //! with its default configuration; configurations are plain structs with documented defaults
-//! (serde behind the `serde` feature), validated by each filter's `new`.
+//! (serde behind the `serde` feature, optional settings written `false` when off: see
+//! [`switch`](crate::switch)), validated by each filter's `new`. With the `toml` feature a
+//! partial TOML file is laid over a variant's defaults (`VariantConfig::overlay_toml`).
 //!
 //! ```
 //! use triaid_filter::{AnyFilter, AttitudeFilter};
@@ -32,8 +34,12 @@ mod any;
 mod baseline;
 mod common;
 pub mod eskf;
+#[cfg(feature = "toml")]
+mod overlay;
 pub mod presets;
 mod status;
+#[cfg(feature = "serde")]
+pub mod switch;
 mod traits;
 
 pub use any::{AnyFilter, Variant, VariantConfig, VARIANT_NAMES};
@@ -46,6 +52,8 @@ pub use eskf::{
     FrameComponents, GravityConfig, HeadingConfig, MagDisturbanceConfig, Propagation, RestConfig,
     TriaidCorrelation, TriaidFusionConfig,
 };
+#[cfg(feature = "toml")]
+pub use overlay::{overlay, OverlayError};
 pub use status::{FilterError, Fusion, FusionOutcome, GyroHealth, RejectReason, StepStatus};
 pub use traits::AttitudeFilter;
 

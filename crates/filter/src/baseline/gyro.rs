@@ -9,14 +9,11 @@ use crate::{AttitudeFilter, FilterError, StepStatus};
 
 /// Configuration of [`GyroFilter`].
 #[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
 #[cfg_attr(
     feature = "serde",
-    serde(bound(
-        serialize = "T: serde::Serialize",
-        deserialize = "T: Real + serde::Deserialize<'de>"
-    ))
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields, default),
+    serde(bound(deserialize = "T: Real + serde::Deserialize<'de>"))
 )]
 pub struct GyroFilterConfig<T> {
     /// Gyro increments (integration rule, noise density, longest step).
@@ -29,6 +26,7 @@ pub struct GyroFilterConfig<T> {
     /// vectors, refined while the rest lasts, for at most this long (s). Without such a rest
     /// (motion from the start) the bias stays zero and the attitude is the first sample's:
     /// a bias is never estimated from motion. `None`: no bias. Default 20 s.
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::value"))]
     pub initial_rest: Option<f64>,
     /// Largest rate (norm), rad/s, counted as rest. Default 5 deg/s.
     pub rest_rate: T,

@@ -32,14 +32,11 @@ fn madgwick_gradient<T: Real>(
 
 /// Configuration of [`Madgwick`].
 #[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
 #[cfg_attr(
     feature = "serde",
-    serde(bound(
-        serialize = "T: serde::Serialize",
-        deserialize = "T: Real + serde::Deserialize<'de>"
-    ))
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields, default),
+    serde(bound(deserialize = "T: Real + serde::Deserialize<'de>"))
 )]
 pub struct MadgwickConfig<T> {
     /// Gradient-descent gain beta, rad/s (the rate at which the quaternion is pulled towards the
@@ -49,6 +46,7 @@ pub struct MadgwickConfig<T> {
     /// magnetometer term on or off).
     pub init: InitConfig<T>,
     /// Longest accepted step, s; `None` for no limit. Default 1 s.
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::value"))]
     pub max_dt: Option<f64>,
 }
 

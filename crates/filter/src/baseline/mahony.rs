@@ -15,14 +15,11 @@ fn to_body<T: Real>(q: &UnitQuaternion<T>, d: &Vector3<T>) -> Vector3<T> {
 
 /// Configuration of [`Mahony`].
 #[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
 #[cfg_attr(
     feature = "serde",
-    serde(bound(
-        serialize = "T: serde::Serialize",
-        deserialize = "T: Real + serde::Deserialize<'de>"
-    ))
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields, default),
+    serde(bound(deserialize = "T: Real + serde::Deserialize<'de>"))
 )]
 pub struct MahonyConfig<T> {
     /// Proportional gain, rad/s per unit of the cross-product error. Default 1.
@@ -32,6 +29,7 @@ pub struct MahonyConfig<T> {
     /// Initialisation.
     pub init: InitConfig<T>,
     /// Longest accepted step, s; `None` for no limit. Default 1 s.
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::value"))]
     pub max_dt: Option<f64>,
 }
 

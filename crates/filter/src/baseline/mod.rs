@@ -41,14 +41,11 @@ fn fresh_status<T: Real>(t: f64) -> StepStatus<T> {
 /// Initialisation shared by the baselines: TRIAD from the first sample with a fresh
 /// magnetometer value, or the accelerometer tilt with zero yaw without a magnetometer.
 #[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
 #[cfg_attr(
     feature = "serde",
-    serde(bound(
-        serialize = "T: serde::Serialize",
-        deserialize = "T: Real + serde::Deserialize<'de>"
-    ))
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields, default),
+    serde(bound(deserialize = "T: Real + serde::Deserialize<'de>"))
 )]
 pub struct InitConfig<T> {
     /// TRIAD settings (anchor, minimum angle, noise models). Default [`TriadConfig::default`].

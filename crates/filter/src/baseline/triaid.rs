@@ -9,14 +9,11 @@ use crate::{AttitudeFilter, FilterError, FusionOutcome, StepStatus};
 
 /// Configuration of [`TriaidFilter`].
 #[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
 #[cfg_attr(
     feature = "serde",
-    serde(bound(
-        serialize = "T: serde::Serialize",
-        deserialize = "T: Real + serde::Deserialize<'de>"
-    ))
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields, default),
+    serde(bound(deserialize = "T: Real + serde::Deserialize<'de>"))
 )]
 pub struct TriaidFilterConfig<T> {
     /// The TRIAID source (TRIAD settings, extraction, longest span).

@@ -56,14 +56,11 @@ pub enum FrameComponents {
 
 /// TRIAID settings of the ESKF.
 #[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
 #[cfg_attr(
     feature = "serde",
-    serde(bound(
-        serialize = "T: serde::Serialize",
-        deserialize = "T: Real + serde::Deserialize<'de>"
-    ))
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields, default),
+    serde(bound(deserialize = "T: Real + serde::Deserialize<'de>"))
 )]
 pub struct TriaidFusionConfig<T> {
     /// TRIAD frame construction (anchor, minimum angle, sensor noise). Default
@@ -83,6 +80,7 @@ pub struct TriaidFusionConfig<T> {
     ///
     /// [`CHI2_999_3DOF`]: crate::presets::CHI2_999_3DOF
     /// [`CHI2_999_1DOF`]: crate::presets::CHI2_999_1DOF
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::value"))]
     pub gate: Option<T>,
     /// Which components of the frame innovation are fused. Default all.
     pub components: FrameComponents,
@@ -97,25 +95,24 @@ pub struct TriaidFusionConfig<T> {
     /// more than this angle (rad) away from the low-passed accelerometer (rotated into the
     /// same body frame by the gyro). Sensor data against sensor data, so the test does not
     /// depend on the estimate. `None` disables it. Default `None`.
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::value"))]
     pub max_accel_deviation: Option<T>,
 }
 
 /// Gravity (accelerometer) observation settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
 #[cfg_attr(
     feature = "serde",
-    serde(bound(
-        serialize = "T: serde::Serialize",
-        deserialize = "T: Real + serde::Deserialize<'de>"
-    ))
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields, default),
+    serde(bound(deserialize = "T: Real + serde::Deserialize<'de>"))
 )]
 pub struct GravityConfig<T> {
     /// Time constant of the low-pass (in the gyro-rotated body frame), s; `None` fuses each
     /// raw sample. Default [`ACCEL_LOWPASS_TAU`].
     ///
     /// [`ACCEL_LOWPASS_TAU`]: crate::presets::ACCEL_LOWPASS_TAU
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::value"))]
     pub tau: Option<f64>,
     /// Standard deviation of the observed up direction per tilt axis, rad, for each fused
     /// sample (sensor noise and model mismatch). Default [`GRAVITY_NOISE_STD`].
@@ -136,8 +133,10 @@ pub struct GravityConfig<T> {
     /// feeds every sample. Default `None`: leaving samples out breaks the averaging of the
     /// linear acceleration (on BROAD's fast translations a 0.3 gate makes the inclination error
     /// 30 times worse), and short impacts average out anyway.
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::value"))]
     pub norm_gate: Option<T>,
     /// Chi-square gate on the 2-D innovation; `None` disables it. Default `None`.
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::value"))]
     pub gate: Option<T>,
     /// Time between two updates with the low-passed vector, s (only with a low-pass): the
     /// vector changes over `tau`, so fusing it at every sample adds no information over
@@ -154,6 +153,7 @@ pub struct GravityConfig<T> {
     /// tilt drifts faster than the covariance says (scale errors, bias changes), the detector
     /// then mistakes the drift for acceleration, and the mean inclination grows from 0.68 to
     /// 0.88 deg; a widening gate and a norm confirmation did not close the gap.
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::block"))]
     pub external_acceleration: Option<ExternalAccelerationConfig<T>>,
 }
 
@@ -172,14 +172,11 @@ pub struct GravityConfig<T> {
 ///
 /// [`RejectReason::ExternalAcceleration`]: crate::RejectReason::ExternalAcceleration
 #[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
 #[cfg_attr(
     feature = "serde",
-    serde(bound(
-        serialize = "T: serde::Serialize",
-        deserialize = "T: Real + serde::Deserialize<'de>"
-    ))
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields, default),
+    serde(bound(deserialize = "T: Real + serde::Deserialize<'de>"))
 )]
 pub struct ExternalAccelerationConfig<T> {
     /// Angle always accepted (model mismatch: gyro scale errors, accelerations the low-pass
@@ -215,19 +212,17 @@ pub struct ExternalAccelerationConfig<T> {
     /// learned at rest (unitless; a coordinated turn at 12 deg bank gives 2.2 %, 1.6 m/s²
     /// forward 1.3 %; a drifted attitude changes nothing); `None`: the angle alone decides.
     /// Default `None`.
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::value"))]
     pub norm_tolerance: Option<T>,
 }
 
 /// Heading (magnetometer) observation settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
 #[cfg_attr(
     feature = "serde",
-    serde(bound(
-        serialize = "T: serde::Serialize",
-        deserialize = "T: Real + serde::Deserialize<'de>"
-    ))
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields, default),
+    serde(bound(deserialize = "T: Real + serde::Deserialize<'de>"))
 )]
 pub struct HeadingConfig<T> {
     /// Magnetometer white noise, standard deviation per axis, magnetometer units (µT).
@@ -241,6 +236,7 @@ pub struct HeadingConfig<T> {
     /// [`HEADING_NOISE_FLOOR`]: crate::presets::HEADING_NOISE_FLOOR
     pub noise_floor: T,
     /// Chi-square gate on the 1-D innovation; `None` disables it. Default `None`.
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::value"))]
     pub gate: Option<T>,
     /// Time over which the heading innovations of the fresh values are gathered into one
     /// update, s (with gyro propagation; 0 fuses each value). The heading error, the attitude
@@ -259,15 +255,21 @@ pub struct HeadingConfig<T> {
 }
 
 /// Configuration of [`Eskf`](super::Eskf).
+///
+/// `EskfConfig::default()` is the `eskf-gyro-vector` variant
+/// ([`presets::eskf_gyro_vector`](crate::presets::eskf_gyro_vector)): gyro propagation with
+/// the gravity, heading and zero-rate observations and the gyro fault monitor, and no TRIAD
+/// frames. It is the base every preset starts from; the `eskf` variant (every source, the
+/// frames' heading gated, the magnetometer's information split) is
+/// [`presets::eskf`](crate::presets::eskf), and a configuration file is laid over the
+/// chosen variant's defaults ([`Variant::default_config`](crate::Variant::default_config)),
+/// not over this.
 #[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
 #[cfg_attr(
     feature = "serde",
-    serde(bound(
-        serialize = "T: serde::Serialize",
-        deserialize = "T: Real + serde::Deserialize<'de>"
-    ))
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields, default),
+    serde(bound(deserialize = "T: Real + serde::Deserialize<'de>"))
 )]
 pub struct EskfConfig<T> {
     /// Which increments propagate. Default gyro.
@@ -304,18 +306,23 @@ pub struct EskfConfig<T> {
     pub anchor_heading_random_walk: T,
     /// TRIAID: a measurement with gyro propagation, or the propagation source. `None` when not
     /// used (only valid with gyro propagation). Default `None`.
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::block"))]
     pub triaid: Option<TriaidFusionConfig<T>>,
     /// Gravity observation; `None` disables it. Default on.
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::block"))]
     pub gravity: Option<GravityConfig<T>>,
     /// Heading observation; `None` disables it. Default on.
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::block"))]
     pub heading: Option<HeadingConfig<T>>,
     /// Rest detection with zero-rate updates; `None` disables it. Default on.
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::block"))]
     pub zero_rate: Option<RestConfig<T>>,
     /// Magnetic disturbance detection, applied to every fresh magnetometer value before it is
     /// used (heading observation and TRIAID frames).
     pub mag_disturbance: MagDisturbanceConfig<T>,
     /// Gyro fault detection, and bridging by TRIAID frames when [`Self::triaid`] gives them
     /// (gyro propagation only); `None` disables it. Default on.
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::block"))]
     pub gyro_fault: Option<GyroFaultConfig<T>>,
     /// Magnetic declination, rad, positive east (0: `+y` is magnetic north). Default 0.
     pub declination: T,
@@ -434,5 +441,24 @@ impl<T: Real> EskfConfig<T> {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Variant;
+
+    #[test]
+    fn the_default_is_the_eskf_gyro_vector_variant_not_eskf() {
+        let d = EskfConfig::<f64>::default();
+        assert_eq!(Variant::EskfGyroVector.eskf_config::<f64>(), Some(d));
+        assert_ne!(Variant::Eskf.eskf_config::<f64>(), Some(d));
+        // What the documentation says it holds.
+        assert_eq!(d.propagation, Propagation::Gyro);
+        assert!(d.triaid.is_none());
+        assert!(d.gravity.is_some() && d.heading.is_some() && d.zero_rate.is_some());
+        assert!(d.gyro_fault.is_some());
+        d.validate().unwrap();
     }
 }

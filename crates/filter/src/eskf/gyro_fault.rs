@@ -26,18 +26,16 @@ use crate::GyroHealth;
 
 /// Gyro fault detection and bridging settings (the ESKF with gyro propagation).
 #[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
 #[cfg_attr(
     feature = "serde",
-    serde(bound(
-        serialize = "T: serde::Serialize",
-        deserialize = "T: Real + serde::Deserialize<'de>"
-    ))
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields, default),
+    serde(bound(deserialize = "T: Real + serde::Deserialize<'de>"))
 )]
 pub struct GyroFaultConfig<T> {
     /// Full-scale range of the gyro, rad/s (the L3G4200D's settings are 250, 500 and 2000
     /// deg/s); `None`: learned from clipped values. Default `None`.
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::value"))]
     pub range: Option<T>,
     /// Smallest rate, rad/s, at which an axis that repeats its exact value is taken as clipped
     /// (below it a quantised output repeats by chance). Default

@@ -17,14 +17,11 @@ use crate::{FilterError, FusionOutcome, RejectReason};
 /// Rest detection (as VQF does it): the gyro rate stays below a threshold and the
 /// accelerometer stays close to its low-passed value, for a minimum time.
 #[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
 #[cfg_attr(
     feature = "serde",
-    serde(bound(
-        serialize = "T: serde::Serialize",
-        deserialize = "T: Real + serde::Deserialize<'de>"
-    ))
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields, default),
+    serde(bound(deserialize = "T: Real + serde::Deserialize<'de>"))
 )]
 pub struct RestConfig<T> {
     /// Largest gyro rate at rest (norm of the low-passed rate minus the bias estimate), rad/s.
@@ -54,6 +51,7 @@ pub struct RestConfig<T> {
     /// `None` fuses every sample at rest. Default [`REST_RATE_FLOOR`].
     ///
     /// [`REST_RATE_FLOOR`]: crate::presets::REST_RATE_FLOOR
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::value"))]
     pub rate_floor: Option<T>,
     /// ESKF only: time over which the raw rates at rest are averaged into one zero-rate
     /// update, s (the mean over a time `T` measures the bias with variance `nd² / T`, the
