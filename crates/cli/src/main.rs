@@ -197,7 +197,9 @@ enum Command {
         #[arg(long, value_name = "NAME", help = filter_help("Filter"))]
         filter: String,
         /// Filter configuration (TOML): keys of the filter's configuration type in SI units
-        /// (s, rad, rad/s, m/s², µT), laid over its defaults; unknown keys are rejected.
+        /// (s, rad, rad/s, m/s², µT), laid over its defaults; unknown keys are rejected. An
+        /// optional block or number is `false` when off (`heading = false`); a block also takes
+        /// `true` (its defaults) or a table.
         #[arg(long, value_name = "FILE.toml")]
         config: Option<PathBuf>,
         /// Input file: a recording CSV (gzipped or not) or an AH100B capture.

@@ -179,6 +179,44 @@ fn run_writes_estimates_and_a_summary() {
 }
 
 #[test]
+fn run_config_switches_optional_blocks_off_and_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = simulate(dir.path(), "constant-rate", "5");
+    let run = |filter: &str, config: Option<&str>| {
+        let mut args = vec!["run", "--filter", filter, "--input", p(&file)];
+        let path = dir.path().join("c.toml");
+        if let Some(text) = config {
+            std::fs::write(&path, text).unwrap();
+            args.extend(["--config", p(&path)]);
+        }
+        triaid(&args)
+    };
+    let stdout = |o: std::process::Output| {
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8(o.stdout).unwrap()
+    };
+    let default = stdout(run("eskf", None));
+    assert!(stdout(run("eskf", Some(""))) == default, "an empty file");
+    // The heading observation off: other estimates.
+    assert!(stdout(run("eskf", Some("heading = false\n"))) != default);
+    // Blocks that never act on this motion (no rest, no gyro fault) off: the same estimates.
+    let off = stdout(run("eskf", Some("zero_rate = false\ngyro_fault = false\n")));
+    assert!(off == default, "zero_rate and gyro_fault off");
+    // A block the variant leaves out, switched on with its defaults.
+    let frames_only = stdout(run("eskf-gyro-triaid", None));
+    assert!(stdout(run("eskf-gyro-triaid", Some("heading = true\n"))) != frames_only);
+    // Anything else is a one-line error naming the file, the key and what it takes.
+    let o = run("eskf", Some("# no magnetometer\nheading = 3\n"));
+    assert_eq!(o.status.code(), Some(1));
+    let e = String::from_utf8(o.stderr).unwrap();
+    assert_eq!(e.lines().count(), 1, "{e}");
+    assert!(
+        e.contains("c.toml") && e.contains("heading") && e.contains("false (off)"),
+        "{e}"
+    );
+}
+
+#[test]
 fn run_takes_a_toml_config_and_rejects_unknown_keys() {
     let dir = tempfile::tempdir().unwrap();
     let file = simulate(dir.path(), "static", "3");
