@@ -179,6 +179,35 @@ fn run_writes_estimates_and_a_summary() {
 }
 
 #[test]
+fn run_every_n_writes_every_nth_estimate() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = simulate(dir.path(), "static", "2");
+    let rows = |extra: &[&str]| {
+        let mut args = vec!["run", "--filter", "madgwick", "--input", p(&file)];
+        args.extend_from_slice(extra);
+        let o = ok(&args);
+        let text = String::from_utf8(o.stdout).unwrap();
+        text.lines().skip(1).map(str::to_string).collect::<Vec<_>>()
+    };
+    let all = rows(&[]);
+    let tenth = rows(&["--every", "10"]);
+    // 201 samples, an estimate from the first: rows 0, 10, ..., 200.
+    assert_eq!(all.len(), 201);
+    let want: Vec<String> = all.iter().step_by(10).cloned().collect();
+    assert_eq!(tenth, want);
+    let o = triaid(&[
+        "run",
+        "--filter",
+        "madgwick",
+        "--input",
+        p(&file),
+        "--every",
+        "0",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+#[test]
 fn run_config_switches_optional_blocks_off_and_on() {
     let dir = tempfile::tempdir().unwrap();
     let file = simulate(dir.path(), "constant-rate", "5");
