@@ -11,7 +11,9 @@
 //! - [`protocol`]: the AH100B's own serial protocol (57-byte 'TM' frames): decoder, encoder,
 //!   captured files and (feature `serial`) a real serial port.
 //!
-//! ## Conventions (DESIGN.md)
+//! ## Conventions
+//!
+//! The project's conventions, stated here (they hold for every crate of the workspace):
 //! - SI units: s, rad, rad/s, m/s²; magnetometer in µT (the AH100B wire format is unitless,
 //!   about 200 for the Earth's field, see [`params::Ah100b::mag_units_per_ut`]).
 //! - Navigation frame ENU (x east, y magnetic north unless stated, z up).
@@ -48,6 +50,10 @@ pub use recording::{
     open_recording, read_recording, BadRowReason, ColumnMap, MagFreshness, ReadSummary,
     ReaderOptions, Record, RecordingError, RecordingReader, RecordingWriter, Units,
 };
+/// The serial port crate (feature `serial`), for callers that open or fake ports themselves
+/// (the CLI's tests make pseudo-terminal pairs with `serialport::TTYPort::pair`).
+#[cfg(feature = "serial")]
+pub use serialport;
 pub use simulation::Simulation;
 pub use trajectory::{
     ConstantRate, Flight, Ramp, Replay, SmoothRandom, SmoothRandomConfig, Static, Trajectory,

@@ -77,14 +77,11 @@ pub enum FrameComponents {
 
 /// TRIAID settings of the ESKF.
 #[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
 #[cfg_attr(
     feature = "serde",
-    serde(bound(
-        serialize = "T: serde::Serialize",
-        deserialize = "T: Real + serde::Deserialize<'de>"
-    ))
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields, default),
+    serde(bound(deserialize = "T: Real + serde::Deserialize<'de>"))
 )]
 pub struct TriaidFusionConfig<T> {
     /// TRIAD frame construction (anchor, minimum angle, sensor noise; in the ESKF the
@@ -105,6 +102,7 @@ pub struct TriaidFusionConfig<T> {
     ///
     /// [`CHI2_999_3DOF`]: crate::presets::CHI2_999_3DOF
     /// [`CHI2_999_1DOF`]: crate::presets::CHI2_999_1DOF
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::value"))]
     pub gate: Option<T>,
     /// Which components of the frame innovation are fused. Default all.
     pub components: FrameComponents,
@@ -119,25 +117,24 @@ pub struct TriaidFusionConfig<T> {
     /// more than this angle (rad) away from the low-passed accelerometer (rotated into the
     /// same body frame by the gyro). Sensor data against sensor data, so the test does not
     /// depend on the estimate. `None` disables it. Default `None`.
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::value"))]
     pub max_accel_deviation: Option<T>,
 }
 
 /// Gravity (accelerometer) observation settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
 #[cfg_attr(
     feature = "serde",
-    serde(bound(
-        serialize = "T: serde::Serialize",
-        deserialize = "T: Real + serde::Deserialize<'de>"
-    ))
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields, default),
+    serde(bound(deserialize = "T: Real + serde::Deserialize<'de>"))
 )]
 pub struct GravityConfig<T> {
     /// Time constant of the low-pass (in the gyro-rotated body frame), s; `None` fuses each
     /// raw sample. Default [`ACCEL_LOWPASS_TAU`].
     ///
     /// [`ACCEL_LOWPASS_TAU`]: crate::presets::ACCEL_LOWPASS_TAU
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::value"))]
     pub tau: Option<f64>,
     /// Standard deviation of the observed up direction per tilt axis, rad, for each fused
     /// sample (sensor noise and model mismatch). Default [`GRAVITY_NOISE_STD`].
@@ -158,8 +155,10 @@ pub struct GravityConfig<T> {
     /// feeds every sample. Default `None`: leaving samples out breaks the averaging of the
     /// linear acceleration (on BROAD's fast translations a 0.3 gate makes the inclination error
     /// 30 times worse), and short impacts average out anyway.
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::value"))]
     pub norm_gate: Option<T>,
     /// Chi-square gate on the 2-D innovation; `None` disables it. Default `None`.
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::value"))]
     pub gate: Option<T>,
     /// Time between two updates with the low-passed vector, s (only with a low-pass): the
     /// vector changes over `tau`, so fusing it at every sample adds no information over
@@ -177,6 +176,7 @@ pub struct GravityConfig<T> {
     /// than 0.01 deg. (Without its second low-pass,
     /// [`ExternalAccelerationConfig::persistence_tau`] `None`, it took the residual of a fast
     /// back-and-forth motion for acceleration and BROAD's mean grew from 1.98 to 2.19 deg.)
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::block"))]
     pub external_acceleration: Option<ExternalAccelerationConfig<T>>,
 }
 
@@ -198,14 +198,11 @@ pub struct GravityConfig<T> {
 ///
 /// [`RejectReason::ExternalAcceleration`]: crate::RejectReason::ExternalAcceleration
 #[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
 #[cfg_attr(
     feature = "serde",
-    serde(bound(
-        serialize = "T: serde::Serialize",
-        deserialize = "T: Real + serde::Deserialize<'de>"
-    ))
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields, default),
+    serde(bound(deserialize = "T: Real + serde::Deserialize<'de>"))
 )]
 pub struct ExternalAccelerationConfig<T> {
     /// Angle always accepted (model mismatch: gyro scale errors, accelerations the low-pass
@@ -241,6 +238,7 @@ pub struct ExternalAccelerationConfig<T> {
     /// learned at rest (unitless; a coordinated turn at 12 deg bank gives 2.2 %, 1.6 m/s²
     /// forward 1.3 %; a drifted attitude changes nothing); `None`: the angle alone decides.
     /// Default `None`.
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::value"))]
     pub norm_tolerance: Option<T>,
     /// Time constant, s, of the second low-pass through which the residual (the low-passed
     /// specific force's direction minus the predicted up direction, body frame) passes before
@@ -252,19 +250,17 @@ pub struct ExternalAccelerationConfig<T> {
     /// [`EXTERNAL_ACCELERATION_PERSISTENCE_TAU`].
     ///
     /// [`EXTERNAL_ACCELERATION_PERSISTENCE_TAU`]: crate::presets::EXTERNAL_ACCELERATION_PERSISTENCE_TAU
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::value"))]
     pub persistence_tau: Option<f64>,
 }
 
 /// Heading (magnetometer) observation settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
 #[cfg_attr(
     feature = "serde",
-    serde(bound(
-        serialize = "T: serde::Serialize",
-        deserialize = "T: Real + serde::Deserialize<'de>"
-    ))
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields, default),
+    serde(bound(deserialize = "T: Real + serde::Deserialize<'de>"))
 )]
 pub struct HeadingConfig<T> {
     /// Magnetometer white noise, standard deviation per axis, as a fraction of the field
@@ -282,6 +278,7 @@ pub struct HeadingConfig<T> {
     /// [`HEADING_NOISE_FLOOR`]: crate::presets::HEADING_NOISE_FLOOR
     pub noise_floor: T,
     /// Chi-square gate on the 1-D innovation; `None` disables it. Default `None`.
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::value"))]
     pub gate: Option<T>,
     /// Time over which the heading innovations of the fresh values are gathered into one
     /// update, s (with gyro propagation; 0 fuses each value). The heading error, the attitude
@@ -300,15 +297,21 @@ pub struct HeadingConfig<T> {
 }
 
 /// Configuration of [`Eskf`](super::Eskf).
+///
+/// `EskfConfig::default()` is the `eskf-gyro-vector` variant
+/// ([`presets::eskf_gyro_vector`](crate::presets::eskf_gyro_vector)): gyro propagation with
+/// the gravity, heading and zero-rate observations and the gyro fault monitor, and no TRIAD
+/// frames. It is the base every preset starts from; the `eskf` variant (every source, the
+/// frames' heading gated, the magnetometer's information split) is
+/// [`presets::eskf`](crate::presets::eskf), and a configuration file is laid over the
+/// chosen variant's defaults ([`Variant::default_config`](crate::Variant::default_config)),
+/// not over this.
 #[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
 #[cfg_attr(
     feature = "serde",
-    serde(bound(
-        serialize = "T: serde::Serialize",
-        deserialize = "T: Real + serde::Deserialize<'de>"
-    ))
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields, default),
+    serde(bound(deserialize = "T: Real + serde::Deserialize<'de>"))
 )]
 pub struct EskfConfig<T> {
     /// Which increments propagate. Default gyro.
@@ -345,18 +348,23 @@ pub struct EskfConfig<T> {
     pub anchor_heading_random_walk: T,
     /// TRIAID: a measurement with gyro propagation, or the propagation source. `None` when not
     /// used (only valid with gyro propagation). Default `None`.
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::block"))]
     pub triaid: Option<TriaidFusionConfig<T>>,
     /// Gravity observation; `None` disables it. Default on.
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::block"))]
     pub gravity: Option<GravityConfig<T>>,
     /// Heading observation; `None` disables it. Default on.
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::block"))]
     pub heading: Option<HeadingConfig<T>>,
     /// Rest detection with zero-rate updates; `None` disables it. Default on.
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::block"))]
     pub zero_rate: Option<RestConfig<T>>,
     /// Magnetic disturbance detection, applied to every fresh magnetometer value before it is
     /// used (heading observation and TRIAID frames).
     pub mag_disturbance: MagDisturbanceConfig<T>,
     /// Gyro fault detection, and bridging by TRIAID frames when [`Self::triaid`] gives them
     /// (gyro propagation only); `None` disables it. Default on.
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::block"))]
     pub gyro_fault: Option<GyroFaultConfig<T>>,
     /// Magnetic declination, rad, positive east (0: `+y` is magnetic north). Default 0.
     pub declination: T,
@@ -504,5 +512,24 @@ impl<T: Real> EskfConfig<T> {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Variant;
+
+    #[test]
+    fn the_default_is_the_eskf_gyro_vector_variant_not_eskf() {
+        let d = EskfConfig::<f64>::default();
+        assert_eq!(Variant::EskfGyroVector.eskf_config::<f64>(), Some(d));
+        assert_ne!(Variant::Eskf.eskf_config::<f64>(), Some(d));
+        // What the documentation says it holds.
+        assert_eq!(d.propagation, Propagation::Gyro);
+        assert!(d.triaid.is_none());
+        assert!(d.gravity.is_some() && d.heading.is_some() && d.zero_rate.is_some());
+        assert!(d.gyro_fault.is_some());
+        d.validate().unwrap();
     }
 }
