@@ -85,7 +85,8 @@ fn peers_ahrs<T: Real>(c: &mut Criterion, ty: &str) {
             let mut mag = data[0].mag.unwrap_or_else(Vector3::x);
             cycle(&data, iters, |s| {
                 mag = s.mag.unwrap_or(mag);
-                let _ = black_box(f.update(&s.gyro, &s.accel, &mag));
+                let g = s.gyro.unwrap_or_else(Vector3::zeros);
+                let _ = black_box(f.update(&g, &s.accel, &mag));
             })
         })
     });
@@ -95,7 +96,8 @@ fn peers_ahrs<T: Real>(c: &mut Criterion, ty: &str) {
             let mut mag = data[0].mag.unwrap_or_else(Vector3::x);
             cycle(&data, iters, |s| {
                 mag = s.mag.unwrap_or(mag);
-                let _ = black_box(f.update(&s.gyro, &s.accel, &mag));
+                let g = s.gyro.unwrap_or_else(Vector3::zeros);
+                let _ = black_box(f.update(&g, &s.accel, &mag));
             })
         })
     });
@@ -111,7 +113,8 @@ fn peer_vqf(c: &mut Criterion) {
             let mut f = vqf_rs::VQF::new(0.01, None, None, None);
             cycle(&data, iters, |s| {
                 let v = |x: &Vector3<f64>| [x.x, x.y, x.z];
-                f.update(v(&s.gyro), v(&s.accel), s.mag.as_ref().map(v));
+                let g = s.gyro.unwrap_or_else(Vector3::zeros);
+                f.update(v(&g), v(&s.accel), s.mag.as_ref().map(v));
                 black_box(f.quat_9d());
             })
         })

@@ -222,8 +222,8 @@ enum Command {
         cross_validate: Option<PathBuf>,
         /// Gyro fault model applied to every recording after it is read, times from its first
         /// row: `saturate:R` (each axis clipped to ±R deg/s), `freeze:P:L` (the value before
-        /// each window held for L s of every P s, windows from P/2), `bias-step:AXIS:DEG_S:T`,
-        /// `scale:S`.
+        /// each window held for L s of every P s, windows from P/2), `drop:P:L` (no gyro value
+        /// in the same windows), `bias-step:AXIS:DEG_S:T`, `scale:S`.
         #[arg(long, value_name = "MODEL", conflicts_with = "cross_validate")]
         inject: Option<String>,
         /// Calibration file from `triaid calibrate` (TOML), applied to every sample of every

@@ -117,7 +117,7 @@ fn a_messy_copy_of_a_trial_gives_the_clean_result() {
     let read = read_recording_with::<f64>(&messy, options.clone()).unwrap();
     assert_eq!(read.summary.skipped_rows(), 1);
     assert_eq!(read.summary.skipped[0].first_line, nan_line);
-    assert_eq!(read.summary.skipped[0].reason.name(), "gyro-missing");
+    assert_eq!(read.summary.skipped[0].reason.name(), "gyro-partly-missing");
     assert_eq!(read.summary.ignored_columns, ["Temp"]);
     let kept: Vec<&Record<f64>> = clean
         .records
@@ -133,7 +133,13 @@ fn a_messy_copy_of_a_trial_gives_the_clean_result() {
             "t at {}",
             a.line
         );
-        for (x, y) in a.sample.gyro.iter().zip(b.sample.gyro.iter()) {
+        for (x, y) in a
+            .sample
+            .gyro
+            .unwrap()
+            .iter()
+            .zip(b.sample.gyro.unwrap().iter())
+        {
             assert!((x - y).abs() <= tol(*x), "gyro at line {}: {x} {y}", a.line);
         }
         for (x, y) in a.sample.accel.iter().zip(b.sample.accel.iter()) {
@@ -176,7 +182,7 @@ fn a_messy_copy_of_a_trial_gives_the_clean_result() {
     assert!((a - b).abs() <= 0.1, "eskf total {a} clean, {b} messy");
     let reading = &got["reading"][0];
     assert_eq!(reading["skipped_rows"], 1);
-    assert_eq!(reading["skipped"]["gyro-missing"], 1);
+    assert_eq!(reading["skipped"]["gyro-partly-missing"], 1);
     assert_eq!(reading["ignored_columns"][0], "Temp");
     // The markdown report has a line for the file; `run` says it in its summary.
     let md = String::from_utf8(
@@ -192,7 +198,7 @@ fn a_messy_copy_of_a_trial_gives_the_clean_result() {
     )
     .unwrap();
     let note = format!(
-        "- messy: skipped 1 of {} rows (gyro-missing 1 from line {nan_line}); ignored 1 column `Temp`",
+        "- messy: skipped 1 of {} rows (gyro-partly-missing 1 from line {nan_line}); ignored 1 column `Temp`",
         clean.records.len()
     );
     assert!(md.contains(&note), "{md}");
@@ -209,7 +215,7 @@ fn a_messy_copy_of_a_trial_gives_the_clean_result() {
     ]);
     let e = stderr(&o);
     assert!(
-        e.contains(&format!("gyro-missing 1 from line {nan_line}")),
+        e.contains(&format!("gyro-partly-missing 1 from line {nan_line}")),
         "{e}"
     );
     assert!(
@@ -468,13 +474,14 @@ fn the_readme_commands_for_your_own_data_run() {
     let mut six = String::from("Zeit,Drehrate X,Drehrate Y,Drehrate Z,ax,ay,az\n");
     for r in &recs {
         let s = &r.sample;
+        let g = s.gyro.unwrap();
         let q = r.truth.unwrap();
         mine.push_str(&format!(
             "{},{},{},{},{},{},{},",
             s.t * 1e3,
-            s.gyro.x.to_degrees(),
-            s.gyro.y.to_degrees(),
-            s.gyro.z.to_degrees(),
+            g.x.to_degrees(),
+            g.y.to_degrees(),
+            g.z.to_degrees(),
             s.accel.x / 9.80665,
             s.accel.y / 9.80665,
             s.accel.z / 9.80665
@@ -493,7 +500,7 @@ fn the_readme_commands_for_your_own_data_run() {
         ));
         six.push_str(&format!(
             "{},{},{},{},{},{},{}\n",
-            s.t, s.gyro.x, s.gyro.y, s.gyro.z, s.accel.x, s.accel.y, s.accel.z
+            s.t, g.x, g.y, g.z, s.accel.x, s.accel.y, s.accel.z
         ));
     }
     std::fs::write(dir.path().join("my_imu.csv"), mine).unwrap();

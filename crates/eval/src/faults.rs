@@ -1,5 +1,5 @@
 //! Gyro fault models applied to recordings, so that fault handling can be measured on real
-//! data: saturation, a frozen output register, a bias step, a scale error.
+//! data: saturation, a frozen output register, dropped gyro values, a bias step, a scale error.
 //!
 //! Times are measured from the recording's first row. Each model is exact and written as a
 //! short text (`saturate:500`), the same in `triaid eval --inject` and `triaid run --inject`,
@@ -31,6 +31,14 @@ pub enum GyroFault {
         /// Length of each window, s (0 < L < P).
         length: f64,
     },
+    /// `drop:P:L`: the gyro delivers no value (`gyro = None`) for `L` s of every `P` s, in the
+    /// windows of `freeze:P:L` (starting at `P/2`, `P/2 + P`, ...).
+    Drop {
+        /// Period of the windows, s (> 0).
+        period: f64,
+        /// Length of each window, s (0 < L < P).
+        length: f64,
+    },
     /// `bias-step:AXIS:DEG_S:T`: from time `T` on, `DEG_S` deg/s added to axis `AXIS`
     /// (`x`, `y` or `z`).
     BiasStep {
@@ -50,8 +58,8 @@ pub enum GyroFault {
 
 fn bad(text: &str, why: &str) -> EvalError {
     EvalError::Invalid(format!(
-        "fault model `{text}`: {why} (models: saturate:R, freeze:P:L, bias-step:AXIS:DEG_S:T, \
-         scale:S)"
+        "fault model `{text}`: {why} (models: saturate:R, freeze:P:L, drop:P:L, \
+         bias-step:AXIS:DEG_S:T, scale:S)"
     ))
 }
 
@@ -85,14 +93,18 @@ impl FromStr for GyroFault {
                 }
                 Ok(Self::Saturate { range_dps })
             }
-            "freeze" => {
+            "freeze" | "drop" => {
                 arity(2)?;
                 let period = number(text, args[0], "period")?;
                 let length = number(text, args[1], "length")?;
                 if !(period > 0.0 && length > 0.0 && length < period) {
                     return Err(bad(text, "needs 0 < length < period"));
                 }
-                Ok(Self::Freeze { period, length })
+                Ok(if parts[0] == "freeze" {
+                    Self::Freeze { period, length }
+                } else {
+                    Self::Drop { period, length }
+                })
             }
             "bias-step" => {
                 arity(3)?;
@@ -125,6 +137,7 @@ impl fmt::Display for GyroFault {
         match *self {
             Self::Saturate { range_dps } => write!(f, "saturate:{range_dps}"),
             Self::Freeze { period, length } => write!(f, "freeze:{period}:{length}"),
+            Self::Drop { period, length } => write!(f, "drop:{period}:{length}"),
             Self::BiasStep { axis, step_dps, at } => {
                 write!(f, "bias-step:{}:{step_dps}:{at}", ["x", "y", "z"][axis])
             }
@@ -138,7 +151,7 @@ impl GyroFault {
     /// saturation and scale, from the step on for a bias step).
     pub fn active(&self, since_start: f64) -> bool {
         match *self {
-            Self::Freeze { period, length } => {
+            Self::Freeze { period, length } | Self::Drop { period, length } => {
                 let s = since_start - period / 2.0;
                 s >= 0.0 && s.rem_euclid(period) < length
             }
@@ -182,26 +195,37 @@ impl FaultInjector {
         let t0 = *self.t0.get_or_insert(sample.t);
         let since = sample.t - t0;
         let before = sample.gyro;
+        // A sample that already has no gyro value keeps none (except where a frozen register
+        // repeats its last value).
         match self.fault {
             GyroFault::Saturate { range_dps } => {
                 let lim = range_dps.to_radians();
-                sample.gyro = sample.gyro.map(|w| w.clamp(-lim, lim));
+                sample.gyro = sample.gyro.map(|g| g.map(|w| w.clamp(-lim, lim)));
             }
             GyroFault::Freeze { .. } => {
                 if self.fault.active(since) {
                     if let Some(h) = self.held {
-                        sample.gyro = h;
+                        sample.gyro = Some(h);
                     }
-                } else {
-                    self.held = Some(sample.gyro);
+                } else if let Some(g) = sample.gyro {
+                    self.held = Some(g);
+                }
+            }
+            GyroFault::Drop { .. } => {
+                if self.fault.active(since) {
+                    sample.gyro = None;
                 }
             }
             GyroFault::BiasStep { axis, step_dps, .. } => {
-                if self.fault.active(since) {
-                    sample.gyro[axis] += step_dps.to_radians();
+                if let (true, Some(g)) = (self.fault.active(since), sample.gyro.as_mut()) {
+                    g[axis] += step_dps.to_radians();
                 }
             }
-            GyroFault::Scale { factor } => sample.gyro *= factor,
+            GyroFault::Scale { factor } => {
+                if let Some(g) = sample.gyro.as_mut() {
+                    *g *= factor;
+                }
+            }
         }
         sample.gyro != before
     }
@@ -216,7 +240,7 @@ mod tests {
             .map(|i| Record {
                 sample: ImuSample {
                     t: 100.0 + i as f64 * dt,
-                    gyro: rate(i),
+                    gyro: Some(rate(i)),
                     accel: Vector3::new(0.0, 0.0, 9.81),
                     mag: None,
                 },
@@ -232,6 +256,7 @@ mod tests {
         for text in [
             "saturate:500",
             "freeze:10:1",
+            "drop:20:2.5",
             "bias-step:y:2.5:30",
             "scale:1.01",
         ] {
@@ -243,6 +268,9 @@ mod tests {
             "saturate",
             "freeze:1:2",
             "freeze:10:nan",
+            "drop:10",
+            "drop:10:10",
+            "drop:0:0",
             "bias-step:w:1:0",
             "bias-step:x:1:-1",
             "drift:1",
@@ -259,9 +287,10 @@ mod tests {
         let lim = 250f64.to_radians();
         assert_eq!(n, 3);
         for x in &r {
-            assert_eq!(x.sample.gyro.x, lim);
-            assert_eq!(x.sample.gyro.y, -lim);
-            assert!(x.sample.gyro.z.abs() <= lim);
+            let g = x.sample.gyro.unwrap();
+            assert_eq!(g.x, lim);
+            assert_eq!(g.y, -lim);
+            assert!(g.z.abs() <= lim);
         }
     }
 
@@ -283,8 +312,49 @@ mod tests {
                 3200..=3327 => 3199.0,
                 _ => i as f64,
             };
-            assert_eq!(x.sample.gyro.x, expected, "row {i}");
+            assert_eq!(x.sample.gyro.unwrap().x, expected, "row {i}");
         }
+    }
+
+    /// At 128 Hz (times exact in binary), `drop:10:1` over 30 s removes the gyro value of
+    /// exactly the rows `freeze:10:1` holds (from t = 5 s, 15 s, 25 s, 128 rows each) and
+    /// leaves every other row as it was; the times count from the first row (t = 100 s).
+    #[test]
+    fn drop_removes_the_gyro_in_the_freeze_windows() {
+        let clean = records(30 * 128, 1.0 / 128.0, |i| Vector3::new(i as f64, 0.5, -1.0));
+        let mut r = clean.clone();
+        let fault = GyroFault::Drop {
+            period: 10.0,
+            length: 1.0,
+        };
+        let n = fault.apply(&mut r);
+        assert_eq!(n, 3 * 128);
+        for (i, (x, c)) in r.iter().zip(&clean).enumerate() {
+            let dropped = matches!(i, 640..=767 | 1920..=2047 | 3200..=3327);
+            let expected = ImuSample {
+                gyro: (!dropped).then_some(c.sample.gyro.unwrap()),
+                ..c.sample
+            };
+            assert_eq!(x.sample, expected, "row {i}");
+        }
+        // The same windows as the freeze.
+        let mut f = clean.clone();
+        GyroFault::Freeze {
+            period: 10.0,
+            length: 1.0,
+        }
+        .apply(&mut f);
+        for ((x, y), c) in r.iter().zip(&f).zip(&clean) {
+            assert_eq!(x.sample.gyro.is_none(), y.sample.gyro != c.sample.gyro);
+        }
+        // `drop:20:2` on the same rows: from 10 s and 30 s (the latter past the end).
+        let mut r = clean.clone();
+        let n = "drop:20:2".parse::<GyroFault>().unwrap().apply(&mut r);
+        assert_eq!(n, 2 * 128);
+        let missing: Vec<usize> = (0..r.len())
+            .filter(|&i| r[i].sample.gyro.is_none())
+            .collect();
+        assert_eq!(missing, (1280..1536).collect::<Vec<_>>());
     }
 
     #[test]
@@ -296,9 +366,9 @@ mod tests {
             at: 5.0,
         }
         .apply(&mut r);
-        assert_eq!(r[499].sample.gyro.z, 0.3);
-        assert!((r[500].sample.gyro.z - 0.3 - 1f64.to_radians()).abs() < 1e-15);
+        assert_eq!(r[499].sample.gyro.unwrap().z, 0.3);
+        assert!((r[500].sample.gyro.unwrap().z - 0.3 - 1f64.to_radians()).abs() < 1e-15);
         GyroFault::Scale { factor: 2.0 }.apply(&mut r);
-        assert_eq!(r[0].sample.gyro, Vector3::new(0.2, 0.4, 0.6));
+        assert_eq!(r[0].sample.gyro, Some(Vector3::new(0.2, 0.4, 0.6)));
     }
 }

@@ -38,8 +38,11 @@ fn status(t: f64, initialised: bool) -> StepStatus<f64> {
     }
 }
 
-/// Checks the sample and that its time follows `last_t` (NaN before the first sample).
+/// Checks the sample and that its time follows `last_t` (NaN before the first sample). The
+/// peers need a gyro value at every sample (none of them can bridge a missing one): a sample
+/// without one is refused ([`MeasurementError::MissingGyro`]), the peer unchanged.
 fn check(s: &ImuSample<f64>, last_t: f64) -> Result<(), FilterError> {
+    s.check_gyro()?;
     s.check_all()?;
     if last_t.is_finite() && !(s.t > last_t) {
         return Err(MeasurementError::NonIncreasingTime {
@@ -76,9 +79,11 @@ impl PeerVqf {
         if let Some(m) = s.mag {
             self.last_mag = Some([m.x, m.y, m.z]);
         }
+        // `check` saw the gyro value.
+        let g = s.gyro.unwrap_or_default();
         if let Some(v) = self.vqf.as_mut() {
             v.update(
-                [s.gyro.x, s.gyro.y, s.gyro.z],
+                [g.x, g.y, g.z],
                 [s.accel.x, s.accel.y, s.accel.z],
                 self.last_mag,
             );
@@ -189,6 +194,7 @@ impl AttitudeFilter<f64> for AhrsPeer {
     fn update(&mut self, s: &ImuSample<f64>) -> Result<&StepStatus<f64>, FilterError> {
         use ahrs::Ahrs;
         check(s, self.last_t)?;
+        let gyro = s.gyro.unwrap_or_default();
         let dt = s.t - self.last_t;
         match self.inner.as_mut() {
             None => {
@@ -229,15 +235,15 @@ impl AttitudeFilter<f64> for AhrsPeer {
                     AhrsInner::Madgwick(f) => {
                         *f.sample_period_mut() = dt;
                         match s.mag {
-                            Some(m) => f.update(&s.gyro, &s.accel, &m).map(|_| ()),
-                            None => f.update_imu(&s.gyro, &s.accel).map(|_| ()),
+                            Some(m) => f.update(&gyro, &s.accel, &m).map(|_| ()),
+                            None => f.update_imu(&gyro, &s.accel).map(|_| ()),
                         }
                     }
                     AhrsInner::Mahony(f) => {
                         *f.sample_period_mut() = dt;
                         match s.mag {
-                            Some(m) => f.update(&s.gyro, &s.accel, &m).map(|_| ()),
-                            None => f.update_imu(&s.gyro, &s.accel).map(|_| ()),
+                            Some(m) => f.update(&gyro, &s.accel, &m).map(|_| ()),
+                            None => f.update_imu(&gyro, &s.accel).map(|_| ()),
                         }
                     }
                 };

@@ -36,6 +36,7 @@ pub fn reason_name(reason: RejectReason) -> &'static str {
         RejectReason::Stale => "stale",
         RejectReason::GyroFrozen => "gyro-frozen",
         RejectReason::GyroSaturated => "gyro-saturated",
+        RejectReason::GyroMissing => "gyro-missing",
         _ => "other",
     }
 }
@@ -50,6 +51,7 @@ pub fn error_name(error: &FilterError) -> &'static str {
             MeasurementError::NonIncreasingTime { .. } => "non-increasing-time",
             MeasurementError::TimeJump { .. } => "time-jump",
             MeasurementError::MissingMagnetometer { .. } => "missing-magnetometer",
+            MeasurementError::MissingGyro { .. } => "missing-gyro",
             MeasurementError::InvalidConfig { .. } => "invalid-config",
             _ => "measurement",
         },

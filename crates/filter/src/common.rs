@@ -36,6 +36,15 @@ pub(crate) fn check_non_negative_f64(x: f64, field: &'static str) -> Result<(), 
     check_non_negative(x, field)
 }
 
+/// The gyro value of a sample for a filter that needs it (not yet checked for finiteness:
+/// [`check_sample`] does that); a sample without one is [`MeasurementError::MissingGyro`].
+#[inline]
+pub(crate) fn require_gyro<T: Real>(sample: &ImuSample<T>) -> Result<Vector3<T>, FilterError> {
+    sample
+        .gyro
+        .ok_or(MeasurementError::MissingGyro { t: sample.t }.into())
+}
+
 /// Validates a whole sample (every present field) and its time against the previous accepted
 /// sample; returns the step `dt` (s) when there was a previous sample.
 pub(crate) fn check_sample<T: Real>(

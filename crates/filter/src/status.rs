@@ -80,6 +80,8 @@ pub enum RejectReason {
     GyroFrozen,
     /// A gyro axis is at its full-scale range.
     GyroSaturated,
+    /// The gyro delivered no value at this sample.
+    GyroMissing,
 }
 
 /// The outcome of one fusion attempt.
@@ -114,12 +116,20 @@ pub enum GyroHealth {
     Frozen,
     /// These axes (bit 0 = x, 1 = y, 2 = z) are at the full-scale range.
     Saturated(u8),
+    /// The sample has no gyro value (a fault of all three axes, bridged like a frozen gyro).
+    Missing,
 }
 
 impl GyroHealth {
     /// Whether a fault was detected.
     pub fn is_faulted(self) -> bool {
         self != GyroHealth::Healthy
+    }
+
+    /// Whether no axis of the gyro's value can be used (frozen or missing): the whole rate is
+    /// bridged by TRIAID frames.
+    pub fn is_all_axes(self) -> bool {
+        matches!(self, GyroHealth::Frozen | GyroHealth::Missing)
     }
 }
 

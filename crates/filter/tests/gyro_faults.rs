@@ -1,12 +1,18 @@
 //! Gyro faults on simulated data: a frozen output register and clipped axes are detected
 //! from the gyro's own output, with a stated latency and no detection on a clean run, and the
 //! ESKF bridges them (TRIAID frames for a frozen gyro, the range with its unknown excess for a
-//! clipped axis) with a smaller error than propagating the faulty rates.
+//! clipped axis) with a smaller error than propagating the faulty rates. A missing gyro value
+//! is a fault from its first sample, bridged like a frozen gyro and handed back when values
+//! return; without bridging it is refused.
 
 mod sim;
 
+use nalgebra::Vector3;
 use sim::{attitude_error, eskf_config, Sensors, Sim};
-use triaid_filter::{AttitudeFilter, Eskf, EskfConfig, GyroHealth, Variant};
+use triaid_filter::measurement::MeasurementError;
+use triaid_filter::{
+    AttitudeFilter, Eskf, EskfConfig, FilterError, FusionOutcome, GyroHealth, RejectReason, Variant,
+};
 
 /// Consecutive exact repeats the monitor needs (`gyro_fault::REPEATS`): the detection latency
 /// in samples after the first repeated value.
@@ -15,6 +21,9 @@ const REPEATS: usize = 5;
 struct Outcome {
     /// Health per sample (after the first).
     health: Vec<GyroHealth>,
+    /// Per sample (after the first): whether the gyro propagated it, and whether TRIAID
+    /// frames were fused (as the propagation while bridging, else as measurements).
+    propagated_by: Vec<(bool, bool)>,
     /// Largest attitude error over the run after `from` s, rad.
     worst_after: f64,
 }
@@ -25,24 +34,28 @@ fn run(
     seed: u64,
     duration: f64,
     from: f64,
-    fault: &mut dyn FnMut(f64, &mut nalgebra::Vector3<f64>),
+    fault: &mut dyn FnMut(f64, &mut Option<Vector3<f64>>),
 ) -> Outcome {
     let mut sim = Sim::new(s, seed);
     let mut f = Eskf::new(config).unwrap();
     f.update(&sim.first().sample).unwrap();
     let mut health = Vec::new();
+    let mut propagated_by = Vec::new();
     let mut worst = 0.0f64;
     while sim.advance_time() < duration {
         let mut st = sim.advance();
         fault(st.sample.t, &mut st.sample.gyro);
         let status = f.update(&st.sample).unwrap();
         health.push(status.gyro_health);
+        let fused = |o: Option<FusionOutcome<f64>>| matches!(o, Some(FusionOutcome::Fused { .. }));
+        propagated_by.push((fused(status.gyro), fused(status.triaid)));
         if st.sample.t >= from {
             worst = worst.max(attitude_error(&f.nav_from_body().unwrap(), &st.truth).norm());
         }
     }
     Outcome {
         health,
+        propagated_by,
         worst_after: worst,
     }
 }
@@ -79,11 +92,11 @@ fn a_frozen_gyro_is_detected_and_bridged() {
         // As `freeze:P:L`: the value of the sample before the window is held.
         let mut last = None;
         let window = window.clone();
-        move |t: f64, w: &mut nalgebra::Vector3<f64>| {
+        move |t: f64, w: &mut Option<Vector3<f64>>| {
             if window.contains(&t) {
-                *w = last.unwrap_or(*w);
+                *w = last.or(*w);
             } else {
-                last = Some(*w);
+                last = *w;
             }
         }
     };
@@ -148,11 +161,12 @@ fn clipped_axes_are_detected_and_handled() {
     };
     let r = 2.0;
     let clipped = std::cell::Cell::new(0usize);
-    let mut clip = |_: f64, w: &mut nalgebra::Vector3<f64>| {
-        if w.iter().any(|x| x.abs() >= r) {
+    let mut clip = |_: f64, w: &mut Option<Vector3<f64>>| {
+        let v = w.as_mut().unwrap();
+        if v.iter().any(|x| x.abs() >= r) {
             clipped.set(clipped.get() + 1);
         }
-        *w = w.map(|x| x.clamp(-r, r));
+        *v = v.map(|x| x.clamp(-r, r));
     };
     let handled = run(eskf_config(Variant::Eskf, &s), s, 11, 60.0, 0.0, &mut clip);
     let c = clipped.replace(0);
@@ -178,4 +192,103 @@ fn clipped_axes_are_detected_and_handled() {
         handled.worst_after.to_degrees(),
         unhandled.worst_after.to_degrees()
     );
+}
+
+/// The gyro delivers no value from 20 s to 22 s (as `drop:P:L`). Flagged `Missing` on exactly
+/// those samples (no detection delay), which TRIAID frames propagate (the gyro's propagation
+/// rejected); the gyro propagates every other sample, so it is handed back at the first value
+/// after the window. The bound: while
+/// bridged, the rotation over the window telescopes to the TRIAID increment between its first
+/// and last frames, whose eq. 14 covariance is `P_first + dA P_last dAᵀ`, per axis at most
+/// `2 sigma²` with `sigma` the larger of the accelerometer's and the magnetometer's direction
+/// noise (the frozen test's figure); 5 of its standard deviations (`5 sqrt(2) sigma`) bound the
+/// error from 20 s on, over the window and after the hand-back. Nothing is detected before the
+/// window (the clean run's property).
+#[test]
+fn a_dropped_gyro_is_bridged_and_handed_back() {
+    let s = Sensors {
+        rate_amplitude: 1.0,
+        ..Sensors::default()
+    };
+    let window = 20.0..22.0;
+    let mut drop = |t: f64, w: &mut Option<Vector3<f64>>| {
+        if window.contains(&t) {
+            *w = None;
+        }
+    };
+    let o = run(eskf_config(Variant::Eskf, &s), s, 7, 40.0, 20.0, &mut drop);
+    let mut missing = 0;
+    for (k, (h, by)) in o.health.iter().zip(&o.propagated_by).enumerate() {
+        // Sample k (from 0 after the first) is at t = (k + 1) dt.
+        let t = (k + 1) as f64 * s.dt;
+        if window.contains(&t) {
+            missing += 1;
+            assert_eq!(*h, GyroHealth::Missing, "sample {k} at {t} s");
+            assert_eq!(
+                *by,
+                (false, true),
+                "sample {k} at {t} s: bridged by the frames"
+            );
+        } else {
+            assert_eq!(*h, GyroHealth::Healthy, "sample {k} at {t} s");
+            // (The frames are fused as measurements then.)
+            assert!(by.0, "sample {k} at {t} s: the gyro's");
+        }
+    }
+    assert!((199..=201).contains(&missing), "{missing} samples dropped");
+    let sigma = (s.accel_std / s.g).max(s.mag_std / 45.0 / 68f64.to_radians().cos());
+    let bound = 5.0 * 2f64.sqrt() * sigma;
+    assert!(
+        o.worst_after < bound,
+        "bridged: worst error {:.2} deg > {:.2} deg",
+        o.worst_after.to_degrees(),
+        bound.to_degrees()
+    );
+}
+
+/// Without the monitor (`gyro_fault` off) nothing can bridge a missing gyro value: the
+/// sample is refused with `MissingGyro` at its time and the filter is exactly as before it.
+#[test]
+fn a_missing_gyro_is_refused_without_bridging() {
+    let s = Sensors::default();
+    let mut variants = vec![(
+        Variant::EskfGyroVector,
+        eskf_config(Variant::EskfGyroVector, &s),
+    )];
+    let mut off = eskf_config(Variant::Eskf, &s);
+    off.gyro_fault = None;
+    variants.push((Variant::Eskf, off));
+    for (v, config) in variants {
+        let mut sim = Sim::new(s, 3);
+        let mut f = Eskf::new(config).unwrap();
+        f.update(&sim.first().sample).unwrap();
+        for _ in 0..100 {
+            f.update(&sim.advance().sample).unwrap();
+        }
+        let before = f;
+        let mut st = sim.advance();
+        st.sample.gyro = None;
+        let err = f.update(&st.sample).unwrap_err();
+        assert_eq!(
+            err,
+            FilterError::Measurement(MeasurementError::MissingGyro { t: st.sample.t }),
+            "{v:?}"
+        );
+        assert_eq!(f, before, "{v:?}: state changed");
+    }
+    // With the monitor the same sample is bridged, and says so.
+    let mut sim = Sim::new(s, 3);
+    let mut f = Eskf::new(eskf_config(Variant::Eskf, &s)).unwrap();
+    f.update(&sim.first().sample).unwrap();
+    let mut st = sim.advance();
+    st.sample.gyro = None;
+    let status = f.update(&st.sample).unwrap();
+    assert_eq!(status.gyro_health, GyroHealth::Missing);
+    assert!(matches!(
+        status.gyro,
+        Some(FusionOutcome::Rejected {
+            reason: RejectReason::GyroMissing,
+            ..
+        })
+    ));
 }

@@ -4,7 +4,7 @@ mod sim;
 
 use nalgebra::Vector3;
 use sim::{Sensors, Sim};
-use triaid_filter::measurement::ImuSample;
+use triaid_filter::measurement::{ImuSample, MeasurementError};
 use triaid_filter::{AnyFilter, AttitudeFilter, FilterError, Variant, VARIANT_NAMES};
 
 #[test]
@@ -54,7 +54,7 @@ fn bad_samples(good: &ImuSample<f64>) -> Vec<(&'static str, ImuSample<f64>)> {
         s
     };
     vec![
-        ("nan gyro", with(&|s| s.gyro.x = f64::NAN)),
+        ("nan gyro", with(&|s| s.gyro.as_mut().unwrap().x = f64::NAN)),
         ("inf accel", with(&|s| s.accel.z = f64::INFINITY)),
         (
             "nan mag",
@@ -117,6 +117,61 @@ fn bad_samples_are_rejected_and_leave_the_state_unchanged() {
     }
 }
 
+/// A sample without a gyro value. The filters that propagate with the gyro and cannot bridge
+/// it refuse it with `MissingGyro` at its time, before initialisation and after, with the
+/// state exactly as before; the ESKF variants with the gyro monitor and TRIAD frames bridge it
+/// once initialised (the first sample's increment source still needs a rate); the filters
+/// that do not use the gyro take it as any sample.
+#[test]
+fn a_missing_gyro_is_refused_where_it_is_needed() {
+    let s = Sensors::default();
+    for v in Variant::ALL {
+        let uses_gyro = !matches!(v, Variant::Triad | Variant::Triaid | Variant::EskfTriaid);
+        let bridges = matches!(v, Variant::Eskf | Variant::EskfGyroTriaid);
+        let mut sim = Sim::new(s, 5);
+        let mut f = v.build::<f64>().unwrap();
+        let first = sim.first().sample;
+        let missing = |x: &ImuSample<f64>| ImuSample::without_gyro(x.t, x.accel, x.mag);
+        let expected = FilterError::Measurement(MeasurementError::MissingGyro { t: first.t });
+        let before = format!("{f:?}");
+        match f.update(&missing(&first)) {
+            Ok(_) => assert!(!uses_gyro, "{v}: accepted before init"),
+            Err(e) => {
+                assert!(uses_gyro, "{v}: {e}");
+                assert_eq!(e, expected, "{v}");
+                assert_eq!(format!("{f:?}"), before, "{v}: changed before init");
+                f.update(&first).unwrap();
+            }
+        }
+        for _ in 0..300 {
+            f.update(&sim.advance().sample).unwrap();
+        }
+        let next = missing(&sim.advance().sample);
+        let before = f;
+        match f.update(&next) {
+            Ok(st) => {
+                assert!(!uses_gyro || bridges, "{v}: accepted");
+                assert!(st.initialised);
+            }
+            Err(e) => {
+                assert!(uses_gyro && !bridges, "{v}: {e}");
+                assert_eq!(
+                    e,
+                    FilterError::Measurement(MeasurementError::MissingGyro { t: next.t }),
+                    "{v}"
+                );
+                assert!(f == before, "{v}: state changed");
+            }
+        }
+        assert!(f
+            .nav_from_body()
+            .unwrap()
+            .coords
+            .iter()
+            .all(|x| x.is_finite()));
+    }
+}
+
 fn check_state(f: &AnyFilter<f32>, v: Variant, k: usize) {
     let q = f.nav_from_body().expect("initialised");
     assert!(
@@ -145,7 +200,7 @@ fn long_run(v: Variant, steps: usize, s: Sensors) {
     let mut f = v.build::<f32>().unwrap();
     let to32 = |x: ImuSample<f64>| ImuSample {
         t: x.t,
-        gyro: x.gyro.cast::<f32>(),
+        gyro: x.gyro.map(|w| w.cast::<f32>()),
         accel: x.accel.cast::<f32>(),
         mag: x.mag.map(|m| m.cast::<f32>()),
     };

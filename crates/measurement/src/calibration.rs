@@ -259,8 +259,8 @@ impl<T: Real> ImuCalibration<T> {
         if let (Some(c), Some(m)) = (&self.mag, &sample.mag) {
             s.mag = Some(c.apply(m));
         }
-        if let Some(b) = &self.gyro_bias {
-            s.gyro -= b;
+        if let (Some(b), Some(w)) = (&self.gyro_bias, &mut s.gyro) {
+            *w -= b;
         }
         s
     }
@@ -331,7 +331,7 @@ mod tests {
         let c = cal.apply(&s);
         assert_eq!(c.t, 3.0);
         assert_eq!(c.accel, s.accel);
-        assert!((c.gyro - Vector3::new(0.10, 0.2, 0.30)).norm() < 1e-15);
+        assert!((c.gyro.unwrap() - Vector3::new(0.10, 0.2, 0.30)).norm() < 1e-15);
         assert_eq!(c.mag, Some(Vector3::new(2.0, 6.0, 8.0)));
         let held = ImuSample { mag: None, ..s };
         assert_eq!(cal.apply(&held).mag, None);

@@ -1,5 +1,5 @@
 //! The error type of this crate, [`MeasurementError`] (non-finite, zero or parallel vectors,
-//! time going backwards or jumping, a missing magnetometer, an invalid configuration), and
+//! time going backwards or jumping, a missing gyroscope or magnetometer, an invalid configuration), and
 //! [`SampleField`], the part of a sample it refers to.
 
 /// Which part of an [`ImuSample`](crate::ImuSample), or which increment made from it, an
@@ -87,6 +87,13 @@ pub enum MeasurementError {
     /// The operation needs a magnetometer value and the sample has none.
     #[error("sample at t = {t} s has no magnetometer value")]
     MissingMagnetometer {
+        /// Sample time, s.
+        t: f64,
+    },
+    /// The operation needs a gyro value and the sample has none (the gyro delivered no value
+    /// at this sample).
+    #[error("sample at t = {t} s has no gyroscope value")]
+    MissingGyro {
         /// Sample time, s.
         t: f64,
     },

@@ -286,17 +286,17 @@ impl<T: Real> IncrementSource<T> for GyroIncrements<T> {
         &mut self,
         sample: &ImuSample<T>,
     ) -> Result<Option<AngularIncrement<T>>, MeasurementError> {
-        sample.check_gyro()?;
+        let gyro = sample.check_gyro()?;
         let step = check_step(sample.t, self.previous.map(|p| p.0), self.config.max_dt)?;
         let prev_rate = self.previous.map(|p| p.1);
-        self.previous = Some((sample.t, sample.gyro));
+        self.previous = Some((sample.t, gyro));
         let (Some(dt), Some(prev_rate)) = (step, prev_rate) else {
             return Ok(None);
         };
         let dt = T::lit(dt);
         let rate = match self.config.integration {
-            GyroIntegration::Rectangular => sample.gyro,
-            GyroIntegration::Trapezoidal => (prev_rate + sample.gyro) * T::lit(0.5),
+            GyroIntegration::Rectangular => gyro,
+            GyroIntegration::Trapezoidal => (prev_rate + gyro) * T::lit(0.5),
         };
         let n2 = self.config.noise_density * self.config.noise_density;
         Ok(Some(AngularIncrement {

@@ -10,8 +10,10 @@ use crate::{MeasurementError, Real, SampleField};
 pub struct ImuSample<T: Real> {
     /// Timestamp, s (`f64` whatever `T` is, so that long runs keep their resolution).
     pub t: f64,
-    /// Angular rate, rad/s, body frame.
-    pub gyro: Vector3<T>,
+    /// Angular rate, rad/s, body frame; `None` when the gyroscope delivered no value at this
+    /// sample (a dropped reading: a filter that needs the rate refuses the sample with
+    /// [`MeasurementError::MissingGyro`], the ESKF's gyro monitor bridges it).
+    pub gyro: Option<Vector3<T>>,
     /// Specific force, m/s², body frame (points up at rest).
     pub accel: Vector3<T>,
     /// Magnetic field, body frame, µT or the sensor's unitless scale; `Some` only when the
@@ -49,20 +51,36 @@ pub(crate) fn check_direction<T: Real>(
 }
 
 impl<T: Real> ImuSample<T> {
-    /// A sample with all three sensors.
+    /// A sample with a gyro value (rad/s), an accelerometer value (m/s²) and an optional
+    /// fresh magnetometer value.
     pub fn new(t: f64, gyro: Vector3<T>, accel: Vector3<T>, mag: Option<Vector3<T>>) -> Self {
         Self {
             t,
-            gyro,
+            gyro: Some(gyro),
             accel,
             mag,
         }
     }
 
-    /// Checks the timestamp and the gyroscope.
-    pub fn check_gyro(&self) -> Result<(), MeasurementError> {
+    /// A sample whose gyroscope delivered no value (`gyro` is `None`).
+    pub fn without_gyro(t: f64, accel: Vector3<T>, mag: Option<Vector3<T>>) -> Self {
+        Self {
+            t,
+            gyro: None,
+            accel,
+            mag,
+        }
+    }
+
+    /// Checks the timestamp and that a finite gyro value is present; returns it (rad/s).
+    /// A missing value is [`MeasurementError::MissingGyro`].
+    pub fn check_gyro(&self) -> Result<Vector3<T>, MeasurementError> {
         self.check_time()?;
-        check_finite(&self.gyro, SampleField::Gyro, self.t)
+        let w = self
+            .gyro
+            .ok_or(MeasurementError::MissingGyro { t: self.t })?;
+        check_finite(&w, SampleField::Gyro, self.t)?;
+        Ok(w)
     }
 
     /// Checks that the timestamp is finite.
@@ -92,9 +110,13 @@ impl<T: Real> ImuSample<T> {
         Ok((m, n))
     }
 
-    /// Checks every field that is present (time, gyro, accel, and mag if `Some`).
+    /// Checks every field that is present (time, accel, and gyro and mag if `Some`): a missing
+    /// gyro or magnetometer is not an error here (see [`Self::check_gyro`]).
     pub fn check_all(&self) -> Result<(), MeasurementError> {
-        self.check_gyro()?;
+        self.check_time()?;
+        if let Some(w) = &self.gyro {
+            check_finite(w, SampleField::Gyro, self.t)?;
+        }
         self.check_accel()?;
         if self.mag.is_some() {
             self.check_mag()?;

@@ -76,7 +76,7 @@ fn non_finite_values_are_rejected() {
     });
     let gyro = GyroIncrements::new(GyroConfig::<f64>::default()).unwrap();
     let mut s = good(0.01);
-    s.gyro.z = f64::NEG_INFINITY;
+    s.gyro.as_mut().unwrap().z = f64::NEG_INFINITY;
     assert_rejected(&gyro, s, |e| {
         matches!(
             e,
@@ -226,4 +226,29 @@ fn invalid_configurations_are_rejected() {
     let vertical_field = References::from_field(Vector3::new(0.0, 0.01, -1.0)).unwrap();
     assert!(Triad::new(TriadConfig::<f64>::default(), vertical_field).is_err());
     assert!(References::<f64>::from_field(Vector3::zeros()).is_err());
+}
+
+/// A sample without a gyro value: the gyro source refuses it with `MissingGyro` at its time
+/// and is unchanged; TRIAID (which does not use the gyro) takes it as it takes any other;
+/// `check_all` accepts it (a missing value is not a bad one) but not a NaN present value.
+#[test]
+fn a_missing_gyro_is_refused_by_the_gyro_source_only() {
+    let gyro = GyroIncrements::new(GyroConfig::<f64>::default()).unwrap();
+    let g = good(0.01);
+    let s = ImuSample::without_gyro(g.t, g.accel, g.mag);
+    assert_rejected(
+        &gyro,
+        s,
+        |e| matches!(e, MeasurementError::MissingGyro { t } if *t == 0.01),
+    );
+    assert_eq!(s.check_all(), Ok(()));
+    assert_eq!(
+        s.check_gyro(),
+        Err(MeasurementError::MissingGyro { t: 0.01 })
+    );
+    let mut with = triaid();
+    let mut without = triaid();
+    with.push(&good(0.0)).unwrap();
+    without.push(&good(0.0)).unwrap();
+    assert_eq!(with.push(&g).unwrap(), without.push(&s).unwrap());
 }

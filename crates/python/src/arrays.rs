@@ -174,6 +174,7 @@ pub fn error_array(e: &MeasurementError) -> &'static str {
         }
         MeasurementError::NearlyParallel { .. } => "acc/mag",
         MeasurementError::MissingMagnetometer { .. } => "mag",
+        MeasurementError::MissingGyro { .. } => "gyr",
         _ => "t",
     }
 }
@@ -182,33 +183,40 @@ pub fn error_array(e: &MeasurementError) -> &'static str {
 pub const PARTLY_NAN: &str =
     " (a row of three NaN marks a value that is not fresh; this one is only partly NaN)";
 
-/// The magnetometer of one row: all NaN = no fresh value (`None`); all finite = `Some`;
-/// anything else is an error.
-fn mag_of(m: [f64; 3], t: f64, row: Row) -> PyResult<Option<Vector3<f64>>> {
-    if m.iter().all(|x| x.is_nan()) {
+/// Added to the message of a gyroscope row that is only partly NaN.
+pub const PARTLY_NAN_GYRO: &str =
+    " (a row of three NaN marks a sample without a gyro value; this one is only partly NaN)";
+
+/// The magnetometer or gyroscope (`field`) of one row: all NaN = no value (`None`: not fresh,
+/// or the gyro delivered none); all finite = `Some`; anything else is an error.
+fn optional_of(
+    v: [f64; 3],
+    field: SampleField,
+    t: f64,
+    row: Row,
+) -> PyResult<Option<Vector3<f64>>> {
+    if v.iter().all(|x| x.is_nan()) {
         return Ok(None);
     }
-    if m.iter().all(|x| x.is_finite()) {
-        return Ok(Some(Vector3::from(m)));
+    if v.iter().all(|x| x.is_finite()) {
+        return Ok(Some(Vector3::from(v)));
     }
-    let e = MeasurementError::NonFinite {
-        field: SampleField::Mag,
-        t,
-    };
-    let hint = if m.iter().any(|x| x.is_nan()) {
-        PARTLY_NAN
-    } else {
-        ""
+    let e = MeasurementError::NonFinite { field, t };
+    let hint = match (v.iter().any(|x| x.is_nan()), field) {
+        (false, _) => "",
+        (true, SampleField::Gyro) => PARTLY_NAN_GYRO,
+        (true, _) => PARTLY_NAN,
     };
     Err(value_error(format!("{}{hint}", sample_message(row, &e))))
 }
 
 /// Builds and checks the samples of a batch from flat row-major arrays (`acc`, and `gyr` and
 /// `mag` where given, hold `3 N` values): every time finite and later than the one before
-/// (and than `after`, the last time fed to a filter), gyroscope and accelerometer finite, the
-/// magnetometer finite or a row of NaN (not fresh). Nothing is fed before all rows pass, so a
-/// bad row leaves a filter as it was. `gyr: None` gives zero rates (for TRIAID, which does not
-/// read them).
+/// (and than `after`, the last time fed to a filter), the accelerometer finite, the gyroscope
+/// finite or a row of NaN (no gyro value: the filters that need one refuse the sample, the
+/// ESKF bridges it), the magnetometer finite or a row of NaN (not fresh). Nothing is fed
+/// before all rows pass, so a bad row leaves a filter as it was. `gyr: None` gives zero rates
+/// (for TRIAID, which does not read them).
 pub fn samples(
     t: &[f64],
     gyr: Option<&[f64]>,
@@ -247,17 +255,24 @@ pub fn samples(
         }
         previous = Some(tk);
         let g = gyr.map_or([0.0; 3], |g| row3(g, k));
+        let g = optional_of(g, SampleField::Gyro, tk, row)?;
         let a = row3(acc, k);
-        for (v, field) in [(&g, SampleField::Gyro), (&a, SampleField::Accel)] {
-            if !v.iter().all(|x| x.is_finite()) {
-                return Err(fail(MeasurementError::NonFinite { field, t: tk }));
-            }
+        if !a.iter().all(|x| x.is_finite()) {
+            return Err(fail(MeasurementError::NonFinite {
+                field: SampleField::Accel,
+                t: tk,
+            }));
         }
         let m = match mag {
-            Some(m) => mag_of(row3(m, k), tk, row)?,
+            Some(m) => optional_of(row3(m, k), SampleField::Mag, tk, row)?,
             None => None,
         };
-        out.push(ImuSample::new(tk, Vector3::from(g), Vector3::from(a), m));
+        out.push(ImuSample {
+            t: tk,
+            gyro: g,
+            accel: Vector3::from(a),
+            mag: m,
+        });
     }
     Ok(out)
 }

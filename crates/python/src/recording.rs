@@ -14,7 +14,8 @@ use crate::errors::{eval_error, os_error, value_error};
 /// read_recording(path, *, mag_freshness="changed-not-interpolated") -> dict
 ///
 /// Reads a recording CSV (`t,gx,gy,gz,ax,ay,az,mx,my,mz[,qw,qx,qy,qz][,moving]`, gzipped or
-/// not) into arrays: `t` (N,) s, `gyr` (N, 3) rad/s, `acc` (N, 3) m/s², `mag` (N, 3) µT with
+/// not) into arrays: `t` (N,) s, `gyr` (N, 3) rad/s (rows of NaN where the gyro delivered no
+/// value), `acc` (N, 3) m/s², `mag` (N, 3) µT with
 /// rows of NaN where the value is not fresh, and where the file has them `quat` (N, 4) truth
 /// `nav_from_body` w, x, y, z (ENU; NaN where missing) and `moving` (N,) bool. The arrays can
 /// be passed to `run` as they are. `mag_freshness`: which rows carry a fresh magnetometer
@@ -69,7 +70,10 @@ pub fn read_recording<'py>(
     for r in &records {
         let s = &r.sample;
         t.push(s.t);
-        gyr.extend(s.gyro.iter());
+        match s.gyro {
+            Some(g) => gyr.extend(g.iter()),
+            None => gyr.extend_from_slice(&[f64::NAN; 3]),
+        }
         acc.extend(s.accel.iter());
         match s.mag {
             Some(m) => mag.extend(m.iter()),

@@ -134,7 +134,7 @@ impl Ah100bFrame {
         };
         ImuSample {
             t,
-            gyro: v(self.gyro_dps, std::f64::consts::PI / 180.0),
+            gyro: Some(v(self.gyro_dps, std::f64::consts::PI / 180.0)),
             accel: v(self.accel_g, STANDARD_GRAVITY),
             mag: mag_fresh.then(|| v(self.mag, 1.0)),
         }
@@ -478,7 +478,7 @@ mod tests {
             true,
         );
         assert!((s.accel.z - 0.993 * STANDARD_GRAVITY).abs() < 1e-5);
-        assert!((s.gyro.z + 0.35f64.to_radians()).abs() < 1e-8);
+        assert!((s.gyro.unwrap().z + 0.35f64.to_radians()).abs() < 1e-8);
         // Heading -177 deg: the module's x (forward) points nearly south in ENU.
         let q = f.nav_from_body(&crate::params::Ah100b::default().body_from_module);
         let fwd = q * Vector3::x();
@@ -502,7 +502,7 @@ mod tests {
         let mag = Vector3::new(100.0, -20.0, 150.0);
         let fr = Ah100bFrame::from_body(&gyro, &accel, &mag, &q, &mounting);
         let s: ImuSample<f64> = fr.to_sample(0.0, &mounting, true);
-        assert!((s.gyro - gyro).norm() < 1e-6);
+        assert!((s.gyro.unwrap() - gyro).norm() < 1e-6);
         assert!((s.accel - accel).norm() < 1e-5);
         assert!((s.mag.unwrap() - mag).norm() < 1e-4);
         assert!(fr.nav_from_body(&mounting).angle_to(&q) < 1e-5);

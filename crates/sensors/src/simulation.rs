@@ -200,7 +200,7 @@ impl<Tr: Trajectory, T: Real> Simulation<Tr, T> {
         let record = Record {
             sample: ImuSample {
                 t,
-                gyro,
+                gyro: Some(gyro),
                 accel,
                 mag: fresh.then_some(mag_body),
             },

@@ -142,7 +142,7 @@ fn replayed_broad_truth_matches_the_recorded_gyro() {
             continue;
         }
         let rate = replay.state(w[0].sample.t - t0).angular_rate;
-        let g = w[1].sample.gyro;
+        let g = w[1].sample.gyro.unwrap();
         err2 += (g - rate).norm_squared();
         sig2 += g.norm_squared();
     }

@@ -263,7 +263,7 @@ fn bad_input_is_an_error_never_a_panic() {
     assert!(longest_still_period(&[], &StillOptions::default()).is_none());
     let mut s = samples(&still);
     for x in s.iter_mut().step_by(3) {
-        x.gyro.x = f64::NAN;
+        x.gyro.as_mut().unwrap().x = f64::NAN;
     }
     assert!(longest_still_period(&s, &StillOptions::default()).is_none());
     let same_time: Vec<_> = samples(&still)

@@ -159,7 +159,8 @@ fn simulated_stream_decodes_to_the_simulated_frames_and_samples() {
         let smp = conv.convert::<f64>(a);
         assert!((smp.t - r.sample.t).abs() < 1e-12);
         // f32 on the wire: relative rounding 6e-8.
-        assert!((smp.gyro - r.sample.gyro).norm() <= 1e-6 * (1.0 + r.sample.gyro.norm()));
+        let g = r.sample.gyro.unwrap();
+        assert!((smp.gyro.unwrap() - g).norm() <= 1e-6 * (1.0 + g.norm()));
         assert!((smp.accel - r.sample.accel).norm() <= 1e-6 * (1.0 + r.sample.accel.norm()));
         if let (Some(m), Some(rm)) = (smp.mag, r.sample.mag) {
             assert!((m / units - rm).norm() < 1e-5 * rm.norm());

@@ -201,7 +201,7 @@ fn quantisation_steps_equal_the_resolution() {
     let res_m = model.mag.sensor.resolution.unwrap();
     let mut gz = Vec::new();
     for r in sim {
-        let g = mounting.inverse_transform_vector(&r.sample.gyro);
+        let g = mounting.inverse_transform_vector(&r.sample.gyro.unwrap());
         let a = mounting.inverse_transform_vector(&r.sample.accel);
         for (v, res) in [(g, res_g), (a, res_a)].into_iter().chain(
             r.sample
@@ -261,9 +261,9 @@ fn saturation_clips_at_the_range() {
         // quaternion has w = cos(pi/2) = 6e-17, not 0) adds rounding of 1e-15 relative.
         let tol = 1e-12;
         assert!(
-            (r.sample.gyro.z.abs() / range_g - 1.0).abs() < tol,
+            (r.sample.gyro.unwrap().z.abs() / range_g - 1.0).abs() < tol,
             "{}",
-            r.sample.gyro.z
+            r.sample.gyro.unwrap().z
         );
         assert!(
             (r.sample.accel.x / range_a - 1.0).abs() < tol,
@@ -273,6 +273,7 @@ fn saturation_clips_at_the_range() {
         assert!(r
             .sample
             .gyro
+            .unwrap()
             .iter()
             .all(|x| x.abs() <= range_g * (1.0 + tol)));
         n += 1;

@@ -4,7 +4,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use triaid_measurement::{so3, GyroConfig, GyroIncrements, ImuSample, IncrementSource, Real};
 
 use super::{fresh_status, fused_zero, InitConfig};
-use crate::common::{check_max_dt, check_positive, check_sample, Gap};
+use crate::common::{check_max_dt, check_positive, check_sample, require_gyro, Gap};
 use crate::{AttitudeFilter, FilterError, StepStatus};
 
 /// Configuration of [`GyroFilter`].
@@ -123,6 +123,8 @@ impl<T: Real> GyroFilter<T> {
 
 impl<T: Real> AttitudeFilter<T> for GyroFilter<T> {
     fn update(&mut self, sample: &ImuSample<T>) -> Result<&StepStatus<T>, FilterError> {
+        // Before the gap test: a sample this filter cannot use does not reset it.
+        let gyro = require_gyro(sample)?;
         if self
             .gap
             .resumes(sample, self.last_t, self.config.gyro.max_dt)
@@ -138,7 +140,7 @@ impl<T: Real> AttitudeFilter<T> for GyroFilter<T> {
             self.rest = self.config.initial_rest.map(|_| RestAverage {
                 start: sample.t,
                 n: 1,
-                gyro: sample.gyro,
+                gyro,
                 accel: sample.accel,
                 mag_n: usize::from(sample.mag.is_some()),
                 mag: sample.mag.unwrap_or_else(Vector3::zeros),
@@ -162,15 +164,15 @@ impl<T: Real> AttitudeFilter<T> for GyroFilter<T> {
                 _ => true,
             };
             let still = sample.t - r.start <= window
-                && sample.gyro.norm() < c.rest_rate
-                && (sample.gyro - r.gyro / n).norm() < c.rest_gyro_tolerance
+                && gyro.norm() < c.rest_rate
+                && (gyro - r.gyro / n).norm() < c.rest_gyro_tolerance
                 && (sample.accel - r.accel / n).norm() < c.rest_accel_tolerance
                 && mag_still;
             if !still {
                 self.rest = None;
             } else {
                 r.n += 1;
-                r.gyro += sample.gyro;
+                r.gyro += gyro;
                 r.accel += sample.accel;
                 if let Some(m) = sample.mag {
                     r.mag_n += 1;
@@ -180,7 +182,7 @@ impl<T: Real> AttitudeFilter<T> for GyroFilter<T> {
                     let n = T::lit(r.n as f64);
                     let mean = ImuSample {
                         t: sample.t,
-                        gyro: Vector3::zeros(),
+                        gyro: Some(Vector3::zeros()),
                         accel: r.accel / n,
                         mag: (r.mag_n > 0).then(|| r.mag / T::lit(r.mag_n as f64)),
                     };

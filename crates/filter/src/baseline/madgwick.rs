@@ -116,6 +116,8 @@ fn check_sample_norms<T: Real>(
 
 impl<T: Real> AttitudeFilter<T> for Madgwick<T> {
     fn update(&mut self, sample: &ImuSample<T>) -> Result<&StepStatus<T>, FilterError> {
+        // Before the gap test: a sample this filter cannot use does not reset it.
+        let gyro = crate::common::require_gyro(sample)?;
         if self.gap.resumes(sample, self.last_t, self.config.max_dt) {
             self.reset();
         }
@@ -149,7 +151,7 @@ impl<T: Real> AttitudeFilter<T> for Madgwick<T> {
             self.status.heading = heading.then(fused_zero);
         }
         let half = T::lit(0.5);
-        let mut qdot = q.quaternion() * Quaternion::from_imag(sample.gyro) * half;
+        let mut qdot = q.quaternion() * Quaternion::from_imag(gyro) * half;
         let gn = grad.norm();
         // The step has the fixed size beta dt whatever the gradient's norm, so a gradient
         // made only of rounding (observation equal to prediction) must not be followed.

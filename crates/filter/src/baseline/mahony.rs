@@ -78,6 +78,8 @@ impl<T: Real> Mahony<T> {
 
 impl<T: Real> AttitudeFilter<T> for Mahony<T> {
     fn update(&mut self, sample: &ImuSample<T>) -> Result<&StepStatus<T>, FilterError> {
+        // Before the gap test: a sample this filter cannot use does not reset it.
+        let gyro = crate::common::require_gyro(sample)?;
         if self.gap.resumes(sample, self.last_t, self.config.max_dt) {
             self.reset();
         }
@@ -99,7 +101,7 @@ impl<T: Real> AttitudeFilter<T> for Mahony<T> {
         }
         let dt_t = T::lit(dt);
         self.integral += e * (self.config.ki * dt_t);
-        let rate = sample.gyro + e * self.config.kp + self.integral;
+        let rate = gyro + e * self.config.kp + self.integral;
         self.q = Some(UnitQuaternion::new_normalize(
             (q * so3::exp(&(rate * dt_t))).into_inner(),
         ));

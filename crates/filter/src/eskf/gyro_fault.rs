@@ -1,8 +1,12 @@
 //! Gyro faults: detection from the gyro's own output (a frozen output register, axes clipped
-//! at the full-scale range) and bridging by TRIAID: while the gyro is faulted, the rate of the
-//! faulted axes is taken from the rotation between the last two TRIAD frames.
+//! at the full-scale range, no value at all) and bridging by TRIAID: while the gyro is
+//! faulted, the rate of the faulted axes is taken from the rotation between the last two TRIAD
+//! frames.
 //!
 //! Detection uses direct evidence only, so that it costs a few comparisons per sample:
+//! - **missing**: the sample has no gyro value ([`ImuSample::gyro`] `None`): a fault of all
+//!   three axes from its first sample on, bridged exactly as a frozen gyro (the last value the
+//!   gyro delivered stands for the rate between frames);
 //! - **frozen**: the three gyro values are bit-identical to the previous sample's while the
 //!   accelerometer's are not (a dropped packet repeats both; a working gyro's noise changes
 //!   its output every sample);
@@ -97,10 +101,20 @@ impl<T: Real> GyroMonitor<T> {
         }
     }
 
-    /// The gyro's health at `sample` (before it is used).
+    /// The rate that stands for a missing gyro value between frames, rad/s: the last value the
+    /// gyro delivered (as a frozen register holds it), zero before any.
+    pub fn held_rate(&self) -> Vector3<T> {
+        self.previous.map_or_else(Vector3::zeros, |p| p.0)
+    }
+
+    /// The gyro's health at `sample` (before it is used). A missing value is
+    /// [`GyroHealth::Missing`] at once, and leaves the repeat counts and the last value as
+    /// they were (the gyro's next value is compared with its last one).
     #[inline]
     pub fn check(&mut self, config: &GyroFaultConfig<T>, sample: &ImuSample<T>) -> GyroHealth {
-        let w = sample.gyro;
+        let Some(w) = sample.gyro else {
+            return GyroHealth::Missing;
+        };
         let Some((pw, pa)) = self.previous.replace((w, sample.accel)) else {
             return GyroHealth::Healthy;
         };
@@ -230,6 +244,14 @@ impl<T: Real> GyroMonitor<T> {
 }
 
 impl<T: Real, S: triaid_measurement::IncrementSource<T> + Clone> super::Eskf<T, S> {
+    /// Whether a sample without a gyro value is bridged (gyro propagation with the monitor and
+    /// TRIAD frames to bridge with) rather than refused.
+    pub(super) fn bridges_missing_gyro(&self) -> bool {
+        self.config.propagation == super::Propagation::Gyro
+            && self.config.gyro_fault.is_some()
+            && self.config.triaid.is_some()
+    }
+
     /// Tests the gyro at `sample` and, when it is faulted, replaces its increment `inc` by the
     /// bridged one (see [`GyroMonitor::bridge`]); records the health in the status. `inc` is
     /// changed in place, so that a healthy gyro costs no copy of it.
@@ -245,10 +267,10 @@ impl<T: Real, S: triaid_measurement::IncrementSource<T> + Clone> super::Eskf<T, 
         };
         let monitor = &mut self.state.gyro;
         let health = monitor.check(config, sample);
-        let frame_inc = frame.and_then(|f| monitor.push_frame(f, health == GyroHealth::Frozen));
+        let frame_inc = frame.and_then(|f| monitor.push_frame(f, health.is_all_axes()));
         if health.is_faulted() {
             self.status.gyro_health = health;
-            monitor.bridged = health == GyroHealth::Frozen && frame_inc.is_some();
+            monitor.bridged = health.is_all_axes() && frame_inc.is_some();
             *inc = monitor.bridge(config, health, inc, frame_inc);
         }
         health

@@ -267,7 +267,20 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     /// once, at the end.
     fn step(&mut self, sample: &ImuSample<T>, dt: f64) -> Result<(), FilterError> {
         let (frame, frame_outcome) = self.build_frame(sample)?;
-        let mut inc = self.next_increment(sample)?;
+        // A missing gyro value, where it is bridged, is propagated as a frozen one: the source
+        // takes the held rate (the monitor replaces it by the frames' at each frame).
+        let held;
+        let source_sample = match sample.gyro {
+            None if self.bridges_missing_gyro() => {
+                held = ImuSample {
+                    gyro: Some(self.state.gyro.held_rate()),
+                    ..*sample
+                };
+                &held
+            }
+            _ => sample,
+        };
+        let mut inc = self.next_increment(source_sample)?;
         // Nothing fails from here on: the status is written in place.
         self.status = StepStatus {
             t: sample.t,
@@ -288,6 +301,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         if health.is_faulted() {
             let reason = match health {
                 GyroHealth::Frozen => RejectReason::GyroFrozen,
+                GyroHealth::Missing => RejectReason::GyroMissing,
                 _ => RejectReason::GyroSaturated,
             };
             self.status.gyro = Some(FusionOutcome::Rejected {

@@ -165,11 +165,13 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         let Some(rc) = self.config.zero_rate else {
             return;
         };
-        let Some(x) = self.state.x else { return };
+        let (Some(x), Some(gyro)) = (self.state.x, sample.gyro) else {
+            return;
+        };
         let rest = &mut self.state.rest;
-        let at_rest =
-            rest.detector
-                .update(&rc, sample.t, dt, &(sample.gyro - x.bias), &sample.accel);
+        let at_rest = rest
+            .detector
+            .update(&rc, sample.t, dt, &(gyro - x.bias), &sample.accel);
         self.status.at_rest = at_rest;
         if !at_rest {
             rest.sum = (Vector3::zeros(), 0.0);
@@ -179,7 +181,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         // measures the bias with the variance `nd² / T`, the information of the
         // samples one by one (the bias does not change over `T`).
         let (sum, time) = &mut rest.sum;
-        *sum += sample.gyro * T::lit(dt);
+        *sum += gyro * T::lit(dt);
         *time += dt;
         if period_elapsed(*time, dt, rc.period) {
             let (sum, time) = core::mem::replace(&mut rest.sum, (Vector3::zeros(), 0.0));

@@ -118,7 +118,7 @@ pub fn longest_still_period(
     let w = ((options.window / dt).round() as usize).clamp(2, n);
     let finite = |s: &ImuSample<f64>| {
         s.t.is_finite()
-            && s.gyro.iter().all(|x| x.is_finite())
+            && s.gyro.is_some_and(|w| w.iter().all(|x| x.is_finite()))
             && s.accel.iter().all(|x| x.is_finite())
     };
     let clean = |v: Vector3<f64>, ok: bool| if ok { v } else { Vector3::zeros() };
@@ -128,7 +128,10 @@ pub fn longest_still_period(
         .find(|s| finite(s))
         .map_or(Vector3::zeros(), |s| s.accel);
     let gyro = Prefix::new(
-        samples.iter().zip(&ok).map(|(s, &k)| clean(s.gyro, k)),
+        samples
+            .iter()
+            .zip(&ok)
+            .map(|(s, &k)| clean(s.gyro.unwrap_or_else(Vector3::zeros), k)),
         Vector3::zeros(),
     );
     let accel = Prefix::new(

@@ -45,11 +45,13 @@ pub struct ReaderOptions {
 /// [`RecordingError::Header`]; inconsistent columns one [`RecordingError::Columns`].
 ///
 /// Rows end in LF or CRLF; blank lines are passed over. A bad row (wrong field count, a field
-/// that is not a number, a blank or `nan` time, gyro or accelerometer value, an infinite
-/// value, a time not after the previous row's, a bad truth or movement flag) is skipped and
-/// counted by its [`BadRowReason`] in [`Self::summary`]; with [`ReaderOptions::strict`] it is
-/// yielded as an error naming its line and field and the iteration ends. Blank or `nan`
-/// magnetometer cells are not an error: the row has no fresh value (`mag = None`). The
+/// that is not a number, a blank or `nan` time or accelerometer value, one or two blank or
+/// `nan` gyro values, an infinite value, a time not after the previous row's, a bad truth or
+/// movement flag) is skipped and counted by its [`BadRowReason`] in [`Self::summary`]; with
+/// [`ReaderOptions::strict`] it is yielded as an error naming its line and field and the
+/// iteration ends. Blank or `nan` magnetometer cells are not an error: the row has no fresh
+/// value (`mag = None`); nor are three blank or `nan` gyro cells: the gyro delivered no value
+/// (`gyro = None`, counted in [`ReadSummary::gyro_missing`]). The
 /// freshness lookahead restarts after a skipped row. An I/O error ends the iteration.
 pub struct RecordingReader<R, T: Real = f64> {
     /// The input before the header is read.
@@ -491,6 +493,9 @@ impl<R: BufRead, T: Real> RecordingReader<R, T> {
         let fresh = rule.is_fresh(self.prev_mag, &row, next, &self.mag_res);
         self.prev_mag = row.mag;
         self.summary.records += 1;
+        if row.gyro.is_none() {
+            self.summary.gyro_missing_at(row.line);
+        }
         to_record(&row, fresh)
     }
 
@@ -640,7 +645,7 @@ pub fn read_recording<T: Real>(path: &Path) -> Result<Vec<Record<T>>, RecordingE
 /// # let path = dir.join("my_imu.csv");
 /// # std::fs::write(&path, "Zeit,gyr_x,gyr_y,gyr_z,acc_x,acc_y,acc_z,mag_x,mag_y,mag_z\n\
 /// #     0,1,0,0,0,0,1,0.2,0,-0.4\n10,1,0,0,0,0,1,,,\n20,1,nan,0,0,0,1,,,\n\
-/// #     30,1,0,0,0,0,1,0.21,0,-0.4\n")?;
+/// #     30,1,0,0,0,0,1,0.21,0,-0.4\n40,,,,0,0,1,0.21,0,-0.4\n")?;
 /// let options = ReaderOptions {
 ///     units: "time=ms,gyro=deg/s,accel=g,mag=gauss".parse()?,
 ///     columns: ColumnMap::new().with(Field::T, "Zeit"),
@@ -649,9 +654,11 @@ pub fn read_recording<T: Real>(path: &Path) -> Result<Vec<Record<T>>, RecordingE
 /// let rec = read_recording_with::<f64>(&path, options)?;
 /// assert_eq!(
 ///     rec.summary.line().unwrap(),
-///     "skipped 1 of 4 rows (gyro-missing 1 from line 4)"
+///     "skipped 1 of 5 rows (gyro-partly-missing 1 from line 4); \
+///      1 row without a gyro value (from line 6)"
 /// );
-/// assert_eq!(rec.records.len(), 3);
+/// assert_eq!(rec.records.len(), 4);
+/// assert_eq!(rec.records[3].sample.gyro, None); // blank cells: no gyro value
 /// assert!(rec.columns.has_mag());
 /// assert_eq!(rec.records[1].sample.mag, None); // blank cells: not fresh
 /// assert_eq!(rec.records[2].sample.t, 0.03); // ms

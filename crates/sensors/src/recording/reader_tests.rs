@@ -1,7 +1,9 @@
 //! Unit tests of the recording reader (`reader.rs`): NaN truth and flags, malformed lines
 //! with their location, bad rows counted or strict, BOM/CRLF/quotes, not-a-recording errors,
-//! 6-axis files with units and blank magnetometer cells, truncated gzip.
+//! 6-axis files with units and blank magnetometer cells, blank gyro cells, truncated gzip.
 use std::io::Write;
+
+use nalgebra::Vector3;
 
 use super::*;
 
@@ -110,7 +112,7 @@ fn bom_crlf_quotes_comments_and_blank_lines() {
         [Some(false), Some(true), Some(true)]
     );
     assert!(r.iter().all(|r| r.sample.mag.is_none()));
-    assert_eq!(r[1].sample.gyro.y, 2.0);
+    assert_eq!(r[1].sample.gyro.unwrap().y, 2.0);
     assert_eq!(reader.summary().skipped_rows(), 0);
     // Tab-separated, and a strict error on a CRLF file names the right line.
     let s = "t\tgx\tgy\tgz\tax\tay\taz\r\n0\t1\t2\t3\t4\t5\t6\r\n1\t1\t2\tx\t4\t5\t6\r\n";
@@ -172,8 +174,8 @@ fn six_axis_files_units_and_blank_magnetometer_cells() {
     let mut reader = RecordingReader::<_, f64>::with_options(s.as_bytes(), None, options);
     let r: Vec<Record<f64>> = reader.by_ref().map(Result::unwrap).collect();
     assert_eq!(r[1].sample.t, 0.01, "time_ms carries its unit");
-    assert_eq!(r[0].sample.gyro.x, std::f64::consts::PI);
-    assert_eq!(r[0].sample.gyro.z, -std::f64::consts::FRAC_PI_2);
+    assert_eq!(r[0].sample.gyro.unwrap().x, std::f64::consts::PI);
+    assert_eq!(r[0].sample.gyro.unwrap().z, -std::f64::consts::FRAC_PI_2);
     assert_eq!(r[0].sample.accel.x, 9.80665);
     let fresh: Vec<Option<f64>> = r.iter().map(|r| r.sample.mag.map(|m| m.x)).collect();
     assert_eq!(fresh, [Some(50.0), None, None, Some(25.0)]);
@@ -198,4 +200,42 @@ fn truncated_gzip_is_an_error_not_a_panic() {
         let e = r.expect_err("truncated gzip must fail");
         assert!(e.to_string().contains("cut.csv.gz"), "{e}");
     }
+}
+
+/// Three blank or `nan` gyro cells: a record without a gyro value (the rest of the row as
+/// written), counted in the summary and not a bad row, in strict mode too; one or two: a bad
+/// row, skipped and counted, or the end of a strict read naming the first blank cell.
+#[test]
+fn blank_or_nan_gyro_rows_have_no_gyro_value_and_partly_blank_ones_are_bad() {
+    let s = format!(
+        "{HEAD}0,1,2,3,4,5,6,7,8,9,1,0,0,0,0\n0.1,,,,4,5,6,7,8,9,1,0,0,0,0\n\
+         0.2,nan,NaN, nan ,4,5,6,7.5,8,9,1,0,0,0,1\n0.3,1,,3,4,5,6,7,8,9,1,0,0,0,0\n\
+         0.4,nan,nan,3,4,5,6,7,8,9,1,0,0,0,0\n0.5,1,2,3,4,5,6,7,8,9,1,0,0,0,0\n"
+    );
+    let mut reader = RecordingReader::<_, f64>::new(s.as_bytes(), None);
+    let r: Vec<Record<f64>> = reader.by_ref().map(Result::unwrap).collect();
+    assert_eq!(r.iter().map(|x| x.line).collect::<Vec<_>>(), [2, 3, 4, 7]);
+    assert_eq!(r[0].sample.gyro, Some(Vector3::new(1.0, 2.0, 3.0)));
+    assert_eq!(r[1].sample.gyro, None);
+    assert_eq!(r[2].sample.gyro, None);
+    assert_eq!(r[2].sample.accel, Vector3::new(4.0, 5.0, 6.0));
+    assert_eq!(r[2].sample.mag, Some(Vector3::new(7.5, 8.0, 9.0)));
+    assert_eq!(r[2].moving, Some(true));
+    let summary = reader.summary();
+    assert_eq!(
+        (summary.gyro_missing, summary.gyro_missing_from),
+        (2, Some(3))
+    );
+    assert_eq!(summary.skipped_for(BadRowReason::GyroPartlyMissing), 2);
+    assert_eq!(summary.skipped[0].first_line, 5);
+    assert_eq!(
+        summary.line().unwrap(),
+        "skipped 2 of 6 rows (gyro-partly-missing 2 from line 5); \
+         2 rows without a gyro value (from line 3)"
+    );
+    let all = read_strict(&s);
+    assert_eq!(all.len(), 4);
+    assert!(all[..3].iter().all(Result::is_ok));
+    let e = all[3].as_ref().unwrap_err().to_string();
+    assert!(e.contains("line 5, column 3 (gy): missing"), "{e}");
 }

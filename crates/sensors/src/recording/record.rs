@@ -25,7 +25,7 @@ pub fn convert_record<T: Real>(r: &Record<f64>) -> Record<T> {
     Record {
         sample: ImuSample {
             t: r.sample.t,
-            gyro: c(&r.sample.gyro),
+            gyro: r.sample.gyro.as_ref().map(c),
             accel: c(&r.sample.accel),
             mag: r.sample.mag.as_ref().map(c),
         },

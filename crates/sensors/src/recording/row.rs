@@ -14,7 +14,8 @@ use super::{BadRowReason, Location, Record, RecordingError, Units};
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Row {
     pub(super) t: f64,
-    pub(super) gyro: [f64; 3],
+    /// `None` for a row whose three gyro cells are blank or `nan` (no gyro value).
+    pub(super) gyro: Option<[f64; 3]>,
     pub(super) accel: [f64; 3],
     /// `None` for a 6-axis file or a row whose magnetometer cells are blank or `nan`.
     pub(super) mag: Option<[f64; 3]>,
@@ -153,13 +154,29 @@ impl RowParser {
         let t = self
             .time
             .to_seconds(required(Field::T, BadRowReason::TimeMissing)?);
+        // All three gyro cells blank or `nan`: no gyro value at this row; one or two: a bad row.
         let mut gyro = [0.0; 3];
-        for (k, f) in [Field::Gx, Field::Gy, Field::Gz].into_iter().enumerate() {
-            gyro[k] = self
-                .units
-                .gyro
-                .to_rad_per_second(required(f, BadRowReason::GyroMissing)?);
+        let mut gyro_missing = [false; 3];
+        let gyro_fields = [Field::Gx, Field::Gy, Field::Gz];
+        for (k, f) in gyro_fields.into_iter().enumerate() {
+            match read(f)? {
+                Cell::Value(x) if x.is_finite() => gyro[k] = self.units.gyro.to_rad_per_second(x),
+                Cell::Value(_) => return Err(value(f, BadRowReason::NonFinite, "must be finite")),
+                Cell::Missing => gyro_missing[k] = true,
+            }
         }
+        let gyro = match gyro_missing {
+            [false, false, false] => Some(gyro),
+            [true, true, true] => None,
+            _ => {
+                let k = gyro_missing.iter().position(|&m| m).unwrap_or(0);
+                return Err(value(
+                    gyro_fields[k],
+                    BadRowReason::GyroPartlyMissing,
+                    "missing (blank or nan) while other gyro axes have values",
+                ));
+            }
+        };
         let mut accel = [0.0; 3];
         for (k, f) in [Field::Ax, Field::Ay, Field::Az].into_iter().enumerate() {
             accel[k] = self
@@ -288,7 +305,7 @@ pub(super) fn to_record(row: &Row, fresh: bool) -> Record<f64> {
     Record {
         sample: ImuSample {
             t: row.t,
-            gyro: v3(row.gyro),
+            gyro: row.gyro.map(v3),
             accel: v3(row.accel),
             mag: row.mag.filter(|_| fresh).map(v3),
         },

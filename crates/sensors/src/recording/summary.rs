@@ -13,8 +13,10 @@ pub enum BadRowReason {
     NotANumber,
     /// The time is blank or `nan`.
     TimeMissing,
-    /// A gyro field is blank or `nan` (the sample has no representation for a missing gyro).
-    GyroMissing,
+    /// One or two gyro fields are blank or `nan` while the others have values (all three
+    /// blank or `nan` is a sample without a gyro value, counted in
+    /// [`ReadSummary::gyro_missing`]).
+    GyroPartlyMissing,
     /// An accelerometer field is blank or `nan`.
     AccelMissing,
     /// A value is infinite.
@@ -28,15 +30,15 @@ pub enum BadRowReason {
 }
 
 impl BadRowReason {
-    /// A short, stable name (`field-count`, `not-a-number`, `time-missing`, `gyro-missing`,
-    /// `accel-missing`, `non-finite`, `time-not-increasing`, `truth`, `moving`), as reports
+    /// A short, stable name (`field-count`, `not-a-number`, `time-missing`,
+    /// `gyro-partly-missing`, `accel-missing`, `non-finite`, `time-not-increasing`, `truth`, `moving`), as reports
     /// print it.
     pub fn name(self) -> &'static str {
         match self {
             BadRowReason::FieldCount => "field-count",
             BadRowReason::NotANumber => "not-a-number",
             BadRowReason::TimeMissing => "time-missing",
-            BadRowReason::GyroMissing => "gyro-missing",
+            BadRowReason::GyroPartlyMissing => "gyro-partly-missing",
             BadRowReason::AccelMissing => "accel-missing",
             BadRowReason::NonFinite => "non-finite",
             BadRowReason::TimeNotIncreasing => "time-not-increasing",
@@ -69,6 +71,11 @@ pub struct SkippedRows {
 pub struct ReadSummary {
     /// Records yielded.
     pub records: u64,
+    /// Records without a gyro value (all three gyro cells blank or `nan`), yielded with
+    /// `gyro = None`.
+    pub gyro_missing: u64,
+    /// Line of the first of them (1-based), if any.
+    pub gyro_missing_from: Option<u64>,
     /// Rows skipped, by reason (sorted by reason; only reasons that occurred).
     pub skipped: Vec<SkippedRows>,
     /// Header names of the columns that hold no field, in header order.
@@ -92,16 +99,34 @@ impl ReadSummary {
             .map_or(0, |s| s.count)
     }
 
-    /// Every note on the read as one line: skipped rows, ignored columns, the [`Self::notes`];
-    /// `None` when there is nothing to say.
+    /// Every note on the read as one line: skipped rows, records without a gyro value, ignored
+    /// columns, the [`Self::notes`]; `None` when there is nothing to say.
     pub fn line(&self) -> Option<String> {
         let parts: Vec<String> = self
             .skipped_line()
             .into_iter()
+            .chain(self.gyro_missing_line())
             .chain(self.ignored_line())
             .chain(self.notes.iter().cloned())
             .collect();
         (!parts.is_empty()).then(|| parts.join("; "))
+    }
+
+    /// One line on the records without a gyro value, e.g. `3 rows without a gyro value (from
+    /// line 12)`; `None` when there were none.
+    pub fn gyro_missing_line(&self) -> Option<String> {
+        let n = self.gyro_missing;
+        (n > 0).then(|| {
+            let from = self.gyro_missing_from.unwrap_or(0);
+            let s = if n == 1 { "" } else { "s" };
+            format!("{n} row{s} without a gyro value (from line {from})")
+        })
+    }
+
+    /// Counts a record without a gyro value at `line`.
+    pub(super) fn gyro_missing_at(&mut self, line: u64) {
+        self.gyro_missing += 1;
+        self.gyro_missing_from.get_or_insert(line);
     }
 
     pub(super) fn skip(&mut self, reason: BadRowReason, line: u64) {
@@ -118,7 +143,7 @@ impl ReadSummary {
         }
     }
 
-    /// One line on the skipped rows, e.g. `skipped 2 of 1002 rows (gyro-missing 1 from line 7,
+    /// One line on the skipped rows, e.g. `skipped 2 of 1002 rows (gyro-partly-missing 1 from line 7,
     /// not-a-number 1 from line 9)`; `None` when none was skipped.
     pub fn skipped_line(&self) -> Option<String> {
         let n = self.skipped_rows();
@@ -169,14 +194,21 @@ mod tests {
         };
         assert_eq!(s.skipped_line(), None);
         s.skip(BadRowReason::NotANumber, 9);
-        s.skip(BadRowReason::GyroMissing, 7);
+        s.skip(BadRowReason::GyroPartlyMissing, 7);
         s.skip(BadRowReason::NotANumber, 12);
         assert_eq!(s.skipped_rows(), 3);
         assert_eq!(s.skipped_for(BadRowReason::NotANumber), 2);
         assert_eq!(s.skipped_for(BadRowReason::Moving), 0);
         assert_eq!(
             s.skipped_line().unwrap(),
-            "skipped 3 of 13 rows (not-a-number 2 from line 9, gyro-missing 1 from line 7)"
+            "skipped 3 of 13 rows (not-a-number 2 from line 9, gyro-partly-missing 1 from line 7)"
+        );
+        assert_eq!(s.gyro_missing_line(), None);
+        s.gyro_missing_at(15);
+        s.gyro_missing_at(16);
+        assert_eq!(
+            s.gyro_missing_line().unwrap(),
+            "2 rows without a gyro value (from line 15)"
         );
         s.ignored_columns = vec!["temp".into()];
         assert_eq!(s.ignored_line().unwrap(), "ignored 1 column `temp`");

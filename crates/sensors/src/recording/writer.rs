@@ -13,7 +13,8 @@ use super::{Layout, Location, Record, RecordingError};
 /// Numbers are written with Rust's shortest round-trip formatting (so reading back gives the
 /// same `f64`, and `f32` values round-trip through `f64` exactly). The magnetometer is written
 /// on every row: where a record's `mag` is `None`, the last fresh value is repeated (a held
-/// value, as a sensor would deliver it), or zeros before the first one.
+/// value, as a sensor would deliver it), or zeros before the first one. A record without a gyro
+/// value (`gyro` `None`) has blank gyro cells, which the reader reads back as `None`.
 pub struct RecordingWriter<W: Write> {
     out: W,
     layout: Layout,
@@ -69,10 +70,16 @@ impl<W: Write> RecordingWriter<W> {
         let mut line = String::with_capacity(200);
         use std::fmt::Write as _;
         let _ = write!(line, "{}", s.t);
-        for v in [&s.gyro, &s.accel] {
-            for x in v.iter() {
-                let _ = write!(line, ",{}", x.to_f64());
+        match &s.gyro {
+            Some(w) => {
+                for x in w.iter() {
+                    let _ = write!(line, ",{}", x.to_f64());
+                }
             }
+            None => line.push_str(",,,"),
+        }
+        for x in s.accel.iter() {
+            let _ = write!(line, ",{}", x.to_f64());
         }
         for x in self.last_mag {
             let _ = write!(line, ",{x}");
@@ -149,10 +156,12 @@ mod tests {
         for i in 0..50 {
             let t = i as f64 * 0.01;
             let fresh = i % 3 == 0;
+            // A run of rows without a gyro value, and one alone.
+            let gyro = !(10..14).contains(&i) && i != 30;
             recs.push(Record {
                 sample: ImuSample {
                     t,
-                    gyro: Vector3::new(0.1 * t, -0.2, 1.0 / 3.0),
+                    gyro: gyro.then(|| Vector3::new(0.1 * t, -0.2, 1.0 / 3.0)),
                     accel: Vector3::new(0.0, 0.01, 9.81),
                     mag: fresh.then(|| Vector3::new(20.0 + t, 1.0 / 7.0, -40.0 - t * t)),
                 },
@@ -166,7 +175,19 @@ mod tests {
             w.write(r).unwrap();
         }
         let bytes = w.finish().unwrap();
-        let back: Vec<Record<f64>> = read_recording_from(&bytes[..], None).unwrap();
+        let text = String::from_utf8(bytes.clone()).unwrap();
+        // Line 12 is record 10 (the header is line 1).
+        assert!(
+            text.lines().nth(11).unwrap().starts_with("0.1,,,,"),
+            "{text}"
+        );
+        let mut reader = crate::recording::RecordingReader::<_, f64>::new(&bytes[..], None);
+        let back: Vec<Record<f64>> = reader.by_ref().collect::<Result<_, _>>().unwrap();
+        assert_eq!(reader.summary().gyro_missing, 5);
+        assert_eq!(reader.summary().gyro_missing_from, Some(12));
+        assert_eq!(reader.summary().skipped_rows(), 0);
+        let again: Vec<Record<f64>> = read_recording_from(&bytes[..], None).unwrap();
+        assert_eq!(back, again);
         assert_eq!(back.len(), recs.len());
         for (a, b) in recs.iter().zip(&back) {
             assert_eq!(a.sample.t, b.sample.t);
