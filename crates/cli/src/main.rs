@@ -89,10 +89,12 @@ pub struct ReadArgs {
     /// are converted to those as they are read.
     #[arg(long, value_name = "UNITS", value_parser = parse_units)]
     pub units: Option<Units>,
-    /// Stop at the first bad CSV row (wrong field count, not a number, blank or nan time,
-    /// gyro or accelerometer, time not increasing, bad truth or `moving`) with its file, line
-    /// and column, instead of skipping it and counting it by reason in the summary. Blank or
-    /// nan magnetometer cells are never bad: that row has no fresh magnetometer value.
+    /// Stop at the first bad CSV row (wrong field count, not a number, blank or nan time or
+    /// accelerometer, one or two blank or nan gyro cells, time not increasing, bad truth or
+    /// `moving`) with its file, line and column, instead of skipping it and counting it by
+    /// reason in the summary. Blank or nan magnetometer cells are never bad: that row has no
+    /// fresh magnetometer value; nor are three blank or nan gyro cells: that row has no gyro
+    /// value (counted in the summary).
     #[arg(long)]
     pub strict: bool,
 }

@@ -252,6 +252,19 @@ impl<T: Real, S: triaid_measurement::IncrementSource<T> + Clone> super::Eskf<T, 
             && self.config.triaid.is_some()
     }
 
+    /// Restarts the accelerometer low-pass at `sample` while no gyro axis can be used: the
+    /// past samples in it were rotated into the body frame by the bridged increments, whose
+    /// error would stay in the low-passed vector for its time constant and be fused as
+    /// gravity. Restarted, it holds one sample, with the variance factor of one (so the
+    /// gravity update weighs it as the low-pass's first sample, see the ESKF's module
+    /// documentation).
+    pub(super) fn restart_gravity_lowpass(&mut self, sample: &ImuSample<T>) {
+        let g = &mut self.state.gravity;
+        g.accel_lp = Some(sample.accel);
+        g.accel_lp_var = T::one();
+        g.accel_lp_bias = Matrix3::zeros();
+    }
+
     /// Tests the gyro at `sample` and, when it is faulted, replaces its increment `inc` by the
     /// bridged one (see [`GyroMonitor::bridge`]); records the health in the status. `inc` is
     /// changed in place, so that a healthy gyro costs no copy of it.
