@@ -87,3 +87,53 @@ fn cross_validation_reports_in_sample_and_cross_validated_means() {
     ]);
     assert_eq!(o.status.code(), Some(1), "needs exactly one filter");
 }
+
+/// `drop:10:1` on the vendored trial: TRIAD per sample, which does not read the gyro, scores
+/// exactly as on the clean trial; `gyro` refuses every sample without a gyro value (its
+/// rejected count covers the rows in the windows, counted from the file with the same fault
+/// model, plus at most the two samples after each window that the 1 s gap costs it); `eskf`
+/// bridges them and ends closer to the truth than `gyro` and than `eskf-gyro-vector`, which
+/// cannot bridge.
+#[test]
+fn dropped_gyro_values_are_refused_or_bridged() {
+    let t = trial();
+    let filters = "triad,gyro,eskf,eskf-gyro-vector";
+    let eval = |inject: Option<&str>| -> serde_json::Value {
+        let mut args = vec!["eval", "--json", "--filters", filters];
+        if let Some(m) = inject {
+            args.extend(["--inject", m]);
+        }
+        args.push(t.to_str().unwrap());
+        let o = triaid(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    let clean = eval(None).to_string();
+    let dropped = eval(Some("drop:10:1"));
+    let d = dropped.to_string();
+    assert_eq!(total(&clean, "triad"), total(&d, "triad"));
+    let mut records = triaid_sensors::recording::read_recording::<f64>(&t).unwrap();
+    let fault: triaid_eval::faults::GyroFault = "drop:10:1".parse().unwrap();
+    let n = fault.apply(&mut records) as u64;
+    let duration = records.last().unwrap().sample.t - records[0].sample.t;
+    let windows = ((duration - 5.0) / 10.0).floor() as u64 + 1;
+    assert!(n > 100 * windows, "{n} rows dropped in {windows} windows");
+    let rejected = |filter: &str| {
+        dropped["results"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["filter"] == filter)
+            .unwrap()["rejected"]
+            .as_u64()
+            .unwrap()
+    };
+    let g = rejected("gyro");
+    assert!(
+        n <= g && g <= n + 2 * windows,
+        "gyro rejected {g}, {n} dropped"
+    );
+    let eskf = total(&d, "eskf");
+    assert!(eskf < total(&d, "gyro"), "{d}");
+    assert!(eskf < total(&d, "eskf-gyro-vector"), "{d}");
+}

@@ -106,6 +106,8 @@ pub fn sample_error_names() -> Vec<&'static str> {
         }),
         error_name(&FilterError::NotInitialised("")),
         error_name(&FilterError::UnknownVariant),
+        // Last, so that the earlier codes keep their values.
+        m(MeasurementError::MissingGyro { t: 0.0 }),
     ];
     v.dedup();
     if !v.contains(&"other") {

@@ -320,3 +320,23 @@ def test_batches_release_the_gil(trial):
     # With the GIL held for the whole batch, only the few ticks around the thread switches
     # would fall inside; released, the loop spins through the whole call.
     assert len(inside) > 1000, (len(inside), window["end"] - window["start"])
+
+
+def test_a_nan_gyro_row_is_a_sample_without_a_gyro_value(part):
+    """A row of three NaN in `gyr` is no gyro value, not bad input: the ESKF bridges it (every
+    sample accepted, the row's gyro propagation rejected), Madgwick refuses it with the
+    `missing-gyro` error and takes the next sample; a partly NaN row still raises."""
+    d = {k: np.array(v[:1000], dtype=float) for k, v in part.items()}
+    d["gyr"][600:610] = np.nan
+    eskf = triaid.run("eskf", *args(d))
+    assert eskf["accepted"][1:].all()
+    assert (eskf["outcome_gyro"][600:610] != triaid.OUTCOMES.index("fused")).all()
+    assert (eskf["outcome_gyro"][610:] == triaid.OUTCOMES.index("fused")).all()
+    mad = triaid.run("madgwick", *args(d))
+    assert not mad["accepted"][600:610].any()
+    assert {triaid.SAMPLE_ERRORS[e] for e in mad["error"][600:610]} == {"missing-gyro"}
+    assert mad["accepted"][610:].all()
+    d["gyr"][700, 1] = np.inf
+    d["gyr"][700, 0] = np.nan
+    with pytest.raises(ValueError, match=r"gyr\[700\]: gyroscope at t = .* is not finite \(a row of three NaN"):
+        triaid.run("eskf", *args(d))
