@@ -288,3 +288,52 @@ fn a_gap_restarts_the_filter_and_a_wild_timestamp_is_forgotten() {
         assert!(f.nav_from_body().is_some(), "{v}: estimate after the gap");
     }
 }
+
+/// In f32 too: the gyro is dropped for 0.5 s of every 2 s over 20 s; the variants that bridge
+/// take every sample, the others refuse exactly the dropped ones (with `MissingGyro`), and
+/// every state stays finite, unit and positive definite (`check_state`).
+#[test]
+fn f32_runs_with_dropped_gyro_values_stay_finite() {
+    let s = Sensors::default();
+    for v in Variant::ALL {
+        let uses_gyro = !matches!(v, Variant::Triad | Variant::Triaid | Variant::EskfTriaid);
+        let bridges = matches!(v, Variant::Eskf | Variant::EskfGyroTriaid);
+        let mut sim = Sim::new(s, 8);
+        let mut f = v.build::<f32>().unwrap();
+        let first = sim.first().sample;
+        f.update(&ImuSample {
+            t: first.t,
+            gyro: first.gyro.map(|w| w.cast::<f32>()),
+            accel: first.accel.cast::<f32>(),
+            mag: first.mag.map(|m| m.cast::<f32>()),
+        })
+        .unwrap();
+        let (mut dropped, mut refused) = (0, 0);
+        for k in 0..2000 {
+            let x = sim.advance().sample;
+            let missing = (x.t % 2.0) >= 1.5;
+            let sample = ImuSample {
+                t: x.t,
+                gyro: x.gyro.filter(|_| !missing).map(|w| w.cast::<f32>()),
+                accel: x.accel.cast::<f32>(),
+                mag: x.mag.map(|m| m.cast::<f32>()),
+            };
+            dropped += usize::from(missing);
+            match f.update(&sample) {
+                Ok(_) => {}
+                Err(e) => {
+                    assert!(missing, "{v}: sample {k} refused: {e}");
+                    let expected = MeasurementError::MissingGyro { t: x.t };
+                    assert_eq!(e, FilterError::Measurement(expected), "{v}");
+                    refused += 1;
+                }
+            }
+            if k % 97 == 0 {
+                check_state(&f, v, k);
+            }
+        }
+        assert!(dropped > 400, "{dropped}");
+        let want = if uses_gyro && !bridges { dropped } else { 0 };
+        assert_eq!(refused, want, "{v}");
+    }
+}

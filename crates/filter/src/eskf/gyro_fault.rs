@@ -252,10 +252,10 @@ impl<T: Real, S: triaid_measurement::IncrementSource<T> + Clone> super::Eskf<T, 
             && self.config.triaid.is_some()
     }
 
-    /// Restarts the accelerometer low-pass at `sample` while no gyro axis can be used: the
-    /// past samples in it were rotated into the body frame by the bridged increments, whose
-    /// error would stay in the low-passed vector for its time constant and be fused as
-    /// gravity. Restarted, it holds one sample, with the variance factor of one (so the
+    /// Restarts the accelerometer low-pass at `sample` while no gyro axis can be used (frozen
+    /// or missing): the past samples in it were rotated into the body frame by increments that
+    /// did not come from a working gyro (the frames' or the held rate), whose error would stay
+    /// in the low-passed vector for its time constant and be fused as gravity. Restarted, it holds one sample, with the variance factor of one (so the
     /// gravity update weighs it as the low-pass's first sample, see the ESKF's module
     /// documentation).
     pub(super) fn restart_gravity_lowpass(&mut self, sample: &ImuSample<T>) {
