@@ -102,3 +102,28 @@ fn every_filter_variant_updates_without_allocating() {
         assert_eq!(n, 0, "{variant}: {n} allocations in the per-sample path");
     }
 }
+
+/// Samples without a gyro value (one in seven) cost no allocation either, whether the filter
+/// bridges them or refuses them.
+#[test]
+fn a_missing_gyro_costs_no_allocation() {
+    let data: Vec<ImuSample<f64>> = samples()
+        .into_iter()
+        .enumerate()
+        .map(|(k, s)| ImuSample {
+            gyro: s.gyro.filter(|_| k % 7 != 3),
+            ..s
+        })
+        .collect();
+    for variant in Variant::ALL {
+        let mut filter = variant.build::<f64>().unwrap();
+        let mut refused = 0;
+        let n = allocations_during(|| {
+            for s in &data {
+                refused += usize::from(filter.update(s).is_err());
+            }
+        });
+        assert!(refused < data.len(), "{variant}: every sample refused");
+        assert_eq!(n, 0, "{variant}: {n} allocations in the per-sample path");
+    }
+}
