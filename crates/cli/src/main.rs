@@ -122,10 +122,12 @@ pub struct ReadArgs {
     /// are converted to those as they are read.
     #[arg(long, value_name = "UNITS", value_parser = parse_units)]
     pub units: Option<Units>,
-    /// Stop at the first bad CSV row (wrong field count, not a number, blank or nan time,
-    /// gyro or accelerometer, time not increasing, bad truth or `moving`) with its file, line
-    /// and column, instead of skipping it and counting it by reason in the summary. Blank or
-    /// nan magnetometer cells are never bad: that row has no fresh magnetometer value.
+    /// Stop at the first bad CSV row (wrong field count, not a number, blank or nan time or
+    /// accelerometer, one or two blank or nan gyro cells, time not increasing, bad truth or
+    /// `moving`) with its file, line and column, instead of skipping it and counting it by
+    /// reason in the summary. Blank or nan magnetometer cells are never bad: that row has no
+    /// fresh magnetometer value; nor are three blank or nan gyro cells: that row has no gyro
+    /// value (counted in the summary).
     #[arg(long)]
     pub strict: bool,
 }
@@ -277,8 +279,8 @@ enum Command {
         cross_validate: Option<PathBuf>,
         /// Gyro fault model applied to every recording after it is read, times from its first
         /// row: `saturate:R` (each axis clipped to ±R deg/s), `freeze:P:L` (the value before
-        /// each window held for L s of every P s, windows from P/2), `bias-step:AXIS:DEG_S:T`,
-        /// `scale:S`.
+        /// each window held for L s of every P s, windows from P/2), `drop:P:L` (no gyro value
+        /// in the same windows), `bias-step:AXIS:DEG_S:T`, `scale:S`.
         #[arg(long, value_name = "MODEL", conflicts_with = "cross_validate")]
         inject: Option<String>,
         /// Calibration file from `triaid calibrate` (TOML), applied to every sample of every

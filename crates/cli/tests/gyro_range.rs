@@ -24,7 +24,7 @@ fn a_small_gyro_range_clips_the_roll_and_a_bad_one_is_refused() {
         read_recording::<f64>(&out)
             .unwrap()
             .iter()
-            .map(|r| r.sample.gyro.x.abs().to_degrees())
+            .map(|r| r.sample.gyro.unwrap().x.abs().to_degrees())
             .fold(0.0, f64::max)
     };
     // The roll peaks at 360 deg/s about body x (the module's x as well).

@@ -1,8 +1,12 @@
 //! Gyro faults: detection from the gyro's own output (a frozen output register, axes clipped
-//! at the full-scale range) and bridging by TRIAID: while the gyro is faulted, the rate of the
-//! faulted axes is taken from the rotation between the last two TRIAD frames.
+//! at the full-scale range, no value at all) and bridging by TRIAID: while the gyro is
+//! faulted, the rate of the faulted axes is taken from the rotation between the last two TRIAD
+//! frames.
 //!
 //! Detection uses direct evidence only, so that it costs a few comparisons per sample:
+//! - **missing**: the sample has no gyro value ([`ImuSample::gyro`] `None`): a fault of all
+//!   three axes from its first sample on, bridged exactly as a frozen gyro (the last value the
+//!   gyro delivered stands for the rate between frames);
 //! - **frozen**: the three gyro values are bit-identical to the previous sample's while the
 //!   accelerometer's are not (a dropped packet repeats both; a working gyro's noise changes
 //!   its output every sample);
@@ -120,10 +124,20 @@ impl<T: Real> GyroMonitor<T> {
         }
     }
 
-    /// The gyro's health at `sample` (before it is used).
+    /// The rate that stands for a missing gyro value between frames, rad/s: the last value the
+    /// gyro delivered (as a frozen register holds it), zero before any.
+    pub fn held_rate(&self) -> Vector3<T> {
+        self.previous.map_or_else(Vector3::zeros, |p| p.0)
+    }
+
+    /// The gyro's health at `sample` (before it is used). A missing value is
+    /// [`GyroHealth::Missing`] at once, and leaves the repeat counts and the last value as
+    /// they were (the gyro's next value is compared with its last one).
     #[inline]
     pub fn check(&mut self, config: &GyroFaultConfig<T>, sample: &ImuSample<T>) -> GyroHealth {
-        let w = sample.gyro;
+        let Some(w) = sample.gyro else {
+            return GyroHealth::Missing;
+        };
         let Some((pw, pa)) = self.previous.replace((w, sample.accel)) else {
             return GyroHealth::Healthy;
         };
@@ -342,6 +356,27 @@ impl<T: Real> GyroMonitor<T> {
 }
 
 impl<T: Real, S: triaid_measurement::IncrementSource<T> + Clone> super::Eskf<T, S> {
+    /// Whether a sample without a gyro value is bridged (gyro propagation with the monitor and
+    /// TRIAD frames to bridge with) rather than refused.
+    pub(super) fn bridges_missing_gyro(&self) -> bool {
+        self.config.propagation == super::Propagation::Gyro
+            && self.config.gyro_fault.is_some()
+            && self.config.triaid.is_some()
+    }
+
+    /// Restarts the accelerometer low-pass at `sample` while no gyro axis can be used (frozen
+    /// or missing): the past samples in it were rotated into the body frame by increments that
+    /// did not come from a working gyro (the frames' or the held rate), whose error would stay
+    /// in the low-passed vector for its time constant and be fused as gravity. Restarted, it holds one sample, with the variance factor of one (so the
+    /// gravity update weighs it as the low-pass's first sample, see the ESKF's module
+    /// documentation).
+    pub(super) fn restart_gravity_lowpass(&mut self, sample: &ImuSample<T>) {
+        let g = &mut self.state.gravity;
+        g.accel_lp = Some(sample.accel);
+        g.accel_lp_var = T::one();
+        g.accel_lp_bias = Matrix3::zeros();
+    }
+
     /// Tests the gyro at `sample` and, when it is faulted, replaces its increment `inc` by the
     /// bridged one (see [`GyroMonitor::bridge`]); records the health in the status. `inc` is
     /// changed in place, so that a healthy gyro costs no copy of it.
@@ -374,10 +409,10 @@ impl<T: Real, S: triaid_measurement::IncrementSource<T> + Clone> super::Eskf<T, 
         if config.clip_frames {
             monitor.open_clip_bridge(health, acceleration);
         }
-        let frame_inc = frame.and_then(|f| monitor.push_frame(f, health == GyroHealth::Frozen));
+        let frame_inc = frame.and_then(|f| monitor.push_frame(f, health.is_all_axes()));
         if health.is_faulted() {
             self.status.gyro_health = health;
-            monitor.bridged = health == GyroHealth::Frozen && frame_inc.is_some();
+            monitor.bridged = health.is_all_axes() && frame_inc.is_some();
             *inc = monitor.bridge(config, health, inc, frame_inc);
         }
         if config.clip_frames
