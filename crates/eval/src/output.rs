@@ -25,6 +25,17 @@ where
         path: path.to_path_buf(),
         source,
     };
+    if is_stream(path) {
+        // A device or a pipe (`/dev/null`, `/dev/stdout`, a FIFO) is written in place: a
+        // rename would replace the device node by a regular file.
+        let f = std::fs::OpenOptions::new()
+            .write(true)
+            .open(path)
+            .map_err(io_err)?;
+        let mut w = BufWriter::new(f);
+        write(&mut w).map_err(io_err)?;
+        return w.flush().map_err(io_err);
+    }
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
         _ => PathBuf::from("."),
@@ -43,6 +54,12 @@ where
     let _guard = listed.finish();
     tmp.persist(path).map_err(|e| io_err(e.error))?;
     Ok(())
+}
+
+/// Whether `path` names something other than a regular file or a folder that exists (a
+/// device such as `/dev/null`, a pipe, a socket): written in place, never renamed over.
+pub(crate) fn is_stream(path: &Path) -> bool {
+    std::fs::metadata(path).is_ok_and(|m| !m.is_file() && !m.is_dir())
 }
 
 /// Temporary files being written now (see [`remove_partial_files`]).
@@ -129,6 +146,25 @@ pub fn write_bytes(path: &Path, bytes: &[u8]) -> Result<(), EvalError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A special file is never renamed over: a socket (the one special file the standard
+    /// library can make) stays a socket whether or not it can be written.
+    #[cfg(unix)]
+    #[test]
+    fn a_special_file_is_written_in_place_not_replaced() {
+        use std::os::unix::fs::FileTypeExt;
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("sock");
+        let _listener = std::os::unix::net::UnixListener::bind(&p).unwrap();
+        assert!(is_stream(&p));
+        // Opening a socket for writing fails: an error, and the socket is still there.
+        assert!(write_bytes(&p, b"x").is_err());
+        assert!(std::fs::metadata(&p).unwrap().file_type().is_socket());
+        // Regular files and missing paths go through the temporary file.
+        assert!(!is_stream(&dir.path().join("missing.csv")));
+        write_bytes(&dir.path().join("plain.csv"), b"x").unwrap();
+        assert!(!is_stream(&dir.path().join("plain.csv")));
+    }
 
     #[test]
     fn failed_write_leaves_nothing() {

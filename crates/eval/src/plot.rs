@@ -204,6 +204,11 @@ pub fn save(chart: &Chart, path: &Path, size: (u32, u32)) -> Result<(), EvalErro
                 chart,
             )
             .map_err(plot_err)?;
+            if crate::output::is_stream(path) {
+                // A device or a pipe is written in place, never renamed over.
+                let bytes = std::fs::read(tmp.path()).map_err(io_err)?;
+                return crate::output::write_bytes(path, &bytes);
+            }
             tmp.persist(path).map_err(|e| io_err(e.error))?;
             Ok(())
         }
