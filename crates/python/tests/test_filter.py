@@ -133,8 +133,14 @@ def test_magnetometer_nan_rows_are_not_fresh(part):
     assert np.count_nonzero(ok) > 0.9 * N
     d = np.abs(np.sum(est[ok] * res["quat"][ok], axis=1))
     assert np.min(d) > 1 - 1e-12
-    # Without a magnetometer at all, a magnetometer filter cannot start.
+    # Without a magnetometer at all, `eskf` starts 6-axis (tilt from the accelerometer, its
+    # heading unobservable) once no magnetometer value has come for its `mag_wait` (1 s),
+    # and `eskf-6d` from the first sample; a filter that needs TRIAD frames cannot start.
     res = triaid.run("eskf", part["t"], part["gyr"], part["acc"])
+    waited = part["t"][~res["initialised"]] - part["t"][0]
+    assert res["initialised"][-1] and waited.max() <= 1.0
+    assert triaid.run("eskf-6d", part["t"], part["gyr"], part["acc"])["initialised"].all()
+    res = triaid.run("eskf-gyro-triaid", part["t"], part["gyr"], part["acc"])
     assert not res["initialised"].any()
     assert set(res["error"]) == {triaid.SAMPLE_ERRORS.index("not-initialised")}
 
