@@ -147,6 +147,16 @@ mod tests {
     }
 
     #[test]
+    fn the_magnetometer_noise_in_field_units_has_a_name_that_says_so() {
+        // The heading's magnetometer noise is a fraction of the field norm; under its old
+        // name (a µT figure) a file would have meant 0.7 field norms: it is refused instead.
+        let err = eskf(Variant::Eskf, "[heading]\nmag_noise_std = 0.7\n").unwrap_err();
+        assert!(err.0.contains("mag_noise_std"), "{err}");
+        let c = eskf(Variant::Eskf, "[heading]\nmag_noise_relative = 0.02\n").unwrap();
+        assert_eq!(c.heading.unwrap().mag_noise_relative, 0.02);
+    }
+
+    #[test]
     fn every_optional_block_can_be_switched_off_and_on() {
         let c = eskf(
             Variant::Eskf,

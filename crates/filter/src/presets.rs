@@ -274,7 +274,7 @@ impl<T: Real> Default for ExternalAccelerationConfig<T> {
 impl<T: Real> Default for HeadingConfig<T> {
     fn default() -> Self {
         Self {
-            mag_noise_std: T::lit(MAG_NOISE_RELATIVE),
+            mag_noise_relative: T::lit(MAG_NOISE_RELATIVE),
             noise_floor: T::lit(HEADING_NOISE_FLOOR),
             gate: None,
             period: UPDATE_PERIOD,
@@ -339,7 +339,7 @@ pub fn eskf<T: Real>() -> EskfConfig<T> {
             ..variant_frames(&base)
         }),
         heading: base.heading.map(|h| HeadingConfig {
-            mag_noise_std: h.mag_noise_std * T::lit(SHARED_SAMPLES_STD_SCALE),
+            mag_noise_relative: h.mag_noise_relative * T::lit(SHARED_SAMPLES_STD_SCALE),
             ..h
         }),
         ..base

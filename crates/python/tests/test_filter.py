@@ -252,8 +252,8 @@ def test_unknown_filters_and_bad_configs_raise_value_error(part):
     with pytest.raises(TypeError, match=r"config: expected a dict or TOML text"):
         triaid.Filter("madgwick", 0.1)
     # Nested keys reach the nested configuration, with numpy scalars as values.
-    a = triaid.run("eskf", *args(part), heading={"mag_noise_std": np.float32(3.0)})
-    b = triaid.run("eskf", *args(part), config="[heading]\nmag_noise_std = 3.0\n")
+    a = triaid.run("eskf", *args(part), heading={"mag_noise_relative": np.float32(3.0)})
+    b = triaid.run("eskf", *args(part), config="[heading]\nmag_noise_relative = 3.0\n")
     np.testing.assert_array_equal(a["quat"], b["quat"])
     assert np.nanmax(np.abs(a["quat"] - triaid.run("eskf", *args(part))["quat"])) > 0
 

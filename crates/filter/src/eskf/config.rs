@@ -86,7 +86,7 @@ pub enum FrameComponents {
 pub struct TriaidFusionConfig<T> {
     /// TRIAD frame construction (anchor, minimum angle, sensor noise; in the ESKF the
     /// magnetometer noise is a fraction of the field norm, see
-    /// [`HeadingConfig::mag_noise_std`]). Default [`TriadConfig::default`].
+    /// [`HeadingConfig::mag_noise_relative`]). Default [`TriadConfig::default`].
     pub triad: TriadConfig<T>,
     /// Treatment of the correlation. Default exact.
     pub correlation: TriaidCorrelation,
@@ -271,7 +271,7 @@ pub struct HeadingConfig<T> {
     /// [`MAG_NOISE_RELATIVE`] (0.7 µT in a 44 µT field).
     ///
     /// [`MAG_NOISE_RELATIVE`]: crate::presets::MAG_NOISE_RELATIVE
-    pub mag_noise_std: T,
+    pub mag_noise_relative: T,
     /// Extra heading noise (model mismatch), standard deviation, rad. Default
     /// [`HEADING_NOISE_FLOOR`].
     ///
@@ -369,7 +369,7 @@ pub struct EskfConfig<T> {
     /// Magnetic declination, rad, positive east (0: `+y` is magnetic north). Default 0.
     pub declination: T,
     /// TRIAD settings of the initialisation, the magnetometer noise as a fraction of the field
-    /// norm (see [`HeadingConfig::mag_noise_std`]). Default [`TriadConfig::default`] with
+    /// norm (see [`HeadingConfig::mag_noise_relative`]). Default [`TriadConfig::default`] with
     /// the magnetometer noise of `heading`.
     pub init: TriadConfig<T>,
     /// Whether the magnetometer is used. Default [`MagnetometerUse::Auto`].
@@ -477,9 +477,9 @@ impl<T: Real> EskfConfig<T> {
             }
         }
         if let Some(h) = &self.heading {
-            check_non_negative(h.mag_noise_std, "heading.mag_noise_std")?;
+            check_non_negative(h.mag_noise_relative, "heading.mag_noise_relative")?;
             check_non_negative(h.noise_floor, "heading.noise_floor")?;
-            if !(h.mag_noise_std > T::zero() || h.noise_floor > T::zero()) {
+            if !(h.mag_noise_relative > T::zero() || h.noise_floor > T::zero()) {
                 return Err(invalid("heading", "needs a positive noise"));
             }
             if let Some(x) = h.gate {

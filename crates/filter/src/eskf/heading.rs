@@ -261,7 +261,7 @@ fn small_atan2<T: Real>(s: T, c: T) -> T {
 
 impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     /// Fuses a fresh magnetometer value (body frame, magnetometer units: it is scaled as every
-    /// value is, see [`HeadingConfig::mag_noise_std`](super::HeadingConfig::mag_noise_std))
+    /// value is, see [`HeadingConfig::mag_noise_relative`](super::HeadingConfig::mag_noise_relative))
     /// as a heading observation, after the disturbance test. The correction turns the
     /// estimate only about the nav vertical.
     pub fn correct_heading(&mut self, mag: &Vector3<T>) -> FusionOutcome<T> {
@@ -363,7 +363,8 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         let (nx, ny) = self.coef.north;
         let y = small_atan2(h_nav.x * ny - h_nav.y * nx, h_nav.x * nx + h_nav.y * ny);
         let up = self.state.predicted_up();
-        let var = cfg.mag_noise_std * cfg.mag_noise_std / hor2 + cfg.noise_floor * cfg.noise_floor;
+        let var = cfg.mag_noise_relative * cfg.mag_noise_relative / hor2
+            + cfg.noise_floor * cfg.noise_floor;
         Ok((y, var, up))
     }
 

@@ -102,7 +102,7 @@
 //! undisturbed and re-learned when a new field stays stable (see [`MagDisturbanceConfig`]).
 //! The field is measured in units of the norm of the first value the filter uses (every
 //! value is scaled by it), so that the magnetometer noise figures are fractions of the field
-//! norm ([`HeadingConfig::mag_noise_std`]) and µT, gauss or raw counts give the same
+//! norm ([`HeadingConfig::mag_noise_relative`]) and µT, gauss or raw counts give the same
 //! estimate; the disturbance gates are relative already.
 //!
 //! # Without a magnetometer
@@ -235,7 +235,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
 
     /// Initialises from one sample (TRIAD); any previous state is replaced.
     /// The magnetometer value, if any, is taken as the field's unit (see
-    /// [`HeadingConfig::mag_noise_std`]).
+    /// [`HeadingConfig::mag_noise_relative`]).
     pub fn initialise(&mut self, sample: &ImuSample<T>) -> Result<(), FilterError> {
         sample.check_all()?;
         let scale = sample.mag.map(|m| T::one() / m.norm());

@@ -179,7 +179,7 @@ pub fn eskf_config(variant: Variant, s: &Sensors) -> EskfConfig<f64> {
         t.triad.mag_noise = VectorNoise::white(mag_rel);
     }
     if let Some(h) = c.heading.as_mut() {
-        h.mag_noise_std = mag_rel * split;
+        h.mag_noise_relative = mag_rel * split;
         h.noise_floor = 0.0;
     }
     // The accelerometer is split between gravity and the frames only when the frames fuse
