@@ -3,7 +3,21 @@
 use triaid_eval::demo::{demo_phases, demo_records, run_demo};
 use triaid_eval::filters::{build_filter, filter_names};
 use triaid_eval::phases::{combined_rmse, inclination_by_phase, Motion};
-use triaid_eval::{run_filter, RunOptions};
+use triaid_eval::{run_filter, Run, RunOptions};
+use triaid_sensors::recording::Record;
+
+/// Runs filter `name` over `records`, keeping the error series.
+fn run_with_series(name: &str, records: &[Record<f64>]) -> Run {
+    let mut f = build_filter(name).unwrap();
+    run_filter(
+        f.as_mut(),
+        records,
+        RunOptions {
+            keep_series: true,
+            keep_estimates: false,
+        },
+    )
+}
 
 #[test]
 fn phases_cover_the_flight_and_find_its_turn() {
@@ -40,15 +54,7 @@ fn inclination_by_phase_adds_up_to_the_overall_rmse() {
     let records = demo_records().unwrap();
     let phases = demo_phases(&records);
     for name in filter_names() {
-        let mut f = build_filter(name).unwrap();
-        let run = run_filter(
-            f.as_mut(),
-            &records,
-            RunOptions {
-                keep_series: true,
-                keep_estimates: false,
-            },
-        );
+        let run = run_with_series(name, &records);
         let scores = inclination_by_phase(run.series.as_ref().unwrap(), &phases);
         assert_eq!(scores.len(), phases.len());
         let n: u64 = scores.iter().map(|s| s.samples).sum();
@@ -113,15 +119,7 @@ fn the_demo_explains_its_table_on_screen_and_in_the_summary() {
 fn the_eskf_holds_its_tilt_through_the_flights_sustained_accelerations_and_recovers() {
     let records = demo_records().unwrap();
     let phases = demo_phases(&records);
-    let mut f = build_filter("eskf").unwrap();
-    let run = run_filter(
-        f.as_mut(),
-        &records,
-        RunOptions {
-            keep_series: true,
-            keep_estimates: false,
-        },
-    );
+    let run = run_with_series("eskf", &records);
     let series = run.series.as_ref().unwrap();
     let scores = inclination_by_phase(series, &phases);
     for (phase, score) in phases.iter().zip(&scores) {

@@ -222,6 +222,12 @@ impl<T: Real> GyroMonitor<T> {
         }
     }
 
+    /// Standard deviation of one clipped sample's unknown excess over the range, rad, for a
+    /// step of `dt` s (see [`GyroFaultConfig::saturation_excess`]).
+    fn clip_excess(&self, config: &GyroFaultConfig<T>, dt: T) -> T {
+        config.range.or(self.range).unwrap_or_else(T::zero) * config.saturation_excess * dt
+    }
+
     /// The saturation bridge at one sample, before the frame of the sample is recorded:
     /// opens at the first clipped sample, anchored at the last frame before it.
     fn open_clip_bridge(&mut self, health: GyroHealth, acceleration: T) {
@@ -258,8 +264,7 @@ impl<T: Real> GyroMonitor<T> {
             return false;
         };
         if let GyroHealth::Saturated(axes) = health {
-            let r = config.range.or(self.range).unwrap_or_else(T::zero);
-            let excess = r * config.saturation_excess * inc.dt;
+            let excess = self.clip_excess(config, inc.dt);
             for i in 0..3 {
                 if axes & (1 << i) != 0 {
                     // (lost + excess)² - lost² - excess² (the excess² is already in `inc`).
@@ -327,10 +332,9 @@ impl<T: Real> GyroMonitor<T> {
             // A clipped axis says `|w| >= R` with its sign: the range is kept as the rate,
             // with the unknown excess as noise; the other axes are the gyro's. (Frames at
             // each sample in place of the whole rate were tried: on BROAD's fast rotations
-            // their noise costs more than the clipping; see `bridge_clipping` for when they
-            // take over.)
-            let r = config.range.or(self.range).unwrap_or_else(T::zero);
-            let excess = r * config.saturation_excess * inc.dt;
+            // their noise costs more than the clipping; see `follow_clip_bridge` for when
+            // they take over.)
+            let excess = self.clip_excess(config, inc.dt);
             for i in 0..3 {
                 if axes & (1 << i) != 0 {
                     out.covariance[(i, i)] += excess * excess;

@@ -91,6 +91,26 @@ impl<T: Real> MagGate<T> {
         }
     }
 
+    /// A gate whose reference is the magnetometer value `mag` of the sample at `t` with
+    /// specific force `accel` (both body frame): the first value a (re)started filter uses.
+    pub fn seeded(
+        cfg: &MagDisturbanceConfig<T>,
+        t: f64,
+        mag: &Vector3<T>,
+        accel: &Vector3<T>,
+    ) -> Self {
+        let mut gate = Self::new();
+        // The first value becomes the reference: the test cannot fail.
+        let _ = gate.test(
+            cfg,
+            t,
+            mag.norm(),
+            crate::common::dip_angle(accel, mag),
+            true,
+        );
+        gate
+    }
+
     fn within(
         cfg: &MagDisturbanceConfig<T>,
         r: &FieldReference<T>,

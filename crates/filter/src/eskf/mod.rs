@@ -148,7 +148,7 @@ pub use propagate::ConfiguredSource;
 pub use state::{block, Slice, ANCHOR, ATT, BIAS, FRAME, N};
 pub use zero_rate::RestConfig;
 
-use crate::common::{check_sample, dip_angle, initial_triad};
+use crate::common::{check_sample, initial_triad};
 use crate::{AttitudeFilter, FilterError, FusionOutcome, GyroHealth, RejectReason, StepStatus};
 use heading::MagGate;
 use state::{block_mut, rot, Coefficients, Cov, Nominal, State};
@@ -272,15 +272,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             block_mut(&mut p, FRAME, ATT).copy_from(&p0);
         }
         let mag = sample.mag.expect("initial_triad checked the magnetometer");
-        let mut gate = MagGate::new();
-        // The first value is the first reference (the test cannot fail then).
-        let _ = gate.test(
-            &self.config.mag_disturbance,
-            sample.t,
-            mag.norm(),
-            dip_angle(&sample.accel, &mag),
-            true,
-        );
+        let gate = MagGate::seeded(&self.config.mag_disturbance, sample.t, &mag, &sample.accel);
         let mut state = State::new(source);
         state.x = Some(Nominal {
             nav_from_body: q,

@@ -40,7 +40,7 @@ use triaid_measurement::{ImuSample, IncrementSource, Real};
 use super::heading::{MagGate, MIN_HORIZONTAL_FRACTION};
 use super::state::{block, block_mut, rot, Cov, Nominal, State, ANCHOR, ATT, BIAS, N};
 use super::{gravity, Eskf};
-use crate::common::{dip_angle, initial_triad};
+use crate::common::initial_triad;
 use crate::{FilterError, FusionOutcome};
 
 /// Removes the heading part from `p`: `P <- T P Tᵀ` with `T = I - up upᵀ` on the attitude
@@ -173,15 +173,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             block_mut(&mut s.p, ANCHOR, ATT).copy_from(&(up * sc2).transpose());
             s.p[(c, c)] = sc2;
         }
-        let mut gate = MagGate::new();
-        // The first value is the first reference (the test cannot fail then).
-        let _ = gate.test(
-            &self.config.mag_disturbance,
-            sample.t,
-            mag.norm(),
-            dip_angle(&sample.accel, &mag),
-            true,
-        );
+        let gate = MagGate::seeded(&self.config.mag_disturbance, sample.t, &mag, &sample.accel);
         s.heading.gate = gate;
         s.heading.mean = super::heading::HeadingMean::new();
         s.frame.mean = super::heading::HeadingMean::new();
