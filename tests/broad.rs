@@ -16,6 +16,10 @@
 // `!(x <= bound)` is used on purpose: a NaN score must fail.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+mod common;
+
+use common::shared_broad;
+
 use std::path::{Path, PathBuf};
 
 use triaid::filter::VARIANT_NAMES;
@@ -141,14 +145,6 @@ fn vendored_trials_stay_within_bounds_and_eskf_beats_vqf() {
         }
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
-}
-
-fn shared_broad() -> Option<PathBuf> {
-    let dir = std::env::var_os("TRIAID_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared"))
-        .join("data/broad");
-    dir.is_dir().then_some(dir)
 }
 
 #[test]

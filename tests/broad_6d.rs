@@ -14,6 +14,10 @@
 // `!(x <= bound)` is used on purpose: a NaN score must fail.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+mod common;
+
+use common::shared_broad;
+
 use std::path::{Path, PathBuf};
 
 use nalgebra::UnitQuaternion;
@@ -124,14 +128,6 @@ fn six_axis_filters_never_see_the_magnetometer_and_meet_their_bounds() {
             bound * HEADROOM
         );
     }
-}
-
-fn shared_broad() -> Option<PathBuf> {
-    let dir = std::env::var_os("TRIAID_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared"))
-        .join("data/broad");
-    dir.is_dir().then_some(dir)
 }
 
 #[test]

@@ -1,0 +1,13 @@
+//! What the root's real-data tests share: where the BROAD recordings are.
+
+use std::path::{Path, PathBuf};
+
+/// The folder of the BROAD recordings, `$TRIAID_SHARED/data/broad` or else
+/// `../shared/data/broad` beside the repository, when it exists.
+pub fn shared_broad() -> Option<PathBuf> {
+    let dir = std::env::var_os("TRIAID_SHARED")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared"))
+        .join("data/broad");
+    dir.is_dir().then_some(dir)
+}
