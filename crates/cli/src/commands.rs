@@ -89,6 +89,7 @@ pub fn eval(
 pub fn cross_validate(
     filter_list: Option<&str>,
     candidates: &Path,
+    inject: Option<&str>,
     paths: &[PathBuf],
     reader: &ReaderOptions,
 ) -> Result<()> {
@@ -103,6 +104,10 @@ pub fn cross_validate(
         source,
     })?;
     let candidates = crossval::parse_candidates(&text, candidates)?;
+    let options = EvalOptions {
+        reader: reader.clone(),
+        fault: inject.map(str::parse::<GyroFault>).transpose()?,
+    };
     let files = evaluate::find_recordings_with(paths, reader)?;
     let bar = progress_bar((files.len() * candidates.len()) as u64, "cross-validate");
     let table = crossval::score_candidates_with(
@@ -110,7 +115,7 @@ pub fn cross_validate(
         filter,
         &candidates,
         crossval::Criterion::for_filter(filter)?,
-        reader,
+        &options,
         || bar.inc(1),
     );
     bar.finish_and_clear();

@@ -280,8 +280,9 @@ enum Command {
         /// Gyro fault model applied to every recording after it is read, times from its first
         /// row: `saturate:R` (each axis clipped to ±R deg/s), `freeze:P:L` (the value before
         /// each window held for L s of every P s, windows from P/2), `drop:P:L` (no gyro value
-        /// in the same windows), `bias-step:AXIS:DEG_S:T`, `scale:S`.
-        #[arg(long, value_name = "MODEL", conflicts_with = "cross_validate")]
+        /// in the same windows), `bias-step:AXIS:DEG_S:T`, `scale:S`; with `--cross-validate`
+        /// the candidates are scored on the faulted recordings.
+        #[arg(long, value_name = "MODEL")]
         inject: Option<String>,
         /// Calibration file from `triaid calibrate` (TOML), applied to every sample of every
         /// recording (after `--inject`) before the filters: one sensor's calibration.
@@ -400,7 +401,13 @@ fn main() -> ExitCode {
             paths,
             read,
         } => match cross_validate {
-            Some(c) => commands::cross_validate(filters.as_deref(), &c, &paths, &read.options()),
+            Some(c) => commands::cross_validate(
+                filters.as_deref(),
+                &c,
+                inject.as_deref(),
+                &paths,
+                &read.options(),
+            ),
             None => commands::eval(
                 filters.as_deref(),
                 json,

@@ -14,10 +14,9 @@ use std::path::{Path, PathBuf};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::evaluate::{evaluate_records, load_recording_with, FileReading};
+use crate::evaluate::{evaluate_records, load_recording_with, EvalOptions, FileReading};
 use crate::filters::build_filter_from_toml;
 use crate::{EvalError, Scores};
-use triaid_sensors::recording::ReaderOptions;
 
 /// Which score the cross-validation minimises.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -91,18 +90,20 @@ pub fn score_candidates(
     criterion: Criterion,
     progress: impl Fn() + Sync,
 ) -> Result<ScoreTable, EvalError> {
-    let reader = ReaderOptions::default();
-    Ok(score_candidates_with(files, filter, candidates, criterion, &reader, progress)?.0)
+    let options = EvalOptions::default();
+    Ok(score_candidates_with(files, filter, candidates, criterion, &options, progress)?.0)
 }
 
-/// [`score_candidates`] with the files read with `reader` options; also says how each file
-/// was read (rows skipped, columns ignored).
+/// [`score_candidates`] with the files read with the options' reader settings and their gyro
+/// fault model applied to every recording after it is read (so that a fault-handling default
+/// is cross-validated as any other); also says how each file was read (rows skipped, columns
+/// ignored).
 pub fn score_candidates_with(
     files: &[PathBuf],
     filter: &str,
     candidates: &[Candidate],
     criterion: Criterion,
-    reader: &ReaderOptions,
+    options: &EvalOptions,
     progress: impl Fn() + Sync,
 ) -> Result<(ScoreTable, Vec<FileReading>), EvalError> {
     // Every candidate must build before any file is read.
@@ -111,7 +112,7 @@ pub fn score_candidates_with(
     }
     let loaded = files
         .par_iter()
-        .map(|f| load_recording_with(f, reader))
+        .map(|f| load_recording_with(f, &options.reader))
         .collect::<Result<Vec<_>, _>>()?;
     let reading = files
         .iter()
@@ -122,7 +123,16 @@ pub fn score_candidates_with(
             magnetometer: r.columns.has_mag(),
         })
         .collect();
-    let records: Vec<_> = loaded.into_iter().map(|r| r.records).collect();
+    let records: Vec<_> = loaded
+        .into_iter()
+        .map(|r| {
+            let mut records = r.records;
+            if let Some(fault) = options.fault {
+                fault.apply(&mut records);
+            }
+            records
+        })
+        .collect();
     let jobs: Vec<(usize, usize)> = (0..files.len())
         .flat_map(|f| (0..candidates.len()).map(move |c| (f, c)))
         .collect();

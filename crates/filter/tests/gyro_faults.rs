@@ -8,7 +8,7 @@
 mod sim;
 
 use nalgebra::Vector3;
-use sim::{attitude_error, eskf_config, Sensors, Sim};
+use sim::{attitude_error, eskf_config, inclination_error, Sensors, Sim};
 use triaid_filter::measurement::MeasurementError;
 use triaid_filter::{
     AttitudeFilter, Eskf, EskfConfig, FilterError, FusionOutcome, GyroHealth, RejectReason, Variant,
@@ -242,6 +242,68 @@ fn a_dropped_gyro_is_bridged_and_handed_back() {
         o.worst_after < bound,
         "bridged: worst error {:.2} deg > {:.2} deg",
         o.worst_after.to_degrees(),
+        bound.to_degrees()
+    );
+}
+
+/// A gyro that drops out while the body accelerates: the bridging frames (and the restarted
+/// low-pass) carry the acceleration, so the tilt is wrong by about `atan(a / g)` at the
+/// hand-back. The accelerometer must then correct it once the acceleration has passed: the
+/// external-acceleration test, which would take the disagreement of the low-pass with the
+/// bridged prediction for a sustained acceleration (and reject it for up to a minute), waits
+/// three low-pass time constants after the hand-back.
+#[test]
+fn after_a_dropout_under_acceleration_the_tilt_is_corrected() {
+    let s = Sensors {
+        rate_amplitude: 0.3,
+        ..Sensors::default()
+    };
+    let config = eskf_config(Variant::Eskf, &s);
+    let tau = config.gravity.as_ref().and_then(|g| g.tau).unwrap();
+    let (window, pushed) = (20.0..22.0, 19.5..22.5);
+    // A horizontal push (nav frame), 2 m/s²: tilts the specific force by 11.5 deg.
+    let push = Vector3::new(2.0, 0.0, 0.0);
+    let mut sim = Sim::new(s, 11);
+    let mut f = Eskf::new(config).unwrap();
+    f.update(&sim.first().sample).unwrap();
+    let mut worst_in = 0.0f64;
+    let mut worst_after = 0.0f64;
+    let settled = pushed.end + 3.0 * tau;
+    while sim.advance_time() < settled + 10.0 {
+        let mut st = sim.advance();
+        let t = st.sample.t;
+        if window.contains(&t) {
+            st.sample.gyro = None;
+        }
+        if pushed.contains(&t) {
+            st.sample.accel += st.truth.inverse() * push;
+        }
+        f.update(&st.sample).unwrap();
+        let e = inclination_error(&f.nav_from_body().unwrap(), &st.truth);
+        if (window.start..pushed.end).contains(&t) {
+            worst_in = worst_in.max(e);
+        }
+        if t >= settled {
+            worst_after = worst_after.max(e);
+        }
+    }
+    let tilt = (push.norm() / s.g).atan();
+    // The push did tilt the bridged estimate (else this tests nothing).
+    assert!(
+        worst_in > 0.5 * tilt,
+        "worst inclination error in the push {:.2} deg",
+        worst_in.to_degrees()
+    );
+    // Three time constants after the push the low-pass keeps e^-3 of it; on top of it five
+    // standard deviations of the tilt error of the frames at both ends of the dropout (the
+    // accelerometer noise over g). Measured without the suspension: 7.2 deg, the tilt held
+    // until the test's allowance for unmodelled drift has grown to it.
+    let sigma = s.accel_std / s.g;
+    let bound = tilt * (-3.0f64).exp() + 5.0 * 2f64.sqrt() * sigma;
+    assert!(
+        worst_after < bound,
+        "inclination error {:.2} deg from {settled} s on > {:.2} deg",
+        worst_after.to_degrees(),
         bound.to_degrees()
     );
 }

@@ -32,9 +32,14 @@ pub(crate) struct GravityState<T: Real> {
     pub magnitude: T,
     /// Start of the current continuous external-acceleration rejection, s.
     pub rejected_since: Option<f64>,
-    /// After a rejection timed out: fusing without the test until the angle is back inside
-    /// the gate.
+    /// After a rejection timed out, or after a gyro fault: fusing without the test until the
+    /// angle is back inside the gate (and not before `recover_until`).
     pub recovering: bool,
+    /// Time before which a recovery does not end, s.
+    pub recover_until: f64,
+    /// Whether no gyro axis could be used at the previous sample (see
+    /// [`Eskf::gravity_after_gyro_fault`]).
+    pub gyro_was_faulted: bool,
     /// Rotation angle measured by the gyro during the current rejection, rad.
     pub rejected_rotation: T,
     /// The external-acceleration residual (low-passed specific force direction minus the
@@ -54,6 +59,8 @@ impl<T: Real> GravityState<T> {
             magnitude: T::lit(STANDARD_GRAVITY),
             rejected_since: None,
             recovering: false,
+            recover_until: f64::NEG_INFINITY,
+            gyro_was_faulted: false,
             rejected_rotation: T::zero(),
             residual_lp: Vector3::zeros(),
         }
@@ -68,6 +75,12 @@ impl<T: Real> GravityState<T> {
         }
     }
 }
+
+/// Time constants of the accelerometer low-pass for which the external-acceleration test is
+/// suspended after a gyro fault (see [`Eskf::gravity_after_gyro_fault`]): by then the
+/// low-pass, restarted at the hand-back, keeps e^-3 (5 %) of what it held then, so the test
+/// compares the prediction with the accelerometer of the time since.
+pub const RECOVERY_TIME_CONSTANTS: f64 = 3.0;
 
 /// Two unit vectors completing the unit vector `up` to a right-handed orthonormal basis
 /// `(up, e1, e2)`: the tangent plane of the up direction.
@@ -256,6 +269,33 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         self.fuse(&y, &h, &r, gate, None)
     }
 
+    /// The gravity observation around a gyro fault of all axes (frozen or missing), `faulted`
+    /// whether this sample is one, at time `t`. While no axis can be used the low-pass
+    /// restarts at every sample (its past samples were rotated by increments that did not
+    /// come from a working gyro). At the hand-back the sustained external-acceleration test
+    /// is suspended for [`RECOVERY_TIME_CONSTANTS`] time constants of the low-pass, and after
+    /// that until the angle is back inside its gate: the test protects a gyro-propagated prediction against an
+    /// accelerometer that disagrees with it for seconds, but here the prediction comes from
+    /// the bridge (TRIAD frames that carried the linear acceleration of their samples, or a
+    /// held rate), and the disagreement of the young low-pass with it is the bridge's error
+    /// as much as acceleration. Tested, the bridge's tilt error was taken for a sustained
+    /// acceleration and kept for up to [`ExternalAccelerationConfig::max_rejection`].
+    pub(super) fn gravity_after_gyro_fault(&mut self, sample: &ImuSample<T>, faulted: bool) {
+        let tau = self.config.gravity.as_ref().and_then(|g| g.tau);
+        if faulted {
+            self.restart_gravity_lowpass(sample);
+            self.state.gravity.gyro_was_faulted = true;
+        } else if self.state.gravity.gyro_was_faulted {
+            let gs = &mut self.state.gravity;
+            gs.gyro_was_faulted = false;
+            gs.recovering = true;
+            gs.recover_until = sample.t + RECOVERY_TIME_CONSTANTS * tau.unwrap_or(0.0);
+            gs.rejected_since = None;
+            gs.rejected_rotation = T::zero();
+            gs.residual_lp = Vector3::zeros();
+        }
+    }
+
     /// The sustained external-acceleration test of the low-passed accelerometer `lp` at time
     /// `t` (see [`ExternalAccelerationConfig`]); `noise_std` is the gravity observation's per
     /// raw sample. Returns the test ratio (angle over gate) when the observation must not be
@@ -316,7 +356,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             T::zero()
         };
         if gs.recovering {
-            if !accelerated {
+            if !accelerated && t >= gs.recover_until {
                 gs.recovering = false;
             }
             return None;

@@ -378,9 +378,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             // No bias is learnt at rest from a suspect gyro.
             self.update_rest(sample, dt);
         }
-        if health.is_all_axes() {
-            self.restart_gravity_lowpass(sample);
-        }
+        self.gravity_after_gyro_fault(sample, health.is_all_axes());
         let external_acceleration = self.update_gravity(sample, dt, &body_change);
         let mag_ok = self.test_mag(sample);
         if gyro_propagation && !self.state.gyro.bridged {
