@@ -35,19 +35,58 @@ fn progress_bar(len: u64, what: &str) -> ProgressBar {
     bar
 }
 
+/// What `eval` does besides scoring: `--inject`, `--calibration`, `--plot`.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct EvalPrepare<'a> {
+    /// A gyro fault model.
+    pub inject: Option<&'a str>,
+    /// A calibration file.
+    pub calibration: Option<&'a Path>,
+    /// A plot of the one recording.
+    pub plot: Option<&'a Path>,
+}
+
+/// The filters `eval --plot` scores and plots without `--filters`: `eskf` and, where built,
+/// `peer-vqf`.
+fn plot_filters() -> Vec<String> {
+    let built = filters::filter_names();
+    ["eskf", "peer-vqf"]
+        .into_iter()
+        .filter(|n| built.contains(n))
+        .map(String::from)
+        .collect()
+}
+
 /// `triaid eval`.
 pub fn eval(
     filter_list: Option<&str>,
     json: bool,
-    inject: Option<&str>,
-    calibration: Option<&Path>,
+    with: EvalPrepare<'_>,
     paths: &[PathBuf],
     reader: &ReaderOptions,
 ) -> Result<()> {
-    let names = filters::parse_filter_list(filter_list)?;
-    let fault = inject.map(str::parse::<GyroFault>).transpose()?;
-    let calibration = calibration.map(load_calibration).transpose()?;
+    let names = match (filter_list, with.plot) {
+        (None, Some(_)) => plot_filters(),
+        _ => filters::parse_filter_list(filter_list)?,
+    };
+    let fault = with.inject.map(str::parse::<GyroFault>).transpose()?;
+    let calibration = with.calibration.map(load_calibration).transpose()?;
+    if let Some(plot) = with.plot {
+        triaid_eval::plot::check_name(plot)?;
+        check_output_folder(plot)?;
+    }
     let files = evaluate::find_recordings_with(paths, reader)?;
+    let plotted = match (with.plot, files.as_slice()) {
+        (Some(plot), [file]) => Some((plot, file)),
+        (Some(plot), _) => {
+            return Err(EvalError::Invalid(format!(
+                "{}: --plot draws one recording, and {} were given (name one file)",
+                plot.display(),
+                files.len()
+            )))
+        }
+        (None, _) => None,
+    };
     let bar = progress_bar((files.len() * names.len()) as u64, "eval");
     let options = EvalOptions {
         reader: reader.clone(),
@@ -58,16 +97,34 @@ pub fn eval(
             triaid_sensors::calibration::apply_calibration(records, c);
         }
     };
-    let result = evaluate::evaluate_files_prepared(
-        &files,
-        &names,
-        filters::build_filter,
-        &options,
-        prepare,
-        || bar.inc(1),
-    );
-    bar.finish_and_clear();
-    let evaluation = result?;
+    let evaluation = match plotted {
+        Some((plot, file)) => {
+            let series = evaluate::evaluate_file_with_series(
+                file,
+                &names,
+                filters::build_filter,
+                &options,
+                prepare,
+            );
+            bar.finish_and_clear();
+            let series = series?;
+            triaid_eval::trial_plot::save(&series, file, fault.as_ref(), plot)?;
+            eprintln!("wrote {}", plot.display());
+            series.evaluation
+        }
+        None => {
+            let result = evaluate::evaluate_files_prepared(
+                &files,
+                &names,
+                filters::build_filter,
+                &options,
+                prepare,
+                || bar.inc(1),
+            );
+            bar.finish_and_clear();
+            result?
+        }
+    };
     let mut out = std::io::stdout().lock();
     let text = if json {
         if report::mentions_broad(&evaluation) {

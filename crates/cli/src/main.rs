@@ -258,13 +258,15 @@ enum Command {
     /// `moving` samples, in degrees; filters without a magnetometer are scored on
     /// inclination only. Prints a markdown table (files x filters, total / heading /
     /// inclination, the mean row over files with equal weight, and for BROAD trials the
-    /// means of the undisturbed and the disturbed trials), then ns per sample and rejected
+    /// means of the undisturbed and the disturbed trials and of each kind of motion: slow
+    /// rotation, fast rotation, ..., attached magnet), then ns per sample and rejected
     /// samples per filter, and a line per file with rows skipped (by reason), columns ignored
     /// or no magnetometer; or with `--json` exactly one JSON object:
-    /// {"results":[...],"mean":[...]} (plus "reading":[...] for such files).
+    /// {"results":[...],"mean":[...]} (plus "reading":[...] for such files). With `--plot`
+    /// (one recording) it also draws each filter's error over time.
     Eval {
         #[arg(long, value_name = "LIST", help = filter_help(
-            "Comma-separated filter names (default: all)"
+            "Comma-separated filter names (default: all; with --plot: eskf, peer-vqf)"
         ))]
         filters: Option<String>,
         /// Print one JSON object instead of markdown.
@@ -287,6 +289,15 @@ enum Command {
         /// recording (after `--inject`) before the filters: one sensor's calibration.
         #[arg(long, value_name = "FILE.toml", conflicts_with = "cross_validate")]
         calibration: Option<PathBuf>,
+        /// Also draw a plot of the one recording (PNG or SVG, by the name's ending): each
+        /// filter's attitude error against the recording's truth over time (deg; total, or
+        /// inclination for a filter without a magnetometer; its RMSE in the legend), with the
+        /// rows where the `--inject` model acts shaded (the `freeze`/`drop` windows, the rows
+        /// with an axis clipped by `saturate`, the rows after a bias step). Needs exactly one
+        /// recording; without `--filters` it scores and plots `eskf` and, with `--features
+        /// peers`, `peer-vqf`. Its folder must exist; written whole or not at all.
+        #[arg(long, value_name = "FILE.png", conflicts_with = "cross_validate")]
+        plot: Option<PathBuf>,
         /// Recordings or folders of recordings.
         #[arg(value_name = "PATH", required = true)]
         paths: Vec<PathBuf>,
@@ -397,6 +408,7 @@ fn main() -> ExitCode {
             cross_validate,
             inject,
             calibration,
+            plot,
             paths,
             read,
         } => match cross_validate {
@@ -404,8 +416,11 @@ fn main() -> ExitCode {
             None => commands::eval(
                 filters.as_deref(),
                 json,
-                inject.as_deref(),
-                calibration.as_deref(),
+                commands::EvalPrepare {
+                    inject: inject.as_deref(),
+                    calibration: calibration.as_deref(),
+                    plot: plot.as_deref(),
+                },
                 &paths,
                 &read.options(),
             ),

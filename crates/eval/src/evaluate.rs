@@ -12,7 +12,7 @@ use triaid_sensors::recording::{
 
 use crate::faults::GyroFault;
 use crate::metric::{mean_scores, MeanScores, Scores};
-use crate::runner::{run_filter, RunOptions, Tally};
+use crate::runner::{run_filter, ErrorSeries, Run, RunOptions, Tally};
 use crate::{EvalError, Record};
 
 /// A filter behind a box, as the evaluation builds them by name.
@@ -260,17 +260,159 @@ pub fn evaluate_records(
     filter: &mut (dyn AttitudeFilter<f64> + Send),
     records: &[Record<f64>],
 ) -> FileResult {
-    let run = run_filter(filter, records, RunOptions::default());
-    FileResult {
+    evaluate_records_with(file, filter_name, filter, records, RunOptions::default()).0
+}
+
+/// [`evaluate_records`] with run options; also returns the run (its error series, if kept).
+fn evaluate_records_with(
+    file: &str,
+    filter_name: &str,
+    filter: &mut (dyn AttitudeFilter<f64> + Send),
+    records: &[Record<f64>],
+    options: RunOptions,
+) -> (FileResult, Run) {
+    let run = run_filter(filter, records, options);
+    let result = FileResult {
         file: file.to_string(),
         filter: filter_name.to_string(),
         scores: run.scores,
         samples: run.tally.samples,
         rejected: run.tally.rejected_samples,
         ns_per_sample: run.ns_per_sample,
-        tally: run.tally,
+        tally: run.tally.clone(),
         unestimated: run.unestimated,
+    };
+    (result, run)
+}
+
+/// One filter's error over time on one recording (see [`evaluate_file_with_series`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FilterSeries {
+    /// The filter's name.
+    pub filter: String,
+    /// Whether the filter uses the magnetometer (so its total error is scored; else its
+    /// inclination).
+    pub uses_magnetometer: bool,
+    /// The error at every sample with a finite truth and an estimate.
+    pub series: ErrorSeries,
+}
+
+/// One recording evaluated with every filter's error series kept, for a plot.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SeriesEvaluation {
+    /// The same evaluation [`evaluate_files_prepared`] gives for this one file.
+    pub evaluation: Evaluation,
+    /// Per filter, in the order asked.
+    pub series: Vec<FilterSeries>,
+    /// Time of the recording's first row, s (the fault model's times count from it).
+    pub start: f64,
+    /// Where the fault model acts ([`GyroFault::spans`]; empty without one), s on the
+    /// recording's clock.
+    pub fault_spans: Vec<(f64, f64)>,
+}
+
+/// Reads one recording, applies the fault model and `prepare` as
+/// [`evaluate_files_prepared`] does, runs every filter and keeps each one's error series.
+pub fn evaluate_file_with_series<B, F>(
+    path: &Path,
+    filters: &[String],
+    build: B,
+    options: &EvalOptions,
+    prepare: F,
+) -> Result<SeriesEvaluation, EvalError>
+where
+    B: Fn(&str) -> Result<DynFilter, EvalError>,
+    F: Fn(&mut [Record<f64>]),
+{
+    for f in filters {
+        build(f)?;
     }
+    let run = run_file(path, filters, &build, options, &prepare, &|| {}, true)?;
+    let mut evaluation = Evaluation::from_results(run.results, filters);
+    evaluation.reading = vec![run.reading];
+    let series = filters
+        .iter()
+        .zip(run.runs)
+        .map(|(name, r)| FilterSeries {
+            filter: name.clone(),
+            uses_magnetometer: r.uses_magnetometer,
+            series: r.series.unwrap_or_default(),
+        })
+        .collect();
+    Ok(SeriesEvaluation {
+        evaluation,
+        series,
+        start: run.start,
+        fault_spans: run.fault_spans,
+    })
+}
+
+/// What [`run_file`] gives: per filter its result (and its run, where series were kept).
+struct FileRun {
+    results: Vec<FileResult>,
+    runs: Vec<Run>,
+    reading: FileReading,
+    start: f64,
+    fault_spans: Vec<(f64, f64)>,
+}
+
+/// One file through the evaluation: read, fault model, `prepare`, every filter.
+fn run_file<B, F, P>(
+    path: &Path,
+    filters: &[String],
+    build: &B,
+    options: &EvalOptions,
+    prepare: &F,
+    progress: &P,
+    keep_series: bool,
+) -> Result<FileRun, EvalError>
+where
+    B: Fn(&str) -> Result<DynFilter, EvalError>,
+    F: Fn(&mut [Record<f64>]),
+    P: Fn(),
+{
+    let Recording {
+        mut records,
+        columns,
+        summary,
+    } = load_recording_with(path, &options.reader)?;
+    let start = records.first().map_or(0.0, |r| r.sample.t);
+    let mut fault_spans = Vec::new();
+    if let Some(f) = options.fault {
+        if keep_series {
+            fault_spans = f.spans(&records);
+        }
+        f.apply(&mut records);
+    }
+    prepare(&mut records);
+    let label = path.display().to_string();
+    let run_options = RunOptions {
+        keep_series,
+        ..RunOptions::default()
+    };
+    let mut results = Vec::with_capacity(filters.len());
+    let mut runs = Vec::new();
+    for name in filters {
+        let mut filter = build(name)?;
+        let (r, run) = evaluate_records_with(&label, name, filter.as_mut(), &records, run_options);
+        progress();
+        results.push(r);
+        if keep_series {
+            runs.push(run);
+        }
+    }
+    let reading = FileReading {
+        file: label,
+        summary,
+        magnetometer: columns.has_mag(),
+    };
+    Ok(FileRun {
+        results,
+        runs,
+        reading,
+        start,
+        fault_spans,
+    })
 }
 
 /// Runs every filter in `filters` (built by `build`) on every file, files in parallel, and
@@ -350,31 +492,8 @@ where
     let per_file: Vec<Result<PerFile, EvalError>> = files
         .par_iter()
         .map(|path| {
-            let Recording {
-                mut records,
-                columns,
-                summary,
-            } = load_recording_with(path, &options.reader)?;
-            if let Some(f) = options.fault {
-                f.apply(&mut records);
-            }
-            prepare(&mut records);
-            let label = path.display().to_string();
-            let results = filters
-                .iter()
-                .map(|name| {
-                    let mut filter = build(name)?;
-                    let r = evaluate_records(&label, name, filter.as_mut(), &records);
-                    progress();
-                    Ok(r)
-                })
-                .collect::<Result<Vec<_>, EvalError>>()?;
-            let reading = FileReading {
-                file: label,
-                summary,
-                magnetometer: columns.has_mag(),
-            };
-            Ok((results, reading))
+            let run = run_file(path, filters, &build, options, &prepare, &progress, false)?;
+            Ok((run.results, run.reading))
         })
         .collect();
     let mut results = Vec::with_capacity(files.len() * filters.len());

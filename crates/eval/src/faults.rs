@@ -172,6 +172,45 @@ impl GyroFault {
     }
 }
 
+impl GyroFault {
+    /// The stretches of `records` (the recording before the fault is applied) in which the
+    /// fault acts, as `(start, end)` times on the records' own clock, s: each stretch runs from
+    /// the first row of a run of affected rows to the first row after it (to the last row at
+    /// the end of the recording), so that a single affected row is a stretch of one sample
+    /// period. The affected rows are those in the windows of `freeze:P:L` and `drop:P:L`, the
+    /// rows with an axis `saturate:R` clips, and the rows from a bias step on; `scale:S`, which
+    /// changes every row alike, has none.
+    pub fn spans(&self, records: &[Record<f64>]) -> Vec<(f64, f64)> {
+        let mut injector = FaultInjector::new(*self);
+        let t0 = records.first().map_or(0.0, |r| r.sample.t);
+        let mut spans = Vec::new();
+        let mut open: Option<f64> = None;
+        for r in records {
+            let mut sample = r.sample;
+            let changed = injector.apply(&mut sample);
+            let affected = match *self {
+                Self::Freeze { .. } | Self::Drop { .. } | Self::BiasStep { .. } => {
+                    self.active(r.sample.t - t0)
+                }
+                Self::Saturate { .. } => changed,
+                Self::Scale { .. } => false,
+            };
+            match (affected, open) {
+                (true, None) => open = Some(r.sample.t),
+                (false, Some(start)) => {
+                    spans.push((start, r.sample.t));
+                    open = None;
+                }
+                _ => {}
+            }
+        }
+        if let (Some(start), Some(last)) = (open, records.last()) {
+            spans.push((start, last.sample.t));
+        }
+        spans
+    }
+}
+
 /// A fault applied to a stream of samples, one at a time (times from the first sample).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FaultInjector {
@@ -355,6 +394,43 @@ mod tests {
             .filter(|&i| r[i].sample.gyro.is_none())
             .collect();
         assert_eq!(missing, (1280..1536).collect::<Vec<_>>());
+    }
+
+    /// The stretches a plot shades: the `freeze` and `drop` windows (from the first row in
+    /// each to the first row after it), the rows `saturate` clips (a lone clipped row is one
+    /// sample period), a bias step to the end, nothing for a scale error.
+    #[test]
+    fn spans_are_the_rows_each_fault_acts_on() {
+        let dt = 1.0 / 128.0;
+        let r = records(30 * 128, dt, |i| Vector3::new(i as f64, 0.0, 0.0));
+        let windows = vec![(105.0, 106.0), (115.0, 116.0), (125.0, 126.0)];
+        for text in ["freeze:10:1", "drop:10:1"] {
+            let fault: GyroFault = text.parse().unwrap();
+            assert_eq!(fault.spans(&r), windows, "{text}");
+        }
+        // 25 s of 5 s windows: from 102.5 s; the last one is cut by the end of the records.
+        let last = r.last().unwrap().sample.t;
+        let cut = "freeze:5:4.5".parse::<GyroFault>().unwrap().spans(&r);
+        assert_eq!(cut.len(), 6);
+        assert_eq!(cut[5], (127.5, last));
+        // Saturation: rows 10..=19 and row 40 exceed 1 rad/s on one axis.
+        let r = records(100, dt, |i| {
+            let big = (10..20).contains(&i) || i == 40;
+            Vector3::new(0.0, if big { -2.0 } else { 0.5 }, 0.0)
+        });
+        let fault = GyroFault::Saturate {
+            range_dps: 1f64.to_degrees(),
+        };
+        let t = |i: usize| 100.0 + i as f64 * dt;
+        assert_eq!(fault.spans(&r), vec![(t(10), t(20)), (t(40), t(41))]);
+        let step = "bias-step:x:1:0.5".parse::<GyroFault>().unwrap();
+        assert_eq!(step.spans(&r), vec![(t(64), t(99))]);
+        assert!("scale:1.01"
+            .parse::<GyroFault>()
+            .unwrap()
+            .spans(&r)
+            .is_empty());
+        assert!(fault.spans(&[]).is_empty());
     }
 
     #[test]

@@ -3,7 +3,8 @@
 //! Scores attitude filters against ground truth and compares them: the BROAD metric
 //! ([`metric`]), a runner that feeds records to any [`AttitudeFilter`] and measures what it
 //! fused, rejected and cost ([`runner`]), evaluation of many files × filters in parallel with
-//! markdown and JSON reports ([`evaluate`], [`report`]), plots ([`plot`]), and whole-file
+//! markdown and JSON reports ([`evaluate`], [`report`]), plots ([`plot`]; one recording's
+//! errors with a fault model's windows: [`trial_plot`]), and whole-file
 //! outputs that are never left half-written ([`output`]).
 //!
 //! Conventions are the workspace's: ENU navigation frame, `nav_from_body` Hamilton
@@ -29,6 +30,7 @@ pub mod plot;
 pub mod report;
 pub mod runner;
 pub mod scenario;
+pub mod trial_plot;
 
 mod error;
 

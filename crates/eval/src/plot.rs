@@ -60,6 +60,21 @@ pub struct Chart {
     pub y_range: Option<(f64, f64)>,
     /// A note printed under the title (e.g. a data credit).
     pub note: Option<String>,
+    /// Stretches of the x axis shaded behind the lines (e.g. fault windows), with a legend
+    /// entry.
+    pub shading: Option<Shading>,
+    /// Width of the lines, pixels; `None` is 2. Use 1 for dense, jagged lines: a wider line
+    /// is drawn as a polygon whose corners overshoot sharp turns.
+    pub line_width: Option<u32>,
+}
+
+/// Shaded stretches of a chart's x axis, drawn behind its lines over the whole y range.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Shading {
+    /// Legend entry.
+    pub name: String,
+    /// `(start, end)` in x units; stretches outside the lines' x range are cut to it.
+    pub spans: Vec<(f64, f64)>,
 }
 
 /// Most points drawn per line; longer lines are thinned evenly (the shape of a time series
@@ -147,14 +162,38 @@ where
         .light_line_style(BLACK.mix(0.06))
         .draw()
         .map_err(|e| e.to_string())?;
+    if let Some(shading) = &chart.shading {
+        let fill = RGBColor(230, 85, 13).mix(0.18);
+        let spans: Vec<(f64, f64)> = shading
+            .spans
+            .iter()
+            .map(|&(a, b)| (a.max(x0), b.min(x1)))
+            .filter(|(a, b)| a.is_finite() && b.is_finite() && b >= a)
+            .collect();
+        cc.draw_series(
+            spans
+                .iter()
+                .map(|&(a, b)| Rectangle::new([(a, y0), (b, y1)], fill.filled())),
+        )
+        .map_err(|e| e.to_string())?
+        .label(shading.name.as_str())
+        .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 18, y + 5)], fill.filled()));
+    }
     for (i, (line, pts)) in chart.lines.iter().zip(&lines).enumerate() {
         let color = Palette99::pick(i).to_rgba();
-        cc.draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))
-            .map_err(|e| e.to_string())?
-            .label(line.name.as_str())
-            .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], color.stroke_width(2)));
+        let width = chart.line_width.unwrap_or(2);
+        cc.draw_series(LineSeries::new(
+            pts.iter().copied(),
+            color.stroke_width(width),
+        ))
+        .map_err(|e| e.to_string())?
+        .label(line.name.as_str())
+        .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], color.stroke_width(2)));
     }
-    if chart.lines.len() > 1 || chart.lines.iter().any(|l| !l.name.is_empty()) {
+    if chart.lines.len() > 1
+        || chart.lines.iter().any(|l| !l.name.is_empty())
+        || chart.shading.is_some()
+    {
         cc.configure_series_labels()
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK.mix(0.3))
@@ -167,6 +206,40 @@ where
     Ok(())
 }
 
+/// An 8-bit RGB image as PNG bytes, best compression, adaptive filters.
+fn encode_png(rgb: &[u8], (w, h): (u32, u32)) -> Result<Vec<u8>, png::EncodingError> {
+    let mut out = Vec::new();
+    let mut encoder = png::Encoder::new(&mut out, w, h);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    encoder.set_compression(png::Compression::Best);
+    encoder.set_adaptive_filter(png::AdaptiveFilterType::Adaptive);
+    let mut writer = encoder.write_header()?;
+    writer.write_image_data(rgb)?;
+    writer.finish()?;
+    Ok(out)
+}
+
+/// The extension of a plot's file name, lower case, if [`save`] can write it (`png`, `svg`).
+fn plot_extension(path: &Path) -> Option<String> {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .filter(|e| e == "png" || e == "svg")
+}
+
+/// Checks that [`save`] can write a plot named `path` (its name ends in `.png` or `.svg`),
+/// so that a command can refuse a bad name before it does any work.
+pub fn check_name(path: &Path) -> Result<(), EvalError> {
+    match plot_extension(path) {
+        Some(_) => Ok(()),
+        None => Err(EvalError::Plot {
+            path: path.to_path_buf(),
+            message: "the file name must end in .png or .svg".into(),
+        }),
+    }
+}
+
 /// Draws `chart` into `path` as PNG (if the name ends in `.png`) or SVG (`.svg`), `size`
 /// pixels. The file appears whole or not at all.
 pub fn save(chart: &Chart, path: &Path, size: (u32, u32)) -> Result<(), EvalError> {
@@ -174,11 +247,8 @@ pub fn save(chart: &Chart, path: &Path, size: (u32, u32)) -> Result<(), EvalErro
         path: path.to_path_buf(),
         message,
     };
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase);
-    match ext.as_deref() {
+    check_name(path)?;
+    match plot_extension(path).as_deref() {
         Some("svg") => {
             let mut svg = String::new();
             draw(
@@ -188,31 +258,19 @@ pub fn save(chart: &Chart, path: &Path, size: (u32, u32)) -> Result<(), EvalErro
             .map_err(plot_err)?;
             crate::output::write_bytes(path, svg.as_bytes())
         }
-        Some("png") => {
-            let dir = match path.parent() {
-                Some(d) if !d.as_os_str().is_empty() => d,
-                _ => Path::new("."),
-            };
-            let io_err = |source| EvalError::Io {
-                path: path.to_path_buf(),
-                source,
-            };
-            crate::output::create_folder(dir)?;
-            let tmp = crate::output::temp_file_for(path, dir, ".png").map_err(io_err)?;
+        _ => {
+            // PNG (the name was checked above), drawn into memory and compressed harder
+            // than the bitmap backend's own encoder does (a quarter of the size).
+            let (w, h) = size;
+            let mut rgb = vec![0u8; w as usize * h as usize * 3];
             draw(
-                BitMapBackend::new(tmp.path(), size).into_drawing_area(),
+                BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area(),
                 chart,
             )
             .map_err(plot_err)?;
-            if crate::output::is_stream(path) {
-                // A device or a pipe is written in place, never renamed over.
-                let bytes = std::fs::read(tmp.path()).map_err(io_err)?;
-                return crate::output::write_bytes(path, &bytes);
-            }
-            tmp.persist(path).map_err(|e| io_err(e.error))?;
-            Ok(())
+            let bytes = encode_png(&rgb, size).map_err(|e| plot_err(e.to_string()))?;
+            crate::output::write_bytes(path, &bytes)
         }
-        _ => Err(plot_err("the file name must end in .png or .svg".into())),
     }
 }
 

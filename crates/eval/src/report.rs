@@ -16,6 +16,10 @@ https://doi.org/10.3390/data6070072), CC BY 4.0 (https://creativecommons.org/lic
 converted to CSV for this project (format changed, time column added, values rounded, \
 positions dropped, subset of trials).";
 
+/// The BROAD credit in one short line, for plots (the full one is [`BROAD_CREDIT`]).
+pub const BROAD_CREDIT_SHORT: &str = "Data: BROAD (Laidig et al., Data 6(7):72, 2021, \
+doi:10.3390/data6070072), CC BY 4.0; converted to CSV for this project";
+
 /// Whether `path` looks like a BROAD recording: a folder on its path is named `broad`
 /// (any case), or its name is one of BROAD's trial names (`NN_undisturbed_...`,
 /// `NN_disturbed_...`).
@@ -25,11 +29,7 @@ pub fn is_broad_path(path: &Path) -> bool {
             .to_str()
             .is_some_and(|s| s.eq_ignore_ascii_case("broad"))
     });
-    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
-    let trial = name.len() > 3
-        && name.as_bytes()[..2].iter().all(u8::is_ascii_digit)
-        && (name[2..].starts_with("_undisturbed_") || name[2..].starts_with("_disturbed_"));
-    named_broad || trial
+    named_broad || is_broad_trial_name(path)
 }
 
 /// Whether any file of the evaluation is a BROAD recording (see [`is_broad_path`]).
@@ -63,6 +63,36 @@ pub fn broad_groups<'a>(files: &[&'a str]) -> Vec<(&'static str, Vec<&'a str>)> 
         .collect()
 }
 
+/// Whether `path`'s file name is a BROAD trial's (`NN_undisturbed_...`, `NN_disturbed_...`).
+fn is_broad_trial_name(path: &Path) -> bool {
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
+    name.len() > 3
+        && name.as_bytes()[..2].iter().all(u8::is_ascii_digit)
+        && (name[2..].starts_with("_undisturbed_") || name[2..].starts_with("_disturbed_"))
+}
+
+/// BROAD's kinds of motion among `files` ([`crate::crossval::recording_kind`] of the files
+/// named as BROAD trials: slow rotation, fast rotation, ..., attached magnet), in the order
+/// of their first file, with spaces for underscores; nothing when fewer than two kinds are
+/// present.
+pub fn broad_kinds<'a>(files: &[&'a str]) -> Vec<(String, Vec<&'a str>)> {
+    let mut kinds: Vec<(String, Vec<&'a str>)> = Vec::new();
+    for &f in files {
+        if !is_broad_trial_name(Path::new(f)) {
+            continue;
+        }
+        let kind = crate::crossval::recording_kind(f).replace('_', " ");
+        match kinds.iter_mut().find(|(k, _)| *k == kind) {
+            Some((_, members)) => members.push(f),
+            None => kinds.push((kind, vec![f])),
+        }
+    }
+    if kinds.len() < 2 {
+        kinds.clear();
+    }
+    kinds
+}
+
 fn num(x: f64) -> String {
     if x.is_finite() {
         format!("{x:.2}")
@@ -87,7 +117,8 @@ fn short_name(file: &str) -> String {
 
 /// The markdown report: a table of files × filters with `total / heading / inclination` RMSE
 /// (deg) in each cell and the mean row (for BROAD trials also the means of the undisturbed
-/// and the disturbed trials, see [`broad_groups`]), then a table of cost per sample and rejections per
+/// and the disturbed trials, see [`broad_groups`], and of each kind of motion, see
+/// [`broad_kinds`]), then a table of cost per sample and rejections per
 /// filter, then a line per file whose reading is worth a note (rows skipped, columns
 /// ignored, no magnetometer; see [`FileReading`]), then the BROAD credit where BROAD files
 /// were scored.
@@ -144,7 +175,11 @@ pub fn markdown(eval: &Evaluation) -> String {
         );
     }
     s.push('\n');
-    for (group, members) in broad_groups(&files) {
+    let groups = broad_groups(&files)
+        .into_iter()
+        .map(|(g, m)| (g.to_string(), m))
+        .chain(broad_kinds(&files));
+    for (group, members) in groups {
         let _ = write!(s, "| **mean, {group}** ({} files) |", members.len());
         for f in &filters {
             let scores = eval
@@ -366,12 +401,46 @@ mod tests {
             lines[mean + 2],
             "| **mean, disturbed** (1 files) | **6.00 / 3.00 / 1.50** | **- / - / 3.00** |"
         );
+        // Then one row per kind of motion, in the order of the files.
+        assert_eq!(
+            lines[mean + 3],
+            "| **mean, slow rotation** (1 files) | **2.00 / 1.00 / 0.50** | **- / - / 1.00** |"
+        );
+        assert!(lines[mean + 4].starts_with("| **mean, fast rotation** (1 files) |"));
+        assert_eq!(
+            lines[mean + 5],
+            "| **mean, magnet** (1 files) | **6.00 / 3.00 / 1.50** | **- / - / 3.00** |"
+        );
+        assert!(lines[mean + 6].is_empty());
         // Not for other files.
         let plain = Evaluation::from_results(
             vec![result("sim/flight.csv", "eskf", 1.0, Some(1.0), 1.0)],
             &["eskf".into()],
         );
         assert!(!markdown(&plain).contains("mean, "));
+    }
+
+    /// Kinds group the trials of one kind of motion (runs and breaks alike); files not named
+    /// as BROAD trials, and a single kind, give no kind rows.
+    #[test]
+    fn kinds_of_motion_group_broad_trials() {
+        let files = [
+            "d/01_undisturbed_slow_rotation_A.csv.gz",
+            "d/05_undisturbed_slow_rotation_with_breaks_B.csv.gz",
+            "d/32_disturbed_attached_magnet_1cm.csv.gz",
+            "d/36_disturbed_attached_magnet_5cm.csv.gz",
+            "d/flight.csv",
+        ];
+        let kinds = broad_kinds(&files);
+        assert_eq!(
+            kinds,
+            vec![
+                ("slow rotation".to_string(), vec![files[0], files[1]]),
+                ("attached magnet".to_string(), vec![files[2], files[3]]),
+            ]
+        );
+        assert!(broad_kinds(&files[..2]).is_empty());
+        assert!(broad_kinds(&["a.csv", "b.csv"]).is_empty());
     }
 
     #[test]
