@@ -88,6 +88,58 @@ fn cross_validation_reports_in_sample_and_cross_validated_means() {
     assert_eq!(o.status.code(), Some(1), "needs exactly one filter");
 }
 
+/// With `--inject` the candidates are scored on the faulted recordings: the default
+/// candidate's mean is the mean `eval --inject` gives with the same fault (both printed to
+/// three decimals / two), and differs from the unfaulted one.
+#[test]
+fn cross_validation_scores_the_injected_fault() {
+    let dir = tempfile::tempdir().unwrap();
+    let cands = dir.path().join("c.toml");
+    std::fs::write(
+        &cands,
+        "[default]\n[floor]\nheading = { noise_floor = 0.05 }\n",
+    )
+    .unwrap();
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data");
+    let data = data.to_str().unwrap();
+    let default_mean = |inject: Option<&str>| {
+        let mut args = vec!["eval", "--filters", "eskf", "--cross-validate"];
+        args.push(cands.to_str().unwrap());
+        if let Some(m) = inject {
+            args.extend(["--inject", m]);
+        }
+        args.push(data);
+        let o = triaid(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let out = String::from_utf8(o.stdout).unwrap();
+        let row = out
+            .lines()
+            .find(|l| l.starts_with("| default |"))
+            .unwrap_or_else(|| panic!("{out}"))
+            .to_string();
+        let mean = row.rsplit('|').nth(1).unwrap().trim().trim_matches('*');
+        mean.parse::<f64>().unwrap()
+    };
+    let faulted = default_mean(Some("freeze:10:1"));
+    let clean = default_mean(None);
+    let o = triaid(&[
+        "eval",
+        "--json",
+        "--filters",
+        "eskf",
+        "--inject",
+        "freeze:10:1",
+        data,
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let evaluated = total(&String::from_utf8(o.stdout).unwrap(), "eskf");
+    assert!(
+        (faulted - evaluated).abs() < 6e-4,
+        "cv {faulted} vs eval {evaluated}"
+    );
+    assert!(faulted > clean + 1.0, "faulted {faulted} vs clean {clean}");
+}
+
 /// `drop:10:1` on the vendored trial: TRIAD per sample, which does not read the gyro, scores
 /// exactly as on the clean trial; `gyro` refuses every sample without a gyro value (its
 /// rejected count covers the rows in the windows, counted from the file with the same fault
