@@ -127,3 +127,37 @@ fn a_missing_gyro_costs_no_allocation() {
         assert_eq!(n, 0, "{variant}: {n} allocations in the per-sample path");
     }
 }
+
+/// The online hard-iron estimate (learning, being applied, correcting) costs no allocation.
+#[test]
+fn the_online_hard_iron_estimate_does_not_allocate() {
+    use triaid::filter::eskf::{Eskf, HardIronConfig};
+    // A rotation about an axis that wanders (about one fixed axis, as in `samples`, the
+    // offset along it is unobservable and the estimate rightly never applied).
+    let offset = Vector3::new(10.0, -5.0, 8.0);
+    let refs = References::<f64>::from_inclination_declination(1.08, 0.0);
+    let mut q = UnitQuaternion::from_euler_angles(0.1, 0.2, 0.3);
+    let data: Vec<_> = (0..1000)
+        .map(|k| {
+            let a = k as f64 * 0.01;
+            let d = Vector3::new((1.3 * a).sin(), (0.7 * a).cos(), (0.9 * a).sin()) * 0.02;
+            q *= so3::exp(&d);
+            let mag = (k % 3 != 1).then(|| q.inverse() * refs.field.into_inner() * 50.0 + offset);
+            ImuSample::new(a, d / 0.01, q.inverse() * refs.up.into_inner() * 9.81, mag)
+        })
+        .collect();
+    let mut config = Variant::Eskf.eskf_config::<f64>().unwrap();
+    config.hard_iron = Some(HardIronConfig::default());
+    let mut filter = Eskf::new(config).unwrap();
+    let mut accepted = 0;
+    let n = allocations_during(|| {
+        for s in &data {
+            accepted += filter.update(s).is_ok() as usize;
+        }
+    });
+    let est = filter.hard_iron().unwrap();
+    assert!(est.applied, "the applied path ran: {est:?}");
+    assert!((est.offset - offset).norm() < 0.1, "{est:?}");
+    assert!(accepted > 900, "only {accepted} samples accepted");
+    assert_eq!(n, 0, "{n} allocations in the per-sample path");
+}

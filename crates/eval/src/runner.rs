@@ -20,6 +20,7 @@ pub fn fusion_name(kind: Fusion) -> &'static str {
         Fusion::Heading => "heading",
         Fusion::Attitude => "attitude",
         Fusion::ZeroRate => "zero-rate",
+        Fusion::HardIron => "hard-iron",
         _ => "other",
     }
 }

@@ -49,8 +49,9 @@ pub use baseline::{
 };
 pub use eskf::{
     ConfiguredSource, Eskf, EskfConfig, ExternalAccelerationConfig, FieldReference,
-    FrameComponents, GravityConfig, HeadingConfig, MagDisturbanceConfig, MagnetometerUse,
-    Propagation, RestConfig, TriaidCorrelation, TriaidFusionConfig,
+    FrameComponents, GravityConfig, HardIronConfig, HardIronEstimate, HeadingConfig,
+    MagDisturbanceConfig, MagnetometerUse, Propagation, RestConfig, TriaidCorrelation,
+    TriaidFusionConfig,
 };
 #[cfg(feature = "toml")]
 pub use overlay::{overlay, OverlayError};

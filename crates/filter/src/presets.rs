@@ -18,7 +18,7 @@ use triaid_measurement::{GyroConfig, Real, TriadConfig, VectorNoise};
 
 use crate::eskf::{
     EskfConfig, ExternalAccelerationConfig, FrameComponents, GravityConfig, GyroFaultConfig,
-    HeadingConfig, MagDisturbanceConfig, MagnetometerUse, Propagation, RestConfig,
+    HardIronConfig, HeadingConfig, MagDisturbanceConfig, MagnetometerUse, Propagation, RestConfig,
     TriaidCorrelation, TriaidFusionConfig,
 };
 use crate::TriaidFilterConfig;
@@ -180,6 +180,44 @@ pub const FIELD_RELEARN_AFTER: f64 = 20.0;
 /// Time constant of the candidate reference while disturbed, s.
 pub const FIELD_CANDIDATE_TAU: f64 = 1.0;
 
+// Online hard iron (off by default; see `eskf::HardIronConfig`).
+
+/// Prior standard deviation of each hard-iron component, fraction of the first value's norm:
+/// 1, a diffuse prior (an offset as large as the field; the data outweigh it after a few
+/// values).
+pub const HARD_IRON_INITIAL_STD: f64 = 1.0;
+/// Largest hard-iron norm, fraction of the field norm: 1 (a magnetometer whose offset exceeds
+/// the field it is to measure never reads through zero, and is not a compass without a
+/// calibration; the 15/-8/22 µT is 0.63 of BROAD's field).
+pub const HARD_IRON_MAX_OFFSET: f64 = 1.0;
+/// The hard-iron estimate is applied once `sqrt(trace)` of its covariance is at most this
+/// fraction of the field norm: 0.01 (0.44 µT in 44 µT; the heading error a horizontal offset
+/// `d` makes is `d / h`, `h` the horizontal field's fraction, 0.4 at BROAD's dip, so under
+/// 1.4 deg at the moment it is applied, and shrinking as the estimate goes on).
+pub const HARD_IRON_CONVERGED_STD: f64 = 0.01;
+/// Smallest rotation of the body since the last value that entered the hard-iron estimate,
+/// rad: 10 deg. A still sensor adds nothing (its noise cloud is no sphere), and a turning
+/// one a value per 10 deg, which moves the field by up to 0.17 of its norm, ten times the
+/// noise of a value ([`MAG_NOISE_RELATIVE`]).
+pub const HARD_IRON_MIN_ROTATION: f64 = 10f64.to_radians();
+/// Random walk of each hard-iron component, fraction of the field norm per √s: 1e-4 (0.26
+/// µT per hour in 44 µT: an offset is constant unless something in the device moves).
+pub const HARD_IRON_RANDOM_WALK: f64 = 1e-4;
+
+impl<T: Real> Default for HardIronConfig<T> {
+    fn default() -> Self {
+        Self {
+            noise_relative: T::lit(MAG_NOISE_RELATIVE),
+            initial_std: T::lit(HARD_IRON_INITIAL_STD),
+            max_offset: T::lit(HARD_IRON_MAX_OFFSET),
+            converged_std: T::lit(HARD_IRON_CONVERGED_STD),
+            min_rotation: T::lit(HARD_IRON_MIN_ROTATION),
+            random_walk: T::lit(HARD_IRON_RANDOM_WALK),
+            gate: Some(T::lit(CHI2_999_1DOF)),
+        }
+    }
+}
+
 impl<T: Real> Default for GyroFaultConfig<T> {
     fn default() -> Self {
         Self {
@@ -215,6 +253,7 @@ impl<T: Real> Default for EskfConfig<T> {
             zero_rate: Some(RestConfig::default()),
             mag_disturbance: MagDisturbanceConfig::default(),
             gyro_fault: Some(GyroFaultConfig::default()),
+            hard_iron: None,
             declination: T::zero(),
             init: TriadConfig {
                 mag_noise: VectorNoise::white(T::lit(MAG_NOISE_RELATIVE)),

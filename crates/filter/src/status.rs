@@ -56,6 +56,8 @@ pub enum Fusion {
     Attitude,
     /// A zero-rate update at rest.
     ZeroRate,
+    /// A magnetometer value offered to the online hard-iron estimate.
+    HardIron,
 }
 
 /// Why an observation was not fused.
@@ -154,6 +156,10 @@ pub struct StepStatus<T: Real> {
     pub attitude: Option<FusionOutcome<T>>,
     /// Zero-rate update.
     pub zero_rate: Option<FusionOutcome<T>>,
+    /// The online hard-iron estimate (ESKF with `hard_iron`): whether a fresh value entered
+    /// it (innovation: the residual `|m|² - 2 mᵀ b - c`, field-norm units squared); `None`
+    /// when the value brought nothing new (too close to the last one that entered).
+    pub hard_iron: Option<FusionOutcome<T>>,
     /// The gyro's health as the ESKF's fault monitor saw it (healthy where not monitored).
     pub gyro_health: GyroHealth,
 }
@@ -170,6 +176,7 @@ impl<T: Real> Default for StepStatus<T> {
             heading: None,
             attitude: None,
             zero_rate: None,
+            hard_iron: None,
             gyro_health: GyroHealth::Healthy,
         }
     }
@@ -185,6 +192,7 @@ impl<T: Real> StepStatus<T> {
             (Fusion::Heading, self.heading),
             (Fusion::Attitude, self.attitude),
             (Fusion::ZeroRate, self.zero_rate),
+            (Fusion::HardIron, self.hard_iron),
         ]
         .into_iter()
         .filter_map(|(k, o)| o.map(|o| (k, o)))

@@ -4,6 +4,7 @@
 use triaid_measurement::{GyroConfig, GyroIncrements, Real, TriadConfig};
 
 use super::gyro_fault::GyroFaultConfig;
+use super::hard_iron::HardIronConfig;
 use super::heading::MagDisturbanceConfig;
 use super::zero_rate::RestConfig;
 use crate::common::{
@@ -366,6 +367,10 @@ pub struct EskfConfig<T> {
     /// (gyro propagation only); `None` disables it. Default on.
     #[cfg_attr(feature = "serde", serde(with = "crate::switch::block"))]
     pub gyro_fault: Option<GyroFaultConfig<T>>,
+    /// Online hard-iron estimate, subtracted from the magnetometer once converged (see
+    /// [`HardIronConfig`]; gyro propagation only); `None` disables it. Default `None`.
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::block"))]
+    pub hard_iron: Option<HardIronConfig<T>>,
     /// Magnetic declination, rad, positive east (0: `+y` is magnetic north). Default 0.
     pub declination: T,
     /// TRIAD settings of the initialisation, the magnetometer noise as a fraction of the field
@@ -488,6 +493,16 @@ impl<T: Real> EskfConfig<T> {
             check_non_negative_f64(h.period, "heading.period")?;
         }
         self.mag_disturbance.validate()?;
+        if let Some(h) = &self.hard_iron {
+            h.validate()?;
+            if self.propagation == Propagation::Triaid {
+                return Err(invalid(
+                    "hard_iron",
+                    "is only offered with gyro propagation (applying the estimate would change \
+                     the frames that propagate)",
+                ));
+            }
+        }
         if let Some(g) = &self.gyro_fault {
             if let Some(r) = g.range {
                 check_positive(r, "gyro_fault.range")?;

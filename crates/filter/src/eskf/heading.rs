@@ -283,9 +283,17 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     /// Fuses a fresh magnetometer value (body frame, magnetometer units: it is scaled as every
     /// value is, see [`HeadingConfig::mag_noise_relative`](super::HeadingConfig::mag_noise_relative))
     /// as a heading observation, after the disturbance test. The correction turns the
-    /// estimate only about the nav vertical.
+    /// estimate only about the nav vertical. With an applied hard-iron estimate, the value
+    /// is corrected by it first (a value it leaves at nearly zero is rejected as
+    /// degenerate).
     pub fn correct_heading(&mut self, mag: &Vector3<T>) -> FusionOutcome<T> {
         let mag = mag * self.state.mag_scale.unwrap_or_else(T::one);
+        let Some(mag) = self.corrected_mag(&mag) else {
+            return FusionOutcome::Rejected {
+                reason: RejectReason::Degenerate,
+                test_ratio: None,
+            };
+        };
         let outcome = self.observe_heading(&mag);
         self.inject();
         outcome

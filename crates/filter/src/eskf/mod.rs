@@ -103,7 +103,9 @@
 //! The field is measured in units of the norm of the first value the filter uses (every
 //! value is scaled by it), so that the magnetometer noise figures are fractions of the field
 //! norm ([`HeadingConfig::mag_noise_relative`]) and µT, gauss or raw counts give the same
-//! estimate; the disturbance gates are relative already.
+//! estimate; the disturbance gates are relative already. Optionally (off by default,
+//! [`EskfConfig::hard_iron`]), the magnetometer's hard iron is learned online and, once
+//! converged, subtracted from every value first ([`HardIronConfig`], [`Eskf::hard_iron`]).
 //!
 //! # Without a magnetometer
 //! [`EskfConfig::magnetometer`] says whether the filter uses one ([`MagnetometerUse`]):
@@ -127,6 +129,7 @@ mod config;
 mod frame;
 mod gravity;
 mod gyro_fault;
+mod hard_iron;
 mod heading;
 mod kernels;
 mod propagate;
@@ -143,6 +146,7 @@ pub use config::{
     MagnetometerUse, Propagation, TriaidCorrelation, TriaidFusionConfig,
 };
 pub use gyro_fault::GyroFaultConfig;
+pub use hard_iron::{HardIronConfig, HardIronEstimate};
 pub use heading::{FieldReference, MagDisturbanceConfig};
 pub use propagate::ConfiguredSource;
 pub use state::{block, Slice, ANCHOR, ATT, BIAS, FRAME, N};
@@ -324,6 +328,16 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     /// the state changes; the observations are fused at one linearisation point and injected
     /// once, at the end.
     fn step(&mut self, sample: &ImuSample<T>, dt: f64) -> Result<(), FilterError> {
+        // Once the online hard-iron estimate is applied, every fresh value is corrected
+        // first; the estimate itself learns from the uncorrected value (`raw_mag`).
+        let raw_mag = sample.mag;
+        let corrected;
+        let sample = if self.hard_iron_applied() && sample.mag.is_some() {
+            corrected = self.corrected_sample(sample);
+            &corrected
+        } else {
+            sample
+        };
         let (frame, frame_outcome) = self.build_frame(sample)?;
         // A missing gyro value, where it is bridged, is propagated as a frozen one: the source
         // takes the held rate (the monitor replaces it by the frames' at each frame).
@@ -388,6 +402,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         }
         self.update_heading(sample, dt, mag_ok);
         self.inject();
+        self.learn_hard_iron(sample, raw_mag, mag_ok);
         self.state.last_t = Some(sample.t);
         Ok(())
     }

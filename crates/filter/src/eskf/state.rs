@@ -14,6 +14,7 @@ use super::config::{EskfConfig, Propagation};
 use super::frame::FrameState;
 use super::gravity::GravityState;
 use super::gyro_fault::GyroMonitor;
+use super::hard_iron::HardIronState;
 use super::heading::HeadingState;
 use super::zero_rate::RestState;
 use crate::common::Gap;
@@ -222,6 +223,8 @@ pub(crate) struct State<T: Real, S> {
     /// multiplied by it before use, so that the magnetometer noise figures are fractions of
     /// the field norm and µT, gauss or a sensor's raw counts give the same estimate.
     pub mag_scale: Option<T>,
+    /// The online hard-iron estimate, in the filter's magnetometer unit.
+    pub hard_iron: HardIronState<T>,
 }
 
 impl<T: Real, S> State<T, S> {
@@ -244,6 +247,7 @@ impl<T: Real, S> State<T, S> {
             heading_var: T::zero(),
             waiting_since: None,
             mag_scale: None,
+            hard_iron: HardIronState::new(),
         }
     }
 
