@@ -50,11 +50,10 @@ pub enum Format {
 
 /// The filter names of this build, for the help.
 fn filter_help(what: &str) -> String {
-    let mut s = format!(
-        "{what}: {}",
-        triaid_eval::filters::filter_names().join(", ")
-    );
-    if !cfg!(feature = "peers") {
+    let names = triaid_eval::filters::filter_names();
+    let mut s = format!("{what}: {}", names.join(", "));
+    // (The peers are built when any package of the build enables them in `triaid-eval`.)
+    if !names.contains(&"peer-vqf") {
         s.push_str(" (peer-vqf, peer-madgwick, peer-mahony with `--features peers`)");
     }
     s

@@ -151,7 +151,12 @@ fn eval_plot_writes_a_png_and_defaults_to_eskf_and_vqf() {
         .iter()
         .map(|m| m["filter"].as_str().unwrap())
         .collect();
-    let expected: &[&str] = if cfg!(feature = "peers") {
+    // The peers are built in when any package of the build enables them (cargo unifies the
+    // features of `triaid-eval`), not only with this package's `peers`: the binary says.
+    let with_peers = triaid(&["eval", "--filters", "peer-vqf", p(&rec)])
+        .status
+        .success();
+    let expected: &[&str] = if with_peers {
         &["eskf", "peer-vqf"]
     } else {
         &["eskf"]

@@ -228,6 +228,7 @@ impl<T: Real> Default for GyroFaultConfig<T> {
             bridge_rate_noise: T::lit(BRIDGE_RATE_NOISE),
             saturation_excess: T::lit(SATURATION_EXCESS),
             clip_frames: false,
+            hold_rate: true,
         }
     }
 }

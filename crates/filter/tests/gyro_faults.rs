@@ -149,6 +149,68 @@ fn a_frozen_gyro_is_detected_and_bridged() {
     );
 }
 
+/// A frozen gyro while the accelerometer repeats its exact value now and then (a quantised
+/// accelerometer in steady motion): an unchanged accelerometer value is no evidence for a
+/// dropped packet or against a frozen register, so the detection neither waits for it to
+/// change nor ends. Here every third sample of the window repeats the accelerometer value
+/// before it; once detected, the freeze is flagged on every held sample to the end of the
+/// window (the flagged run is unbroken), and detected within `REPEATS` changed values
+/// (`3/2 REPEATS` samples).
+#[test]
+fn a_freeze_stays_detected_while_the_accelerometer_repeats() {
+    let s = Sensors {
+        rate_amplitude: 1.0,
+        ..Sensors::default()
+    };
+    let window = 20.0..22.0;
+    let mut sim = Sim::new(s, 7);
+    let mut f = Eskf::new(eskf_config(Variant::Eskf, &s)).unwrap();
+    f.update(&sim.first().sample).unwrap();
+    let (mut held, mut last_accel) = (None, None);
+    // Per held sample: whether it was flagged frozen.
+    let mut flagged = Vec::new();
+    let mut k = 0usize;
+    while sim.advance_time() < 30.0 {
+        let mut st = sim.advance();
+        let t = st.sample.t;
+        if window.contains(&t) {
+            st.sample.gyro = held.or(st.sample.gyro);
+            if k % 3 == 2 {
+                st.sample.accel = last_accel.unwrap();
+            }
+            k += 1;
+        } else {
+            held = st.sample.gyro;
+        }
+        last_accel = Some(st.sample.accel);
+        let status = f.update(&st.sample).unwrap();
+        if window.contains(&t) {
+            flagged.push(status.gyro_health == GyroHealth::Frozen);
+        } else {
+            assert!(
+                !status.gyro_health.is_faulted(),
+                "{t} s: {:?}",
+                status.gyro_health
+            );
+        }
+    }
+    let first = flagged
+        .iter()
+        .position(|&b| b)
+        .expect("the freeze is detected");
+    // The first held sample repeats the one before it; REPEATS changed accelerometer values
+    // take at most 3/2 REPEATS samples.
+    assert!(
+        first <= 3 * REPEATS / 2,
+        "detected {first} samples into the freeze"
+    );
+    let gaps = flagged[first..].iter().filter(|&&b| !b).count();
+    assert_eq!(
+        gaps, 0,
+        "{gaps} held samples after the detection not flagged"
+    );
+}
+
 /// Each axis clipped at 2 rad/s (above the 100 deg/s at which a repeat counts as clipping)
 /// of a motion with 3 rad/s amplitude: the range is learned from the first clipped run, after
 /// which every clipped value is flagged at once; handled, the error is smaller than when the

@@ -9,7 +9,8 @@
 //!   gyro delivered stands for the rate between frames);
 //! - **frozen**: the three gyro values are bit-identical to the previous sample's while the
 //!   accelerometer's are not (a dropped packet repeats both; a working gyro's noise changes
-//!   its output every sample);
+//!   its output every sample); once detected, a repeated accelerometer value does not end it
+//!   (a quantised accelerometer repeats by chance in steady motion);
 //! - **saturated**: an axis at or beyond the full-scale range. The range is configured
 //!   ([`GyroFaultConfig::range`]) or learned: an axis that repeats its exact value at a rate
 //!   above [`GyroFaultConfig::clip_min_rate`] is clipped, and its magnitude is the range from
@@ -22,6 +23,13 @@
 //! eq. 14 covariance of the increment per unit time, times a factor for what TRIAD carries
 //! under motion (linear acceleration, field disturbance, magnetometer latency), plus a white
 //! rate noise; the frames that give it are then not fused again as measurements.
+//!
+//! A fault of all axes first weighs the two ways to bridge ([`HeldRate`]): when the
+//! accelerometer carried a sustained acceleration at the fault's start (a coordinated turn,
+//! a take-off run), the frames would carry its change, and the rate held at the start
+//! propagates instead for as long as its own error (the rate's recent variability times the
+//! time since) stays below that acceleration's angle; meanwhile the accelerometer is not
+//! fused. The frames take over after that.
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use triaid_measurement::{so3, AngularIncrement, EndpointNoise, ImuSample, ObservationFrame, Real};
@@ -70,6 +78,10 @@ pub struct GyroFaultConfig<T> {
     /// magnetometer latency) beyond what their covariance, inflated by the measured
     /// acceleration and field deviation, admits, and `saturate:500` grows from 8.9 to 18 deg.
     pub clip_frames: bool,
+    /// Whether a fault of all axes (frozen, missing) is first bridged with the held rate
+    /// rather than the frames, for as long as the held rate is the better guess (see
+    /// [`HeldRate`]). Default true.
+    pub hold_rate: bool,
 }
 
 /// Consecutive repeats of an exact value that count as evidence (a clipped axis, a frozen
@@ -78,6 +90,35 @@ pub struct GyroFaultConfig<T> {
 /// once in 1e9), and a real high rate passes through one output step in about one sample at
 /// the peaks of fast motion; a clipped or frozen output stays.
 const REPEATS: u32 = 5;
+
+/// Time constant of the rate low-pass whose deviations measure how much the rate varies,
+/// s: the held rate's error grows as that variability times the time since the fault (see
+/// [`HeldRate`]). One second: the scale of a manoeuvre's rate change (a roll-in, a hand's
+/// turn), long against the gyro's white noise per sample, which it also counts (the held
+/// value keeps one sample's noise).
+const RATE_VARIABILITY_TAU: f64 = 1.0;
+
+/// A fault of all axes bridged with the rate the gyro held at its start.
+///
+/// The two ways to bridge err differently. The frames carry the non-gravity acceleration: at
+/// the start of the fault it shows as the angle between the low-passed specific force and
+/// the predicted up, and the frames' rotation over the fault is wrong by up to its change
+/// (in a coordinated turn the specific force stays along the body's vertical, so the frames
+/// miss a roll-out entirely). The held rate is wrong by the rate's change since the fault,
+/// about the rate's recent variability times the time elapsed. So the held rate propagates
+/// until that product reaches the acceleration angle; then the frames take over, the step at
+/// their first frame making the rotation since the last frame before the fault the TRIAID
+/// increment between the two (the held-rate part is replaced, not added to).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct HeldRate<T: Real> {
+    /// Time since the fault began, s.
+    elapsed: T,
+    /// How long the held rate is kept, s.
+    limit: T,
+    /// The rate's variability at the start (the length of its deviation from the low-pass),
+    /// rad/s: the held rate's error is taken as this times `elapsed`.
+    rate_std: T,
+}
 
 /// The monitor's running state.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -98,6 +139,12 @@ pub(crate) struct GyroMonitor<T: Real> {
     clip: Option<ClipBridge<T>>,
     /// Whether the frames were used for propagation at this sample.
     pub bridged: bool,
+    /// The rate's low-pass (rad/s) and the low-passed squared deviation from it ((rad/s)²),
+    /// over healthy samples (see [`RATE_VARIABILITY_TAU`]).
+    rate_lp: Option<Vector3<T>>,
+    rate_var: T,
+    /// The current fault of all axes, from its first sample; `None` while none is.
+    held: Option<HeldRate<T>>,
 }
 
 /// The anchor of a saturation bridge (see [`GyroMonitor::bridge`]).
@@ -121,6 +168,43 @@ impl<T: Real> GyroMonitor<T> {
             since_frame: UnitQuaternion::identity(),
             clip: None,
             bridged: false,
+            rate_lp: None,
+            rate_var: T::zero(),
+            held: None,
+        }
+    }
+
+    /// Whether the held rate propagates this sample (see [`HeldRate`]).
+    pub fn holding(&self) -> bool {
+        self.held.is_some_and(|h| h.elapsed < h.limit)
+    }
+
+    /// Follows the rate's variability on a healthy sample of `dt` s.
+    fn follow_rate(&mut self, w: &Vector3<T>, dt: T) {
+        let a = (dt / T::lit(RATE_VARIABILITY_TAU)).min(T::one());
+        let lp = self.rate_lp.get_or_insert(*w);
+        *lp += (w - *lp) * a;
+        self.rate_var += ((w - *lp).norm_squared() - self.rate_var) * a;
+    }
+
+    /// Starts or follows a fault of all axes at a step of `dt` s; `accel_angle` the angle
+    /// between the low-passed specific force and the predicted up at its first sample, rad.
+    fn follow_held(&mut self, config: &GyroFaultConfig<T>, dt: T, accel_angle: impl Fn() -> T) {
+        match &mut self.held {
+            Some(h) => h.elapsed += dt,
+            None => {
+                let std = self.rate_var.sqrt();
+                let limit = if config.hold_rate && self.last_frame.is_some() && std > T::zero() {
+                    accel_angle() / std
+                } else {
+                    T::zero()
+                };
+                self.held = Some(HeldRate {
+                    elapsed: dt,
+                    limit,
+                    rate_std: std,
+                });
+            }
         }
     }
 
@@ -157,12 +241,16 @@ impl<T: Real> GyroMonitor<T> {
                 all_repeat = false;
             }
         }
-        // A dropped packet repeats the accelerometer too: not the gyro's fault.
-        self.run = if all_repeat && sample.accel != pa {
-            self.run + 1
-        } else {
-            0
-        };
+        // A dropped packet repeats the accelerometer too: not the gyro's fault, so only a
+        // changed accelerometer value counts towards a frozen gyro. An unchanged one is no
+        // evidence either way (a quantised accelerometer in steady motion repeats by chance)
+        // and holds the count: resetting it would end a detected freeze for a few samples,
+        // handing the propagation back to the frozen value and restarting the recovery.
+        if !all_repeat {
+            self.run = 0;
+        } else if sample.accel != pa {
+            self.run += 1;
+        }
         let mut axes = 0u8;
         if let Some(r) = config.range.or(self.range) {
             // Clipped values sit at the range up to its rounding in the output format.
@@ -212,7 +300,9 @@ impl<T: Real> GyroMonitor<T> {
     /// Follows the propagation: `step` the body rotation applied at this sample, `frame`
     /// whether a frame was taken at it (the rotation since the frame restarts).
     pub fn advance(&mut self, step: &UnitQuaternion<T>, frame: bool) {
-        self.since_frame = if frame {
+        // While the held rate propagates, the rotation counts from the last frame before the
+        // fault: the frames' first increment will span it.
+        self.since_frame = if frame && !self.holding() {
             UnitQuaternion::identity()
         } else {
             self.since_frame * step
@@ -349,9 +439,20 @@ impl<T: Real> GyroMonitor<T> {
                 out.carries_gyro_bias = false;
             }
             None => {
-                let white = config.bridge_rate_noise * config.bridge_rate_noise * inc.dt;
+                // The held rate's error grows linearly over the fault, the frames' rate
+                // between frames is white.
+                let added = match self.held.filter(|h| h.elapsed < h.limit) {
+                    Some(h) => {
+                        let before = (h.elapsed - inc.dt).max(T::zero());
+                        // (`rate_std` is the deviation's length: a third of its square
+                        // per axis.)
+                        h.rate_std * h.rate_std * (h.elapsed * h.elapsed - before * before)
+                            / T::lit(3.0)
+                    }
+                    None => config.bridge_rate_noise * config.bridge_rate_noise * inc.dt,
+                };
                 for i in 0..3 {
-                    out.covariance[(i, i)] += white;
+                    out.covariance[(i, i)] += added;
                 }
             }
         }
@@ -408,12 +509,34 @@ impl<T: Real, S: triaid_measurement::IncrementSource<T> + Clone> super::Eskf<T, 
         } else {
             T::zero()
         };
+        let up = self.state.predicted_up();
+        let accel_lp = self.state.gravity.accel_lp;
         let monitor = &mut self.state.gyro;
         let health = monitor.check(config, sample);
         if config.clip_frames {
             monitor.open_clip_bridge(health, acceleration);
         }
-        let frame_inc = frame.and_then(|f| monitor.push_frame(f, health.is_all_axes()));
+        if let (GyroHealth::Healthy, Some(w)) = (health, sample.gyro) {
+            monitor.follow_rate(&w, inc.dt);
+        }
+        if health.is_all_axes() {
+            monitor.follow_held(config, inc.dt, || {
+                accel_lp.map_or(T::zero(), |f| {
+                    let n = f.norm();
+                    if n > T::zero() {
+                        (f / n).cross(&up).norm().asin()
+                    } else {
+                        T::zero()
+                    }
+                })
+            });
+        } else {
+            monitor.held = None;
+        }
+        // While the held rate propagates, the last frame before the fault is kept.
+        let frame_inc = frame
+            .filter(|_| !monitor.holding())
+            .and_then(|f| monitor.push_frame(f, health.is_all_axes()));
         if health.is_faulted() {
             self.status.gyro_health = health;
             monitor.bridged = health.is_all_axes() && frame_inc.is_some();

@@ -392,10 +392,13 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             // No bias is learnt at rest from a suspect gyro.
             self.update_rest(sample, dt);
         }
-        self.gravity_after_gyro_fault(sample, health.is_all_axes());
+        // The held rate propagates like a gyro (see `GyroMonitor::holding`): the low-pass and
+        // the external-acceleration test go on as with a working gyro.
+        let holding = self.state.gyro.holding();
+        self.gravity_after_gyro_fault(sample, health.is_all_axes() && !holding);
         let external_acceleration = self.update_gravity(sample, dt, &body_change);
         let mag_ok = self.test_mag(sample);
-        if gyro_propagation && !self.state.gyro.bridged {
+        if gyro_propagation && !self.state.gyro.bridged && !holding {
             self.update_frame(sample, dt, frame.as_ref(), mag_ok, external_acceleration);
         }
         self.update_heading(sample, dt, mag_ok);
