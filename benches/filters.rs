@@ -1,4 +1,5 @@
-//! Cost of one update of every filter variant, f32 and f64, measured in the same run as the
+//! Cost of one update of every filter variant (and of `eskf` and `eskf-gyro-vector` with the
+//! optional gyro scale-factor states, `+gyro-scale`), f32 and f64, measured in the same run as the
 //! Rust peers: the `ahrs` crate's Madgwick and Mahony, and `vqf-rs` (VQF 9D, and 6D next to
 //! `eskf-6d`). Filters without a magnetometer get the samples without it, as `eval` feeds
 //! them.
@@ -13,7 +14,7 @@ use std::time::{Duration, Instant};
 use ahrs::Ahrs;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use nalgebra::Vector3;
-use triaid::filter::{AttitudeFilter, Variant};
+use triaid::filter::{AttitudeFilter, GyroScaleConfig, Variant, VariantConfig};
 use triaid::measurement::{ImuSample, Real};
 use triaid::sensors::{Ah100b, Environment, Flight, Simulation};
 
@@ -52,8 +53,21 @@ fn cycle<T: Real>(
 fn ours<T: Real>(c: &mut Criterion, ty: &str) {
     let data = data::<T>();
     let mut group = c.benchmark_group("filter_update");
-    for variant in Variant::ALL {
-        let mut warm = variant.build::<T>().expect("default config");
+    // Every variant, then the ESKF variants' optional gyro scale-factor states switched on
+    // (`+gyro-scale`), to compare with the same variant without them.
+    let scaled = [Variant::Eskf, Variant::EskfGyroVector].map(|v| {
+        let mut c = v.eskf_config::<T>().expect("an ESKF variant");
+        c.gyro_scale = Some(GyroScaleConfig::default());
+        (
+            format!("{}+gyro-scale", v.name()),
+            VariantConfig::Eskf(c).build().expect("valid config"),
+        )
+    });
+    let filters = Variant::ALL
+        .into_iter()
+        .map(|v| (v.name().to_string(), v.build::<T>().expect("default config")))
+        .chain(scaled);
+    for (name, mut warm) in filters {
         let with_mag = warm.uses_magnetometer();
         let fed = |s: &ImuSample<T>| ImuSample {
             mag: s.mag.filter(|_| with_mag),
@@ -70,7 +84,7 @@ fn ours<T: Real>(c: &mut Criterion, ty: &str) {
                 ..fed(s)
             })
             .collect();
-        group.bench_function(BenchmarkId::new(variant.name(), ty), |b| {
+        group.bench_function(BenchmarkId::new(name, ty), |b| {
             b.iter_custom(|iters| {
                 let mut f = warm;
                 cycle(&rest, iters, |s| {

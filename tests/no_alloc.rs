@@ -161,3 +161,33 @@ fn the_online_hard_iron_estimate_does_not_allocate() {
     assert!(accepted > 900, "only {accepted} samples accepted");
     assert_eq!(n, 0, "{n} allocations in the per-sample path");
 }
+
+/// The gyro scale-factor states (learning while the body turns, in every gyro-propagated
+/// variant, 9-axis and 6-axis) cost no allocation.
+#[test]
+fn the_gyro_scale_states_do_not_allocate() {
+    use triaid::filter::eskf::{Eskf, GyroScaleConfig};
+    let data = samples();
+    for variant in [
+        Variant::Eskf,
+        Variant::EskfGyroVector,
+        Variant::EskfGyroTriaid,
+        Variant::Eskf6d,
+    ] {
+        let mut config = variant.eskf_config::<f64>().unwrap();
+        config.gyro_scale = Some(GyroScaleConfig::default());
+        let mut filter = Eskf::new(config).unwrap();
+        let mut accepted = 0;
+        let n = allocations_during(|| {
+            for s in &data {
+                accepted += filter.update(s).is_ok() as usize;
+            }
+        });
+        assert!(filter.gyro_scale().is_some(), "{variant}: the block is on");
+        assert!(
+            accepted > 900,
+            "{variant}: only {accepted} samples accepted"
+        );
+        assert_eq!(n, 0, "{variant}: {n} allocations in the per-sample path");
+    }
+}

@@ -49,7 +49,7 @@ pub use baseline::{
 };
 pub use eskf::{
     ConfiguredSource, Eskf, EskfConfig, ExternalAccelerationConfig, FieldReference,
-    FrameComponents, GravityConfig, HardIronConfig, HardIronEstimate, HeadingConfig,
+    FrameComponents, GravityConfig, GyroScaleConfig, HardIronConfig, HardIronEstimate, HeadingConfig,
     MagDisturbanceConfig, MagnetometerUse, Propagation, RestConfig, TriaidCorrelation,
     TriaidFusionConfig,
 };

@@ -18,7 +18,7 @@ use triaid_measurement::{GyroConfig, Real, TriadConfig, VectorNoise};
 
 use crate::eskf::{
     EskfConfig, ExternalAccelerationConfig, FrameComponents, GravityConfig, GyroFaultConfig,
-    HardIronConfig, HeadingConfig, MagDisturbanceConfig, MagnetometerUse, Propagation, RestConfig,
+    GyroScaleConfig, HardIronConfig, HeadingConfig, MagDisturbanceConfig, MagnetometerUse, Propagation, RestConfig,
     TriaidCorrelation, TriaidFusionConfig,
 };
 use crate::TriaidFilterConfig;
@@ -61,6 +61,15 @@ pub const BIAS_RANDOM_WALK: f64 = 2e-5;
 /// error of about 1e-3 (scale factor and misalignment, seen by integrating the gyro alone
 /// against the optical truth) shows as `6e-5 * sqrt(286 Hz) = 1e-3` per BROAD sample.
 pub const GYRO_RATE_NOISE: f64 = 6e-5;
+/// Prior standard deviation of each gyro axis's scale-factor error, unitless
+/// ([`GyroScaleConfig::initial_std`]): 2/3 %, the L3G4200D's "sensitivity drift ±2 % from
+/// -40 to +85 °C" taken as 3 σ (as the AH100B model of `triaid-sensors` draws it).
+pub const GYRO_SCALE_INITIAL_STD: f64 = 0.02 / 3.0;
+/// Random walk of each gyro axis's scale-factor error, 1/√s
+/// ([`GyroScaleConfig::random_walk`]): 1e-5, 6e-4 in an hour. The L3G4200D's sensitivity
+/// drift, 2 % over 125 K, is 1.6e-4 per kelvin; a device warming by a kelvin in ten minutes
+/// drifts 1.6e-4 in 600 s, `1.6e-4 / sqrt(600) = 7e-6` per √s. (Not tuned.)
+pub const GYRO_SCALE_RANDOM_WALK: f64 = 1e-5;
 /// Smallest rate at which an axis repeating its exact value is taken as clipped, rad/s:
 /// 100 deg/s, a fifth of the L3G4200D's middle range (500 deg/s); far below any range, and
 /// far above the rates at which a quantised output repeats by chance (one 16-bit step at
@@ -218,6 +227,15 @@ impl<T: Real> Default for HardIronConfig<T> {
     }
 }
 
+impl<T: Real> Default for GyroScaleConfig<T> {
+    fn default() -> Self {
+        Self {
+            initial_std: T::lit(GYRO_SCALE_INITIAL_STD),
+            random_walk: T::lit(GYRO_SCALE_RANDOM_WALK),
+        }
+    }
+}
+
 impl<T: Real> Default for GyroFaultConfig<T> {
     fn default() -> Self {
         Self {
@@ -245,6 +263,7 @@ impl<T: Real> Default for EskfConfig<T> {
             bias_random_walk: T::lit(BIAS_RANDOM_WALK),
             gyro_scale_std: T::zero(),
             gyro_rate_noise: T::lit(GYRO_RATE_NOISE),
+            gyro_scale: None,
             initial_bias_std: T::lit(INITIAL_BIAS_STD),
             anchor_heading_std: T::lit(ANCHOR_HEADING_STD),
             anchor_heading_random_walk: T::zero(),

@@ -4,6 +4,7 @@
 use triaid_measurement::{GyroConfig, GyroIncrements, Real, TriadConfig};
 
 use super::gyro_fault::GyroFaultConfig;
+use super::gyro_scale::GyroScaleConfig;
 use super::hard_iron::HardIronConfig;
 use super::heading::MagDisturbanceConfig;
 use super::zero_rate::RestConfig;
@@ -336,6 +337,15 @@ pub struct EskfConfig<T> {
     ///
     /// [`GYRO_RATE_NOISE`]: crate::presets::GYRO_RATE_NOISE
     pub gyro_rate_noise: T,
+    /// Per-axis gyro scale-factor error states (see [`GyroScaleConfig`]; gyro propagation
+    /// only): the increments are corrected by the estimated scale error, which the filter
+    /// learns from the attitude it accumulates while the body turns ([`SCALE`] in the error
+    /// state, [`Eskf::gyro_scale`]). `None` disables them. Default `None`.
+    ///
+    /// [`SCALE`]: super::SCALE
+    /// [`Eskf::gyro_scale`]: super::Eskf::gyro_scale
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::block"))]
+    pub gyro_scale: Option<GyroScaleConfig<T>>,
     /// Initial bias standard deviation per axis, rad/s. Default [`INITIAL_BIAS_STD`].
     ///
     /// [`INITIAL_BIAS_STD`]: crate::presets::INITIAL_BIAS_STD
@@ -402,6 +412,15 @@ impl<T: Real> EskfConfig<T> {
         check_non_negative(self.bias_random_walk, "bias_random_walk")?;
         check_non_negative(self.gyro_scale_std, "gyro_scale_std")?;
         check_non_negative(self.gyro_rate_noise, "gyro_rate_noise")?;
+        if let Some(g) = &self.gyro_scale {
+            g.validate()?;
+            if self.propagation == Propagation::Triaid {
+                return Err(invalid(
+                    "gyro_scale",
+                    "is only offered with gyro propagation (TRIAID propagation uses no gyro)",
+                ));
+            }
+        }
         check_non_negative(self.initial_bias_std, "initial_bias_std")?;
         check_non_negative(self.anchor_heading_std, "anchor_heading_std")?;
         check_non_negative(

@@ -199,6 +199,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             att: Some(-b),
             bias: None,
             anchor: Some(Vector3::x()),
+            scale: None,
         };
         // B P Bᵀ, with P in its frame's axes: the frame seen in the basis B is B M.
         let r = frame.frame_covariance.in_body(&(b * frame.matrix)) * noise_scale;

@@ -21,6 +21,7 @@ pub(crate) struct GravityState<T: Real> {
     pub accel_lp: Option<Vector3<T>>,
     /// Sensitivity of `accel_lp` to the bias error, `d accel_lp / d db`, (m/s²)/(rad/s).
     pub accel_lp_bias: Matrix3<T>,
+
     /// Variance of the white sensor noise left in `accel_lp`, in units of one sample's.
     pub accel_lp_var: T,
     /// Low-passed squared linear acceleration, (m/s²)².
@@ -107,7 +108,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         noise_std: T,
         gate: Option<T>,
     ) -> FusionOutcome<T> {
-        let outcome = self.observe_gravity(accel, bias_sensitivity, noise_std, gate);
+        let outcome = self.observe_gravity(accel, bias_sensitivity, None, noise_std, gate);
         self.inject();
         outcome
     }
@@ -171,12 +172,13 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
                     if gc.tau.is_some() {
                         sd *= (lp_white_factor / samples).sqrt();
                     }
-                    let d = if gc.tau.is_some() {
-                        gs.accel_lp_bias
+                    let (d, e) = if gc.tau.is_some() {
+                        (gs.accel_lp_bias, self.state.scale.accel_lp)
                     } else {
-                        Matrix3::zeros()
+                        (Matrix3::zeros(), Matrix3::zeros())
                     };
-                    self.observe_gravity(&v, &d, sd, gc.gate)
+                    let e = self.coef.active.scale().then_some(e);
+                    self.observe_gravity(&v, &d, e.as_ref(), sd, gc.gate)
                 }
                 None => FusionOutcome::Rejected {
                     reason: RejectReason::AccelerationNorm,
@@ -217,6 +219,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             .unwrap_or(ACCEL_LOWPASS_TAU);
         let norm_gate = self.config.gravity.as_ref().and_then(|gc| gc.norm_gate);
         let propagation = self.config.propagation;
+        let scale = self.coef.active.scale().then_some(&mut self.state.scale);
         let gs = &mut self.state.gravity;
         let g = gs.magnitude;
         let norm_ok = norm_gate.is_none_or(|gate| ((sample.accel.norm() - g) / g).abs() <= gate);
@@ -227,7 +230,12 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         // The past samples were rotated with the bias estimate: with the true bias b + db
         // each step rotates by -db dt more, so d lp / d db follows
         // D <- keep (dAᵀ D - dt [dAᵀ lp_prev]x).
-        if propagation == Propagation::Gyro {
+        // With the scale states, the step's bias column is `-diag(cb)` rather than `-I dt`,
+        // and its scale column `-diag(cs)` moves each step by `-cs ⊙ ds` likewise:
+        // E <- keep (dAᵀ E - [dAᵀ lp_prev]x diag(cs)).
+        if let Some(sc) = scale {
+            sc.follow_lowpass(&mut gs.accel_lp_bias, end_from_start, &rotated, keep);
+        } else if propagation == Propagation::Gyro {
             gs.accel_lp_bias =
                 (end_from_start * gs.accel_lp_bias - so3::skew(&rotated) * T::lit(dt)) * keep;
         }
@@ -236,11 +244,13 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         gs.accel_lp_var * (T::one() + k_nom) / (T::one() - k_nom)
     }
 
-    /// [`Self::correct_gravity`] without the injection.
+    /// [`Self::correct_gravity`] without the injection; `scale_sensitivity`, `d accel / d ds`
+    /// (m/s²), with the scale states.
     fn observe_gravity(
         &mut self,
         accel: &Vector3<T>,
         bias_sensitivity: &Matrix3<T>,
+        scale_sensitivity: Option<&Matrix3<T>>,
         noise_std: T,
         gate: Option<T>,
     ) -> FusionOutcome<T> {
@@ -269,6 +279,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             att: Some(h_att),
             bias: Some(basis * bias_sensitivity * (-T::one() / n)),
             anchor: None,
+            scale: scale_sensitivity.map(|e| basis * e * (-T::one() / n)),
         };
         let r = Matrix2::from_diagonal_element(noise_std * noise_std);
         self.fuse(&y, &h, &r, gate, None)

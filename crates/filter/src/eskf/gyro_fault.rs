@@ -480,6 +480,7 @@ impl<T: Real, S: triaid_measurement::IncrementSource<T> + Clone> super::Eskf<T, 
         g.accel_lp = Some(sample.accel);
         g.accel_lp_var = T::one();
         g.accel_lp_bias = Matrix3::zeros();
+        self.state.scale.accel_lp = Matrix3::zeros();
     }
 
     /// Tests the gyro at `sample` and, when it is faulted, replaces its increment `inc` by the

@@ -412,6 +412,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             att: Some(att.transpose()),
             bias: None,
             anchor: frame.then(|| SVector::<T, 1>::new(anchor)),
+            scale: None,
         };
         let y = SVector::<T, 1>::new(y);
         let r = SMatrix::<T, 1, 1>::new(var);
@@ -435,7 +436,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         let pa = block(p, ATT, ATT);
         let mut s = (att.transpose() * pa * att)[(0, 0)] + var;
         let mut ye = y - att.dot(&ATT.of(pending));
-        if frame && self.coef.active.has(ANCHOR) {
+        if frame && self.coef.active.anchor() {
             let pac = block(p, ATT, ANCHOR).into_owned();
             let c = ANCHOR.start;
             s += anchor * anchor * p[(c, c)] + T::lit(2.0) * anchor * att.dot(&pac);

@@ -7,16 +7,18 @@
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 use triaid_measurement::Real;
 
-use super::state::{Cov, StateVec, ANCHOR, ATT, BIAS, FRAME, N};
+use super::state::{Cov, StateVec, ANCHOR, ATT, BIAS, FRAME, N, SCALE};
 use crate::{FusionOutcome, RejectReason};
 
 /// An observation Jacobian `H` (M x [`N`]) by its nonzero blocks: the columns of the
-/// attitude error and of the bias error (M x 3 each) and of the anchor's heading (M x 1);
-/// the frame error's columns are always zero. `None` blocks are zero.
+/// attitude error and of the bias error (M x 3 each), of the anchor's heading (M x 1) and of
+/// the gyro scale error (M x 3, only read when [`SCALE`] is active); the frame error's
+/// columns are always zero. `None` blocks are zero.
 pub(crate) struct Jacobian<T: Real, const M: usize> {
     pub att: Option<SMatrix<T, M, 3>>,
     pub bias: Option<SMatrix<T, M, 3>>,
     pub anchor: Option<SVector<T, M>>,
+    pub scale: Option<SMatrix<T, M, 3>>,
 }
 
 /// A restriction of the Kalman gain to part of the attitude (the Joseph form keeps the
@@ -26,7 +28,8 @@ pub(crate) enum GainProjection<'a, T> {
     /// The optimal gain.
     None,
     /// Heading only, about the body-frame up direction given: the first component's gain
-    /// keeps only its attitude part along `up`, no bias or frame part, and the anchor's own.
+    /// keeps only its attitude part along `up`, no bias, frame or scale part, and the
+    /// anchor's own.
     Heading(&'a Vector3<T>),
     /// Tilt only (a filter without heading information): every component's attitude gain
     /// loses its part along the body-frame `up` given; the rest of the gain is kept.
@@ -73,6 +76,56 @@ pub(crate) fn propagate_gyro<T: Real, const A: usize>(
         }
     }
     for j in 0..A {
+        if ATT.contains(j) {
+            continue;
+        }
+        for r in 0..3 {
+            p[j][a0 + r] = rows[r][j];
+            p[a0 + r][j] = rows[r][j];
+        }
+    }
+    let half = T::lit(0.5);
+    for r in 0..3 {
+        for c in 0..3 {
+            p[a0 + c][a0 + r] = (aa[r][c] + aa[c][r]) * half;
+        }
+    }
+}
+
+/// [`propagate_gyro`] with the gyro scale states (all [`N`] states active): `F` has
+/// `-diag(bias)` at ([`ATT`], [`BIAS`]) (s) and `-diag(scale)` at ([`ATT`], [`SCALE`])
+/// (rad). (A kernel of its own, so that the step without the scale states runs exactly the
+/// arithmetic it ran before they existed.)
+pub(crate) fn propagate_gyro_scaled<T: Real>(
+    p: &mut [[T; N]; N],
+    phi: &Matrix3<T>,
+    bias: &Vector3<T>,
+    scale: &Vector3<T>,
+    q: &Matrix3<T>,
+) {
+    let (a0, b0, s0) = (ATT.start, BIAS.start, SCALE.start);
+    let f = &phi.data.0;
+    // rows[r][j] = sum_k phi[r][k] P[ATT + k][j] - bias[r] P[BIAS + r][j] - scale[r]
+    // P[SCALE + r][j], as in `propagate_gyro`.
+    let mut rows = [[T::zero(); N]; 3];
+    for (r, row) in rows.iter_mut().enumerate() {
+        let (br, sr) = (bias[r], scale[r]);
+        for j in 0..N {
+            row[j] = f[0][r] * p[a0][j] + f[1][r] * p[a0 + 1][j] + f[2][r] * p[a0 + 2][j]
+                - p[b0 + r][j] * br
+                - p[s0 + r][j] * sr;
+        }
+    }
+    let mut aa = [[T::zero(); 3]; 3];
+    for (r, row) in rows.iter().enumerate() {
+        for c in 0..3 {
+            aa[r][c] = row[a0] * f[0][c] + row[a0 + 1] * f[1][c] + row[a0 + 2] * f[2][c]
+                - row[b0 + c] * bias[c]
+                - row[s0 + c] * scale[c]
+                + q[(r, c)];
+        }
+    }
+    for j in 0..N {
         if ATT.contains(j) {
             continue;
         }
@@ -136,6 +189,9 @@ pub(crate) fn joseph_update<T: Real, const A: usize, const M: usize>(
 ) -> FusionOutcome<T> {
     const { check_active::<A>() };
     let anchor_active = ANCHOR.end() <= A;
+    // The scale columns are read only when the scale states are among the active ones (with
+    // TRIAID propagation the same components are the frame error's, whose columns are zero).
+    let scale = if SCALE.end() <= A { &h.scale } else { &None };
     // Column-major storage, `p[column][row]`; the factors below are kept as M rows of A
     // entries, so that every inner loop runs over contiguous state indices.
     // The innovation against the nominal state corrected by the pending estimate, and
@@ -153,7 +209,7 @@ pub(crate) fn joseph_update<T: Real, const A: usize, const M: usize>(
                 }
             }
         };
-        for (first, block) in [(ATT.start, &h.att), (BIAS.start, &h.bias)] {
+        for (first, block) in [(ATT.start, &h.att), (BIAS.start, &h.bias), (SCALE.start, scale)] {
             if let Some(b) = block {
                 for k in 0..3 {
                     column(first + k, &b.column(k).into_owned());
@@ -173,6 +229,11 @@ pub(crate) fn joseph_update<T: Real, const A: usize, const M: usize>(
                     for k in 0..3 {
                         acc += b[(m, k)] * u[l][first + k];
                     }
+                }
+            }
+            if let Some(b) = scale {
+                for k in 0..3 {
+                    acc += b[(m, k)] * u[l][(SCALE.start + k).min(A - 1)];
                 }
             }
             if let (Some(a), true) = (&h.anchor, anchor_active) {
@@ -231,6 +292,8 @@ pub(crate) fn joseph_update<T: Real, const A: usize, const M: usize>(
             // along the current vertical, would turn into tilt once the body rotates.
             k0[b0 + i] = T::zero();
         }
+        // So is the scale error, for the same reason (its components are the frame
+        // error's, which a heading correction leaves alone too).
         for i in FRAME.range() {
             if let Some(v) = k0.get_mut(i) {
                 *v = T::zero();
@@ -418,7 +481,7 @@ mod tests {
         f
     }
 
-    fn propagate_case<const A: usize>(rng: &mut StdRng) -> f64 {
+    fn propagate_case<const A: usize>(rng: &mut StdRng, with_scale: bool) -> f64 {
         let p0 = random_cov(rng, A);
         let phi = random_rotation(rng);
         let dt = rng.gen_range(1e-3..0.1);
@@ -426,9 +489,24 @@ mod tests {
             let l = random_vector::<3>(rng, 1e-3);
             l * l.transpose() + Matrix3::identity() * 1e-7
         };
+        // A plain gyro step (`-I dt`), or, with the scale states, per-axis bias and scale
+        // columns.
+        let (bias, scale) = if with_scale {
+            let b = Vector3::from_fn(|_, _| dt * rng.gen_range(0.98..1.02));
+            (b, Some(random_vector::<3>(rng, 0.05)))
+        } else {
+            (Vector3::repeat(dt), None)
+        };
         let mut got = p0;
-        propagate_gyro::<f64, A>(&mut got.data.0, &phi, dt, &q);
-        let f = attitude_transition(&phi, &(-Matrix3::identity() * dt));
+        match &scale {
+            Some(c) => propagate_gyro_scaled(&mut got.data.0, &phi, &bias, c, &q),
+            None => propagate_gyro::<f64, A>(&mut got.data.0, &phi, dt, &q),
+        }
+        let mut f = attitude_transition(&phi, &(-Matrix3::from_diagonal(&bias)));
+        if let Some(c) = &scale {
+            f.fixed_view_mut::<3, 3>(ATT.start, SCALE.start)
+                .copy_from(&(-Matrix3::from_diagonal(c)));
+        }
         let mut qn = P::zeros();
         qn.fixed_view_mut::<3, 3>(ATT.start, ATT.start)
             .copy_from(&q);
@@ -443,9 +521,10 @@ mod tests {
         let mut rng = StdRng::seed_from_u64(1);
         let mut worst: f64 = 0.0;
         for _ in 0..200 {
-            worst = worst.max(propagate_case::<6>(&mut rng));
-            worst = worst.max(propagate_case::<7>(&mut rng));
-            worst = worst.max(propagate_case::<N>(&mut rng));
+            worst = worst.max(propagate_case::<6>(&mut rng, false));
+            worst = worst.max(propagate_case::<7>(&mut rng, false));
+            worst = worst.max(propagate_case::<N>(&mut rng, false));
+            worst = worst.max(propagate_case::<N>(&mut rng, true));
         }
         assert!(worst > 0.0, "the comparison saw no rounding at all");
     }
@@ -504,6 +583,9 @@ mod tests {
         if let (Some(c), true) = (&h.anchor, ANCHOR.end() <= a) {
             d.fixed_view_mut::<M, 1>(0, ANCHOR.start).copy_from(c);
         }
+        if let (Some(b), true) = (&h.scale, SCALE.end() <= a) {
+            d.fixed_view_mut::<M, 3>(0, SCALE.start).copy_from(b);
+        }
         d
     }
 
@@ -530,6 +612,10 @@ mod tests {
                 .gen_bool(0.5)
                 .then(|| SMatrix::<f64, M, 3>::from_fn(|_, _| rng.gen_range(-1.0..1.0))),
             anchor: rng.gen_bool(0.5).then(|| random_vector::<M>(rng, 1.0)),
+            // Read only when the scale states are active (A = N).
+            scale: rng
+                .gen_bool(0.5)
+                .then(|| SMatrix::<f64, M, 3>::from_fn(|_, _| rng.gen_range(-1.0..1.0))),
         };
         let hd = dense_h(&h, A);
         let l = SMatrix::<f64, M, M>::from_fn(|_, _| rng.gen_range(-1.0..1.0));
@@ -545,13 +631,16 @@ mod tests {
             _ => GainProjection::None,
         };
 
+        // The dense formulas.
+        let s = hd * p0 * hd.transpose() + r;
+        let s_inv = s.try_inverse().expect("S is positive definite");
+        let ye = y - hd * pending0;
+        let d2 = (ye.transpose() * s_inv * ye)[(0, 0)];
+
         let (mut p, mut pending) = (p0, pending0);
         let outcome =
             joseph_update::<f64, A, M>(&mut p.data.0, &mut pending, &y, &h, &r, None, projection);
 
-        // The dense formulas.
-        let s = hd * p0 * hd.transpose() + r;
-        let s_inv = s.try_inverse().expect("S is positive definite");
         let mut k = p0 * hd.transpose() * s_inv;
         if let Some(up) = &up {
             let along = up.dot(&k.fixed_view::<3, 1>(ATT.start, 0));
@@ -566,7 +655,6 @@ mod tests {
             k.fixed_view_mut::<3, M>(ATT.start, 0)
                 .copy_from(&(ka - up * along));
         }
-        let ye = y - hd * pending0;
         let want_pending = pending0 + k * ye;
         let ikh = P::identity() - k * hd;
         let want = ikh * p0 * ikh.transpose() + k * r * k.transpose();
@@ -622,7 +710,6 @@ mod tests {
         }
         assert_eq!(test_ratio, 0.0);
         // The same update with a gate the innovation exceeds changes nothing.
-        let d2 = (ye.transpose() * s_inv * ye)[(0, 0)];
         let (mut p2, mut pending2) = (p0, pending0);
         let gated = joseph_update::<f64, A, M>(
             &mut p2.data.0,

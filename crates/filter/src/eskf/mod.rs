@@ -1,16 +1,19 @@
 //! The error-state Kalman filter.
 //!
 //! # State
-//! - Nominal: `nav_from_body` (unit quaternion), gyro bias `b` (rad/s, body), and the anchor
-//!   `nav_from_triad` (the orientation of the TRIAD reference frame in the nav frame, see
-//!   below).
-//! - Error (10, with named slices [`ATT`], [`BIAS`], [`ANCHOR`], [`FRAME`]):
+//! - Nominal: `nav_from_body` (unit quaternion), gyro bias `b` (rad/s, body), the gyro
+//!   scale-factor error `s` (unitless, per axis; only with [`EskfConfig::gyro_scale`]), and
+//!   the anchor `nav_from_triad` (the orientation of the TRIAD reference frame in the nav
+//!   frame, see below).
+//! - Error (10, with named slices [`ATT`], [`BIAS`], [`ANCHOR`], [`FRAME`] or [`SCALE`]):
 //!   body-frame attitude error `q_true = q * Exp(dtheta)`, bias error `b_true = b + db`,
 //!   the anchor's heading error `C_true = Exp(dc z) C` (one component, rad, about the nav
 //!   vertical `z`: the anchor is initialised from a frame whose tilt is the attitude's own, so
 //!   only its heading is uncertain, and it is only ever corrected and randomly walked about
-//!   the vertical, so its tilt error stays exactly zero and is not carried), and the error of
-//!   the last TRIAD frame used for propagation (only with TRIAID propagation).
+//!   the vertical, so its tilt error stays exactly zero and is not carried), and either the
+//!   error of the last TRIAD frame used for propagation (only with TRIAID propagation) or the
+//!   scale error `s_true = s + ds` (only with gyro propagation and the scale states, see
+//!   [`GyroScaleConfig`]): the two share the last three components.
 //!
 //! # Updates
 //! The observations of one sample (zero rate, gravity, TRIAD frame, heading) are fused one
@@ -129,6 +132,7 @@ mod config;
 mod frame;
 mod gravity;
 mod gyro_fault;
+mod gyro_scale;
 mod hard_iron;
 mod heading;
 mod kernels;
@@ -146,10 +150,11 @@ pub use config::{
     MagnetometerUse, Propagation, TriaidCorrelation, TriaidFusionConfig,
 };
 pub use gyro_fault::GyroFaultConfig;
+pub use gyro_scale::GyroScaleConfig;
 pub use hard_iron::{HardIronConfig, HardIronEstimate};
 pub use heading::{FieldReference, MagDisturbanceConfig};
 pub use propagate::ConfiguredSource;
-pub use state::{block, Slice, ANCHOR, ATT, BIAS, FRAME, N};
+pub use state::{block, Slice, ANCHOR, ATT, BIAS, FRAME, N, SCALE};
 pub use zero_rate::RestConfig;
 
 use crate::common::{check_sample, initial_triad};
@@ -214,11 +219,21 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         &self.config
     }
 
-    /// The full error-state covariance (slices [`ATT`], [`BIAS`], [`ANCHOR`], [`FRAME`]; see
-    /// [`block`]). While [`six_axis`](Self::six_axis), the heading variance is kept apart
+    /// The full error-state covariance (slices [`ATT`], [`BIAS`], [`ANCHOR`], and [`FRAME`]
+    /// with TRIAID propagation or [`SCALE`] with [`EskfConfig::gyro_scale`]; see [`block`]). While [`six_axis`](Self::six_axis), the heading variance is kept apart
     /// (it is in [`AttitudeFilter::attitude_covariance`]).
     pub fn covariance(&self) -> &SMatrix<T, N, N> {
         &self.state.p
+    }
+
+    /// The estimated gyro scale-factor error per axis, unitless (the gyro reads `(1 + s) ⊙
+    /// omega + bias`, see [`GyroScaleConfig`]), once initialised and with
+    /// [`EskfConfig::gyro_scale`]; its covariance is the [`SCALE`] block of
+    /// [`Self::covariance`].
+    pub fn gyro_scale(&self) -> Option<Vector3<T>> {
+        self.config
+            .gyro_scale
+            .and(self.state.x.map(|_| self.state.scale.estimate))
     }
 
     /// The anchor `nav_from_triad` (orientation of the TRIAD reference frame), once
@@ -260,7 +275,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         let up: Vector3<T> = r.row(2).transpose();
         let p0 = init.covariance;
         block_mut(&mut p, ATT, ATT).copy_from(&(p0 + up * up.transpose() * sc2));
-        if self.coef.active.has(ANCHOR) {
+        if self.coef.active.anchor() {
             // Without TRIAID frames nothing observes the anchor: it is left out of the state
             // (its correlation with the attitude would change no estimate).
             block_mut(&mut p, ATT, ANCHOR).copy_from(&(up * sc2));
@@ -269,6 +284,9 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         }
         let sb = self.config.initial_bias_std;
         block_mut(&mut p, BIAS, BIAS).copy_from(&Matrix3::from_diagonal_element(sb * sb));
+        if let Some(g) = &self.config.gyro_scale {
+            g.set_prior(&mut p);
+        }
         if self.config.propagation == Propagation::Triaid {
             // The first frame's error is the start of the first increment.
             block_mut(&mut p, FRAME, FRAME).copy_from(&p0);

@@ -11,8 +11,10 @@ use triaid_measurement::{
 };
 
 use super::config::{EskfConfig, Propagation, TriaidCorrelation};
+use super::gyro_scale;
 use super::kernels;
-use super::state::{block_mut, rot, with_active, Cov, ANCHOR, ATT, BIAS, FRAME};
+use super::gyro_scale::{GyroStep, ScaleState};
+use super::state::{block_mut, rot, with_active, Active, Cov, Nominal, ANCHOR, ATT, BIAS, FRAME};
 use super::Eskf;
 use crate::{FilterError, FusionOutcome};
 
@@ -99,6 +101,30 @@ fn check_increment<T: Real>(
     }
 }
 
+/// Adds the rate-proportional attitude noise of a gyro step `dtheta` (rad, bias removed)
+/// over `dt` (s) to `noise` (rad²): [`EskfConfig::gyro_rate_noise`] and
+/// [`EskfConfig::gyro_scale_std`].
+pub(super) fn add_rate_noise<T: Real>(
+    config: &EskfConfig<T>,
+    noise: &mut Matrix3<T>,
+    dtheta: &Vector3<T>,
+    dt: T,
+) {
+    if config.gyro_rate_noise > T::zero() && dt > T::zero() {
+        let r = config.gyro_rate_noise;
+        let v = r * r * dtheta.norm_squared() / dt;
+        for i in 0..3 {
+            noise[(i, i)] += v;
+        }
+    }
+    if config.gyro_scale_std > T::zero() {
+        let scale = config.gyro_scale_std * dtheta.norm();
+        for i in 0..3 {
+            noise[(i, i)] += scale * scale;
+        }
+    }
+}
+
 impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     /// Propagates with one angular increment, from any [`IncrementSource`]: what it is says
     /// how ([`AngularIncrement::endpoints`], [`AngularIncrement::carries_gyro_bias`]). With
@@ -157,6 +183,10 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
                 Propagation::Gyro => self.status.gyro = fused,
                 Propagation::Triaid => self.status.triaid = fused,
             }
+        } else if self.coef.active.scale() {
+            // The gravity low-pass's sensitivities follow the step's Jacobian columns (set
+            // by the propagation): none without an increment.
+            self.state.scale.step_columns = (Vector3::zeros(), Vector3::zeros());
         }
         let g = &mut self.state.gravity;
         if g.rejected_since.is_some() {
@@ -173,6 +203,16 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         &mut self,
         inc: &AngularIncrement<T>,
     ) -> (UnitQuaternion<T>, Matrix3<T>) {
+        if self.coef.active.scale() {
+            let s = &mut self.state;
+            let gyro = GyroStep {
+                dtheta: inc.dtheta,
+                dt: inc.dt,
+                covariance: inc.covariance,
+                carries_gyro_bias: inc.carries_gyro_bias,
+            };
+            return scaled_increment(&self.config, self.coef.active, &mut s.x, &mut s.p, &mut s.scale, gyro);
+        }
         let Some(mut x) = self.state.x else {
             return (UnitQuaternion::identity(), Matrix3::identity());
         };
@@ -225,19 +265,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
                 x.nav_from_body *= step;
                 let phi = rot(&step).transpose();
                 let mut noise = inc.covariance;
-                if self.config.gyro_rate_noise > T::zero() && dt > T::zero() {
-                    let r = self.config.gyro_rate_noise;
-                    let v = r * r * dtheta.norm_squared() / dt;
-                    for i in 0..3 {
-                        noise[(i, i)] += v;
-                    }
-                }
-                if self.config.gyro_scale_std > T::zero() {
-                    let scale = self.config.gyro_scale_std * dtheta.norm();
-                    for i in 0..3 {
-                        noise[(i, i)] += scale * scale;
-                    }
-                }
+                add_rate_noise(&self.config, &mut noise, &dtheta, dt);
                 with_active!(active, A => kernels::propagate_gyro::<T, A>(
                     &mut p.data.0,
                     &phi,
@@ -251,7 +279,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
                 (step, phi)
             }
         };
-        if active.has(ANCHOR) {
+        if active.anchor() {
             let rw = self.config.anchor_heading_random_walk;
             let c = ANCHOR.start;
             p[(c, c)] += rw * rw * dt;
@@ -260,4 +288,32 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         self.state.x = Some(x);
         turn
     }
+}
+
+/// [`Eskf::apply_increment`] with the gyro scale states (gyro propagation; `x` the nominal
+/// state, `p` the covariance, `scale` the scale state): see [`gyro_scale::propagate`]. Out
+/// of line and given only the parts it changes, so that the step without them is the code
+/// it was before they existed.
+#[cold]
+#[inline(never)]
+fn scaled_increment<T: Real>(
+    config: &EskfConfig<T>,
+    active: Active,
+    x: &mut Option<Nominal<T>>,
+    p: &mut Cov<T>,
+    scale: &mut ScaleState<T>,
+    inc: GyroStep<T>,
+) -> (UnitQuaternion<T>, Matrix3<T>) {
+    let Some(x) = x.as_mut() else {
+        return (UnitQuaternion::identity(), Matrix3::identity());
+    };
+    let (step, phi) = gyro_scale::propagate(config, x.bias, p, scale, &inc);
+    x.nav_from_body *= step;
+    if active.anchor() {
+        let rw = config.anchor_heading_random_walk;
+        let c = ANCHOR.start;
+        p[(c, c)] += rw * rw * inc.dt;
+    }
+    x.nav_from_body = UnitQuaternion::new_normalize(x.nav_from_body.into_inner());
+    (step, phi)
 }

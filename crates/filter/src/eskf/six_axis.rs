@@ -107,6 +107,9 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         block_mut(&mut p, ATT, ATT).copy_from(&tilt_cov);
         let sb = self.config.initial_bias_std;
         block_mut(&mut p, BIAS, BIAS).copy_from(&Matrix3::from_diagonal_element(sb * sb));
+        if let Some(g) = &self.config.gyro_scale {
+            g.set_prior(&mut p);
+        }
         let mut state = State::new(source);
         state.x = Some(Nominal {
             nav_from_body: q,
@@ -161,7 +164,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         let var = up.dot(&(init.covariance * up)) + sc2;
         let pa = block(&s.p, ATT, ATT) + up * up.transpose() * var;
         block_mut(&mut s.p, ATT, ATT).copy_from(&pa);
-        if self.coef.active.has(ANCHOR) {
+        if self.coef.active.anchor() {
             x.nav_from_triad =
                 Rotation3::from_matrix_unchecked(rot(&init.nav_from_body) * init.frame.matrix);
             let c = ANCHOR.start;

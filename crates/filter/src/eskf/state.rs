@@ -14,6 +14,7 @@ use super::config::{EskfConfig, Propagation};
 use super::frame::FrameState;
 use super::gravity::GravityState;
 use super::gyro_fault::GyroMonitor;
+use super::gyro_scale::ScaleState;
 use super::hard_iron::HardIronState;
 use super::heading::HeadingState;
 use super::zero_rate::RestState;
@@ -63,10 +64,18 @@ pub const BIAS: Slice<3> = ATT.next();
 /// Anchor (TRIAD reference frame) heading error, rad, about the nav vertical (one component).
 pub const ANCHOR: Slice<1> = BIAS.next();
 /// Error of the last TRIAD frame used for propagation, rad, body frame at that frame (three
-/// components).
+/// components; only with TRIAID propagation).
 pub const FRAME: Slice<3> = ANCHOR.next();
+/// Gyro scale-factor error, unitless, per body axis (three components; only with gyro
+/// propagation and [`EskfConfig::gyro_scale`]). It shares its components with [`FRAME`]:
+/// the frame error is only carried with TRIAID propagation, which uses no gyro, and the
+/// scale error only with gyro propagation, so a configuration uses one or the other (or
+/// neither), and the state keeps its size whichever it uses.
+pub const SCALE: Slice<3> = Slice { start: FRAME.start };
 /// Number of error-state components.
 pub const N: usize = FRAME.end();
+
+const _: () = assert!(SCALE.end() == N && FRAME.end() == N);
 
 /// The error-state covariance.
 pub(crate) type Cov<T> = SMatrix<T, N, N>;
@@ -93,25 +102,33 @@ pub(crate) fn block_mut<T: Real, const R: usize, const C: usize>(
 }
 
 /// The leading error-state components that the configuration uses: [`ATT`] and [`BIAS`];
-/// [`ANCHOR`] as well with TRIAID frames; all with TRIAID propagation. The rows and columns
-/// beyond stay zero, so the covariance arithmetic skips them.
+/// [`ANCHOR`] as well with TRIAD frames; [`FRAME`] with TRIAID propagation, or [`SCALE`] with
+/// the gyro scale-factor states. The rows and columns beyond stay zero, so the covariance
+/// arithmetic skips them. (With [`SCALE`] but no frames the [`ANCHOR`] component lies within
+/// the active ones; it stays zero, unused.)
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Active {
     /// [`ATT`] and [`BIAS`].
     AttitudeBias,
     /// Up to [`ANCHOR`].
     Anchor,
-    /// Every component.
+    /// Every component, [`FRAME`] among them (TRIAID propagation).
     All,
+    /// [`ATT`], [`BIAS`] and [`SCALE`] (gyro propagation without frames).
+    Scale,
+    /// [`ATT`], [`BIAS`], [`ANCHOR`] and [`SCALE`] (gyro propagation with frames).
+    AnchorScale,
 }
 
 impl Active {
     /// The states a configuration uses.
     pub fn of<T: Real>(config: &EskfConfig<T>) -> Self {
-        match (config.propagation, config.triaid) {
-            (Propagation::Triaid, _) => Active::All,
-            (Propagation::Gyro, Some(_)) => Active::Anchor,
-            (Propagation::Gyro, None) => Active::AttitudeBias,
+        match (config.propagation, config.triaid, config.gyro_scale) {
+            (Propagation::Triaid, _, _) => Active::All,
+            (Propagation::Gyro, Some(_), None) => Active::Anchor,
+            (Propagation::Gyro, None, None) => Active::AttitudeBias,
+            (Propagation::Gyro, Some(_), Some(_)) => Active::AnchorScale,
+            (Propagation::Gyro, None, Some(_)) => Active::Scale,
         }
     }
 
@@ -121,12 +138,18 @@ impl Active {
             Active::AttitudeBias => BIAS.end(),
             Active::Anchor => ANCHOR.end(),
             Active::All => N,
+            Active::Scale | Active::AnchorScale => SCALE.end(),
         }
     }
 
-    /// Whether the slice is active.
-    pub const fn has<const L: usize>(self, slice: Slice<L>) -> bool {
-        slice.end() <= self.len()
+    /// Whether [`ANCHOR`] is in use.
+    pub const fn anchor(self) -> bool {
+        matches!(self, Active::Anchor | Active::All | Active::AnchorScale)
+    }
+
+    /// Whether [`SCALE`] is in use.
+    pub const fn scale(self) -> bool {
+        matches!(self, Active::Scale | Active::AnchorScale)
     }
 }
 
@@ -145,6 +168,10 @@ macro_rules! with_active {
             }
             $crate::eskf::state::Active::All => {
                 const $a: usize = $crate::eskf::state::Active::All.len();
+                $body
+            }
+            $crate::eskf::state::Active::Scale | $crate::eskf::state::Active::AnchorScale => {
+                const $a: usize = $crate::eskf::state::Active::Scale.len();
                 $body
             }
         }
@@ -192,7 +219,8 @@ pub(crate) struct State<T: Real, S> {
     pub source: S,
     /// The nominal state, once initialised.
     pub x: Option<Nominal<T>>,
-    /// The error-state covariance (slices [`ATT`], [`BIAS`], [`ANCHOR`], [`FRAME`]).
+    /// The error-state covariance (slices [`ATT`], [`BIAS`], [`ANCHOR`], [`FRAME`] or
+    /// [`SCALE`]).
     pub p: Cov<T>,
     /// Error estimate fused in this sample and not yet injected (zero between samples).
     pub pending: StateVec<T>,
@@ -225,6 +253,9 @@ pub(crate) struct State<T: Real, S> {
     pub mag_scale: Option<T>,
     /// The online hard-iron estimate, in the filter's magnetometer unit.
     pub hard_iron: HardIronState<T>,
+    /// The gyro scale-factor estimate and what depends on it (zero without the scale
+    /// states). Kept out of [`Nominal`], which is copied at every step.
+    pub scale: ScaleState<T>,
 }
 
 impl<T: Real, S> State<T, S> {
@@ -248,6 +279,7 @@ impl<T: Real, S> State<T, S> {
             waiting_since: None,
             mag_scale: None,
             hard_iron: HardIronState::new(),
+            scale: ScaleState::new(),
         }
     }
 

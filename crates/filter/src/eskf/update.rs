@@ -7,7 +7,7 @@ use triaid_measurement::{so3, IncrementSource, Real};
 
 use super::heading::heading_row;
 use super::kernels::{self, GainProjection, Jacobian};
-use super::state::{with_active, StateVec, ANCHOR, ATT, BIAS};
+use super::state::{with_active, StateVec, ANCHOR, ATT, BIAS, SCALE};
 use super::Eskf;
 use crate::FusionOutcome;
 
@@ -53,7 +53,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         if dx.iter().all(|v| *v == T::zero()) {
             return;
         }
-        let anchor = self.coef.active.has(ANCHOR);
+        let anchor = self.coef.active.anchor();
         let dth = ATT.of(&dx);
         // Heading innovations gathered for a later update are relative to the prediction:
         // this correction moves it by `H dx` (`up . dth` for the magnetometer, `-up . dth +
@@ -70,10 +70,18 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             UnitQuaternion::new_normalize((x.nav_from_body * so3::exp(&dth)).into_inner());
         let db = BIAS.of(&dx);
         x.bias += db;
-        // Re-express the low-passed accelerometer as if it had been filtered with the new bias.
+        // Re-express the low-passed accelerometer as if it had been filtered with the new bias
+        // (and scale).
         let g = &mut s.gravity;
         if let Some(lp) = g.accel_lp.as_mut() {
             *lp += g.accel_lp_bias * db;
+        }
+        if self.coef.active.scale() {
+            let ds = SCALE.of(&dx);
+            s.scale.estimate += ds;
+            if let Some(lp) = g.accel_lp.as_mut() {
+                *lp += s.scale.accel_lp * ds;
+            }
         }
         if anchor {
             // C <- Rz(dc) C. A turn about the fixed nav vertical leaves the anchor's heading

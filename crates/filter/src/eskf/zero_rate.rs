@@ -233,6 +233,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             att: None,
             bias: Some(Matrix3::identity()),
             anchor: None,
+            scale: None,
         };
         let nd = self.config.gyro.noise_density;
         let r = Matrix3::from_diagonal_element(nd * nd / dt);

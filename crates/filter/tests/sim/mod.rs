@@ -1,6 +1,6 @@
 //! A small IMU simulation for the filter tests (the `sensors` crate is not a dependency of
-//! `filter`): smooth random rotation, white sensor noise, constant gyro bias, no linear
-//! acceleration unless asked for.
+//! `filter`): smooth random rotation, white sensor noise, constant gyro bias and scale-factor
+//! error, no linear acceleration unless asked for.
 #![allow(dead_code)]
 
 use nalgebra::{UnitQuaternion, Vector3};
@@ -22,6 +22,9 @@ pub struct Sensors {
     pub gyro_density: f64,
     /// Gyro bias, rad/s, body frame.
     pub bias: Vector3<f64>,
+    /// Gyro scale-factor error per axis, unitless: the gyro reads `(1 + scale) ⊙ omega +
+    /// bias + noise`.
+    pub scale: Vector3<f64>,
     /// Accelerometer noise std per axis, m/s².
     pub accel_std: f64,
     /// Magnetometer noise std per axis, µT.
@@ -42,6 +45,7 @@ impl Default for Sensors {
             jitter: 0.0,
             gyro_density: 1e-4,
             bias: Vector3::zeros(),
+            scale: Vector3::zeros(),
             accel_std: 0.05,
             mag_std: 0.7,
             g: 9.81,
@@ -117,7 +121,8 @@ impl Sim {
     fn step_inner(&mut self) -> Step {
         let omega = self.rate(self.t);
         let gyro_std = self.s.gyro_density / self.s.dt.sqrt();
-        let gyro = omega + self.s.bias + self.noise(gyro_std);
+        let gyro =
+            omega + omega.component_mul(&self.s.scale) + self.s.bias + self.noise(gyro_std);
         let up_body = self.q.inverse_transform_vector(&Vector3::z()) * self.s.g;
         let accel = up_body + self.noise(self.s.accel_std);
         let field = self.s.field + (self.disturbance)(self.t);
