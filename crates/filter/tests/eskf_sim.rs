@@ -353,3 +353,51 @@ fn gathered_heading_updates_match_fusing_each_value() {
     );
     assert!(worst_diff < 0.25, "attitudes {worst_diff} heading sd apart");
 }
+
+/// A bias that steps while the sensor is at rest (0.5 deg/s per axis at 20 s, the filter
+/// converged on the old bias): the gyro's rate, beyond the bias covariance, looks like a slow
+/// rotation to the zero-rate motion test, but the TRIAD frames of the low-passed accelerometer
+/// and magnetometer see no rotation, so the bias covariance is widened and the zero-rate
+/// updates take the bias to its new value. Ten seconds later it is within five of the
+/// filter's own standard deviations, and that deviation is what ten seconds of zero-rate
+/// updates can give (the gyro noise density over sqrt(8 s), taken as 0.01 deg/s). Without
+/// frames (`eskf-gyro-vector`) the step stays in the estimate.
+#[test]
+fn a_bias_step_at_rest_is_learnt_again() {
+    let s = Sensors {
+        rate_amplitude: 0.0,
+        ..Sensors::default()
+    };
+    let step = Vector3::repeat(0.5f64.to_radians());
+    let at = 20.0;
+    let run = |v: Variant| {
+        let mut sim = Sim::new(s, 3);
+        let mut f = Eskf::new(eskf_config(v, &s)).unwrap();
+        f.update(&sim.first().sample).unwrap();
+        while sim.advance_time() < at + 10.0 {
+            let mut st = sim.advance();
+            if st.sample.t >= at {
+                st.sample.gyro = st.sample.gyro.map(|w| w + step);
+            }
+            f.update(&st.sample).unwrap();
+        }
+        let err = (f.gyro_bias().unwrap() - (s.bias + step))
+            .amax()
+            .to_degrees();
+        let bias_slice = triaid_filter::eskf::BIAS;
+        let sd = triaid_filter::eskf::block(f.covariance(), bias_slice, bias_slice)
+            .diagonal()
+            .map(f64::sqrt)
+            .amax()
+            .to_degrees();
+        (err, sd)
+    };
+    let (err, sd) = run(Variant::Eskf);
+    eprintln!("eskf: bias error {err:.4} deg/s, sd {sd:.4}");
+    assert!(
+        err < 5.0 * sd && sd < 0.01,
+        "eskf: bias error {err:.4} deg/s, sd {sd:.4} deg/s"
+    );
+    let (err, _) = run(Variant::EskfGyroVector);
+    assert!(err > 0.25, "eskf-gyro-vector: bias error {err:.4} deg/s");
+}

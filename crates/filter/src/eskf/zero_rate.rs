@@ -3,7 +3,7 @@
 //! and the motion test that keeps slow rotations from being learnt as bias.
 
 use nalgebra::{Matrix3, Vector3};
-use triaid_measurement::{ImuSample, IncrementSource, Real};
+use triaid_measurement::{so3, EndpointNoise, ImuSample, IncrementSource, ObservationFrame, Real};
 
 use super::kernels::Jacobian;
 use super::state::{block, BIAS};
@@ -84,6 +84,8 @@ const REST_SAMPLE_RATE_FACTOR: f64 = 2.0;
 pub(crate) struct RestDetector<T: Real> {
     gyro_lp: Option<Vector3<T>>,
     accel_lp: Option<Vector3<T>>,
+    /// The low-passed magnetometer (fresh values only), µT, and the time of its last value.
+    mag_lp: Option<(Vector3<T>, f64)>,
     since: Option<f64>,
     pub at_rest: bool,
 }
@@ -98,6 +100,7 @@ impl<T: Real> RestDetector<T> {
         Self {
             gyro_lp: None,
             accel_lp: None,
+            mag_lp: None,
             since: None,
             at_rest: false,
         }
@@ -112,6 +115,7 @@ impl<T: Real> RestDetector<T> {
         dt: f64,
         rate: &Vector3<T>,
         accel: &Vector3<T>,
+        mag: Option<&Vector3<T>>,
     ) -> bool {
         let a = lowpass_alpha::<T>(dt, cfg.tau);
         let g = match self.gyro_lp {
@@ -124,6 +128,13 @@ impl<T: Real> RestDetector<T> {
         };
         self.gyro_lp = Some(g);
         self.accel_lp = Some(f);
+        if let Some(m) = mag {
+            let lp = match self.mag_lp {
+                Some((lp, last)) => lp + (m - lp) * lowpass_alpha::<T>(t - last, cfg.tau),
+                None => *m,
+            };
+            self.mag_lp = Some((lp, t));
+        }
         let quiet = g.norm() < cfg.gyro_threshold
             && rate.norm() < cfg.gyro_threshold * T::lit(REST_SAMPLE_RATE_FACTOR)
             && (accel - f).norm() < cfg.accel_threshold;
@@ -145,6 +156,12 @@ pub(crate) struct RestState<T: Real> {
     /// Raw gyro rates summed over the samples at rest since the last zero-rate update,
     /// rad/s, and their duration, s (see [`RestConfig::period`]).
     pub sum: (Vector3<T>, f64),
+    /// The TRIAD frame of the low-passed accelerometer and magnetometer at the first
+    /// zero-rate update of the current rest, and its time (see [`Eskf::frames_at_rest`]).
+    pub reference: Option<(ObservationFrame<T>, f64)>,
+    /// Since the reference: the rotation the bias-corrected gyro integrates, rad, and the
+    /// same through the rest low-pass (the frames' lag).
+    pub claimed: (Vector3<T>, Vector3<T>),
 }
 
 impl<T: Real> RestState<T> {
@@ -152,6 +169,8 @@ impl<T: Real> RestState<T> {
         Self {
             detector: RestDetector::new(),
             sum: (Vector3::zeros(), 0.0),
+            reference: None,
+            claimed: (Vector3::zeros(), Vector3::zeros()),
         }
     }
 }
@@ -167,13 +186,24 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             return;
         };
         let rest = &mut self.state.rest;
-        let at_rest = rest
-            .detector
-            .update(&rc, sample.t, dt, &(gyro - x.bias), &sample.accel);
+        let at_rest = rest.detector.update(
+            &rc,
+            sample.t,
+            dt,
+            &(gyro - x.bias),
+            &sample.accel,
+            sample.mag.as_ref(),
+        );
         self.status.at_rest = at_rest;
         if !at_rest {
             rest.sum = (Vector3::zeros(), 0.0);
+            rest.reference = None;
             return;
+        }
+        if rest.reference.is_some() {
+            let (sum, lp) = &mut rest.claimed;
+            *sum += (gyro - x.bias) * T::lit(dt);
+            *lp += (*sum - *lp) * lowpass_alpha::<T>(dt, rc.tau);
         }
         // The raw rates at rest, averaged over `rc.period`: the mean over a time `T`
         // measures the bias with the variance `nd² / T`, the information of the
@@ -183,12 +213,21 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         *time += dt;
         if period_elapsed(*time, dt, rc.period) {
             let (sum, time) = core::mem::replace(&mut rest.sum, (Vector3::zeros(), 0.0));
-            self.status.zero_rate = Some(match self.zero_rate_motion(&rc) {
-                Some(ratio) => FusionOutcome::Rejected {
+            let motion = self.zero_rate_motion(&rc);
+            // The gyro's rate says rotation; where the frames say the sensor has not turned
+            // since the rest began, the rate is the bias's error instead.
+            let relearn = motion.is_some() && self.frames_at_rest(&rc, sample.t, dt);
+            self.status.zero_rate = Some(match motion {
+                Some(ratio) if !relearn => FusionOutcome::Rejected {
                     reason: RejectReason::InnovationGate,
                     test_ratio: Some(ratio),
                 },
-                None => self.observe_zero_rate(&(sum / T::lit(time)), T::lit(time)),
+                _ => {
+                    if relearn {
+                        self.widen_bias();
+                    }
+                    self.observe_zero_rate(&(sum / T::lit(time)), T::lit(time))
+                }
             });
         }
         let a = lowpass_alpha::<T>(dt, GRAVITY_LEARNING_TAU);
@@ -211,6 +250,77 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         let d2 = (y.transpose() * s.try_inverse()? * y)[(0, 0)];
         let ratio = d2 / T::lit(CHI2_999_3DOF);
         (ratio > T::one()).then_some(ratio)
+    }
+
+    /// Whether the TRIAD frames of the low-passed accelerometer and magnetometer say that the
+    /// sensor has not turned since the first zero-rate update of this rest (at time `t`, s):
+    /// their rotation since then is within the chi-square gate (99.9 %, 3 degrees of freedom)
+    /// of its eq. 14 covariance, the sensors' noise through the low-pass (`dt` the sample
+    /// period, s), and the rotation the bias-corrected gyro integrates over that time (through
+    /// the same low-pass) is not. False without
+    /// frames, and until the two frames are two low-pass time constants apart (independent).
+    ///
+    /// This is TRIAID's measure of rest, independent of the gyro: a bias that changed (a step,
+    /// temperature) shows as a rate the bias covariance cannot explain, which the motion test
+    /// alone takes for a slow rotation, so the bias is never learnt again.
+    fn frames_at_rest(&mut self, rc: &RestConfig<T>, t: f64, dt: f64) -> bool {
+        let (Some(c), Some(accel), Some((mag, _))) = (
+            self.config.triaid.as_ref(),
+            self.state.rest.detector.accel_lp,
+            self.state.rest.detector.mag_lp,
+        ) else {
+            return false;
+        };
+        let Ok(frame) = ObservationFrame::from_vectors_with(
+            &accel,
+            &mag,
+            &c.triad,
+            self.coef.frame_min_sin2,
+            t,
+        ) else {
+            return false;
+        };
+        let Some((start, t0)) = self.state.rest.reference else {
+            self.state.rest.reference = Some((frame, t));
+            self.state.rest.claimed = (Vector3::zeros(), Vector3::zeros());
+            return false;
+        };
+        if t - t0 < 2.0 * rc.tau {
+            return false;
+        }
+        let e = EndpointNoise::new(&start, &frame);
+        let da = e.end_from_start();
+        // White noise through the low-pass keeps alpha / (2 - alpha) of its variance per
+        // sample, about dt / (2 tau) for samples `dt` apart. (A magnetometer slower than the
+        // accelerometer keeps more: its noise is then underrated, and rest is found less
+        // often, never more.)
+        let kept = T::lit(dt / (2.0 * rc.tau));
+        let cov = (e.end_covariance() + da * e.start_covariance() * da.transpose()) * kept;
+        let turned = so3::log_matrix(&da.transpose());
+        // The rotation the bias-corrected gyro claims, lagged as the frames are: at the onset
+        // of a motion both are still small.
+        let claimed = self.state.rest.claimed.1;
+        cov.try_inverse().is_some_and(|inv| {
+            let d2 = |v: Vector3<T>| (v.transpose() * inv * v)[(0, 0)];
+            let gate = T::lit(CHI2_999_3DOF);
+            d2(turned) <= gate && d2(turned - claimed) > gate
+        })
+    }
+
+    /// Widens the bias covariance to the low-passed bias-corrected rate at rest, squared per
+    /// axis (the bias error it shows), where it is narrower: the zero-rate updates then take
+    /// the bias to its new value at once instead of over the bias walk's time scale. Adding
+    /// to the bias block only keeps the covariance positive semi-definite.
+    fn widen_bias(&mut self) {
+        let Some(y) = self.state.rest.detector.rate_lp() else {
+            return;
+        };
+        for i in 0..3 {
+            let (k, v) = (BIAS.start + i, y[i] * y[i]);
+            if self.state.p[(k, k)] < v {
+                self.state.p[(k, k)] = v;
+            }
+        }
     }
 
     /// Zero-rate update: at rest the gyro measures its bias. `rate` rad/s (raw), `dt` s.
