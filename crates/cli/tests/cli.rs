@@ -122,7 +122,7 @@ fn a_file_whose_estimate_equals_its_truth_scores_zero() {
     // And the markdown report shows the zero row and the mean row.
     let md = String::from_utf8(ok(&["eval", "--filters", "triad", p(&same)]).stdout).unwrap();
     assert!(md.contains("| same | 0.00 / 0.00 / 0.00 |"), "{md}");
-    assert!(md.contains("**mean** (1 files)"));
+    assert!(md.contains("**mean** (1 file)"));
 }
 
 #[test]

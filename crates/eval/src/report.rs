@@ -101,6 +101,15 @@ fn num(x: f64) -> String {
     }
 }
 
+/// "1 file" or "N files", for the mean rows.
+fn count_files(n: usize) -> String {
+    if n == 1 {
+        "1 file".into()
+    } else {
+        format!("{n} files")
+    }
+}
+
 fn opt(x: Option<f64>) -> String {
     x.map(num).unwrap_or_else(|| "-".into())
 }
@@ -164,7 +173,7 @@ pub fn markdown(eval: &Evaluation) -> String {
         }
         s.push('\n');
     }
-    let _ = write!(s, "| **mean** ({} files) |", files.len());
+    let _ = write!(s, "| **mean** ({}) |", count_files(files.len()));
     for m in &eval.mean {
         let _ = write!(
             s,
@@ -180,7 +189,7 @@ pub fn markdown(eval: &Evaluation) -> String {
         .map(|(g, m)| (g.to_string(), m))
         .chain(broad_kinds(&files));
     for (group, members) in groups {
-        let _ = write!(s, "| **mean, {group}** ({} files) |", members.len());
+        let _ = write!(s, "| **mean, {group}** ({}) |", count_files(members.len()));
         for f in &filters {
             let scores = eval
                 .results
@@ -399,17 +408,17 @@ mod tests {
         );
         assert_eq!(
             lines[mean + 2],
-            "| **mean, disturbed** (1 files) | **6.00 / 3.00 / 1.50** | **- / - / 3.00** |"
+            "| **mean, disturbed** (1 file) | **6.00 / 3.00 / 1.50** | **- / - / 3.00** |"
         );
         // Then one row per kind of motion, in the order of the files.
         assert_eq!(
             lines[mean + 3],
-            "| **mean, slow rotation** (1 files) | **2.00 / 1.00 / 0.50** | **- / - / 1.00** |"
+            "| **mean, slow rotation** (1 file) | **2.00 / 1.00 / 0.50** | **- / - / 1.00** |"
         );
-        assert!(lines[mean + 4].starts_with("| **mean, fast rotation** (1 files) |"));
+        assert!(lines[mean + 4].starts_with("| **mean, fast rotation** (1 file) |"));
         assert_eq!(
             lines[mean + 5],
-            "| **mean, magnet** (1 files) | **6.00 / 3.00 / 1.50** | **- / - / 3.00** |"
+            "| **mean, magnet** (1 file) | **6.00 / 3.00 / 1.50** | **- / - / 3.00** |"
         );
         assert!(lines[mean + 6].is_empty());
         // Not for other files.
