@@ -14,14 +14,15 @@ use crate::config;
 use crate::errors::value_error;
 
 /// The fusion kinds of a step status, in the order of the `outcome_*` arrays and of
-/// `triaid.FUSIONS`.
-const FUSIONS: [Fusion; 6] = [
+/// `triaid.FUSIONS` (new kinds last, so that the earlier indices keep their kinds).
+const FUSIONS: [Fusion; 7] = [
     Fusion::Gyro,
     Fusion::Triaid,
     Fusion::Gravity,
     Fusion::Heading,
     Fusion::Attitude,
     Fusion::ZeroRate,
+    Fusion::HardIron,
 ];
 
 /// The rejection reasons with a code of their own (`triaid.OUTCOMES[2 + i]`).
@@ -46,6 +47,7 @@ const OUTCOME_OTHER: i8 = 2 + REASONS.len() as i8;
 fn fusion_key(kind: Fusion) -> &'static str {
     match fusion_name(kind) {
         "zero-rate" => "zero_rate",
+        "hard-iron" => "hard_iron",
         name => name,
     }
 }
@@ -134,6 +136,7 @@ fn outcome_of(status: &StepStatus<f64>, kind: Fusion) -> Option<FusionOutcome<f6
         Fusion::Heading => status.heading,
         Fusion::Attitude => status.attitude,
         Fusion::ZeroRate => status.zero_rate,
+        Fusion::HardIron => status.hard_iron,
         _ => None,
     }
 }
@@ -167,7 +170,7 @@ struct Batch {
     at_rest: Vec<bool>,
     fused: Vec<u8>,
     rejected: Vec<u8>,
-    outcome: [Vec<i8>; 6],
+    outcome: [Vec<i8>; FUSIONS.len()],
 }
 
 impl Batch {

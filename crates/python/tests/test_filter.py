@@ -113,6 +113,28 @@ def test_status_arrays_describe_the_steps(part):
     assert np.all(codes[:, refused] == 0)
 
 
+def test_the_online_hard_iron_estimate_has_its_outcomes(part):
+    # Off by default: its array is all "not tried".
+    assert "hard_iron" in triaid.FUSIONS
+    assert np.all(triaid.run("eskf", *args(part))["outcome_hard_iron"] == 0)
+    # Switched on (its defaults), the values that enter it are in its array, and the counts
+    # still agree with the outcomes of every kind.
+    res = triaid.run("eskf", *args(part), hard_iron=True)
+    assert np.count_nonzero(res["outcome_hard_iron"] == 1) > 0
+    codes = np.stack([res[f"outcome_{k}"] for k in triaid.FUSIONS])
+    np.testing.assert_array_equal(res["fused"], np.sum(codes == 1, axis=0))
+    stale = triaid.OUTCOMES.index("stale")
+    np.testing.assert_array_equal(res["rejected"], np.sum((codes >= 2) & (codes != stale), axis=0))
+    # The status of a single step names it with the same key.
+    f = triaid.Filter("eskf", {"hard_iron": True})
+    seen = set()
+    for k in range(N):
+        m = part["mag"][k]
+        f.update(part["t"][k], part["gyr"][k], part["acc"][k], None if np.isnan(m[0]) else m)
+        seen |= set(f.status["outcomes"])
+    assert "hard_iron" in seen and seen <= set(triaid.FUSIONS)
+
+
 def test_magnetometer_nan_rows_are_not_fresh(part):
     # Rows of NaN mean "no fresh value": the same as passing None for that sample.
     f = triaid.Filter("eskf")

@@ -17,7 +17,7 @@ __version__: str
 #: Every filter variant name accepted by ``Filter`` and ``run``.
 VARIANTS: Tuple[str, ...]
 #: The fusion kinds, suffixes of the ``outcome_*`` arrays: gyro, triaid, gravity, heading,
-#: attitude, zero_rate.
+#: attitude, zero_rate, hard_iron (the ESKF's online hard-iron estimate, with ``hard_iron``).
 FUSIONS: Tuple[str, ...]
 #: Names of the outcome codes of the ``outcome_*`` arrays: 0 "none" (not tried), 1 "fused",
 #: then the rejection reasons ("innovation-gate", "acceleration-norm", ..., "stale", "other").
