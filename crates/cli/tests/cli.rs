@@ -246,6 +246,56 @@ fn run_config_switches_optional_blocks_off_and_on() {
 }
 
 #[test]
+fn run_config_switches_the_online_hard_iron_estimate_on() {
+    // Off by default (`EskfConfig::hard_iron`); a file turns it on like any other block.
+    let dir = tempfile::tempdir().unwrap();
+    let file = simulate(dir.path(), "random", "15");
+    let run = |config: Option<&str>| {
+        let mut args = vec!["run", "--filter", "eskf", "--input", p(&file)];
+        let path = dir.path().join("hard_iron.toml");
+        if let Some(text) = config {
+            std::fs::write(&path, text).unwrap();
+            args.extend(["--config", p(&path)]);
+        }
+        let o = ok(&args);
+        (
+            String::from_utf8(o.stdout).unwrap(),
+            String::from_utf8(o.stderr).unwrap(),
+        )
+    };
+    let (default, summary) = run(None);
+    assert!(!summary.contains("hard-iron"), "{summary}");
+    assert!(
+        run(Some("hard_iron = false\n")).0 == default,
+        "off is the default"
+    );
+    // On with its defaults: the estimate converges on this rotation and is applied, which
+    // changes the estimates (the recording has no hard iron: only slightly).
+    let (on, summary) = run(Some("hard_iron = true\n"));
+    assert!(on != default, "hard_iron = true changed nothing");
+    assert!(summary.starts_with("eskf: read 1501 samples"), "{summary}");
+    // Its keys are read: with a gate that refuses nearly every value, the summary counts
+    // the hard-iron rejections.
+    let (_, summary) = run(Some("[hard_iron]\ngate = 0.001\n"));
+    assert!(summary.contains("hard-iron: innovation-gate"), "{summary}");
+    // And checked: an estimate that would count as converged from its prior is refused.
+    let path = dir.path().join("bad.toml");
+    std::fs::write(&path, "[hard_iron]\nconverged_std = 1.0\n").unwrap();
+    let o = triaid(&[
+        "run",
+        "--filter",
+        "eskf",
+        "--config",
+        p(&path),
+        "--input",
+        p(&file),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = String::from_utf8(o.stderr).unwrap();
+    assert!(e.contains("hard_iron.converged_std"), "{e}");
+}
+
+#[test]
 fn run_takes_a_toml_config_and_rejects_unknown_keys() {
     let dir = tempfile::tempdir().unwrap();
     let file = simulate(dir.path(), "static", "3");
