@@ -201,6 +201,30 @@ mod tests {
     }
 
     #[test]
+    fn the_field_reference_relearning_can_be_switched_off() {
+        // On in every variant; `false` (or no number) means never re-learn.
+        let base = presets::eskf::<f64>();
+        assert!(base.mag_disturbance.relearn_after.is_some());
+        let c = eskf(Variant::Eskf, "[mag_disturbance]\nrelearn_after = false\n").unwrap();
+        assert_eq!(c.mag_disturbance.relearn_after, None);
+        // The rest of the block, and everything else, is the variant's.
+        let mut want = base;
+        want.mag_disturbance.relearn_after = None;
+        assert_eq!(c, want);
+        // On again with a number; `true` says nothing, as for any number.
+        let c = eskf(Variant::Eskf, "[mag_disturbance]\nrelearn_after = 5.0\n").unwrap();
+        assert_eq!(c.mag_disturbance.relearn_after, Some(5.0));
+        let err = eskf(Variant::Eskf, "[mag_disturbance]\nrelearn_after = true\n")
+            .unwrap_err()
+            .0;
+        assert!(err.contains("relearn_after"), "{err}");
+        // Off survives a round trip through TOML, over a variant where it is on.
+        let text = toml::to_string(&want).unwrap();
+        assert!(text.contains("relearn_after = false"), "{text}");
+        assert_eq!(eskf(Variant::Eskf, &text).unwrap(), want);
+    }
+
+    #[test]
     fn a_switch_takes_false_true_or_settings_and_nothing_else() {
         let err = eskf(Variant::Eskf, "heading = 3\n").unwrap_err().0;
         assert!(

@@ -45,6 +45,7 @@ pub struct MagDisturbanceConfig<T> {
     /// [`FIELD_RELEARN_AFTER`].
     ///
     /// [`FIELD_RELEARN_AFTER`]: crate::presets::FIELD_RELEARN_AFTER
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::value"))]
     pub relearn_after: Option<f64>,
     /// Time constant of the candidate reference while disturbed, s. Default
     /// [`FIELD_CANDIDATE_TAU`].
