@@ -82,6 +82,36 @@ fn ours<T: Real>(c: &mut Criterion, ty: &str) {
     group.finish();
 }
 
+/// `eskf` without its gyro monitor (`gyro_fault` off), next to `eskf`: what detecting and
+/// preparing to bridge a fault costs when nothing is faulted.
+fn eskf_without_monitor<T: Real>(c: &mut Criterion, ty: &str) {
+    let data = data::<T>();
+    let mut config = triaid::filter::presets::eskf::<T>();
+    config.gyro_fault = None;
+    let mut warm = triaid::filter::Eskf::new(config).expect("the eskf preset");
+    for s in data.iter().take(200) {
+        let _ = warm.update(s);
+    }
+    let offset = data[199].t + 0.01;
+    let rest: Vec<_> = data
+        .iter()
+        .map(|s| ImuSample {
+            t: s.t + offset,
+            ..*s
+        })
+        .collect();
+    let mut group = c.benchmark_group("filter_update");
+    group.bench_function(BenchmarkId::new("eskf-without-gyro-monitor", ty), |b| {
+        b.iter_custom(|iters| {
+            let mut f = warm;
+            cycle(&rest, iters, |s| {
+                let _ = black_box(f.update(s));
+            })
+        })
+    });
+    group.finish();
+}
+
 fn peers_ahrs<T: Real>(c: &mut Criterion, ty: &str) {
     let data = data::<T>();
     let dt = T::lit(0.01);
@@ -146,6 +176,8 @@ fn benches(c: &mut Criterion) {
     peers_ahrs::<f32>(c, "f32");
     ours::<f64>(c, "f64");
     ours::<f32>(c, "f32");
+    eskf_without_monitor::<f64>(c, "f64");
+    eskf_without_monitor::<f32>(c, "f32");
 }
 
 criterion_group!(filters, benches);

@@ -14,9 +14,9 @@
 use triaid_eval::faults::GyroFault;
 use triaid_eval::scenario::scenario;
 use triaid_eval::{run_filter, RunOptions};
-use triaid_filter::{presets, Eskf};
+use triaid_filter::{presets, Eskf, Fusion};
 
-fn total_rmse(fault: Option<&str>, hold_rate: bool) -> f64 {
+fn run(fault: Option<&str>, hold_rate: bool) -> triaid_eval::Run {
     let seed = 2018;
     let mut records: Vec<_> = scenario("flight", None, seed)
         .unwrap()
@@ -32,7 +32,32 @@ fn total_rmse(fault: Option<&str>, hold_rate: bool) -> f64 {
     let mut f = Eskf::new(config).unwrap();
     let run = run_filter(&mut f, &records, RunOptions::default());
     assert_eq!(run.unestimated, 0);
-    run.scores.total_rmse_deg
+    run
+}
+
+fn total_rmse(fault: Option<&str>, hold_rate: bool) -> f64 {
+    run(fault, hold_rate).scores.total_rmse_deg
+}
+
+/// The clean flight: no sample is flagged (frozen, clipped or missing) in 12 000, and the
+/// freeze at 100 s is flagged on its 2 s but for the five samples detection takes.
+#[test]
+fn nothing_is_flagged_on_the_clean_flight() {
+    let flagged = |r: &triaid_eval::Run| -> u64 {
+        r.tally
+            .rejected
+            .iter()
+            .filter(|(kind, _, _)| *kind == Fusion::Gyro)
+            .map(|(_, _, n)| n)
+            .sum()
+    };
+    let clean = run(None, true);
+    assert_eq!(flagged(&clean), 0, "{:?}", clean.tally.rejected);
+    // 200 held samples at 100 Hz; the first repeats the one before, and the run of five
+    // repeats is complete at the fourth held sample.
+    let frozen = run(Some("freeze:200:2"), true);
+    let n = flagged(&frozen);
+    assert!((195..=197).contains(&n), "{n} samples flagged");
 }
 
 #[test]
