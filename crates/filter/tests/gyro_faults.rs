@@ -370,6 +370,85 @@ fn after_a_dropout_under_acceleration_the_tilt_is_corrected() {
     );
 }
 
+/// A gyro that drops out for 2 s while the accelerometer is shaken (white vibration of
+/// 2 m/s² per axis, a fifth of g, on a sensor that barely turns): each TRIAD frame is tilted
+/// by the vibration, so the frames' rotation over the window errs by about two frames' tilt,
+/// while the rate held at the dropout's start errs by the slow motion's rate change only. The
+/// held rate propagates (the frames' error, at least the rms deviation of the specific
+/// force's norm from g, is beyond the held rate's for the whole window). Bound: the error at
+/// the dropout's start, plus that of integrating the held rate from the true attitude over
+/// the window (computed here), plus the vibration's tilt of the estimate at a healthy gyro
+/// (the largest error over the 2 s before the dropout). With the frames instead (`hold_rate`
+/// off) the error is larger.
+#[test]
+fn a_dropout_in_vibration_holds_the_rate() {
+    let s = Sensors {
+        rate_amplitude: 0.02,
+        ..Sensors::default()
+    };
+    let window = 25.0..27.0;
+    let vibration = 2.0;
+    let run = |hold: bool| {
+        let mut config = eskf_config(Variant::Eskf, &s);
+        config.gyro_fault.as_mut().unwrap().hold_rate = hold;
+        let mut sim = Sim::new(s, 12);
+        let mut shake = Sim::new(s, 99);
+        let mut f = Eskf::new(config).unwrap();
+        f.update(&sim.first().sample).unwrap();
+        let (mut at_start, mut before, mut worst, mut dead_worst) = (None, 0.0f64, 0.0f64, 0.0f64);
+        let (mut held, mut dead) = (Vector3::zeros(), None::<nalgebra::UnitQuaternion<f64>>);
+        let mut last_t = 0.0;
+        while sim.advance_time() < window.end + 1.0 {
+            let mut st = sim.advance();
+            let t = st.sample.t;
+            // Vibration: white, from an independent noise stream.
+            let v = shake.advance().sample.accel - shake.first().sample.accel;
+            st.sample.accel += v * (vibration / (2f64.sqrt() * s.accel_std));
+            if window.contains(&t) {
+                // The held rate integrated from the true attitude at the dropout's start.
+                let d = dead.get_or_insert(st.truth);
+                *d *= nalgebra::UnitQuaternion::from_scaled_axis(held * (t - last_t));
+                dead_worst = dead_worst.max(inclination_error(d, &st.truth));
+                st.sample.gyro = None;
+            } else {
+                held = st.sample.gyro.unwrap();
+            }
+            last_t = t;
+            f.update(&st.sample).unwrap();
+            let e = inclination_error(&f.nav_from_body().unwrap(), &st.truth);
+            if (window.start - 2.0..window.start).contains(&t) {
+                before = before.max(e);
+            }
+            if t >= window.start {
+                at_start.get_or_insert(e);
+                worst = worst.max(e);
+            }
+        }
+        (at_start.unwrap(), before, worst, dead_worst)
+    };
+    let (e0, before, held, dead) = run(true);
+    let (_, _, frames, _) = run(false);
+    let bound = e0 + dead + before;
+    eprintln!(
+        "worst inclination error: held rate {:.2} deg (bound {:.2}), frames {:.2} deg",
+        held.to_degrees(),
+        bound.to_degrees(),
+        frames.to_degrees()
+    );
+    assert!(
+        held < bound,
+        "held rate: worst inclination error {:.2} deg > {:.2} deg",
+        held.to_degrees(),
+        bound.to_degrees()
+    );
+    assert!(
+        frames > 2.0 * held,
+        "frames: worst inclination error {:.2} deg vs held rate {:.2}",
+        frames.to_degrees(),
+        held.to_degrees()
+    );
+}
+
 /// Without the monitor (`gyro_fault` off) nothing can bridge a missing gyro value: the
 /// sample is refused with `MissingGyro` at its time and the filter is exactly as before it.
 #[test]

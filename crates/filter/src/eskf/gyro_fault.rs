@@ -26,10 +26,10 @@
 //!
 //! A fault of all axes first weighs the two ways to bridge ([`HeldRate`]): when the
 //! accelerometer carried a sustained acceleration at the fault's start (a coordinated turn,
-//! a take-off run), the frames would carry its change, and the rate held at the start
-//! propagates instead for as long as its own error (the rate's recent variability times the
-//! time since) stays below that acceleration's angle; meanwhile the accelerometer is not
-//! fused. The frames take over after that.
+//! a take-off run) or a short-term one (a vibration, a translation), the frames would carry
+//! it, and the rate held at the start propagates instead for as long as its own error (the
+//! rate's recent variability times the time since) stays below the frames'; meanwhile the
+//! accelerometer is not fused. The frames take over after that.
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use triaid_measurement::{so3, AngularIncrement, EndpointNoise, ImuSample, ObservationFrame, Real};
@@ -101,10 +101,12 @@ const RATE_VARIABILITY_TAU: f64 = 1.0;
 /// A fault of all axes bridged with the rate the gyro held at its start.
 ///
 /// The two ways to bridge err differently. The frames carry the non-gravity acceleration: at
-/// the start of the fault it shows as the angle between the low-passed specific force and
-/// the predicted up, and the frames' rotation over the fault is wrong by up to its change
-/// (in a coordinated turn the specific force stays along the body's vertical, so the frames
-/// miss a roll-out entirely). The held rate is wrong by the rate's change since the fault,
+/// the start of the fault its sustained part shows as the angle between the low-passed
+/// specific force and the predicted up, and the frames' rotation over the fault is wrong by
+/// up to its change (in a coordinated turn the specific force stays along the body's
+/// vertical, so the frames miss a roll-out entirely); its short-term part (a vibration, a
+/// translation) tilts each frame by at least the rms relative deviation of the specific
+/// force's norm from gravity. The frames' error is taken as the root sum square of the two. The held rate is wrong by the rate's change since the fault,
 /// about the rate's recent variability times the time elapsed. So the held rate propagates
 /// until that product reaches the acceleration angle; then the frames take over, the step at
 /// their first frame making the rotation since the last frame before the fault the TRIAID
@@ -143,6 +145,8 @@ pub(crate) struct GyroMonitor<T: Real> {
     /// over healthy samples (see [`RATE_VARIABILITY_TAU`]).
     rate_lp: Option<Vector3<T>>,
     rate_var: T,
+    /// The low-passed squared relative deviation of the specific force's norm from gravity.
+    accel_dev2: T,
     /// The current fault of all axes, from its first sample; `None` while none is.
     held: Option<HeldRate<T>>,
 }
@@ -170,6 +174,7 @@ impl<T: Real> GyroMonitor<T> {
             bridged: false,
             rate_lp: None,
             rate_var: T::zero(),
+            accel_dev2: T::zero(),
             held: None,
         }
     }
@@ -179,12 +184,14 @@ impl<T: Real> GyroMonitor<T> {
         self.held.is_some_and(|h| h.elapsed < h.limit)
     }
 
-    /// Follows the rate's variability on a healthy sample of `dt` s.
-    fn follow_rate(&mut self, w: &Vector3<T>, dt: T) {
+    /// Follows the rate's variability, and the specific force's relative norm deviation from
+    /// gravity `accel_dev`, on a healthy sample of `dt` s.
+    fn follow_rate(&mut self, w: &Vector3<T>, dt: T, accel_dev: T) {
         let a = (dt / T::lit(RATE_VARIABILITY_TAU)).min(T::one());
         let lp = self.rate_lp.get_or_insert(*w);
         *lp += (w - *lp) * a;
         self.rate_var += ((w - *lp).norm_squared() - self.rate_var) * a;
+        self.accel_dev2 += (accel_dev * accel_dev - self.accel_dev2) * a;
     }
 
     /// Starts or follows a fault of all axes at a step of `dt` s; `accel_angle` the angle
@@ -195,7 +202,12 @@ impl<T: Real> GyroMonitor<T> {
             None => {
                 let std = self.rate_var.sqrt();
                 let limit = if config.hold_rate && self.last_frame.is_some() && std > T::zero() {
-                    accel_angle() / std
+                    // The frames' error: the sustained acceleration's angle, and at least the
+                    // rms relative deviation of the specific force's norm from gravity (a
+                    // lower bound of the non-gravity acceleration over g, which tilts each
+                    // frame; a vibration, a translation).
+                    let angle = accel_angle();
+                    (angle * angle + self.accel_dev2).sqrt() / std
                 } else {
                     T::zero()
                 };
@@ -517,7 +529,8 @@ impl<T: Real, S: triaid_measurement::IncrementSource<T> + Clone> super::Eskf<T, 
             monitor.open_clip_bridge(health, acceleration);
         }
         if let (GyroHealth::Healthy, Some(w)) = (health, sample.gyro) {
-            monitor.follow_rate(&w, inc.dt);
+            let g = self.state.gravity.magnitude;
+            monitor.follow_rate(&w, inc.dt, (sample.accel.norm() - g) / g);
         }
         if health.is_all_axes() {
             monitor.follow_held(config, inc.dt, || {
