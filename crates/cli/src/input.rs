@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 
 use triaid_eval::{evaluate, EvalError};
 use triaid_measurement::ImuSample;
+use triaid_sensors::protocol::FrameToSample;
 use triaid_sensors::recording::{ReaderOptions, RecordingReader};
 
 use crate::commands::Result;
@@ -36,6 +37,9 @@ pub enum Input {
         frames: triaid_sensors::FrameReader<std::fs::File>,
         conv: triaid_sensors::protocol::FrameToSample,
         path: PathBuf,
+        /// The decoder's rejected bytes already counted as lost frames, and those frames.
+        rejected_seen: u64,
+        lost: u64,
     },
 }
 
@@ -46,7 +50,20 @@ impl Input {
                 r.map(|r| r.sample)
                     .map_err(|e| evaluate::recording_error(path, e))
             }),
-            Input::Capture { frames, conv, path } => frames.next().map(|f| {
+            Input::Capture {
+                frames,
+                conv,
+                path,
+                rejected_seen,
+                lost,
+            } => frames.next().map(|f| {
+                // The frames lost in the bytes rejected before this one (a bad CRC) keep
+                // their time: the module sent them at its rate.
+                let rejected = frames.stats().rejected_bytes;
+                let missed = FrameToSample::frames_in_run(rejected - *rejected_seen);
+                conv.skip(missed);
+                *lost += missed;
+                *rejected_seen = rejected;
                 f.map(|f| conv.convert::<f64>(&f))
                     .map_err(|source| EvalError::Io {
                         path: path.clone(),
@@ -85,7 +102,9 @@ impl Input {
                         .then(|| format!("{}: {}", path.display(), notes.join("; "))),
                 )
             }
-            Input::Capture { frames, path, .. } => {
+            Input::Capture {
+                frames, path, lost, ..
+            } => {
                 let st = frames.stats();
                 if st.frames == 0 {
                     return Err(EvalError::Recording {
@@ -100,13 +119,16 @@ impl Input {
                 Ok((st.rejected_bytes > 0).then(|| {
                     format!(
                         "{}: AH100B: {} frames, {} bytes discarded in {} runs ({} bad CRC, {} \
-                         bad header)",
+                         bad header), taken as {} lost frame{} (the frames after them keep \
+                         their times)",
                         path.display(),
                         st.frames,
                         st.rejected_bytes,
                         st.rejected_runs,
                         st.bad_crc,
-                        st.bad_header
+                        st.bad_header,
+                        lost,
+                        if *lost == 1 { "" } else { "s" }
                     )
                 }))
             }
@@ -139,8 +161,10 @@ pub fn open_input(path: &Path, format: Option<Format>, reader: &ReaderOptions) -
                 })?;
             Ok(Input::Capture {
                 frames,
-                conv: triaid_sensors::protocol::FrameToSample::new(100.0),
+                conv: FrameToSample::new(100.0),
                 path: path.to_path_buf(),
+                rejected_seen: 0,
+                lost: 0,
             })
         }
     }

@@ -752,3 +752,41 @@ fn eval_on_broad() {
     assert!(mean("eskf", "inclination_rmse_deg") < 1.5);
     assert!(mean("triad", "total_rmse_deg") > eskf);
 }
+
+/// A capture with one corrupted frame (a byte flipped, so its CRC fails): the frame is lost,
+/// the frames after it keep the times the module sent them at (100 Hz from the first), and
+/// the note says so.
+#[test]
+fn a_corrupted_frame_in_a_capture_keeps_the_times_after_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let stream = dir.path().join("s.ah100b");
+    ok(&[
+        "simulate",
+        "--scenario",
+        "static",
+        "--duration",
+        "1",
+        "--format",
+        "ah100b",
+        "--out",
+        p(&stream),
+    ]);
+    let mut bytes = std::fs::read(&stream).unwrap();
+    let frames = bytes.len() / 57;
+    bytes[57 * 10 + 20] ^= 0xFF;
+    std::fs::write(&stream, &bytes).unwrap();
+    let o = ok(&["run", "--filter", "madgwick", "--input", p(&stream)]);
+    let stderr = String::from_utf8(o.stderr).unwrap();
+    assert!(stderr.contains("taken as 1 lost frame"), "{stderr}");
+    let times: Vec<f64> = String::from_utf8(o.stdout)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(times.len(), frames - 1);
+    for (i, t) in times.iter().enumerate() {
+        let frame = if i < 10 { i } else { i + 1 };
+        assert!((t - frame as f64 * 0.01).abs() < 1e-9, "row {i}: t = {t}");
+    }
+}
