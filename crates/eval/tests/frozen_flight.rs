@@ -3,8 +3,8 @@
 //! within 1.5 times its healthy error (the goal of issue 11). In the turn the specific force
 //! stays along the body's vertical, 13 deg from the true up: the TRIAD frames would carry that
 //! tilt's change over the window, while the rate held at the freeze's start errs by the slow
-//! rate change only, so the held rate propagates (`GyroFaultConfig::hold_rate`) and the
-//! accelerometer stays out.
+//! rate change only; measured so against the gyro before the freeze, the held rate
+//! propagates (`GyroFaultConfig::hold_rate`).
 //!
 //! Not covered, because nothing the module measures can bridge it: a freeze at the turn's
 //! entry (70 s, `freeze:140:2`, 6.4 times the healthy error). The bank is rolled in during

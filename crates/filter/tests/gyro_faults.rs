@@ -279,18 +279,24 @@ fn a_dropped_gyro_is_bridged_and_handed_back() {
         }
     };
     let o = run(eskf_config(Variant::Eskf, &s), s, 7, 40.0, 20.0, &mut drop);
-    let mut missing = 0;
+    let (mut missing, mut held) = (0, 0);
     for (k, (h, by)) in o.health.iter().zip(&o.propagated_by).enumerate() {
         // Sample k (from 0 after the first) is at t = (k + 1) dt.
         let t = (k + 1) as f64 * s.dt;
         if window.contains(&t) {
             missing += 1;
             assert_eq!(*h, GyroHealth::Missing, "sample {k} at {t} s");
-            assert_eq!(
-                *by,
-                (false, true),
-                "sample {k} at {t} s: bridged by the frames"
-            );
+            // A held rate first, while its error is below the frames' (a prefix of the
+            // window), then the frames.
+            if *by == (false, false) && held == missing - 1 {
+                held += 1;
+            } else {
+                assert_eq!(
+                    *by,
+                    (false, true),
+                    "sample {k} at {t} s: bridged by the frames"
+                );
+            }
         } else {
             assert_eq!(*h, GyroHealth::Healthy, "sample {k} at {t} s");
             // (The frames are fused as measurements then.)
@@ -298,6 +304,11 @@ fn a_dropped_gyro_is_bridged_and_handed_back() {
         }
     }
     assert!((199..=201).contains(&missing), "{missing} samples dropped");
+    // The last rate errs by the rate's change, up to pi rad/s² here (1 rad/s at 0.5 Hz):
+    // 1.4 deg after 0.125 s (the shortest horizon measured), several times the frames' noise,
+    // so the frames take over within it.
+    eprintln!("held for {held} samples");
+    assert!(held <= 13, "held for {held} samples");
     let sigma = (s.accel_std / s.g).max(s.mag_std / 45.0 / 68f64.to_radians().cos());
     let bound = 5.0 * 2f64.sqrt() * sigma;
     assert!(
@@ -374,8 +385,8 @@ fn after_a_dropout_under_acceleration_the_tilt_is_corrected() {
 /// 2 m/s² per axis, a fifth of g, on a sensor that barely turns): each TRIAD frame is tilted
 /// by the vibration, so the frames' rotation over the window errs by about two frames' tilt,
 /// while the rate held at the dropout's start errs by the slow motion's rate change only. The
-/// held rate propagates (the frames' error, at least the rms deviation of the specific
-/// force's norm from g, is beyond the held rate's for the whole window). Bound: the error at
+/// held rate propagates (the errors measured against the gyro before the dropout say so for
+/// the whole window). Bound: the error at
 /// the dropout's start, plus that of integrating the held rate from the true attitude over
 /// the window (computed here), plus the vibration's tilt of the estimate at a healthy gyro
 /// (the largest error over the 2 s before the dropout). With the frames instead (`hold_rate`

@@ -135,11 +135,6 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             }
             _ => None,
         };
-        // While a faulted gyro's held rate propagates, the accelerometer is the worse source
-        // by the hold's own measure (its acceleration angle at the fault's start is beyond the
-        // held rate's error so far, see `GyroMonitor::holding`): fused, the growing tilt
-        // covariance would let the acceleration in.
-        let held = self.state.gyro.holding();
         let gs = &mut self.state.gravity;
         let g = gs.magnitude;
         let norm_ok = gc
@@ -161,7 +156,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         }
         self.status.gravity = if due {
             Some(match observed {
-                Some(_) if ext.is_some() || held => FusionOutcome::Rejected {
+                Some(_) if ext.is_some() => FusionOutcome::Rejected {
                     reason: RejectReason::ExternalAcceleration,
                     test_ratio: ext,
                 },
@@ -186,7 +181,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         } else {
             None
         };
-        ext.is_some() || held
+        ext.is_some()
     }
 
     /// The recent linear acceleration: measured minus predicted specific force, squared

@@ -24,16 +24,17 @@
 //! under motion (linear acceleration, field disturbance, magnetometer latency), plus a white
 //! rate noise; the frames that give it are then not fused again as measurements.
 //!
-//! A fault of all axes first weighs the two ways to bridge ([`HeldRate`]): when the
-//! accelerometer carried a sustained acceleration at the fault's start (a coordinated turn,
-//! a take-off run) or a short-term one (a vibration, a translation), the frames would carry
-//! it, and the rate held at the start propagates instead for as long as its own error (the
-//! rate's recent variability times the time since) stays below the frames'; meanwhile the
-//! accelerometer is not fused. The frames take over after that.
+//! A fault of all axes first weighs the frames against a held rate (the last rate, the mean
+//! rate, or none), by how each would have erred against the working gyro over the recent
+//! past ([`BridgeHistory`]): the frames carry the non-gravity acceleration (a coordinated
+//! turn, a vibration, a translation), a held rate the rate's change. The held rate with the
+//! smallest error propagates while its error at the time elapsed is below the frames'; then
+//! the frames take over, their first increment spanning the fault from its start.
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use triaid_measurement::{so3, AngularIncrement, EndpointNoise, ImuSample, ObservationFrame, Real};
 
+use super::bridge_choice::{BridgeHistory, Curve};
 use crate::GyroHealth;
 
 /// Gyro fault detection and bridging settings (the ESKF with gyro propagation).
@@ -78,9 +79,9 @@ pub struct GyroFaultConfig<T> {
     /// magnetometer latency) beyond what their covariance, inflated by the measured
     /// acceleration and field deviation, admits, and `saturate:500` grows from 8.9 to 18 deg.
     pub clip_frames: bool,
-    /// Whether a fault of all axes (frozen, missing) is first bridged with the held rate
-    /// rather than the frames, for as long as the held rate is the better guess (see
-    /// [`HeldRate`]). Default true.
+    /// Whether a fault of all axes (frozen, missing) is first bridged with a held rate
+    /// rather than the frames, for as long as the errors measured before the fault say it is
+    /// the better guess (see `BridgeHistory`). Default true.
     pub hold_rate: bool,
 }
 
@@ -91,35 +92,19 @@ pub struct GyroFaultConfig<T> {
 /// the peaks of fast motion; a clipped or frozen output stays.
 const REPEATS: u32 = 5;
 
-/// Time constant of the rate low-pass whose deviations measure how much the rate varies,
-/// s: the held rate's error grows as that variability times the time since the fault (see
-/// [`HeldRate`]). One second: the scale of a manoeuvre's rate change (a roll-in, a hand's
-/// turn), long against the gyro's white noise per sample, which it also counts (the held
-/// value keeps one sample's noise).
-const RATE_VARIABILITY_TAU: f64 = 1.0;
-
-/// A fault of all axes bridged with the rate the gyro held at its start.
-///
-/// The two ways to bridge err differently. The frames carry the non-gravity acceleration: at
-/// the start of the fault its sustained part shows as the angle between the low-passed
-/// specific force and the predicted up, and the frames' rotation over the fault is wrong by
-/// up to its change (in a coordinated turn the specific force stays along the body's
-/// vertical, so the frames miss a roll-out entirely); its short-term part (a vibration, a
-/// translation) tilts each frame by at least the rms relative deviation of the specific
-/// force's norm from gravity. The frames' error is taken as the root sum square of the two. The held rate is wrong by the rate's change since the fault,
-/// about the rate's recent variability times the time elapsed. So the held rate propagates
-/// until that product reaches the acceleration angle; then the frames take over, the step at
-/// their first frame making the rotation since the last frame before the fault the TRIAID
-/// increment between the two (the held-rate part is replaced, not added to).
+/// A fault of all axes, from its first sample: bridged with a held rate while its measured
+/// error is below the frames' (see [`BridgeHistory`]), then by the frames.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct HeldRate<T: Real> {
     /// Time since the fault began, s.
     elapsed: T,
-    /// How long the held rate is kept, s.
-    limit: T,
-    /// The rate's variability at the start (the length of its deviation from the low-pass),
-    /// rad/s: the held rate's error is taken as this times `elapsed`.
-    rate_std: T,
+    /// The rate held, rad/s (raw, as the gyro's).
+    rate: Vector3<T>,
+    /// The error curves of the held rate and of the frames, measured before the fault.
+    held: Curve<T>,
+    frames: Curve<T>,
+    /// Whether the frames have taken over (for the rest of the fault).
+    switched: bool,
 }
 
 /// The monitor's running state.
@@ -141,12 +126,8 @@ pub(crate) struct GyroMonitor<T: Real> {
     clip: Option<ClipBridge<T>>,
     /// Whether the frames were used for propagation at this sample.
     pub bridged: bool,
-    /// The rate's low-pass (rad/s) and the low-passed squared deviation from it ((rad/s)²),
-    /// over healthy samples (see [`RATE_VARIABILITY_TAU`]).
-    rate_lp: Option<Vector3<T>>,
-    rate_var: T,
-    /// The low-passed squared relative deviation of the specific force's norm from gravity.
-    accel_dev2: T,
+    /// How each way to bridge would have erred, measured on healthy samples.
+    history: BridgeHistory<T>,
     /// The current fault of all axes, from its first sample; `None` while none is.
     held: Option<HeldRate<T>>,
 }
@@ -172,51 +153,48 @@ impl<T: Real> GyroMonitor<T> {
             since_frame: UnitQuaternion::identity(),
             clip: None,
             bridged: false,
-            rate_lp: None,
-            rate_var: T::zero(),
-            accel_dev2: T::zero(),
+            history: BridgeHistory::new(),
             held: None,
         }
     }
 
     /// Whether the held rate propagates this sample (see [`HeldRate`]).
     pub fn holding(&self) -> bool {
-        self.held.is_some_and(|h| h.elapsed < h.limit)
+        self.held.is_some_and(|h| !h.switched)
     }
 
-    /// Follows the rate's variability, and the specific force's relative norm deviation from
-    /// gravity `accel_dev`, on a healthy sample of `dt` s.
-    fn follow_rate(&mut self, w: &Vector3<T>, dt: T, accel_dev: T) {
-        let a = (dt / T::lit(RATE_VARIABILITY_TAU)).min(T::one());
-        let lp = self.rate_lp.get_or_insert(*w);
-        *lp += (w - *lp) * a;
-        self.rate_var += ((w - *lp).norm_squared() - self.rate_var) * a;
-        self.accel_dev2 += (accel_dev * accel_dev - self.accel_dev2) * a;
-    }
-
-    /// Starts or follows a fault of all axes at a step of `dt` s; `accel_angle` the angle
-    /// between the low-passed specific force and the predicted up at its first sample, rad.
-    fn follow_held(&mut self, config: &GyroFaultConfig<T>, dt: T, accel_angle: impl Fn() -> T) {
-        match &mut self.held {
-            Some(h) => h.elapsed += dt,
-            None => {
-                let std = self.rate_var.sqrt();
-                let limit = if config.hold_rate && self.last_frame.is_some() && std > T::zero() {
-                    // The frames' error: the sustained acceleration's angle, and at least the
-                    // rms relative deviation of the specific force's norm from gravity (a
-                    // lower bound of the non-gravity acceleration over g, which tilts each
-                    // frame; a vibration, a translation).
-                    let angle = accel_angle();
-                    (angle * angle + self.accel_dev2).sqrt() / std
-                } else {
-                    T::zero()
-                };
-                self.held = Some(HeldRate {
-                    elapsed: dt,
-                    limit,
-                    rate_std: std,
-                });
+    /// Starts or follows a fault of all axes at a step of `dt` s.
+    fn follow_held(&mut self, config: &GyroFaultConfig<T>, dt: T) {
+        let h = match &mut self.held {
+            Some(h) => {
+                h.elapsed += dt;
+                h
             }
+            None => {
+                let chosen = (config.hold_rate && self.last_frame.is_some())
+                    .then(|| self.history.choose())
+                    .flatten();
+                let h = match chosen {
+                    Some((rate, held, frames)) => HeldRate {
+                        elapsed: dt,
+                        rate,
+                        held,
+                        frames,
+                        switched: false,
+                    },
+                    None => HeldRate {
+                        elapsed: dt,
+                        rate: Vector3::zeros(),
+                        held: Curve::new(),
+                        frames: Curve::new(),
+                        switched: true,
+                    },
+                };
+                self.held.insert(h)
+            }
+        };
+        if !h.switched && h.held.at(h.elapsed, true) >= h.frames.at(h.elapsed, false) {
+            h.switched = true;
         }
     }
 
@@ -453,13 +431,13 @@ impl<T: Real> GyroMonitor<T> {
             None => {
                 // The held rate's error grows linearly over the fault, the frames' rate
                 // between frames is white.
-                let added = match self.held.filter(|h| h.elapsed < h.limit) {
+                let added = match self.held.filter(|h| !h.switched) {
                     Some(h) => {
+                        out.dtheta = h.rate * inc.dt;
                         let before = (h.elapsed - inc.dt).max(T::zero());
-                        // (`rate_std` is the deviation's length: a third of its square
-                        // per axis.)
-                        h.rate_std * h.rate_std * (h.elapsed * h.elapsed - before * before)
-                            / T::lit(3.0)
+                        let (now, then) = (h.held.at(h.elapsed, true), h.held.at(before, true));
+                        // (The error's length: a third of its square per axis.)
+                        (now * now - then * then).max(T::zero()) / T::lit(3.0)
                     }
                     None => config.bridge_rate_noise * config.bridge_rate_noise * inc.dt,
                 };
@@ -521,28 +499,21 @@ impl<T: Real, S: triaid_measurement::IncrementSource<T> + Clone> super::Eskf<T, 
         } else {
             T::zero()
         };
-        let up = self.state.predicted_up();
-        let accel_lp = self.state.gravity.accel_lp;
         let monitor = &mut self.state.gyro;
         let health = monitor.check(config, sample);
         if config.clip_frames {
             monitor.open_clip_bridge(health, acceleration);
         }
-        if let (GyroHealth::Healthy, Some(w)) = (health, sample.gyro) {
-            let g = self.state.gravity.magnitude;
-            monitor.follow_rate(&w, inc.dt, (sample.accel.norm() - g) / g);
+        match (health, sample.gyro) {
+            (GyroHealth::Healthy, Some(w)) if config.hold_rate => {
+                monitor
+                    .history
+                    .follow(sample.t, &w, inc.dt, frame.map(|f| &f.matrix));
+            }
+            _ => monitor.history.interrupt(),
         }
         if health.is_all_axes() {
-            monitor.follow_held(config, inc.dt, || {
-                accel_lp.map_or(T::zero(), |f| {
-                    let n = f.norm();
-                    if n > T::zero() {
-                        (f / n).cross(&up).norm().asin()
-                    } else {
-                        T::zero()
-                    }
-                })
-            });
+            monitor.follow_held(config, inc.dt);
         } else {
             monitor.held = None;
         }

@@ -125,6 +125,7 @@
 //! [`AttitudeFilter::uses_magnetometer`] is false while 6-axis, so the filter is scored on
 //! inclination.
 
+mod bridge_choice;
 mod config;
 mod frame;
 mod gravity;

@@ -1,0 +1,240 @@
+//! How each way of bridging a faulted gyro would have erred, measured against the gyro while
+//! it works.
+//!
+//! A fault of all axes (frozen, missing) can be bridged by the TRIAD frames (their rotation
+//! telescoped over the fault) or by a rate held from before it: the last rate, the mean rate
+//! of the last half second, or no rotation at all. Which is better depends on the motion:
+//! the frames carry the non-gravity acceleration (a coordinated turn tilts them by its bank,
+//! a vibration or a translation shakes them), a held rate misses the rate's change (a turn's
+//! roll-out; a hand's back-and-forth motion, where no rotation at all is closer). Rather than
+//! model either, the history measures them: at ticks `TICK` s apart, over horizons of
+//! `TICK * 2^k` s (`k < HORIZONS`: 0.125 to 2 s), the rotation each way would have given
+//! since the tick a horizon back is compared with the rotation the gyro integrated, and the
+//! squared errors are low-passed over `ERROR_TAU`. At a fault, the held rate with the
+//! smallest error at one second propagates for as long as its error at the time elapsed is
+//! below the frames'; then the frames take over.
+//!
+//! The gyro is the reference here, its own noise and bias errors are far below the errors
+//! measured (a few tenths of a degree per second against degrees). Per sample it costs one
+//! quaternion step; per tick (8 Hz) a few rotations per horizon.
+
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use triaid_measurement::{so3, Real};
+
+use crate::common::lowpass_alpha;
+
+/// Time between ticks, s.
+pub const TICK: f64 = 0.125;
+/// Horizons measured: `TICK * 2^k` for `k < HORIZONS` (0.125, 0.25, 0.5, 1, 2 s).
+pub const HORIZONS: usize = 5;
+/// Ticks kept: the longest horizon and its start.
+const RING: usize = (1 << (HORIZONS - 1)) + 1;
+/// Time constant of the low-passed squared errors, s: long against the horizons (so that
+/// each holds many comparisons), short against a recording's change of motion.
+const ERROR_TAU: f64 = 10.0;
+/// Time constant of the mean rate, s.
+const MEAN_TAU: f64 = 0.5;
+/// The horizon whose error picks the held rate (1 s, `k = 3`): the length of a short fault.
+const PICK: usize = 3;
+
+/// A rate held over a fault.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Held {
+    /// The last rate before the fault.
+    Last,
+    /// The mean rate over the last [`MEAN_TAU`].
+    Mean,
+    /// No rotation.
+    Zero,
+}
+
+const HELD: [Held; 3] = [Held::Last, Held::Mean, Held::Zero];
+
+/// One tick: its time, the gyro's integrated rotation, the last TRIAD frame (`body_from_triad`)
+/// and the two rates a fault would hold.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Tick<T: Real> {
+    t: f64,
+    q: UnitQuaternion<T>,
+    frame: Option<Matrix3<T>>,
+    last: Vector3<T>,
+    mean: Vector3<T>,
+}
+
+/// Error curves of one way to bridge: the low-passed squared error per horizon, rad², and
+/// whether it has been measured.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Curve<T: Real> {
+    err2: [T; HORIZONS],
+    seen: [bool; HORIZONS],
+}
+
+impl<T: Real> Curve<T> {
+    pub fn new() -> Self {
+        Self {
+            err2: [T::zero(); HORIZONS],
+            seen: [false; HORIZONS],
+        }
+    }
+
+    fn add(&mut self, k: usize, e2: T, alpha: T) {
+        if self.seen[k] {
+            self.err2[k] += (e2 - self.err2[k]) * alpha;
+        } else {
+            self.err2[k] = e2;
+            self.seen[k] = true;
+        }
+    }
+
+    /// Whether every horizon has been measured.
+    pub fn complete(&self) -> bool {
+        self.seen.iter().all(|&s| s)
+    }
+
+    /// The rms error after `t` s, rad: linear between horizons; below the first, a held
+    /// rate's error shrinks in proportion to the time (`grows`), the frames' does not (two
+    /// frames' noise however close); beyond the last, a held rate's grows in proportion, the
+    /// frames' stays.
+    pub fn at(&self, t: T, grows: bool) -> T {
+        let h = |k: usize| T::lit(TICK * f64::from(1u32 << k));
+        let e = |k: usize| self.err2[k].max(T::zero()).sqrt();
+        let last = HORIZONS - 1;
+        if t <= h(0) {
+            return if grows { e(0) * t / h(0) } else { e(0) };
+        }
+        if t >= h(last) {
+            return if grows {
+                e(last) * t / h(last)
+            } else {
+                e(last)
+            };
+        }
+        let mut k = 0;
+        while t > h(k + 1) {
+            k += 1;
+        }
+        let f = (t - h(k)) / (h(k + 1) - h(k));
+        e(k) + (e(k + 1) - e(k)) * f
+    }
+}
+
+/// The history: the ticks of the current stretch of healthy samples and the error curves.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BridgeHistory<T: Real> {
+    ring: [Option<Tick<T>>; RING],
+    /// Index of the newest tick.
+    head: usize,
+    next_tick: Option<f64>,
+    /// The gyro's integrated rotation (`start_from_end` from the stretch's start).
+    q: UnitQuaternion<T>,
+    last: Vector3<T>,
+    mean: Option<Vector3<T>>,
+    frame: Option<Matrix3<T>>,
+    held: [Curve<T>; 3],
+    frames: Curve<T>,
+}
+
+impl<T: Real> BridgeHistory<T> {
+    pub fn new() -> Self {
+        Self {
+            ring: [None; RING],
+            head: 0,
+            next_tick: None,
+            q: UnitQuaternion::identity(),
+            last: Vector3::zeros(),
+            mean: None,
+            frame: None,
+            held: [Curve::new(); 3],
+            frames: Curve::new(),
+        }
+    }
+
+    /// Ends the stretch of healthy samples (a fault, a gap): the ticks restart, the curves
+    /// stay.
+    pub fn interrupt(&mut self) {
+        self.ring = [None; RING];
+        self.next_tick = None;
+        self.q = UnitQuaternion::identity();
+        self.mean = None;
+        self.frame = None;
+    }
+
+    /// Follows a healthy sample at `t` (s): its raw rate `w` (rad/s) over `dt` (s) and its
+    /// TRIAD frame, if any.
+    pub fn follow(&mut self, t: f64, w: &Vector3<T>, dt: T, frame: Option<&Matrix3<T>>) {
+        self.q *= so3::exp(&(w * dt));
+        self.last = *w;
+        let a = lowpass_alpha::<T>(dt.to_f64(), MEAN_TAU);
+        let mean = self.mean.get_or_insert(*w);
+        *mean += (w - *mean) * a;
+        if let Some(f) = frame {
+            self.frame = Some(*f);
+        }
+        let next = *self.next_tick.get_or_insert(t);
+        if t < next {
+            return;
+        }
+        self.next_tick = Some(next + TICK);
+        self.head = (self.head + 1) % RING;
+        self.ring[self.head] = Some(Tick {
+            t,
+            q: self.q,
+            frame: self.frame,
+            last: self.last,
+            mean: *mean,
+        });
+        self.measure();
+    }
+
+    /// Compares, for each horizon back from the newest tick, each way to bridge with the gyro.
+    fn measure(&mut self) {
+        let Some(end) = self.ring[self.head] else {
+            return;
+        };
+        let alpha = T::lit(TICK / ERROR_TAU);
+        for k in 0..HORIZONS {
+            let back = 1usize << k;
+            let Some(start) = self.ring[(self.head + RING - back) % RING] else {
+                continue;
+            };
+            let h = T::lit(end.t - start.t);
+            let actual = start.q.inverse() * end.q;
+            for (i, held) in HELD.iter().enumerate() {
+                let rate = match held {
+                    Held::Last => start.last,
+                    Held::Mean => start.mean,
+                    Held::Zero => Vector3::zeros(),
+                };
+                let e = so3::log(&(actual.inverse() * so3::exp(&(rate * h))));
+                self.held[i].add(k, e.norm_squared(), alpha);
+            }
+            if let (Some(a), Some(b)) = (start.frame, end.frame) {
+                // The frames' rotation, `start_from_end` = M_start M_endᵀ.
+                let e = so3::log_matrix(
+                    &(actual.to_rotation_matrix().matrix().transpose() * a * b.transpose()),
+                );
+                self.frames.add(k, e.norm_squared(), alpha);
+            }
+        }
+    }
+
+    /// At a fault's start: the held rate to propagate (rad/s) and its error curve, with the
+    /// frames', when every curve has been measured; `None` before.
+    pub fn choose(&self) -> Option<(Vector3<T>, Curve<T>, Curve<T>)> {
+        if !self.frames.complete() || !self.held.iter().all(Curve::complete) {
+            return None;
+        }
+        let mut i = 0;
+        for (j, c) in self.held.iter().enumerate() {
+            if c.err2[PICK] < self.held[i].err2[PICK] {
+                i = j;
+            }
+        }
+        let rate = match HELD[i] {
+            Held::Last => self.last,
+            Held::Mean => self.mean.unwrap_or(self.last),
+            Held::Zero => Vector3::zeros(),
+        };
+        Some((rate, self.held[i], self.frames))
+    }
+}
