@@ -8,17 +8,19 @@
 //! a vibration or a translation shakes them), a held rate misses the rate's change (a turn's
 //! roll-out; a hand's back-and-forth motion, where no rotation at all is closer). Rather than
 //! model either, the history measures them: at ticks `TICK` s apart, over horizons of
-//! `TICK * 2^k` s (`k < HORIZONS`: 0.125 to 2 s), the rotation each way would have given
-//! since the tick a horizon back is compared with the rotation the gyro integrated, and the
-//! squared errors are low-passed over `ERROR_TAU`. At a fault, the held rate with the
+//! `TICK * 2^k` s (`k < HORIZONS`: 0.125 to 2 s; each horizon every `2^k` ticks, so that
+//! its windows do not overlap), the rotation each way would have given since the tick a
+//! horizon back is compared with the rotation the gyro integrated, and the squared errors
+//! are low-passed over `ERROR_TAU`. At a fault, the held rate with the
 //! smallest error at one second propagates for as long as its error at the time elapsed is
 //! below the frames'; then the frames take over.
 //!
 //! The gyro is the reference here, its own noise and bias errors are far below the errors
 //! measured (a few tenths of a degree per second against degrees). Per sample it costs one
-//! quaternion step; per tick (8 Hz) a few rotations per horizon.
+//! first-order quaternion step (normalised at the ticks); per tick (8 Hz) about two
+//! horizons' comparisons.
 
-use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 use triaid_measurement::{so3, Real};
 
 use crate::common::lowpass_alpha;
@@ -122,8 +124,9 @@ impl<T: Real> Curve<T> {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BridgeHistory<T: Real> {
     ring: [Option<Tick<T>>; RING],
-    /// Index of the newest tick.
+    /// Index of the newest tick, and ticks since the stretch began.
     head: usize,
+    ticks: u32,
     next_tick: Option<f64>,
     /// The gyro's integrated rotation (`start_from_end` from the stretch's start).
     q: UnitQuaternion<T>,
@@ -139,6 +142,7 @@ impl<T: Real> BridgeHistory<T> {
         Self {
             ring: [None; RING],
             head: 0,
+            ticks: 0,
             next_tick: None,
             q: UnitQuaternion::identity(),
             last: Vector3::zeros(),
@@ -153,6 +157,7 @@ impl<T: Real> BridgeHistory<T> {
     /// stay.
     pub fn interrupt(&mut self) {
         self.ring = [None; RING];
+        self.ticks = 0;
         self.next_tick = None;
         self.q = UnitQuaternion::identity();
         self.mean = None;
@@ -162,7 +167,10 @@ impl<T: Real> BridgeHistory<T> {
     /// Follows a healthy sample at `t` (s): its raw rate `w` (rad/s) over `dt` (s) and its
     /// TRIAD frame, if any.
     pub fn follow(&mut self, t: f64, w: &Vector3<T>, dt: T, frame: Option<&Matrix3<T>>) {
-        self.q *= so3::exp(&(w * dt));
+        // First order: the rotation over one sample is small; the norm is restored at ticks.
+        let h = w * (dt * T::lit(0.5));
+        let q = self.q.into_inner() * Quaternion::new(T::one(), h.x, h.y, h.z);
+        self.q = UnitQuaternion::new_unchecked(q);
         self.last = *w;
         let a = lowpass_alpha::<T>(dt.to_f64(), MEAN_TAU);
         let mean = self.mean.get_or_insert(*w);
@@ -175,7 +183,9 @@ impl<T: Real> BridgeHistory<T> {
             return;
         }
         self.next_tick = Some(next + TICK);
+        self.q = UnitQuaternion::new_normalize(self.q.into_inner());
         self.head = (self.head + 1) % RING;
+        self.ticks = self.ticks.wrapping_add(1);
         self.ring[self.head] = Some(Tick {
             t,
             q: self.q,
@@ -191,9 +201,12 @@ impl<T: Real> BridgeHistory<T> {
         let Some(end) = self.ring[self.head] else {
             return;
         };
-        let alpha = T::lit(TICK / ERROR_TAU);
         for k in 0..HORIZONS {
             let back = 1usize << k;
+            if self.ticks % (back as u32) != 0 {
+                continue;
+            }
+            let alpha = T::lit(TICK * back as f64 / ERROR_TAU);
             let Some(start) = self.ring[(self.head + RING - back) % RING] else {
                 continue;
             };
@@ -205,15 +218,15 @@ impl<T: Real> BridgeHistory<T> {
                     Held::Mean => start.mean,
                     Held::Zero => Vector3::zeros(),
                 };
-                let e = so3::log(&(actual.inverse() * so3::exp(&(rate * h))));
-                self.held[i].add(k, e.norm_squared(), alpha);
+                let e = angle(&(actual.inverse() * so3::exp(&(rate * h))));
+                self.held[i].add(k, e * e, alpha);
             }
             if let (Some(a), Some(b)) = (start.frame, end.frame) {
                 // The frames' rotation, `start_from_end` = M_start M_endᵀ.
-                let e = so3::log_matrix(
-                    &(actual.to_rotation_matrix().matrix().transpose() * a * b.transpose()),
-                );
-                self.frames.add(k, e.norm_squared(), alpha);
+                let d = actual.to_rotation_matrix().matrix().transpose() * a * b.transpose();
+                let cos = ((d.trace() - T::one()) * T::lit(0.5)).clamp(-T::one(), T::one());
+                let e = cos.acos();
+                self.frames.add(k, e * e, alpha);
             }
         }
     }
@@ -237,4 +250,10 @@ impl<T: Real> BridgeHistory<T> {
         };
         Some((rate, self.held[i], self.frames))
     }
+}
+
+/// The rotation angle of a unit quaternion, rad, in [0, pi].
+fn angle<T: Real>(q: &UnitQuaternion<T>) -> T {
+    let v = q.imag().norm();
+    T::lit(2.0) * v.atan2(q.w.abs())
 }
