@@ -38,6 +38,8 @@ fn progress_bar(len: u64, what: &str) -> ProgressBar {
 /// What `eval` does besides scoring: `--inject`, `--calibration`, `--plot`.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct EvalPrepare<'a> {
+    /// A filter configuration (TOML) laid over every filter's defaults.
+    pub config: Option<&'a Path>,
     /// A gyro fault model.
     pub inject: Option<&'a str>,
     /// A calibration file.
@@ -71,6 +73,21 @@ pub fn eval(
     };
     let fault = with.inject.map(str::parse::<GyroFault>).transpose()?;
     let calibration = with.calibration.map(load_calibration).transpose()?;
+    let config = with
+        .config
+        .map(|path| {
+            std::fs::read_to_string(path)
+                .map(|text| (text, path))
+                .map_err(|source| EvalError::Io {
+                    path: path.to_path_buf(),
+                    source,
+                })
+        })
+        .transpose()?;
+    let build = |name: &str| match &config {
+        Some((text, path)) => filters::build_filter_from_toml(name, text, path),
+        None => filters::build_filter(name),
+    };
     if let Some(plot) = with.plot {
         triaid_eval::plot::check_name(plot)?;
         check_output_folder(plot)?;
@@ -99,13 +116,8 @@ pub fn eval(
     };
     let evaluation = match plotted {
         Some((plot, file)) => {
-            let series = evaluate::evaluate_file_with_series(
-                file,
-                &names,
-                filters::build_filter,
-                &options,
-                prepare,
-            );
+            let series =
+                evaluate::evaluate_file_with_series(file, &names, build, &options, prepare);
             bar.finish_and_clear();
             let series = series?;
             triaid_eval::trial_plot::save(&series, file, fault.as_ref(), plot)?;
@@ -113,14 +125,10 @@ pub fn eval(
             series.evaluation
         }
         None => {
-            let result = evaluate::evaluate_files_prepared(
-                &files,
-                &names,
-                filters::build_filter,
-                &options,
-                prepare,
-                || bar.inc(1),
-            );
+            let result =
+                evaluate::evaluate_files_prepared(&files, &names, build, &options, prepare, || {
+                    bar.inc(1)
+                });
             bar.finish_and_clear();
             result?
         }

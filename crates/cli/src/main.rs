@@ -278,6 +278,10 @@ enum Command {
         /// on the other kinds, and the cross-validated mean next to the in-sample best.
         #[arg(long, value_name = "CANDIDATES.toml", conflicts_with = "json")]
         cross_validate: Option<PathBuf>,
+        /// Filter configuration (TOML, as `run --config`) laid over the defaults of every
+        /// filter of `--filters` (so usually one), to score a variant of it.
+        #[arg(long, value_name = "FILE.toml", conflicts_with = "cross_validate")]
+        config: Option<PathBuf>,
         /// Gyro fault model applied to every recording after it is read, times from its first
         /// row: `saturate:R` (each axis clipped to ±R deg/s), `freeze:P:L` (the value before
         /// each window held for L s of every P s, windows from P/2), `drop:P:L` (no gyro value
@@ -406,6 +410,7 @@ fn main() -> ExitCode {
             filters,
             json,
             cross_validate,
+            config,
             inject,
             calibration,
             plot,
@@ -423,6 +428,7 @@ fn main() -> ExitCode {
                 filters.as_deref(),
                 json,
                 commands::EvalPrepare {
+                    config: config.as_deref(),
                     inject: inject.as_deref(),
                     calibration: calibration.as_deref(),
                     plot: plot.as_deref(),

@@ -790,3 +790,43 @@ fn a_corrupted_frame_in_a_capture_keeps_the_times_after_it() {
         assert!((t - frame as f64 * 0.01).abs() < 1e-9, "row {i}: t = {t}");
     }
 }
+
+/// `eval --config` lays a filter configuration over the defaults of the filter it scores: on
+/// the simulated random motion with the gyro frozen for 2 s of every 20, `eskf` with its gyro
+/// monitor switched off (`gyro_fault = false`) propagates the frozen rates and errs more than
+/// the default, which bridges them; a key the configuration does not have is an error naming
+/// it, and nothing is scored.
+#[test]
+fn eval_config_scores_a_variant_of_the_filter() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = simulate(dir.path(), "random", "60");
+    let total = |extra: &[&str]| -> f64 {
+        let mut args = vec![
+            "eval",
+            "--json",
+            "--filters",
+            "eskf",
+            "--inject",
+            "freeze:20:2",
+        ];
+        args.extend_from_slice(extra);
+        args.push(p(&rec));
+        let o = ok(&args);
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        v["mean"][0]["total_rmse_deg"].as_f64().unwrap()
+    };
+    let off = dir.path().join("off.toml");
+    std::fs::write(&off, "gyro_fault = false\n").unwrap();
+    let (default, unbridged) = (total(&[]), total(&["--config", p(&off)]));
+    assert!(
+        unbridged > 1.5 * default,
+        "monitor off {unbridged:.2} deg, default {default:.2}"
+    );
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, "gyro_faults = false\n").unwrap();
+    let o = triaid(&["eval", "--filters", "eskf", "--config", p(&bad), p(&rec)]);
+    assert!(!o.status.success());
+    let stderr = String::from_utf8(o.stderr).unwrap();
+    assert!(stderr.contains("gyro_faults"), "{stderr}");
+    assert!(o.stdout.is_empty());
+}
