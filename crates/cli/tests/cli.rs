@@ -122,7 +122,7 @@ fn a_file_whose_estimate_equals_its_truth_scores_zero() {
     // And the markdown report shows the zero row and the mean row.
     let md = String::from_utf8(ok(&["eval", "--filters", "triad", p(&same)]).stdout).unwrap();
     assert!(md.contains("| same | 0.00 / 0.00 / 0.00 |"), "{md}");
-    assert!(md.contains("**mean** (1 files)"));
+    assert!(md.contains("**mean** (1 file)"));
 }
 
 #[test]
@@ -243,6 +243,56 @@ fn run_config_switches_optional_blocks_off_and_on() {
         e.contains("c.toml") && e.contains("heading") && e.contains("false (off)"),
         "{e}"
     );
+}
+
+#[test]
+fn run_config_switches_the_online_hard_iron_estimate_on() {
+    // Off by default (`EskfConfig::hard_iron`); a file turns it on like any other block.
+    let dir = tempfile::tempdir().unwrap();
+    let file = simulate(dir.path(), "random", "15");
+    let run = |config: Option<&str>| {
+        let mut args = vec!["run", "--filter", "eskf", "--input", p(&file)];
+        let path = dir.path().join("hard_iron.toml");
+        if let Some(text) = config {
+            std::fs::write(&path, text).unwrap();
+            args.extend(["--config", p(&path)]);
+        }
+        let o = ok(&args);
+        (
+            String::from_utf8(o.stdout).unwrap(),
+            String::from_utf8(o.stderr).unwrap(),
+        )
+    };
+    let (default, summary) = run(None);
+    assert!(!summary.contains("hard-iron"), "{summary}");
+    assert!(
+        run(Some("hard_iron = false\n")).0 == default,
+        "off is the default"
+    );
+    // On with its defaults: the estimate converges on this rotation and is applied, which
+    // changes the estimates (the recording has no hard iron: only slightly).
+    let (on, summary) = run(Some("hard_iron = true\n"));
+    assert!(on != default, "hard_iron = true changed nothing");
+    assert!(summary.starts_with("eskf: read 1501 samples"), "{summary}");
+    // Its keys are read: with a gate that refuses nearly every value, the summary counts
+    // the hard-iron rejections.
+    let (_, summary) = run(Some("[hard_iron]\ngate = 0.001\n"));
+    assert!(summary.contains("hard-iron: innovation-gate"), "{summary}");
+    // And checked: an estimate that would count as converged from its prior is refused.
+    let path = dir.path().join("bad.toml");
+    std::fs::write(&path, "[hard_iron]\nconverged_std = 1.0\n").unwrap();
+    let o = triaid(&[
+        "run",
+        "--filter",
+        "eskf",
+        "--config",
+        p(&path),
+        "--input",
+        p(&file),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = String::from_utf8(o.stderr).unwrap();
+    assert!(e.contains("hard_iron.converged_std"), "{e}");
 }
 
 #[test]
@@ -701,4 +751,82 @@ fn eval_on_broad() {
     assert!(eskf.is_finite() && eskf < 4.0, "eskf mean total {eskf}");
     assert!(mean("eskf", "inclination_rmse_deg") < 1.5);
     assert!(mean("triad", "total_rmse_deg") > eskf);
+}
+
+/// A capture with one corrupted frame (a byte flipped, so its CRC fails): the frame is lost,
+/// the frames after it keep the times the module sent them at (100 Hz from the first), and
+/// the note says so.
+#[test]
+fn a_corrupted_frame_in_a_capture_keeps_the_times_after_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let stream = dir.path().join("s.ah100b");
+    ok(&[
+        "simulate",
+        "--scenario",
+        "static",
+        "--duration",
+        "1",
+        "--format",
+        "ah100b",
+        "--out",
+        p(&stream),
+    ]);
+    let mut bytes = std::fs::read(&stream).unwrap();
+    let frames = bytes.len() / 57;
+    bytes[57 * 10 + 20] ^= 0xFF;
+    std::fs::write(&stream, &bytes).unwrap();
+    let o = ok(&["run", "--filter", "madgwick", "--input", p(&stream)]);
+    let stderr = String::from_utf8(o.stderr).unwrap();
+    assert!(stderr.contains("taken as 1 lost frame"), "{stderr}");
+    let times: Vec<f64> = String::from_utf8(o.stdout)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(times.len(), frames - 1);
+    for (i, t) in times.iter().enumerate() {
+        let frame = if i < 10 { i } else { i + 1 };
+        assert!((t - frame as f64 * 0.01).abs() < 1e-9, "row {i}: t = {t}");
+    }
+}
+
+/// `eval --config` lays a filter configuration over the defaults of the filter it scores: on
+/// the simulated random motion with the gyro frozen for 2 s of every 20, `eskf` with its gyro
+/// monitor switched off (`gyro_fault = false`) propagates the frozen rates and errs more than
+/// the default, which bridges them; a key the configuration does not have is an error naming
+/// it, and nothing is scored.
+#[test]
+fn eval_config_scores_a_variant_of_the_filter() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = simulate(dir.path(), "random", "60");
+    let total = |extra: &[&str]| -> f64 {
+        let mut args = vec![
+            "eval",
+            "--json",
+            "--filters",
+            "eskf",
+            "--inject",
+            "freeze:20:2",
+        ];
+        args.extend_from_slice(extra);
+        args.push(p(&rec));
+        let o = ok(&args);
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        v["mean"][0]["total_rmse_deg"].as_f64().unwrap()
+    };
+    let off = dir.path().join("off.toml");
+    std::fs::write(&off, "gyro_fault = false\n").unwrap();
+    let (default, unbridged) = (total(&[]), total(&["--config", p(&off)]));
+    assert!(
+        unbridged > 1.5 * default,
+        "monitor off {unbridged:.2} deg, default {default:.2}"
+    );
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, "gyro_faults = false\n").unwrap();
+    let o = triaid(&["eval", "--filters", "eskf", "--config", p(&bad), p(&rec)]);
+    assert!(!o.status.success());
+    let stderr = String::from_utf8(o.stderr).unwrap();
+    assert!(stderr.contains("gyro_faults"), "{stderr}");
+    assert!(o.stdout.is_empty());
 }
