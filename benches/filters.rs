@@ -65,7 +65,12 @@ fn ours<T: Real>(c: &mut Criterion, ty: &str) {
     });
     let filters = Variant::ALL
         .into_iter()
-        .map(|v| (v.name().to_string(), v.build::<T>().expect("default config")))
+        .map(|v| {
+            (
+                v.name().to_string(),
+                v.build::<T>().expect("default config"),
+            )
+        })
         .chain(scaled);
     for (name, mut warm) in filters {
         let with_mag = warm.uses_magnetometer();

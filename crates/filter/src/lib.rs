@@ -49,9 +49,9 @@ pub use baseline::{
 };
 pub use eskf::{
     ConfiguredSource, Eskf, EskfConfig, ExternalAccelerationConfig, FieldReference,
-    FrameComponents, GravityConfig, GyroScaleConfig, HardIronConfig, HardIronEstimate, HeadingConfig,
-    MagDisturbanceConfig, MagnetometerUse, Propagation, RestConfig, TriaidCorrelation,
-    TriaidFusionConfig,
+    FrameComponents, GravityConfig, GyroScaleConfig, HardIronConfig, HardIronEstimate,
+    HeadingConfig, MagDisturbanceConfig, MagnetometerUse, Propagation, RestConfig,
+    TriaidCorrelation, TriaidFusionConfig,
 };
 #[cfg(feature = "toml")]
 pub use overlay::{overlay, OverlayError};

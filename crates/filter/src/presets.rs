@@ -18,8 +18,8 @@ use triaid_measurement::{GyroConfig, Real, TriadConfig, VectorNoise};
 
 use crate::eskf::{
     EskfConfig, ExternalAccelerationConfig, FrameComponents, GravityConfig, GyroFaultConfig,
-    GyroScaleConfig, HardIronConfig, HeadingConfig, MagDisturbanceConfig, MagnetometerUse, Propagation, RestConfig,
-    TriaidCorrelation, TriaidFusionConfig,
+    GyroScaleConfig, HardIronConfig, HeadingConfig, MagDisturbanceConfig, MagnetometerUse,
+    Propagation, RestConfig, TriaidCorrelation, TriaidFusionConfig,
 };
 use crate::TriaidFilterConfig;
 

@@ -2,7 +2,8 @@
 //! a known scale error is learned within the filter's own standard deviation, which is
 //! itself as small as the motion allows; the errors are consistent with the reported
 //! covariance; with no scale error the block costs little attitude; f32 runs stay finite;
-//! the configuration block is switched and round-tripped like the other optional blocks.
+//! the scale is held while the gyro is faulted; the configuration block is switched and
+//! round-tripped like the other optional blocks.
 
 mod sim;
 
@@ -166,7 +167,11 @@ fn a_known_scale_error_is_learned_within_the_reported_std() {
 fn scale_and_attitude_errors_are_consistent_with_the_covariance() {
     let s = scaled_sensors();
     let (lo, hi) = nees_interval();
-    for v in [Variant::Eskf, Variant::EskfGyroVector, Variant::EskfGyroTriaid] {
+    for v in [
+        Variant::Eskf,
+        Variant::EskfGyroVector,
+        Variant::EskfGyroTriaid,
+    ] {
         for raw in [true, false] {
             let (mut scale, mut att) = (0.0, 0.0);
             for seed in 0..RUNS {
@@ -242,18 +247,67 @@ fn the_block_reports_its_prior_and_nothing_when_off() {
         block(on.covariance(), SCALE, SCALE).into_owned(),
         Matrix3::from_diagonal_element(sd * sd)
     );
-    assert!(block(off.covariance(), SCALE, SCALE).iter().all(|x| *x == 0.0));
+    assert!(block(off.covariance(), SCALE, SCALE)
+        .iter()
+        .all(|x| *x == 0.0));
     for _ in 0..2000 {
         let st = sim.advance();
         off.update(&st.sample).unwrap();
         on.update(&st.sample).unwrap();
     }
-    assert!(block(off.covariance(), SCALE, SCALE).iter().all(|x| *x == 0.0));
+    assert!(block(off.covariance(), SCALE, SCALE)
+        .iter()
+        .all(|x| *x == 0.0));
     let p = on.covariance();
     assert_eq!(*p, p.transpose());
     // The bias is still learned next to the scale.
     let bias_sd = block(p, BIAS, BIAS).diagonal().map(f64::sqrt).amax();
     assert!(bias_sd < 1f64.to_radians() / 2.0, "{bias_sd}");
+}
+
+/// While the gyro monitor reports a fault (a frozen value bridged by a held rate or by the
+/// TRIAD frames, a missing value), the scale states are held: the estimate is exactly the
+/// one of the last healthy sample on every faulted sample (no update moves it, although the
+/// gravity and frame updates go on), and it is learnt again once the gyro is back.
+#[test]
+fn the_scale_is_held_while_the_gyro_is_faulted() {
+    let s = scaled_sensors();
+    // A missing value is bridged with the TRIAD frames (refused without them).
+    for v in [Variant::Eskf, Variant::EskfGyroTriaid] {
+        let c = config(v, &s, true, false);
+        assert!(c.triaid.is_some() && c.gyro_fault.is_some(), "{v}");
+        let mut sim = Sim::new(s, 11);
+        let mut f = Eskf::new(c).unwrap();
+        f.update(&sim.first().sample).unwrap();
+        let (freeze, drop) = (30.0..32.0, 50.0..52.0);
+        let (mut last, mut healthy_scale) = (None, None);
+        let (mut faulted, mut moved_after) = (0, false);
+        while sim.advance_time() < 70.0 {
+            let mut st = sim.advance();
+            let t = st.sample.t;
+            if freeze.contains(&t) {
+                st.sample.gyro = last.or(st.sample.gyro);
+            } else if drop.contains(&t) {
+                st.sample.gyro = None;
+            } else {
+                last = st.sample.gyro;
+            }
+            let health = f.update(&st.sample).unwrap().gyro_health;
+            let scale = f.gyro_scale().unwrap();
+            if health.is_faulted() {
+                faulted += 1;
+                assert_eq!(Some(scale), healthy_scale, "{v} at {t} s ({health:?})");
+            } else {
+                if t > drop.end && healthy_scale.is_some_and(|h| h != scale) {
+                    moved_after = true;
+                }
+                healthy_scale = Some(scale);
+            }
+        }
+        // Both windows flagged, but for the samples the detection of a freeze takes.
+        assert!(faulted > 380, "{v}: only {faulted} faulted samples");
+        assert!(moved_after, "{v}: the scale is not learnt after the faults");
+    }
 }
 
 #[test]
@@ -339,7 +393,9 @@ mod config_file {
             eskf("gyro_scale = true\n").gyro_scale,
             Some(GyroScaleConfig::default())
         );
-        let c = eskf("[gyro_scale]\ninitial_std = 1e-3\n").gyro_scale.unwrap();
+        let c = eskf("[gyro_scale]\ninitial_std = 1e-3\n")
+            .gyro_scale
+            .unwrap();
         assert_eq!(c.initial_std, 1e-3);
         assert_eq!(c.random_walk, GyroScaleConfig::<f64>::default().random_walk);
         assert_eq!(eskf("gyro_scale = false\n").gyro_scale, None);

@@ -21,7 +21,6 @@ pub(crate) struct GravityState<T: Real> {
     pub accel_lp: Option<Vector3<T>>,
     /// Sensitivity of `accel_lp` to the bias error, `d accel_lp / d db`, (m/s²)/(rad/s).
     pub accel_lp_bias: Matrix3<T>,
-
     /// Variance of the white sensor noise left in `accel_lp`, in units of one sample's.
     pub accel_lp_var: T,
     /// Low-passed squared linear acceleration, (m/s²)².

@@ -47,11 +47,43 @@ use crate::FilterError;
 /// heading) leave the scale alone, as they leave the bias: a correction of either from a
 /// (possibly disturbed) heading would turn into tilt once the body rotates.
 ///
+/// ## Gyro faults
+/// While the gyro monitor ([`EskfConfig::gyro_fault`]) reports a fault or bridges one, the
+/// scale states are held: a held rate or a clipped axis is still a gyro reading and is
+/// corrected with the estimate, but its Jacobian has no scale column (the scale's
+/// uncertainty enters as white noise instead, `c_i² P_ss,ii`), and no update of those
+/// samples has a gain on the scale; an increment made from TRIAD frames is neither corrected
+/// nor tied to the scale. The estimate is learnt again from the first healthy sample.
+///
 /// ## State layout
 /// The three components share the error-state indices of [`FRAME`](super::FRAME), which
 /// only TRIAID propagation uses (it uses no gyro): so the state keeps its size, and a
 /// configuration without the scale states runs exactly the arithmetic it ran before. Gyro
 /// propagation only.
+///
+/// ## Measured: off by default
+/// The default `eskf` variant leaves it off: switched on, it makes the filter worse on the
+/// recordings it was meant for, because the low-passed gravity observation (noise 0.01 m/s²
+/// scaled down by the low-pass, no term for linear acceleration) carries sustained
+/// accelerations that the scale states absorb, and a wrong scale turns the heading
+/// wherever the magnetometer is rejected.
+/// - 15 public BROAD trials (`triaid eval --filters eskf`, mean total / heading /
+///   inclination RMSE, deg): 1.98 / 1.81 / 0.66 off, 4.39 / 4.24 / 0.98 with the defaults
+///   (attached magnet 1.78 -> 10.83, stationary magnet 2.01 -> 5.72; on trial 32 the scale
+///   reaches +0.10 within 2 s of the motion's start), 1.99 / 1.87 / 0.58 with `initial_std =
+///   1e-4` and no random walk (inclination better, heading worse).
+/// - Leave-one-kind-out cross-validation (`triaid eval --filters eskf --cross-validate
+///   crates/eval/assets/cv-eskf-gyro-scale.toml`: the grid of `cv-eskf.toml` plus five
+///   candidates with the block on, its defaults, without `gyro_rate_noise`, `initial_std`
+///   1e-3, 3e-4 and 1e-4): 2.098 deg against 2.059 without them (the stationary-magnet fold
+///   picks `initial_std = 1e-4`, 2.73 there against 2.44).
+/// - Simulated AH100B (`random` scenario, seeds 1-5, 120 s; gyro scale error drawn with
+///   σ = 2/3 %): the mean over time of (error / reported std)² per body axis stays between
+///   50 and 890 with the block (70-1460 without), the total RMSE 3.80 deg mean (3.53
+///   without): the scenario's 1 m/s² translation, not the scale error, makes the covariance
+///   dishonest. Without the translation (`accel_std = 0`) the block takes the ratio from
+///   13-900 to 3-88 and the per-axis RMSE from 0.3-1.5 to 0.2-0.7 deg: it models the scale
+///   error, but the ratio is still not 1.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(
     feature = "serde",
@@ -95,6 +127,10 @@ pub(crate) struct ScaleState<T: Real> {
     /// The diagonals of minus the last step's Jacobian columns of the bias (s) and of the
     /// scale error (rad), for the low-pass's sensitivities; zero without an increment.
     pub step_columns: (Vector3<T>, Vector3<T>),
+    /// Whether the scale states are held at this sample (no update changes them): while the
+    /// gyro monitor reports a fault or bridges (see [`GyroStep::learn`]). Always false
+    /// without the scale states.
+    pub held: bool,
 }
 
 impl<T: Real> ScaleState<T> {
@@ -104,6 +140,7 @@ impl<T: Real> ScaleState<T> {
             estimate: Vector3::zeros(),
             accel_lp: Matrix3::zeros(),
             step_columns: (Vector3::zeros(), Vector3::zeros()),
+            held: false,
         }
     }
 }
@@ -144,6 +181,9 @@ pub(crate) struct GyroStep<T: Real> {
     pub covariance: Matrix3<T>,
     /// Whether it carries the gyro's bias (and scale error).
     pub carries_gyro_bias: bool,
+    /// Whether the scale error is learnt from it: false while the gyro monitor reports a
+    /// fault (a held rate, a clipped axis: the increment's error is then not the scale's).
+    pub learn: bool,
 }
 
 /// The gyro propagation with the scale states (see [`GyroScaleConfig`]; the [`SCALE`]
@@ -169,11 +209,28 @@ pub(super) fn propagate<T: Real>(
     let (dtheta, bias_column, scale_column, mut noise) = if inc.carries_gyro_bias {
         let inv = scale.estimate.map(|s| T::one() / (T::one() + s));
         let dtheta = (inc.dtheta - bias * dt).component_mul(&inv);
-        let noise = Matrix3::from_fn(|i, j| inc.covariance[(i, j)] * inv[i] * inv[j]);
-        (dtheta, inv * dt, dtheta.component_mul(&inv), noise)
+        let mut noise = Matrix3::from_fn(|i, j| inc.covariance[(i, j)] * inv[i] * inv[j]);
+        let column = dtheta.component_mul(&inv);
+        if inc.learn {
+            (dtheta, inv * dt, column, noise)
+        } else {
+            // A faulted gyro's increment (a held rate, a clipped axis) is corrected with the
+            // estimate, but nothing ties its error to the scale's: the scale's uncertainty
+            // enters as white noise, `c_i² P_ss,ii`, and the scale is not learnt from it.
+            for i in 0..3 {
+                let k = SCALE.start + i;
+                noise[(i, i)] += column[i] * column[i] * p[(k, k)];
+            }
+            (dtheta, inv * dt, Vector3::zeros(), noise)
+        }
     } else {
         // Bridged (made from TRIAD frames): neither the bias nor the scale is in it.
-        (inc.dtheta, Vector3::zeros(), Vector3::zeros(), inc.covariance)
+        (
+            inc.dtheta,
+            Vector3::zeros(),
+            Vector3::zeros(),
+            inc.covariance,
+        )
     };
     scale.step_columns = (bias_column, scale_column);
     let step = so3::exp(&dtheta);

@@ -172,12 +172,15 @@ pub(crate) fn rotate_attitude<T: Real, const A: usize>(p: &mut Cov<T>, m: &Matri
 /// the nominal state; `H pending` is subtracted, so that it is the innovation at the state
 /// corrected by the estimate fused so far), Jacobian `h`, noise `r` and an optional
 /// chi-square `gate` on the squared Mahalanobis distance. With `projection` the gain is
-/// restricted to heading or to tilt ([`GainProjection`]; the Joseph form keeps the
+/// restricted to heading or to tilt ([`GainProjection`]), and with `hold_scale` the gain of
+/// the gyro scale-factor states (where they are active) is zero (the Joseph form keeps the
 /// covariance right for such a gain). The error
 /// estimate `K (y - H pending)` is added to `pending`. On a rejection nothing changes.
 // Index loops over fixed sizes are the clearest form of this kernel (several arrays
 // indexed together).
 #[allow(clippy::needless_range_loop)]
+// The update's inputs, each a plain value or array (a kernel on arrays, not on the state).
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn joseph_update<T: Real, const A: usize, const M: usize>(
     p: &mut [[T; N]; N],
     pending: &mut StateVec<T>,
@@ -186,6 +189,7 @@ pub(crate) fn joseph_update<T: Real, const A: usize, const M: usize>(
     r: &SMatrix<T, M, M>,
     gate: Option<T>,
     projection: GainProjection<'_, T>,
+    hold_scale: bool,
 ) -> FusionOutcome<T> {
     const { check_active::<A>() };
     let anchor_active = ANCHOR.end() <= A;
@@ -209,7 +213,11 @@ pub(crate) fn joseph_update<T: Real, const A: usize, const M: usize>(
                 }
             }
         };
-        for (first, block) in [(ATT.start, &h.att), (BIAS.start, &h.bias), (SCALE.start, scale)] {
+        for (first, block) in [
+            (ATT.start, &h.att),
+            (BIAS.start, &h.bias),
+            (SCALE.start, scale),
+        ] {
             if let Some(b) = block {
                 for k in 0..3 {
                     column(first + k, &b.column(k).into_owned());
@@ -297,6 +305,14 @@ pub(crate) fn joseph_update<T: Real, const A: usize, const M: usize>(
         for i in FRAME.range() {
             if let Some(v) = k0.get_mut(i) {
                 *v = T::zero();
+            }
+        }
+    }
+    if hold_scale && SCALE.end() <= A {
+        // The gyro scale-factor states are held (while the gyro is faulted): no gain.
+        for km in k.iter_mut() {
+            for i in SCALE.range() {
+                km[i.min(A - 1)] = T::zero();
             }
         }
     }
@@ -637,9 +653,21 @@ mod tests {
         let ye = y - hd * pending0;
         let d2 = (ye.transpose() * s_inv * ye)[(0, 0)];
 
+        // The scale states held (their gain zeroed): only meaningful where they are active.
+        let hold = rng.gen_bool(0.5);
+        let held = hold && SCALE.end() <= A;
+
         let (mut p, mut pending) = (p0, pending0);
-        let outcome =
-            joseph_update::<f64, A, M>(&mut p.data.0, &mut pending, &y, &h, &r, None, projection);
+        let outcome = joseph_update::<f64, A, M>(
+            &mut p.data.0,
+            &mut pending,
+            &y,
+            &h,
+            &r,
+            None,
+            projection,
+            hold,
+        );
 
         let mut k = p0 * hd.transpose() * s_inv;
         if let Some(up) = &up {
@@ -654,6 +682,9 @@ mod tests {
             let along = up.transpose() * ka;
             k.fixed_view_mut::<3, M>(ATT.start, 0)
                 .copy_from(&(ka - up * along));
+        }
+        if held {
+            k.fixed_view_mut::<3, M>(SCALE.start, 0).fill(0.0);
         }
         let want_pending = pending0 + k * ye;
         let ikh = P::identity() - k * hd;
@@ -680,6 +711,9 @@ mod tests {
             let up = up.abs();
             ka.fixed_view_mut::<3, M>(ATT.start, 0)
                 .copy_from(&(k3 + up * (up.transpose() * k3)));
+        }
+        if held {
+            ka.fixed_view_mut::<3, M>(SCALE.start, 0).fill(0.0);
         }
         let u = p0.abs() * ha.transpose();
         let magnitude = p0.abs()
@@ -719,6 +753,7 @@ mod tests {
             &r,
             Some(d2 * 0.5),
             projection,
+            hold,
         );
         let gated_ratio = match gated {
             FusionOutcome::Rejected {

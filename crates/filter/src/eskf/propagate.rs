@@ -12,8 +12,8 @@ use triaid_measurement::{
 
 use super::config::{EskfConfig, Propagation, TriaidCorrelation};
 use super::gyro_scale;
-use super::kernels;
 use super::gyro_scale::{GyroStep, ScaleState};
+use super::kernels;
 use super::state::{block_mut, rot, with_active, Active, Cov, Nominal, ANCHOR, ATT, BIAS, FRAME};
 use super::Eskf;
 use crate::{FilterError, FusionOutcome};
@@ -139,7 +139,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             ));
         }
         check_increment(inc, self.config.propagation)?;
-        self.apply_increment(inc);
+        self.apply_increment(inc, true);
         Ok(())
     }
 
@@ -172,8 +172,14 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         inc: Option<AngularIncrement<T>>,
     ) -> (UnitQuaternion<T>, Matrix3<T>) {
         let mut body_change = (UnitQuaternion::identity(), Matrix3::identity());
+        // No scale error is learnt while the gyro is faulted (see `GyroStep::learn`), from its
+        // increment nor from this sample's updates.
+        let healthy = !self.status.gyro_health.is_faulted() && !self.state.gyro.bridged;
+        if self.coef.active.scale() {
+            self.state.scale.held = !healthy;
+        }
         if let Some(inc) = inc {
-            body_change = self.apply_increment(&inc);
+            body_change = self.apply_increment(&inc, healthy);
             let fused = Some(FusionOutcome::Fused {
                 innovation: Vector3::zeros(),
                 innovation_variance: inc.covariance.diagonal(),
@@ -199,9 +205,12 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     ///
     /// Returns the body-frame rotation of the step, `start_from_end`, and its matrix
     /// transposed, `end_from_start` (coordinates in the previous body frame to the new one).
+    /// `learn_scale`: whether the gyro scale-factor states, if any, learn from the increment
+    /// (false for a faulted gyro's, see `GyroStep::learn`; without the states it is unread).
     pub(super) fn apply_increment(
         &mut self,
         inc: &AngularIncrement<T>,
+        learn_scale: bool,
     ) -> (UnitQuaternion<T>, Matrix3<T>) {
         if self.coef.active.scale() {
             let s = &mut self.state;
@@ -210,8 +219,16 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
                 dt: inc.dt,
                 covariance: inc.covariance,
                 carries_gyro_bias: inc.carries_gyro_bias,
+                learn: learn_scale,
             };
-            return scaled_increment(&self.config, self.coef.active, &mut s.x, &mut s.p, &mut s.scale, gyro);
+            return scaled_increment(
+                &self.config,
+                self.coef.active,
+                &mut s.x,
+                &mut s.p,
+                &mut s.scale,
+                gyro,
+            );
         }
         let Some(mut x) = self.state.x else {
             return (UnitQuaternion::identity(), Matrix3::identity());

@@ -33,6 +33,8 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             (None, Some(up)) => GainProjection::Tilt(up),
             (None, None) => GainProjection::None,
         };
+        // While the gyro is faulted the scale-factor states are held (see `ScaleState::held`).
+        let hold_scale = s.scale.held;
         with_active!(self.coef.active, A => kernels::joseph_update::<T, A, M>(
             &mut s.p.data.0,
             &mut s.pending,
@@ -41,6 +43,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             r,
             gate,
             projection,
+            hold_scale,
         ))
     }
 

@@ -121,8 +121,7 @@ impl Sim {
     fn step_inner(&mut self) -> Step {
         let omega = self.rate(self.t);
         let gyro_std = self.s.gyro_density / self.s.dt.sqrt();
-        let gyro =
-            omega + omega.component_mul(&self.s.scale) + self.s.bias + self.noise(gyro_std);
+        let gyro = omega + omega.component_mul(&self.s.scale) + self.s.bias + self.noise(gyro_std);
         let up_body = self.q.inverse_transform_vector(&Vector3::z()) * self.s.g;
         let accel = up_body + self.noise(self.s.accel_std);
         let field = self.s.field + (self.disturbance)(self.t);
