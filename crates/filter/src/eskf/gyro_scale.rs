@@ -84,6 +84,9 @@ use crate::FilterError;
 ///   dishonest. Without the translation (`accel_std = 0`) the block takes the ratio from
 ///   13-900 to 3-88 and the per-axis RMSE from 0.3-1.5 to 0.2-0.7 deg: it models the scale
 ///   error, but the ratio is still not 1.
+/// - Cost (`cargo bench --bench filters -- eskf`, a shared 2-core machine, criterion
+///   intervals up to ±4 %): `eskf` 492 -> 508 ns per update in f64, 491 -> 657 ns in f32;
+///   `eskf-gyro-vector` 428 -> 462 ns (f64), 451 -> 558 ns (f32).
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(
     feature = "serde",
