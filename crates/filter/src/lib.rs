@@ -39,7 +39,7 @@ mod overlay;
 pub mod presets;
 mod status;
 #[cfg(feature = "serde")]
-pub mod switch;
+pub use triaid_measurement::switch;
 mod traits;
 
 pub use any::{AnyFilter, Variant, VariantConfig, VARIANT_NAMES};

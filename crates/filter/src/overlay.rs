@@ -271,6 +271,49 @@ mod tests {
     }
 
     #[test]
+    fn the_sensor_crate_options_are_switched_like_the_filter_options() {
+        // The step limit of the gyro and TRIAID sources and the quantisation of a vector
+        // sensor live in triaid-measurement: `false` there too, not a type error.
+        let base = presets::eskf::<f64>();
+        assert!(base.gyro.max_dt.is_some());
+        assert!(base.init.accel_noise.quantisation_step.is_some());
+        let c = eskf(
+            Variant::Eskf,
+            "[gyro]\nmax_dt = false\n[init.accel_noise]\nquantisation_step = false\n",
+        )
+        .unwrap();
+        let mut want = base;
+        want.gyro.max_dt = None;
+        want.init.accel_noise.quantisation_step = None;
+        assert_eq!(c, want);
+        let text = toml::to_string(&want).unwrap();
+        assert!(text.contains("max_dt = false"), "{text}");
+        assert_eq!(eskf(Variant::Eskf, &text).unwrap(), want);
+        // On again with a number; a step left out of a written noise model is none.
+        let c = eskf(
+            Variant::Eskf,
+            "[gyro]\nmax_dt = 0.5\n[init.mag_noise]\nnoise_std = 0.3\n",
+        )
+        .unwrap();
+        assert_eq!(c.gyro.max_dt, Some(0.5));
+        assert_eq!(c.init.mag_noise.noise_std, 0.3);
+        assert_eq!(c.init.mag_noise.quantisation_step, None);
+        let err = eskf(Variant::Eskf, "[gyro]\nmax_dt = true\n")
+            .unwrap_err()
+            .0;
+        assert!(err.contains("max_dt"), "{err}");
+        // The TRIAID source's own limit, in the frames-only filter.
+        let VariantConfig::Triaid(t) = Variant::Triaid
+            .default_config::<f64>()
+            .overlay_toml("[triaid]\nmax_dt = false\n")
+            .unwrap()
+        else {
+            panic!("not the TRIAID filter")
+        };
+        assert_eq!(t.triaid.max_dt, None);
+    }
+
+    #[test]
     fn the_overlay_is_generic_over_the_scalar() {
         let VariantConfig::Eskf(c) = Variant::Eskf
             .default_config::<f32>()

@@ -238,7 +238,8 @@ pub struct GyroConfig<T> {
     /// Angle random walk: white rate noise density, rad/s/√Hz (the increment's variance per
     /// axis is `density² dt`). Default 0.03 deg/s/√Hz (L3G4200D datasheet).
     pub noise_density: T,
-    /// Longest accepted step, s; `None` for no limit. Default 1 s.
+    /// Longest accepted step, s; `None` for no limit (`false` in a file). Default 1 s.
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::value"))]
     pub max_dt: Option<f64>,
 }
 
@@ -340,7 +341,9 @@ pub struct TriaidConfig<T> {
     pub triad: TriadConfig<T>,
     /// Increment extraction. Default exact.
     pub extraction: TriaidExtraction,
-    /// Longest accepted span between two frames, s; `None` for no limit. Default 1 s.
+    /// Longest accepted span between two frames, s; `None` for no limit (`false` in a
+    /// file). Default 1 s.
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::value"))]
     pub max_dt: Option<f64>,
 }
 

@@ -39,6 +39,8 @@ mod noise;
 mod real;
 mod sample;
 pub mod so3;
+#[cfg(feature = "serde")]
+pub mod switch;
 mod triad;
 
 pub use calibration::{ImuCalibration, MagCalibration};

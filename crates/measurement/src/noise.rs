@@ -11,11 +11,20 @@ use crate::{MeasurementError, Real};
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: serde::Serialize",
+        deserialize = "T: serde::Deserialize<'de>"
+    ))
+)]
 pub struct VectorNoise<T> {
     /// Standard deviation of the white noise of one axis, per sample, sensor units.
     pub noise_std: T,
     /// Quantisation step (one LSB), sensor units; `None` for no quantisation. Modelled as
-    /// uniform rounding noise of variance `step²/12`.
+    /// uniform rounding noise of variance `step²/12`. In a file: `false` (or left out) for
+    /// none, or the step.
+    #[cfg_attr(feature = "serde", serde(default, with = "crate::switch::value"))]
     pub quantisation_step: Option<T>,
 }
 

@@ -16,7 +16,8 @@
 //! that is on is its number. A missing key keeps the default, and `null` (JSON, Python's
 //! `None`) also reads as off.
 //!
-//! Used as `#[serde(with = "crate::switch::block")]` and `crate::switch::value`.
+//! Used as `#[serde(with = "crate::switch::block")]` and `crate::switch::value`, here and in
+//! `triaid-filter` (which re-exports this module as `triaid_filter::switch`).
 
 use core::fmt;
 use core::marker::PhantomData;
