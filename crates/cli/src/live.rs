@@ -26,7 +26,7 @@ use triaid_eval::{EvalError, Tally};
 use triaid_sensors::protocol::{DecoderStats, FrameDecoder, FrameToSample, BAUD};
 
 use crate::commands::Result;
-use crate::run::{summary_line, EstimateRows, Preparation};
+use crate::run::{hard_iron_line, summary_line, EstimateRows, Preparation};
 
 /// The AH100B's output rate in output mode 1, Hz (research/sensors.md §1.3).
 const RATE_HZ: f64 = 100.0;
@@ -218,7 +218,7 @@ pub fn run_serial(
         port,
         Estimator {
             preparation,
-            filter,
+            filter: &mut *filter,
             every,
         },
         &mut sink,
@@ -230,7 +230,7 @@ pub fn run_serial(
         source,
     })?;
     drop(sink);
-    report(port, filter_name, &live)
+    report(port, filter_name, filter, &live)
 }
 
 /// Without the `serial` feature: an error that says how to get it.
@@ -250,7 +250,7 @@ pub fn run_serial(
 
 /// Prints the end of a live stream (counts, how it ended, the filter's summary); a
 /// disconnect is the error returned.
-fn report(port: &str, filter_name: &str, live: &Live) -> Result<()> {
+fn report(port: &str, filter_name: &str, filter: &DynFilter, live: &Live) -> Result<()> {
     let st = &live.stats;
     let seconds = (st.frames + live.lost_frames) as f64 / RATE_HZ;
     eprintln!(
@@ -260,6 +260,9 @@ fn report(port: &str, filter_name: &str, live: &Live) -> Result<()> {
         counts(st, live.lost_frames)
     );
     eprintln!("{}", summary_line(filter_name, &live.tally));
+    if let Some(line) = hard_iron_line(filter_name, filter) {
+        eprintln!("{line}");
+    }
     match &live.end {
         End::Stopped => {
             eprintln!("{port}: stopped (Ctrl-C) after {} frames", st.frames);

@@ -201,6 +201,9 @@ pub fn run(
         eprintln!("{note}");
     }
     eprintln!("{}", summary_line(filter, &tally));
+    if let Some(line) = hard_iron_line(filter, &f) {
+        eprintln!("{line}");
+    }
     Ok(())
 }
 
@@ -225,5 +228,34 @@ pub fn summary_line(filter: &str, tally: &Tally) -> String {
         let parts: Vec<String> = lines.iter().map(|(k, n)| format!("{k} {n}")).collect();
         s.push_str(&format!(" ({})", parts.join(", ")));
     }
+    let fused = tally.fused_lines();
+    if !fused.is_empty() {
+        let parts: Vec<String> = fused.iter().map(|(k, n)| format!("{k} {n}")).collect();
+        s.push_str(&format!("; fusions: {}", parts.join(", ")));
+    }
     s
+}
+
+/// The online hard-iron estimate at the end of a run, where the filter has one (the ESKF
+/// with `hard_iron` on): offset, its std and the field norm, in the recording's magnetometer
+/// unit (µT once read), and whether it was applied.
+pub fn hard_iron_line(filter: &str, f: &DynFilter) -> Option<String> {
+    let h = f.hard_iron()?;
+    Some(format!(
+        "{filter}: online hard iron [{:.2}, {:.2}, {:.2}] µT (std [{:.2}, {:.2}, {:.2}]), \
+         field norm {:.2} µT, from {} values, {}",
+        h.offset.x,
+        h.offset.y,
+        h.offset.z,
+        h.std.x,
+        h.std.y,
+        h.std.z,
+        h.field_norm,
+        h.values,
+        if h.applied {
+            "applied"
+        } else {
+            "not applied (not converged)"
+        }
+    ))
 }

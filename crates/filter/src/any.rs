@@ -11,7 +11,7 @@ use crate::baseline::{
     TriadFilterConfig, TriaidFilter, TriaidFilterConfig,
 };
 use crate::eskf::{ConfiguredSource, Eskf, EskfConfig};
-use crate::{presets, AttitudeFilter, FilterError, StepStatus};
+use crate::{presets, AttitudeFilter, FilterError, HardIronEstimate, StepStatus};
 
 /// States the variants once, each with its documentation, name and default configuration:
 /// the enum [`Variant`], [`Variant::ALL`], [`VARIANT_NAMES`], [`Variant::name`] and
@@ -218,6 +218,10 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for AnyFilter<T, 
 
     fn gyro_bias(&self) -> Option<Vector3<T>> {
         self.inner().gyro_bias()
+    }
+
+    fn hard_iron(&self) -> Option<HardIronEstimate<T>> {
+        self.inner().hard_iron()
     }
 
     fn status(&self) -> &StepStatus<T> {

@@ -3,7 +3,7 @@
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use triaid_measurement::{ImuSample, Real};
 
-use crate::{FilterError, StepStatus};
+use crate::{FilterError, HardIronEstimate, StepStatus};
 
 /// The common face of every attitude filter.
 ///
@@ -26,6 +26,14 @@ pub trait AttitudeFilter<T: Real> {
 
     /// Gyro bias estimate, rad/s, body frame, where the filter has one.
     fn gyro_bias(&self) -> Option<Vector3<T>> {
+        None
+    }
+
+    /// The magnetometer's hard-iron offset as estimated online (magnetometer units, body
+    /// frame), where the filter estimates one: the ESKF with
+    /// [`EskfConfig::hard_iron`](crate::EskfConfig::hard_iron) on, once a value has entered
+    /// it.
+    fn hard_iron(&self) -> Option<HardIronEstimate<T>> {
         None
     }
 

@@ -535,6 +535,25 @@ impl Filter {
             .transpose()
     }
 
+    /// The online hard-iron estimate (the ESKF with `hard_iron` on), or None (off, or no
+    /// value has entered it yet): a dict with `offset` and `std` (3,) in the magnetometer's
+    /// unit, body frame (raw = field + offset), `field_norm`, `applied` (subtracted from the
+    /// values once converged) and `values` (how many entered it).
+    #[getter]
+    fn hard_iron<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some(h) = self.filter.hard_iron() else {
+            return Ok(None);
+        };
+        let d = PyDict::new(py);
+        let v = |x: nalgebra::Vector3<f64>| arrays::to_numpy(py, vec![x.x, x.y, x.z], &[]);
+        d.set_item(intern!(py, "offset"), v(h.offset)?)?;
+        d.set_item(intern!(py, "std"), v(h.std)?)?;
+        d.set_item(intern!(py, "field_norm"), h.field_norm)?;
+        d.set_item(intern!(py, "applied"), h.applied)?;
+        d.set_item(intern!(py, "values"), h.values)?;
+        Ok(Some(d))
+    }
+
     /// Status of the last `update` (or of the last row of `update_batch`): `t` (s),
     /// `accepted`, `error` (a `triaid.SAMPLE_ERRORS` name or None), `message`,
     /// `initialised`, `at_rest`, `fused` and `rejected` counts, and `outcomes`: per fusion

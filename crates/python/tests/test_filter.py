@@ -133,6 +133,17 @@ def test_the_online_hard_iron_estimate_has_its_outcomes(part):
         f.update(part["t"][k], part["gyr"][k], part["acc"][k], None if np.isnan(m[0]) else m)
         seen |= set(f.status["outcomes"])
     assert "hard_iron" in seen and seen <= set(triaid.FUSIONS)
+    # Its estimate: as many values as were fused into it, a finite offset with a positive
+    # std, a field norm near the trial's (the magnetometer norm's median, within a tenth).
+    h = f.hard_iron
+    assert h is not None and set(h) == {"offset", "std", "field_norm", "applied", "values"}
+    fused = np.count_nonzero(res["outcome_hard_iron"] == 1)
+    assert h["values"] == fused
+    assert h["offset"].shape == (3,) and np.all(np.isfinite(h["offset"]))
+    assert np.all(h["std"] > 0)
+    m = part["mag"][: N][~np.isnan(part["mag"][: N, 0])]
+    assert abs(h["field_norm"] / np.median(np.linalg.norm(m, axis=1)) - 1) < 0.1
+    assert triaid.Filter("eskf").hard_iron is None
 
 
 def test_magnetometer_nan_rows_are_not_fresh(part):

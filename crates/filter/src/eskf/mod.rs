@@ -488,6 +488,10 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
         })
     }
 
+    fn hard_iron(&self) -> Option<HardIronEstimate<T>> {
+        Eskf::hard_iron(self)
+    }
+
     fn gyro_bias(&self) -> Option<Vector3<T>> {
         match self.config.propagation {
             Propagation::Gyro => self.state.x.map(|x| x.bias),

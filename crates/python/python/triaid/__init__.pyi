@@ -74,6 +74,11 @@ class Filter:
     def bias(self) -> Optional[FloatArray]:
         """(3,) gyro bias, rad/s, body frame; None where the filter has none."""
     @property
+    def hard_iron(self) -> Optional[Dict[str, Any]]:
+        """The online hard-iron estimate (ESKF with ``hard_iron`` on): ``offset`` and ``std``
+        (3,) in the magnetometer's unit, ``field_norm``, ``applied``, ``values``; None when
+        off or before a value entered it."""
+    @property
     def status(self) -> Dict[str, Any]:
         """The last update: ``t`` (s), ``accepted``, ``error`` (a ``SAMPLE_ERRORS`` name or
         None), ``message``, ``initialised``, ``at_rest``, ``fused``, ``rejected`` (counts;
