@@ -381,6 +381,75 @@ fn after_a_dropout_under_acceleration_the_tilt_is_corrected() {
     );
 }
 
+/// A fast rotation (3 rad/s per axis) clipped at a configured 2 rad/s range from 10 s to
+/// 20 s, then rest from 21 s: the rotation lost to clipping tilts the estimate, and at rest
+/// the accelerometer disagrees with the tilted prediction for as long as it takes to correct
+/// it, with no rotation to widen the external-acceleration test's allowance for drift. The
+/// clipped prediction is handed back like a bridged one (the test suspended while the young
+/// disagreement is the bridge's error, the tilt variance raised to it), and neither the
+/// clipped samples nor the recovery teach the bias, so the tilt is corrected at rest. Bound:
+/// from three low-pass time constants after the rest began, five standard deviations of a
+/// frame's tilt error (the accelerometer noise over g, two axes) plus the floor of the test
+/// (the angle it always accepts): 2.56 deg. Measured: 1.16 deg; with the test kept at the
+/// hand-back 148 deg (the clipped samples taught 25-45 deg/s of bias, and the estimate
+/// turned at rest); handed back with the bias learnt 42 deg; without the variance raised
+/// 2.6 deg, corrected over minutes.
+#[test]
+fn after_clipping_the_tilt_is_corrected_at_rest() {
+    let s = Sensors {
+        rate_amplitude: 3.0,
+        ..Sensors::default()
+    };
+    let range = 2.0;
+    let mut config = eskf_config(Variant::Eskf, &s);
+    config.gyro_fault.as_mut().unwrap().range = Some(range);
+    let gravity = config.gravity.unwrap();
+    let tau = gravity.tau.unwrap();
+    let floor = gravity.external_acceleration.unwrap().floor;
+    let window = 10.0..20.0;
+    let rest = 21.0;
+    let mut sim = Sim::new(s, 11);
+    sim.envelope = |t| (21.0 - t).clamp(0.0, 1.0);
+    let mut f = Eskf::new(config).unwrap();
+    f.update(&sim.first().sample).unwrap();
+    let (mut clipped, mut at_rest, mut worst_after) = (0usize, 0.0f64, 0.0f64);
+    let settled = rest + 3.0 * tau;
+    while sim.advance_time() < settled + 20.0 {
+        let mut st = sim.advance();
+        let t = st.sample.t;
+        if window.contains(&t) {
+            let w = st.sample.gyro.as_mut().unwrap();
+            if w.iter().any(|x| x.abs() >= range) {
+                clipped += 1;
+            }
+            *w = w.map(|x| x.clamp(-range, range));
+        }
+        f.update(&st.sample).unwrap();
+        let e = inclination_error(&f.nav_from_body().unwrap(), &st.truth);
+        if (rest..rest + 0.5).contains(&t) {
+            at_rest = at_rest.max(e);
+        }
+        if t >= settled {
+            worst_after = worst_after.max(e);
+        }
+    }
+    assert!(clipped > 300, "the motion must clip: {clipped} samples");
+    let sigma = s.accel_std / s.g;
+    let bound = floor + 5.0 * 2f64.sqrt() * sigma;
+    // The clipping did tilt the estimate beyond the bound (else this tests nothing).
+    assert!(
+        at_rest > 2.0 * bound,
+        "inclination error when the rest began {:.2} deg",
+        at_rest.to_degrees()
+    );
+    assert!(
+        worst_after < bound,
+        "inclination error {:.2} deg from {settled} s on > {:.2} deg",
+        worst_after.to_degrees(),
+        bound.to_degrees()
+    );
+}
+
 /// A gyro that drops out for 2 s while the accelerometer is shaken (white vibration of
 /// 2 m/s² per axis, a fifth of g, on a sensor that barely turns): each TRIAD frame is tilted
 /// by the vibration, so the frames' rotation over the window errs by about two frames' tilt,

@@ -8,11 +8,11 @@ use triaid_measurement::{so3, ImuSample, IncrementSource, Real};
 
 use super::config::{ExternalAccelerationConfig, Propagation};
 use super::kernels::Jacobian;
-use super::state::{block, ATT};
+use super::state::{block, block_mut, ATT};
 use super::{period_elapsed, Eskf};
 use crate::common::lowpass_alpha;
 use crate::presets::{ACCEL_LOWPASS_TAU, STANDARD_GRAVITY};
-use crate::{FusionOutcome, RejectReason};
+use crate::{FusionOutcome, GyroHealth, RejectReason};
 
 /// The accelerometer low-pass and the gravity observation's running state.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -37,8 +37,8 @@ pub(crate) struct GravityState<T: Real> {
     pub recovering: bool,
     /// Time before which a recovery does not end, s.
     pub recover_until: f64,
-    /// Whether no gyro axis could be used at the previous sample (see
-    /// [`Eskf::gravity_after_gyro_fault`]).
+    /// Whether the gyro was faulted at the previous sample (no axis usable, or some
+    /// clipped; see [`Eskf::gravity_after_gyro_fault`]).
     pub gyro_was_faulted: bool,
     /// Rotation angle measured by the gyro during the current rejection, rad.
     pub rejected_rotation: T,
@@ -280,10 +280,23 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     /// held rate), and the disagreement of the young low-pass with it is the bridge's error
     /// as much as acceleration. Tested, the bridge's tilt error was taken for a sustained
     /// acceleration and kept for up to [`ExternalAccelerationConfig::max_rejection`].
-    pub(super) fn gravity_after_gyro_fault(&mut self, sample: &ImuSample<T>, faulted: bool) {
+    ///
+    /// A clipped gyro (some axes saturated) is handed back the same way, but its low-pass is
+    /// not restarted: the unclipped axes still rotate it, and the clipped ones by the range,
+    /// so the past samples keep most of their information, while the prediction carries the
+    /// rotation lost to clipping (BROAD `saturate:500` 9.30 -> 9.01 deg, `saturate:250`
+    /// 26.12 -> 24.73, `saturate:1000` unchanged).
+    pub(super) fn gravity_after_gyro_fault(
+        &mut self,
+        sample: &ImuSample<T>,
+        health: GyroHealth,
+        holding: bool,
+    ) {
         let tau = self.config.gravity.as_ref().and_then(|g| g.tau);
-        if faulted {
+        if health.is_all_axes() && !holding {
             self.restart_gravity_lowpass(sample);
+            self.state.gravity.gyro_was_faulted = true;
+        } else if health.is_faulted() && !health.is_all_axes() {
             self.state.gravity.gyro_was_faulted = true;
         } else if self.state.gravity.gyro_was_faulted {
             let gs = &mut self.state.gravity;
@@ -358,6 +371,19 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         if gs.recovering {
             if !accelerated && t >= gs.recover_until {
                 gs.recovering = false;
+            } else if angle * angle > tilt_var {
+                // While recovering, the prediction is known to carry an error of the size of
+                // the disagreement (the bridge's, a timed-out rejection's): the tilt
+                // variance is raised to the squared angle, half on each tilt axis, so that
+                // the gravity updates correct it at the speed the disagreement calls for
+                // (its covariance said 0.02-0.3 deg for tens of degrees after BROAD's
+                // faults). BROAD: `saturate:500` 9.01 -> 8.51 deg, `saturate:250` 24.73 ->
+                // 23.91, `drop:10:1` 31.68 -> 31.01, `freeze:20:2` 23.50 -> 22.85,
+                // `drop:20:2` 24.33 -> 23.69; unfaulted unchanged.
+                let c = (angle * angle - tilt_var) * T::lit(0.5);
+                let tilt = (Matrix3::identity() - up * up.transpose()) * c;
+                let mut pa = block_mut(&mut self.state.p, ATT, ATT);
+                pa += tilt;
             }
             return None;
         }

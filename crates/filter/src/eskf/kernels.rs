@@ -120,11 +120,16 @@ pub(crate) fn rotate_attitude<T: Real, const A: usize>(p: &mut Cov<T>, m: &Matri
 /// corrected by the estimate fused so far), Jacobian `h`, noise `r` and an optional
 /// chi-square `gate` on the squared Mahalanobis distance. With `projection` the gain is
 /// restricted to heading or to tilt ([`GainProjection`]; the Joseph form keeps the
-/// covariance right for such a gain). The error
+/// covariance right for such a gain). With `keep_bias` the gain's bias rows are zero: the
+/// observation corrects everything but the bias (a gyro fault: the attitude error the
+/// faulted increments left is not the bias's, see `Eskf::fuse`). The error
 /// estimate `K (y - H pending)` is added to `pending`. On a rejection nothing changes.
 // Index loops over fixed sizes are the clearest form of this kernel (several arrays
 // indexed together).
 #[allow(clippy::needless_range_loop)]
+// The kernel's inputs are the update's own terms (P, the pending estimate, y, H, R, the gate
+// and the two gain restrictions); a struct for them would only be unpacked here.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn joseph_update<T: Real, const A: usize, const M: usize>(
     p: &mut [[T; N]; N],
     pending: &mut StateVec<T>,
@@ -133,6 +138,7 @@ pub(crate) fn joseph_update<T: Real, const A: usize, const M: usize>(
     r: &SMatrix<T, M, M>,
     gate: Option<T>,
     projection: GainProjection<'_, T>,
+    keep_bias: bool,
 ) -> FusionOutcome<T> {
     const { check_active::<A>() };
     let anchor_active = ANCHOR.end() <= A;
@@ -234,6 +240,13 @@ pub(crate) fn joseph_update<T: Real, const A: usize, const M: usize>(
         for i in FRAME.range() {
             if let Some(v) = k0.get_mut(i) {
                 *v = T::zero();
+            }
+        }
+    }
+    if keep_bias {
+        for km in k.iter_mut() {
+            for i in BIAS.range() {
+                km[i] = T::zero();
             }
         }
     }
@@ -545,9 +558,18 @@ mod tests {
             _ => GainProjection::None,
         };
 
+        let keep_bias = rng.gen_bool(0.3);
         let (mut p, mut pending) = (p0, pending0);
-        let outcome =
-            joseph_update::<f64, A, M>(&mut p.data.0, &mut pending, &y, &h, &r, None, projection);
+        let outcome = joseph_update::<f64, A, M>(
+            &mut p.data.0,
+            &mut pending,
+            &y,
+            &h,
+            &r,
+            None,
+            projection,
+            keep_bias,
+        );
 
         // The dense formulas.
         let s = hd * p0 * hd.transpose() + r;
@@ -565,6 +587,9 @@ mod tests {
             let along = up.transpose() * ka;
             k.fixed_view_mut::<3, M>(ATT.start, 0)
                 .copy_from(&(ka - up * along));
+        }
+        if keep_bias {
+            k.fixed_view_mut::<3, M>(BIAS.start, 0).fill(0.0);
         }
         let ye = y - hd * pending0;
         let want_pending = pending0 + k * ye;
@@ -592,6 +617,9 @@ mod tests {
             let up = up.abs();
             ka.fixed_view_mut::<3, M>(ATT.start, 0)
                 .copy_from(&(k3 + up * (up.transpose() * k3)));
+        }
+        if keep_bias {
+            ka.fixed_view_mut::<3, M>(BIAS.start, 0).fill(0.0);
         }
         let u = p0.abs() * ha.transpose();
         let magnitude = p0.abs()
@@ -632,6 +660,7 @@ mod tests {
             &r,
             Some(d2 * 0.5),
             projection,
+            keep_bias,
         );
         let gated_ratio = match gated {
             FusionOutcome::Rejected {

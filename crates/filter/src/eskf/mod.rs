@@ -396,7 +396,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         // The held rate propagates like a gyro (see `GyroMonitor::holding`): the low-pass and
         // the external-acceleration test go on as with a working gyro.
         let holding = self.state.gyro.holding();
-        self.gravity_after_gyro_fault(sample, health.is_all_axes() && !holding);
+        self.gravity_after_gyro_fault(sample, health, holding);
         let external_acceleration = self.update_gravity(sample, dt, &body_change);
         let mag_ok = self.test_mag(sample);
         if gyro_propagation && !self.state.gyro.bridged && !holding {

@@ -14,7 +14,15 @@ use crate::FusionOutcome;
 impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     /// The Kalman update with innovation `y` (taken at the nominal state), Jacobian `h` and
     /// noise `r`, on the active states (see [`kernels::joseph_update`]): with `heading_up`
-    /// its gain is restricted to heading; without it, and six-axis, to tilt. The error
+    /// its gain is restricted to heading; without it, and six-axis, to tilt. While the gyro
+    /// is faulted at this sample (clipped, frozen, missing), and while the gravity
+    /// observation recovers from a fault or a timed-out rejection (see
+    /// [`Eskf::gravity_after_gyro_fault`]), observations of the attitude leave the bias
+    /// alone (the zero-rate update, which observes the bias itself, still fuses): the
+    /// attitude error that the bridged increments leave (the rotation lost to clipping, a
+    /// held rate's error) is not a bias, and learnt as one it turns the estimate after the
+    /// fault (simulated: a 2 rad/s clip of 3 rad/s motion left 25-45 deg/s of bias, and the
+    /// estimate drifted at rest; BROAD's faulted means move by under 0.07 deg). The error
     /// estimate is accumulated in `pending`, not injected.
     pub(super) fn fuse<const M: usize>(
         &mut self,
@@ -33,6 +41,8 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             (None, Some(up)) => GainProjection::Tilt(up),
             (None, None) => GainProjection::None,
         };
+        let keep_bias =
+            h.att.is_some() && (self.status.gyro_health.is_faulted() || s.gravity.recovering);
         with_active!(self.coef.active, A => kernels::joseph_update::<T, A, M>(
             &mut s.p.data.0,
             &mut s.pending,
@@ -41,6 +51,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             r,
             gate,
             projection,
+            keep_bias,
         ))
     }
 

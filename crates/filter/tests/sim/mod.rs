@@ -67,10 +67,17 @@ pub struct Sim {
     phase: [f64; 3],
     /// Extra magnetic field in the nav frame, µT, as a function of time.
     pub disturbance: fn(f64) -> Vector3<f64>,
+    /// Factor on the rate as a function of time (1: the smooth random rotation throughout;
+    /// 0: at rest).
+    pub envelope: fn(f64) -> f64,
 }
 
 fn no_disturbance(_: f64) -> Vector3<f64> {
     Vector3::zeros()
+}
+
+fn always_moving(_: f64) -> f64 {
+    1.0
 }
 
 impl Sim {
@@ -99,11 +106,12 @@ impl Sim {
             freq,
             phase,
             disturbance: no_disturbance,
+            envelope: always_moving,
         }
     }
 
     fn rate(&self, t: f64) -> Vector3<f64> {
-        let a = self.s.rate_amplitude;
+        let a = self.s.rate_amplitude * (self.envelope)(t);
         Vector3::from_fn(|i, _| {
             a * (std::f64::consts::TAU * self.freq[i] * t + self.phase[i]).sin()
         })
