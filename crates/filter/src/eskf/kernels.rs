@@ -172,14 +172,18 @@ pub(crate) fn rotate_attitude<T: Real, const A: usize>(p: &mut Cov<T>, m: &Matri
 /// the nominal state; `H pending` is subtracted, so that it is the innovation at the state
 /// corrected by the estimate fused so far), Jacobian `h`, noise `r` and an optional
 /// chi-square `gate` on the squared Mahalanobis distance. With `projection` the gain is
-/// restricted to heading or to tilt ([`GainProjection`]), and with `hold_scale` the gain of
-/// the gyro scale-factor states (where they are active) is zero (the Joseph form keeps the
-/// covariance right for such a gain). The error
+/// restricted to heading or to tilt ([`GainProjection`]), with `hold_scale` the gain of the
+/// gyro scale-factor states (where they are active) is zero, and with `keep_bias` the gain's
+/// bias rows are zero: the observation corrects everything but the bias (a gyro fault: the
+/// attitude error the faulted increments left is not the bias's, see `Eskf::fuse`). The
+/// Joseph form keeps the covariance right for such gains. The error
 /// estimate `K (y - H pending)` is added to `pending`. On a rejection nothing changes.
 // Index loops over fixed sizes are the clearest form of this kernel (several arrays
 // indexed together).
 #[allow(clippy::needless_range_loop)]
-// The update's inputs, each a plain value or array (a kernel on arrays, not on the state).
+// The kernel's inputs are the update's own terms (P, the pending estimate, y, H, R, the gate
+// and the gain restrictions), each a plain value or array; a struct for them would only be
+// unpacked here.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn joseph_update<T: Real, const A: usize, const M: usize>(
     p: &mut [[T; N]; N],
@@ -190,6 +194,7 @@ pub(crate) fn joseph_update<T: Real, const A: usize, const M: usize>(
     gate: Option<T>,
     projection: GainProjection<'_, T>,
     hold_scale: bool,
+    keep_bias: bool,
 ) -> FusionOutcome<T> {
     const { check_active::<A>() };
     let anchor_active = ANCHOR.end() <= A;
@@ -313,6 +318,13 @@ pub(crate) fn joseph_update<T: Real, const A: usize, const M: usize>(
         for km in k.iter_mut() {
             for i in SCALE.range() {
                 km[i.min(A - 1)] = T::zero();
+            }
+        }
+    }
+    if keep_bias {
+        for km in k.iter_mut() {
+            for i in BIAS.range() {
+                km[i] = T::zero();
             }
         }
     }
@@ -647,6 +659,8 @@ mod tests {
             _ => GainProjection::None,
         };
 
+        let keep_bias = rng.gen_bool(0.3);
+
         // The dense formulas.
         let s = hd * p0 * hd.transpose() + r;
         let s_inv = s.try_inverse().expect("S is positive definite");
@@ -667,6 +681,7 @@ mod tests {
             None,
             projection,
             hold,
+            keep_bias,
         );
 
         let mut k = p0 * hd.transpose() * s_inv;
@@ -685,6 +700,9 @@ mod tests {
         }
         if held {
             k.fixed_view_mut::<3, M>(SCALE.start, 0).fill(0.0);
+        }
+        if keep_bias {
+            k.fixed_view_mut::<3, M>(BIAS.start, 0).fill(0.0);
         }
         let want_pending = pending0 + k * ye;
         let ikh = P::identity() - k * hd;
@@ -714,6 +732,9 @@ mod tests {
         }
         if held {
             ka.fixed_view_mut::<3, M>(SCALE.start, 0).fill(0.0);
+        }
+        if keep_bias {
+            ka.fixed_view_mut::<3, M>(BIAS.start, 0).fill(0.0);
         }
         let u = p0.abs() * ha.transpose();
         let magnitude = p0.abs()
@@ -754,6 +775,7 @@ mod tests {
             Some(d2 * 0.5),
             projection,
             hold,
+            keep_bias,
         );
         let gated_ratio = match gated {
             FusionOutcome::Rejected {
