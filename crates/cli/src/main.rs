@@ -55,6 +55,8 @@ fn filter_help(what: &str) -> String {
     // (The peers are built when any package of the build enables them in `triaid-eval`.)
     if !names.contains(&"peer-vqf") {
         s.push_str(" (peer-vqf, peer-madgwick, peer-mahony with `--features peers`)");
+    } else if !names.contains(&"peer-madgwick") {
+        s.push_str(" (peer-madgwick, peer-mahony with `--features peers`)");
     }
     s
 }

@@ -1,21 +1,31 @@
-//! Filters by name: every variant of `triaid-filter` ([`VARIANT_NAMES`]) and, with the
-//! `peers` feature, the peer filters (`peer-vqf`, `peer-vqf-6d`, `peer-madgwick`,
-//! `peer-mahony`).
+//! Filters by name: every variant of `triaid-filter` ([`VARIANT_NAMES`]) and the peer
+//! filters of the build (`peer-vqf`, `peer-vqf-6d` with the `peer-vqf` feature; also
+//! `peer-madgwick`, `peer-mahony` with `peers`).
 
 use triaid_filter::{AnyFilter, FilterError, OverlayError, Variant, VariantConfig, VARIANT_NAMES};
 
 use crate::evaluate::DynFilter;
 use crate::EvalError;
 
-/// Names of the peer filters (available with the `peers` feature).
+/// Names of every peer filter (all of them with the `peers` feature; the first two, VQF's,
+/// with `peer-vqf` alone).
 pub const PEER_NAMES: &[&str] = &["peer-vqf", "peer-vqf-6d", "peer-madgwick", "peer-mahony"];
 
-/// Every filter name this build knows: the variants, then the peers if enabled.
+/// The peer filters this build has.
+pub fn built_peer_names() -> &'static [&'static str] {
+    if cfg!(feature = "peers") {
+        PEER_NAMES
+    } else if cfg!(feature = "peer-vqf") {
+        &PEER_NAMES[..2]
+    } else {
+        &[]
+    }
+}
+
+/// Every filter name this build knows: the variants, then the peers it has.
 pub fn filter_names() -> Vec<&'static str> {
     let mut v: Vec<&'static str> = VARIANT_NAMES.to_vec();
-    if cfg!(feature = "peers") {
-        v.extend_from_slice(PEER_NAMES);
-    }
+    v.extend_from_slice(built_peer_names());
     v
 }
 
@@ -69,12 +79,12 @@ pub fn parse_filter_list(list: Option<&str>) -> Result<Vec<String>, EvalError> {
     Ok(names)
 }
 
-#[cfg(feature = "peers")]
+#[cfg(feature = "peer-vqf")]
 fn build_peer(name: &str, peer: &str) -> Result<DynFilter, EvalError> {
     crate::peers::build(peer).ok_or_else(|| unknown(name))
 }
 
-#[cfg(not(feature = "peers"))]
+#[cfg(not(feature = "peer-vqf"))]
 fn build_peer(name: &str, _peer: &str) -> Result<DynFilter, EvalError> {
     Err(unknown(name))
 }
@@ -249,5 +259,23 @@ mod tests {
         assert!(msg.starts_with("<dict>: unknown field `x`"), "{msg}");
         let err = any_filter_from_table("nope", toml::Table::new(), Path::new("<dict>"));
         assert!(matches!(err, Err(EvalError::UnknownFilter { .. })));
+    }
+
+    #[test]
+    fn the_peers_of_the_build_follow_its_features() {
+        // VQF's two with `peer-vqf` (or `peers`), the ahrs pair with `peers` only; each one
+        // named builds, each one not built is an unknown filter.
+        let names = filter_names();
+        assert_eq!(names.contains(&"peer-vqf"), cfg!(feature = "peer-vqf"));
+        assert_eq!(names.contains(&"peer-vqf-6d"), cfg!(feature = "peer-vqf"));
+        assert_eq!(names.contains(&"peer-madgwick"), cfg!(feature = "peers"));
+        for name in PEER_NAMES {
+            let built = built_peer_names().contains(name);
+            match build_filter(name) {
+                Ok(_) => assert!(built, "{name} built without its feature"),
+                Err(EvalError::UnknownFilter { .. }) => assert!(!built, "{name} not built"),
+                Err(e) => panic!("{name}: {e}"),
+            }
+        }
     }
 }

@@ -23,7 +23,7 @@ pub mod increments;
 pub mod metric;
 pub mod output;
 pub mod paper;
-#[cfg(feature = "peers")]
+#[cfg(feature = "peer-vqf")]
 pub mod peers;
 pub mod phases;
 pub mod plot;
