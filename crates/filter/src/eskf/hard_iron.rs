@@ -153,7 +153,7 @@ impl<T: Real> HardIronConfig<T> {
     }
 }
 
-/// The hard-iron estimate as the filter reports it ([`Eskf::hard_iron`](super::Eskf::hard_iron)),
+/// The hard-iron estimate as the filter reports it ([`AttitudeFilter::hard_iron`](crate::AttitudeFilter::hard_iron)),
 /// in magnetometer units (those of [`ImuSample::mag`](triaid_measurement::ImuSample::mag)),
 /// body frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -440,18 +440,6 @@ impl<T: Real> HardIronState<T> {
 }
 
 impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
-    /// The online hard-iron estimate (magnetometer units, body frame), with its standard
-    /// deviation and whether it is applied; `None` when [`EskfConfig::hard_iron`] is off or
-    /// no value has entered it since the start.
-    ///
-    /// [`EskfConfig::hard_iron`]: super::EskfConfig::hard_iron
-    pub fn hard_iron(&self) -> Option<HardIronEstimate<T>> {
-        self.config.hard_iron?;
-        self.state
-            .hard_iron
-            .estimate(self.state.mag_scale.unwrap_or_else(T::one))
-    }
-
     /// A fresh value (filter units) as the filter uses it: corrected by the hard-iron
     /// estimate once that is applied; `None` when the correction leaves (nearly) nothing.
     pub(super) fn corrected_mag(&self, m: &Vector3<T>) -> Option<Vector3<T>> {

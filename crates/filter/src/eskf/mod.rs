@@ -108,7 +108,7 @@
 //! norm ([`HeadingConfig::mag_noise_relative`]) and µT, gauss or raw counts give the same
 //! estimate; the disturbance gates are relative already. Optionally (off by default,
 //! [`EskfConfig::hard_iron`]), the magnetometer's hard iron is learned online and, once
-//! converged, subtracted from every value first ([`HardIronConfig`], [`Eskf::hard_iron`]).
+//! converged, subtracted from every value first ([`HardIronConfig`], [`AttitudeFilter::hard_iron`]).
 //!
 //! # Without a magnetometer
 //! [`EskfConfig::magnetometer`] says whether the filter uses one ([`MagnetometerUse`]):
@@ -506,8 +506,14 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
         })
     }
 
+    /// The online hard-iron estimate (magnetometer units, body frame), with its standard
+    /// deviation and whether it is applied; `None` when [`EskfConfig::hard_iron`] is off or
+    /// no value has entered it since the start.
     fn hard_iron(&self) -> Option<HardIronEstimate<T>> {
-        Eskf::hard_iron(self)
+        self.config.hard_iron?;
+        self.state
+            .hard_iron
+            .estimate(self.state.mag_scale.unwrap_or_else(T::one))
     }
 
     fn gyro_bias(&self) -> Option<Vector3<T>> {
