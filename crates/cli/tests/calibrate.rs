@@ -15,15 +15,30 @@ use triaid_sensors::{Ah100b, Environment, Simulation};
 /// 15/-8/22 µT hard iron and a 1.2/1.0/0.9 soft iron (module frame) if `iron`; the same
 /// motion and noise either way.
 fn recording(dir: &Path, iron: bool) -> PathBuf {
-    let mut model = Ah100b::default();
-    if iron {
-        model.mag.hard_iron = Vector3::new(15.0, -8.0, 22.0);
+    let (hard, soft) = if iron {
         let r = UnitQuaternion::from_euler_angles(0.3, -0.2, 0.5)
             .to_rotation_matrix()
             .into_inner();
-        model.mag.soft_iron =
-            r * Matrix3::from_diagonal(&Vector3::new(1.2, 1.0, 0.9)) * r.transpose();
-    }
+        (
+            HARD_IRON,
+            r * Matrix3::from_diagonal(&Vector3::new(1.2, 1.0, 0.9)) * r.transpose(),
+        )
+    } else {
+        (Vector3::zeros(), Matrix3::identity())
+    };
+    let name = if iron { "iron.csv" } else { "clean.csv" };
+    simulated(dir, name, hard, soft)
+}
+
+/// The hard iron of [`recording`], µT, module frame.
+const HARD_IRON: Vector3<f64> = Vector3::new(15.0, -8.0, 22.0);
+
+/// The motion and noise of [`recording`] with the given hard iron (µT) and soft iron, module
+/// frame, written to `dir/name`.
+fn simulated(dir: &Path, name: &str, hard: Vector3<f64>, soft: Matrix3<f64>) -> PathBuf {
+    let mut model = Ah100b::default();
+    model.mag.hard_iron = hard;
+    model.mag.soft_iron = soft;
     let motion = SmoothRandom::new(&SmoothRandomConfig {
         duration: 60.0,
         angle_std: 1.0,
@@ -31,7 +46,7 @@ fn recording(dir: &Path, iron: bool) -> PathBuf {
         ..SmoothRandomConfig::default()
     });
     let mut sim = Simulation::<_, f64>::new(motion, Environment::changchun(), model, 4).unwrap();
-    let path = dir.join(if iron { "iron.csv" } else { "clean.csv" });
+    let path = dir.join(name);
     sim.write_recording(std::fs::File::create(&path).unwrap())
         .unwrap();
     path
@@ -74,7 +89,7 @@ fn calibrate_writes_a_file_that_run_and_eval_apply() {
     let h = parsed.mag.unwrap().hard_iron;
     // The body frame is the module frame turned by pi about x: (15, 8, -22) µT.
     assert!(
-        (Vector3::from(h) - Vector3::new(15.0, 8.0, -22.0)).norm() < 0.5,
+        (Vector3::from(h) - Vector3::new(HARD_IRON.x, -HARD_IRON.y, -HARD_IRON.z)).norm() < 0.5,
         "{h:?}"
     );
 
@@ -104,6 +119,55 @@ fn calibrate_writes_a_file_that_run_and_eval_apply() {
     assert!(std::fs::read_to_string(&est)
         .unwrap()
         .starts_with("t,qw,qx,qy,qz"));
+}
+
+/// The ESKF's online hard-iron estimate (`hard_iron = true`) on the recording's motion with
+/// hard iron only: the `run` summary lists the values fused into it and prints the estimate,
+/// applied, within three of its reported std per axis (plus the print's rounding) of the
+/// simulated offset in the body frame (the module frame turned by pi about x).
+#[test]
+fn run_reports_the_online_hard_iron_estimate() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = simulated(dir.path(), "hard.csv", HARD_IRON, Matrix3::identity());
+    let config = dir.path().join("on.toml");
+    std::fs::write(&config, "hard_iron = true\n").unwrap();
+    let o = ok(&[
+        "run",
+        "--filter",
+        "eskf",
+        "--config",
+        p(&config),
+        "--input",
+        p(&rec),
+        "--out",
+        p(&dir.path().join("est.csv")),
+    ]);
+    let summary = String::from_utf8(o.stderr).unwrap();
+    assert!(
+        summary.contains("; fusions: ") && summary.contains("hard-iron "),
+        "{summary}"
+    );
+    let line = summary
+        .lines()
+        .find(|l| l.starts_with("eskf: online hard iron ["))
+        .unwrap_or_else(|| panic!("{summary}"));
+    eprintln!("{line}");
+    assert!(line.ends_with(", applied"), "{line}");
+    let numbers = |after: &str| -> Vec<f64> {
+        let rest = &line[line.find(after).unwrap() + after.len()..];
+        rest[..rest.find(']').unwrap()]
+            .split(", ")
+            .map(|x| x.parse().unwrap())
+            .collect()
+    };
+    let (est, std) = (numbers("iron ["), numbers("std ["));
+    let body = Vector3::new(HARD_IRON.x, -HARD_IRON.y, -HARD_IRON.z);
+    for k in 0..3 {
+        assert!(
+            (est[k] - body[k]).abs() <= 3.0 * std[k] + 0.01,
+            "axis {k}: {line}"
+        );
+    }
 }
 
 #[test]

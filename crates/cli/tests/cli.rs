@@ -275,63 +275,6 @@ fn run_config_switches_the_online_hard_iron_estimate_on() {
     assert!(on != default, "hard_iron = true changed nothing");
     assert!(summary.starts_with("eskf: read 1501 samples"), "{summary}");
     assert!(summary.contains("online hard iron ["), "{summary}");
-    // With a hard-iron offset added to every magnetometer value, the summary reports the
-    // estimate, applied, the offset within three of its reported std per axis (and the
-    // rounding of the print), and the values that entered it among the fusions.
-    let offset = [15.0, -8.0, 22.0];
-    let text = std::fs::read_to_string(&file).unwrap();
-    let mut lines = text.lines();
-    let header = lines.next().unwrap();
-    let col = |name: &str| header.split(',').position(|c| c == name).unwrap();
-    let mag = [col("mx"), col("my"), col("mz")];
-    let mut shifted = format!("{header}\n");
-    for line in lines {
-        let mut cells: Vec<String> = line.split(',').map(str::to_string).collect();
-        for (c, b) in mag.iter().zip(offset) {
-            if let Ok(v) = cells[*c].parse::<f64>() {
-                cells[*c] = format!("{}", v + b);
-            }
-        }
-        shifted.push_str(&cells.join(","));
-        shifted.push('\n');
-    }
-    let iron = dir.path().join("iron.csv");
-    std::fs::write(&iron, shifted).unwrap();
-    let config = dir.path().join("on.toml");
-    std::fs::write(&config, "hard_iron = true\n").unwrap();
-    let o = ok(&[
-        "run",
-        "--filter",
-        "eskf",
-        "--config",
-        p(&config),
-        "--input",
-        p(&iron),
-    ]);
-    let summary = String::from_utf8(o.stderr).unwrap();
-    assert!(
-        summary.contains("; fusions: ") && summary.contains("hard-iron "),
-        "{summary}"
-    );
-    let line = summary
-        .lines()
-        .find(|l| l.starts_with("eskf: online hard iron ["))
-        .unwrap_or_else(|| panic!("{summary}"));
-    assert!(line.ends_with(", applied"), "{line}");
-    let numbers = |after: &str| -> Vec<f64> {
-        let rest = &line[line.find(after).unwrap() + after.len()..];
-        rest[..rest.find(']').unwrap()]
-            .split(", ")
-            .map(|x| x.parse().unwrap())
-            .collect()
-    };
-    let (est, std) = (numbers("iron ["), numbers("std ["));
-    for k in 0..3 {
-        assert!(
-            (est[k] - offset[k]).abs() <= 3.0 * std[k] + 0.01,
-            "axis {k}: {line}"
-        );
-    }
     // Its keys are read: with a gate that refuses nearly every value, the summary counts
     // the hard-iron rejections.
     let (_, summary) = run(Some("[hard_iron]\ngate = 0.001\n"));
