@@ -9,6 +9,19 @@ use triaid_filter::measurement::ImuSample;
 use triaid_filter::{AttitudeFilter, Eskf, FusionOutcome, Variant};
 
 /// The ESKF variants: those with an ESKF configuration.
+/// The largest per-axis error of `f`'s gyro bias against `truth`, and its largest reported
+/// standard deviation, deg/s.
+fn bias_error_and_std(f: &Eskf<f64>, truth: &Vector3<f64>) -> (f64, f64) {
+    let err = (f.gyro_bias().unwrap() - truth).amax().to_degrees();
+    let bias = triaid_filter::eskf::BIAS;
+    let sd = triaid_filter::eskf::block(f.covariance(), bias, bias)
+        .diagonal()
+        .map(f64::sqrt)
+        .amax()
+        .to_degrees();
+    (err, sd)
+}
+
 fn eskf_variants() -> impl Iterator<Item = Variant> {
     Variant::ALL
         .into_iter()
@@ -111,13 +124,7 @@ fn constant_bias_is_estimated_within_0_05_deg_per_s_after_60_s() {
             let st = sim.advance();
             f.update(&st.sample).unwrap();
         }
-        let err = (f.gyro_bias().unwrap() - bias).amax().to_degrees();
-        let bias_slice = triaid_filter::eskf::BIAS;
-        let sd = triaid_filter::eskf::block(f.covariance(), bias_slice, bias_slice)
-            .diagonal()
-            .map(f64::sqrt)
-            .amax()
-            .to_degrees();
+        let (err, sd) = bias_error_and_std(&f, &bias);
         // The tolerance is the issue's; the filter's own 4-sigma must be inside it too, so the
         // pass is not luck.
         assert!(err < 0.05, "{v}: bias error {err} deg/s");
@@ -381,16 +388,7 @@ fn a_bias_step_at_rest_is_learnt_again() {
             }
             f.update(&st.sample).unwrap();
         }
-        let err = (f.gyro_bias().unwrap() - (s.bias + step))
-            .amax()
-            .to_degrees();
-        let bias_slice = triaid_filter::eskf::BIAS;
-        let sd = triaid_filter::eskf::block(f.covariance(), bias_slice, bias_slice)
-            .diagonal()
-            .map(f64::sqrt)
-            .amax()
-            .to_degrees();
-        (err, sd)
+        bias_error_and_std(&f, &(s.bias + step))
     };
     let (err, sd) = run(Variant::Eskf);
     eprintln!("eskf: bias error {err:.4} deg/s, sd {sd:.4}");

@@ -28,6 +28,14 @@ struct Outcome {
     worst_after: f64,
 }
 
+/// Clips each axis of the rate `w` to `±range` (a gyro at its full scale); whether any axis
+/// reached it.
+fn clip_axes(w: &mut Vector3<f64>, range: f64) -> bool {
+    let reached = w.iter().any(|x| x.abs() >= range);
+    *w = w.map(|x| x.clamp(-range, range));
+    reached
+}
+
 fn run(
     config: EskfConfig<f64>,
     s: Sensors,
@@ -224,11 +232,9 @@ fn clipped_axes_are_detected_and_handled() {
     let r = 2.0;
     let clipped = std::cell::Cell::new(0usize);
     let mut clip = |_: f64, w: &mut Option<Vector3<f64>>| {
-        let v = w.as_mut().unwrap();
-        if v.iter().any(|x| x.abs() >= r) {
+        if clip_axes(w.as_mut().unwrap(), r) {
             clipped.set(clipped.get() + 1);
         }
-        *v = v.map(|x| x.clamp(-r, r));
     };
     let handled = run(eskf_config(Variant::Eskf, &s), s, 11, 60.0, 0.0, &mut clip);
     let c = clipped.replace(0);
@@ -406,10 +412,12 @@ fn after_clipping_the_tilt_is_corrected_at_rest() {
     let gravity = config.gravity.unwrap();
     let tau = gravity.tau.unwrap();
     let floor = gravity.external_acceleration.unwrap().floor;
+    const REST: f64 = 21.0;
     let window = 10.0..20.0;
-    let rest = 21.0;
+    let rest = REST;
     let mut sim = Sim::new(s, 11);
-    sim.envelope = |t| (21.0 - t).clamp(0.0, 1.0);
+    // Slowing down over the last second before the rest.
+    sim.envelope = |t| (REST - t).clamp(0.0, 1.0);
     let mut f = Eskf::new(config).unwrap();
     f.update(&sim.first().sample).unwrap();
     let (mut clipped, mut at_rest, mut worst_after) = (0usize, 0.0f64, 0.0f64);
@@ -417,12 +425,8 @@ fn after_clipping_the_tilt_is_corrected_at_rest() {
     while sim.advance_time() < settled + 20.0 {
         let mut st = sim.advance();
         let t = st.sample.t;
-        if window.contains(&t) {
-            let w = st.sample.gyro.as_mut().unwrap();
-            if w.iter().any(|x| x.abs() >= range) {
-                clipped += 1;
-            }
-            *w = w.map(|x| x.clamp(-range, range));
+        if window.contains(&t) && clip_axes(st.sample.gyro.as_mut().unwrap(), range) {
+            clipped += 1;
         }
         f.update(&st.sample).unwrap();
         let e = inclination_error(&f.nav_from_body().unwrap(), &st.truth);
