@@ -391,7 +391,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
                 // 23.91, `drop:10:1` 31.68 -> 31.01, `freeze:20:2` 23.50 -> 22.85,
                 // `drop:20:2` 24.33 -> 23.69, `freeze:7:0.5` 32.62 -> 32.17; but `freeze:30:3`
                 // 20.47 -> 22.66, one trial (32, a magnet attached) 26 -> 70; raised only
-                // after the suspension, it changed little either way; unfaulted unchanged.
+                // after the suspension, it changed little either way; unfaulted 1.978 -> 1.976.
                 let c = (angle * angle - tilt_var) * T::lit(0.5);
                 let tilt = (Matrix3::identity() - up * up.transpose()) * c;
                 let mut pa = block_mut(&mut self.state.p, ATT, ATT);
