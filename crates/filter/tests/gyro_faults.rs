@@ -579,3 +579,96 @@ fn a_missing_gyro_is_refused_without_bridging() {
         })
     ));
 }
+
+/// Heading error, rad: the angle about the nav vertical of `est truth⁻¹`, in [0, pi].
+fn heading_error(
+    est: &nalgebra::UnitQuaternion<f64>,
+    truth: &nalgebra::UnitQuaternion<f64>,
+) -> f64 {
+    let e = est * truth.inverse();
+    (2.0 * e.k.atan2(e.w)).abs()
+}
+
+/// The dropout of [`during_a_held_rate_the_magnetometer_keeps_the_heading`], s.
+const HELD_WINDOW: std::ops::Range<f64> = 25.0..27.0;
+
+/// A level body turning about the vertical at 0.1 rad/s, and at 0.6 rad/s from the start of
+/// [`HELD_WINDOW`] on.
+fn turn_speeding_up(t: f64) -> Vector3<f64> {
+    Vector3::z() * if t < HELD_WINDOW.start { 0.1 } else { 0.6 }
+}
+
+/// A gyro that drops out for 2 s just as a steady turn about the vertical speeds up, while
+/// the accelerometer is shaken (white vibration of 0.5 m/s² per axis: each frame tilted by
+/// about 3 deg, so that the rate held at the dropout's start, whose error measured on the
+/// steady turn before is about nil, propagates throughout). The held rate misses the turn's
+/// change, 0.5 rad/s x 2 s = 57 deg of heading, which its covariance does not foresee
+/// (tested: it stayed at 0.4 deg while the error grew to 13 deg). The magnetometer, clean
+/// throughout, must hold the heading: its innovations, larger than their spread and agreeing
+/// with each other from one update to the next, raise the heading variance to their size.
+/// Bound, from half a second into the dropout to 2 s after it: the worst heading error over
+/// the 2 s before the dropout (the vibration's tilt seen through the dip), plus 5 sigma of
+/// one heading update (a period's mean of the values), plus the heading the held rate loses
+/// between two updates (0.5 rad/s x 0.1 s). Measured: 8.1 deg against 11.1; 16.1 without
+/// the raise.
+#[test]
+fn during_a_held_rate_the_magnetometer_keeps_the_heading() {
+    let s = Sensors::default();
+    let window = HELD_WINDOW;
+    let vibration = 0.5;
+    let config = eskf_config(Variant::Eskf, &s);
+    let heading = config.heading.unwrap();
+    let mut sim = Sim::new(s, 12).starting_at(nalgebra::UnitQuaternion::identity());
+    sim.rate = Some(turn_speeding_up);
+    let mut shake = Sim::new(s, 99);
+    let mut f = Eskf::new(config).unwrap();
+    f.update(&sim.first().sample).unwrap();
+    let (mut before, mut worst, mut held) = (0.0f64, 0.0f64, 0usize);
+    while sim.advance_time() < window.end + 2.0 {
+        let mut st = sim.advance();
+        let t = st.sample.t;
+        if t < window.end {
+            let v = shake.advance().sample.accel - shake.first().sample.accel;
+            st.sample.accel += v * (vibration / (2f64.sqrt() * s.accel_std));
+        }
+        if window.contains(&t) {
+            st.sample.gyro = None;
+        }
+        let status = *f.update(&st.sample).unwrap();
+        if window.contains(&t) && status.triaid.is_none() {
+            held += 1;
+        }
+        let e = heading_error(&f.nav_from_body().unwrap(), &st.truth);
+        if (window.start - 2.0..window.start).contains(&t) {
+            before = before.max(e);
+        }
+        if t >= window.start + 0.5 {
+            worst = worst.max(e);
+        }
+    }
+    // One value's heading variance (the filter's own formula, the body level) over a
+    // period's values.
+    let values = (heading.period / s.dt).round();
+    let rel = heading.mag_noise_relative;
+    let horizontal = s.field.xy().norm() / s.field.norm();
+    let sigma = (rel * rel / (horizontal * horizontal) / values).sqrt();
+    let ramp = (turn_speeding_up(window.start) - turn_speeding_up(0.0)).norm() * heading.period;
+    let bound = before + 5.0 * sigma + ramp;
+    eprintln!(
+        "held {held} samples; heading error: before {:.2} deg, from 0.5 s into the dropout \
+         {:.2} deg (bound {:.2})",
+        before.to_degrees(),
+        worst.to_degrees(),
+        bound.to_degrees()
+    );
+    assert!(
+        held >= 199,
+        "the held rate must bridge the dropout: {held} samples"
+    );
+    assert!(
+        worst < bound,
+        "heading error {:.2} deg > {:.2} deg",
+        worst.to_degrees(),
+        bound.to_degrees()
+    );
+}

@@ -291,6 +291,18 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     /// as much as acceleration. Tested, the bridge's tilt error was taken for a sustained
     /// acceleration and kept for up to [`ExternalAccelerationConfig::max_rejection`].
     ///
+    /// A held rate (`GyroMonitor::holding`) propagates like a gyro, so the low-pass is not
+    /// restarted under it, but its hand-back is recovered from the same way: a held rate
+    /// misses the motion's change over the fault, and its covariance (the error measured
+    /// before) does not foresee it (BROAD `freeze:10:1` 31.50 -> 29.49 deg, `drop:10:1`
+    /// 31.07 -> 29.28, `freeze:20:2` 22.86 -> 20.45, `freeze:30:3` 22.66 -> 20.50;
+    /// unfaulted unchanged). Unless the fault began while the test was rejecting a sustained
+    /// acceleration: then the disagreement after it is that acceleration still (the
+    /// simulated flight frozen for 2 s in its coordinated turn, `freeze:60:2`, went 1.53 ->
+    /// 5.18 deg without this exception, its tilt pulled 13 deg towards the turn's specific
+    /// force). During a fault of all axes, and as long as the gravity recovers after it,
+    /// the heading recovers too (see `Eskf::recover_heading`).
+    ///
     /// A clipped gyro (some axes saturated) is handed back the same way, but its low-pass is
     /// not restarted: the unclipped axes still rotate it, and the clipped ones by the range,
     /// so the past samples keep most of their information, while the prediction carries the
@@ -303,16 +315,31 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         holding: bool,
     ) {
         let tau = self.config.gravity.as_ref().and_then(|g| g.tau);
-        if health.is_all_axes() && !holding {
-            self.restart_gravity_lowpass(sample);
-            self.state.gravity.gyro_was_faulted = true;
-        } else if health.is_faulted() && !health.is_all_axes() {
+        let recover_until = sample.t + RECOVERY_TIME_CONSTANTS * tau.unwrap_or(0.0);
+        if health.is_all_axes() {
+            let starting = self.state.heading.recover_until != Some(f64::INFINITY);
+            if !holding {
+                self.restart_gravity_lowpass(sample);
+                self.state.gravity.gyro_was_faulted = true;
+            } else if starting {
+                let gs = &mut self.state.gravity;
+                gs.gyro_was_faulted = gs.rejected_since.is_none();
+            }
+            self.state.heading.recover_until = Some(f64::INFINITY);
+            return;
+        }
+        if let Some(until) = self.state.heading.recover_until.as_mut() {
+            if !health.is_faulted() && *until == f64::INFINITY {
+                *until = recover_until;
+            }
+        }
+        if health.is_faulted() {
             self.state.gravity.gyro_was_faulted = true;
         } else if self.state.gravity.gyro_was_faulted {
             let gs = &mut self.state.gravity;
             gs.gyro_was_faulted = false;
             gs.recovering = true;
-            gs.recover_until = sample.t + RECOVERY_TIME_CONSTANTS * tau.unwrap_or(0.0);
+            gs.recover_until = recover_until;
             gs.rejected_since = None;
             gs.rejected_rotation = T::zero();
             gs.residual_lp = Vector3::zeros();

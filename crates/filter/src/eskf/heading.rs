@@ -239,6 +239,12 @@ pub(crate) struct HeadingState<T: Real> {
     pub gate: MagGate<T>,
     /// Heading innovations gathered since the last heading update.
     pub mean: HeadingMean<T>,
+    /// Until when, s, the heading recovers from a gyro fault (see
+    /// [`Eskf::gravity_after_gyro_fault`]).
+    pub recover_until: Option<f64>,
+    /// While recovering: the previous update's innovation left after its correction, and
+    /// its variance, rad and rad².
+    previous: Option<(T, T)>,
 }
 
 impl<T: Real> HeadingState<T> {
@@ -246,6 +252,8 @@ impl<T: Real> HeadingState<T> {
         Self {
             gate: MagGate::new(),
             mean: HeadingMean::new(),
+            recover_until: None,
+            previous: None,
         }
     }
 }
@@ -351,10 +359,52 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             if period_elapsed(mean.time, dt, period) {
                 if let Some((y, var)) = mean.take() {
                     let up = self.state.predicted_up();
+                    self.recover_heading(sample.t, y, var, &up);
                     self.status.heading = Some(self.fuse_heading(y, var, &up, false, None));
                 }
             }
         }
+    }
+
+    /// During a gyro fault of all axes and while the heading recovers after it (see
+    /// [`Eskf::gravity_after_gyro_fault`]), the prediction carries the bridge's error, which
+    /// its covariance does not foresee (a held rate's, measured on the motion before: on
+    /// BROAD's hand-held motion 0.1 deg of heading std with 50 deg of error). When the
+    /// innovation `y` (rad, variance `var`, about the body-frame `up`) is larger than its
+    /// predicted spread and agrees with the previous update's (what that update left of its
+    /// innovation, within 3 sigma of the two values' noise), the heading variance is raised
+    /// by the excess, so that the update corrects at the speed the disagreement calls for.
+    /// A bridge's error changes little from one update to the next; a disturbance coming on
+    /// (values that still pass the norm and dip tests) moves the innovation, and is not
+    /// followed. BROAD, mean total over the 15 public trials: `freeze:10:1` 29.49 -> 27.86
+    /// deg, `drop:10:1` 29.28 -> 27.29, `freeze:20:2` 20.45 -> 19.22, `freeze:30:3` 20.50
+    /// -> 19.50, `freeze:7:0.5` 28.85 -> 26.82; without the agreement test 29.32 (trial 32,
+    /// a magnet attached, followed its onset by 50 deg). Not after clipping: in the fast
+    /// rotation that clips, the magnetometer's latency errs by as much as the clipping lost
+    /// (`saturate:500` 8.50 -> 9.62, `saturate:250` 23.91 -> 28.88 with it).
+    fn recover_heading(&mut self, t: f64, y: T, var: T, up: &Vector3<T>) {
+        let hs = &mut self.state.heading;
+        let Some(until) = hs.recover_until else {
+            return;
+        };
+        if t >= until {
+            hs.recover_until = None;
+            hs.previous = None;
+            return;
+        }
+        let previous = hs.previous;
+        let mut pa = super::state::block_mut(&mut self.state.p, ATT, ATT);
+        let s = (up.transpose() * &pa * up)[(0, 0)] + var;
+        let agrees = previous.is_some_and(|(left, left_var)| {
+            let d = y - left;
+            d * d <= T::lit(9.0) * (var + left_var)
+        });
+        let raised = agrees && y * y > s;
+        if raised {
+            pa += up * up.transpose() * (y * y - s);
+        }
+        let s = if raised { y * y } else { s };
+        self.state.heading.previous = Some((y * var / s, var));
     }
 
     /// [`Self::correct_heading`] without the injection.

@@ -412,7 +412,8 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             self.update_rest(sample, dt);
         }
         // The held rate propagates like a gyro (see `GyroMonitor::holding`): the low-pass and
-        // the external-acceleration test go on as with a working gyro.
+        // the external-acceleration test go on as with a working gyro (its hand-back is
+        // recovered from like that of any fault of all axes).
         let holding = self.state.gyro.holding();
         self.gravity_after_gyro_fault(sample, health, holding);
         let external_acceleration = self.update_gravity(sample, dt, &body_change);

@@ -74,6 +74,9 @@ pub struct Sim {
     /// Factor on the rate as a function of time (1: the smooth random rotation throughout;
     /// 0: at rest).
     pub envelope: fn(f64) -> f64,
+    /// The body rate as a function of time, rad/s, instead of the smooth random rotation
+    /// (the envelope still applies).
+    pub rate: Option<fn(f64) -> Vector3<f64>>,
 }
 
 fn no_disturbance(_: f64) -> Vector3<f64> {
@@ -111,10 +114,20 @@ impl Sim {
             phase,
             disturbance: no_disturbance,
             envelope: always_moving,
+            rate: None,
         }
     }
 
+    /// The same run from the attitude `q` (nav from body) instead of a random one.
+    pub fn starting_at(mut self, q: UnitQuaternion<f64>) -> Self {
+        self.q = q;
+        self
+    }
+
     fn rate(&self, t: f64) -> Vector3<f64> {
+        if let Some(rate) = self.rate {
+            return rate(t) * (self.envelope)(t);
+        }
         let a = self.s.rate_amplitude * (self.envelope)(t);
         Vector3::from_fn(|i, _| {
             a * (std::f64::consts::TAU * self.freq[i] * t + self.phase[i]).sin()
