@@ -8,7 +8,7 @@ use triaid_measurement::{so3, ImuSample, IncrementSource, Real};
 
 use super::config::{ExternalAccelerationConfig, Propagation};
 use super::kernels::Jacobian;
-use super::state::{block, block_mut, ATT};
+use super::state::{block_mut, ATT};
 use super::{period_elapsed, Eskf};
 use crate::common::lowpass_alpha;
 use crate::presets::{ACCEL_LOWPASS_TAU, STANDARD_GRAVITY};
@@ -380,8 +380,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         // Expected squared angle: the prediction's tilt variance (the attitude covariance off
         // the up axis, trace minus the up-up part) plus the sensor noise left in the low-pass
         // (two axes).
-        let pa = block(&self.state.p, ATT, ATT);
-        let tilt_var = pa.trace() - (up.transpose() * pa * up)[(0, 0)];
+        let tilt_var = self.state.tilt_variance(&up);
         let gs = &mut self.state.gravity;
         let var = tilt_var + T::lit(2.0) * noise_std * noise_std * gs.accel_lp_var;
         // Unmodelled gyro errors accumulated since the observation was last fused.

@@ -107,7 +107,7 @@ impl<T: Real> MagGate<T> {
             t,
             mag.norm(),
             crate::common::dip_angle(accel, mag),
-            true,
+            T::zero(),
         );
         gate
     }
@@ -117,25 +117,32 @@ impl<T: Real> MagGate<T> {
         r: &FieldReference<T>,
         norm: T,
         dip: T,
+        dip_uncertainty: T,
     ) -> Result<(), RejectReason> {
         if !((norm / r.norm - T::one()).abs() <= cfg.norm_tolerance) {
             return Err(RejectReason::FieldNorm);
         }
-        if !((dip - r.dip).abs() <= cfg.dip_tolerance) {
+        if !((dip - r.dip).abs() <= cfg.dip_tolerance + dip_uncertainty) {
             return Err(RejectReason::FieldDip);
         }
         Ok(())
     }
 
-    /// Tests one fresh magnetometer value (norm, dip) at time `t`; `learn` allows the reference
-    /// to follow (pass false when the dip itself is unreliable, e.g. under acceleration).
+    /// Tests one fresh magnetometer value (norm, dip) at time `t`; `dip_uncertainty`, rad,
+    /// is what the attitude the dip was computed with may add to it (3 sigma of the tilt),
+    /// added to the dip tolerance. Negligible at a healthy gyro (0.1-1 deg), it matters
+    /// after a gyro fault, whose tilt error kept the heading out until the gravity had
+    /// corrected it: BROAD `freeze:10:1` 27.86 -> 27.71 deg, `saturate:250` 23.91 -> 23.58,
+    /// `freeze:30:3` 19.50 -> 18.44; `freeze:7:0.5` 26.82 -> 30.88, but that is trial 32
+    /// (a magnet 1 cm away) alone, which flips between about 30 and 110 deg under small
+    /// changes (the other 14 trials 26.52 -> 25.34).
     pub fn test(
         &mut self,
         cfg: &MagDisturbanceConfig<T>,
         t: f64,
         norm: T,
         dip: T,
-        learn: bool,
+        dip_uncertainty: T,
     ) -> Result<(), RejectReason> {
         let dt = self.last_t.map_or(0.0, |p| (t - p).max(0.0));
         self.last_t = Some(t);
@@ -143,22 +150,20 @@ impl<T: Real> MagGate<T> {
             self.reference = Some(FieldReference { norm, dip });
             return Ok(());
         };
-        match Self::within(cfg, &r, norm, dip) {
+        match Self::within(cfg, &r, norm, dip, dip_uncertainty) {
             Ok(()) => {
                 self.candidate = None;
-                if learn {
-                    let a = lowpass_alpha::<T>(dt, cfg.reference_tau);
-                    self.reference = Some(FieldReference {
-                        norm: r.norm + (norm - r.norm) * a,
-                        dip: r.dip + (dip - r.dip) * a,
-                    });
-                }
+                let a = lowpass_alpha::<T>(dt, cfg.reference_tau);
+                self.reference = Some(FieldReference {
+                    norm: r.norm + (norm - r.norm) * a,
+                    dip: r.dip + (dip - r.dip) * a,
+                });
                 Ok(())
             }
             Err(reason) => {
                 if let Some(relearn) = cfg.relearn_after {
                     match self.candidate {
-                        Some((c, since)) if Self::within(cfg, &c, norm, dip).is_ok() => {
+                        Some((c, since)) if Self::within(cfg, &c, norm, dip, T::zero()).is_ok() => {
                             let a = lowpass_alpha::<T>(dt, cfg.candidate_tau);
                             let c = FieldReference {
                                 norm: c.norm + (norm - c.norm) * a,
@@ -321,10 +326,14 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         let h_nav = x.nav_from_body.transform_vector(&(m + dth.cross(&m)));
         let n = m.norm();
         let dip = (-h_nav.z / n).clamp(-T::one(), T::one()).asin();
+        // The dip is off by up to the tilt error (raised after a gyro fault, see
+        // `Eskf::external_acceleration`): 3 sigma of it widen the tolerance.
+        let tilt_var = self.state.tilt_variance(&self.state.predicted_up());
+        let uncertainty = T::lit(3.0) * tilt_var.max(T::zero()).sqrt();
         self.state
             .heading
             .gate
-            .test(&self.config.mag_disturbance, sample.t, n, dip, true)
+            .test(&self.config.mag_disturbance, sample.t, n, dip, uncertainty)
     }
 
     /// The heading observation of a sample after a step `dt` (s), `mag_ok` the disturbance

@@ -289,6 +289,13 @@ impl<T: Real, S> State<T, S> {
             x.nav_from_body.inverse_transform_vector(&Vector3::z())
         })
     }
+
+    /// The attitude variance off the body-frame `up` axis (the two tilt axes together),
+    /// rad²: the trace of the attitude block minus its up-up part.
+    pub fn tilt_variance(&self, up: &Vector3<T>) -> T {
+        let pa = block(&self.p, ATT, ATT);
+        pa.trace() - (up.transpose() * pa * up)[(0, 0)]
+    }
 }
 
 /// The rotation matrix of a unit quaternion.
