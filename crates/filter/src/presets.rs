@@ -122,6 +122,13 @@ pub const GRAVITY_LEARNING_TAU: f64 = 10.0;
 /// Standard deviation of the observed up direction per tilt axis, rad (sensor noise and
 /// model mismatch; tuned on the odd-numbered BROAD trials).
 pub const GRAVITY_NOISE_STD: f64 = 0.01;
+/// The accelerometer's residual bias after calibration, m/s² per axis: 3 mg, the AH100B
+/// model's six-face calibration (`triaid-sensors` params, "calibrated 6-face: a few mg";
+/// the ADXL345's raw zero-g offset is ±35-40 mg typical). It tilts the estimate by 0.17 deg,
+/// which the reported covariance includes ([`GravityConfig::residual_bias`]).
+///
+/// [`GravityConfig::residual_bias`]: crate::eskf::GravityConfig::residual_bias
+pub const ACCEL_RESIDUAL_BIAS: f64 = 0.003 * 9.806_65;
 /// Extra heading noise (model mismatch), standard deviation, rad (tuned on BROAD trials 01,
 /// 06, 11, 15, 24, 28, 32, 36).
 pub const HEADING_NOISE_FLOOR: f64 = 0.02;
@@ -188,6 +195,13 @@ pub const FIELD_REFERENCE_TAU: f64 = 20.0;
 pub const FIELD_RELEARN_AFTER: f64 = 20.0;
 /// Time constant of the candidate reference while disturbed, s.
 pub const FIELD_CANDIDATE_TAU: f64 = 1.0;
+/// Time constant of the low-pass on the dip's deviation from its reference before its mean
+/// square is taken ([`HeadingConfig::report_field_spread`]), s: it leaves a tenth of the
+/// sensor noise of values at 30-100 Hz (its variance times `dt / 2 tau`) and keeps the
+/// changes of the field the sensor moves through in a second.
+///
+/// [`HeadingConfig::report_field_spread`]: crate::eskf::HeadingConfig::report_field_spread
+pub const FIELD_SPREAD_SMOOTHING_TAU: f64 = 1.0;
 
 // Online hard iron (off by default; see `eskf::HardIronConfig`).
 
@@ -312,6 +326,7 @@ impl<T: Real> Default for GravityConfig<T> {
             gate: None,
             period: UPDATE_PERIOD,
             external_acceleration: Some(ExternalAccelerationConfig::default()),
+            residual_bias: T::lit(ACCEL_RESIDUAL_BIAS),
         }
     }
 }
@@ -337,6 +352,7 @@ impl<T: Real> Default for HeadingConfig<T> {
             noise_floor: T::lit(HEADING_NOISE_FLOOR),
             gate: None,
             period: UPDATE_PERIOD,
+            report_field_spread: true,
         }
     }
 }

@@ -180,6 +180,16 @@ pub struct GravityConfig<T> {
     /// back-and-forth motion for acceleration and BROAD's mean grew from 1.98 to 2.19 deg.)
     #[cfg_attr(feature = "serde", serde(with = "crate::switch::block"))]
     pub external_acceleration: Option<ExternalAccelerationConfig<T>>,
+    /// The accelerometer's residual bias after calibration, standard deviation per axis,
+    /// m/s². The filter does not estimate it: a bias `b` tilts the observed up direction by
+    /// `b / g`, an error no update can see, so the reported attitude covariance
+    /// ([`AttitudeFilter::attitude_covariance`](crate::AttitudeFilter::attitude_covariance))
+    /// adds `(residual_bias / g)²` on each tilt axis (the filter's own covariance, which
+    /// weighs the updates, is left alone). 0 reports the filter's covariance alone. Default
+    /// [`ACCEL_RESIDUAL_BIAS`].
+    ///
+    /// [`ACCEL_RESIDUAL_BIAS`]: crate::presets::ACCEL_RESIDUAL_BIAS
+    pub residual_bias: T,
 }
 
 /// Sustained external acceleration (see [`GravityConfig::external_acceleration`]): the
@@ -296,6 +306,21 @@ pub struct HeadingConfig<T> {
     ///
     /// [`UPDATE_PERIOD`]: crate::presets::UPDATE_PERIOD
     pub period: f64,
+    /// Whether the reported attitude covariance includes the spread of the field's
+    /// direction where the sensor moves ([`AttitudeFilter::attitude_covariance`]). Indoors
+    /// the field's direction changes from place to place by degrees (steel, wiring): an
+    /// error of the heading reference that follows the sensor's position, correlated over
+    /// seconds, which the white magnetometer noise does not model. The filter learns its size
+    /// from the dip of the values it accepts in motion (their deviation from the reference
+    /// dip, low-passed over [`FIELD_SPREAD_SMOOTHING_TAU`] to leave the sensor noise out, its
+    /// mean square over [`FIELD_REFERENCE_TAU`]) and, taking the direction's changes as alike
+    /// in azimuth and elevation, reports `spread² / cos²(dip)` more heading variance. The
+    /// filter's own covariance, which weighs the updates, is left alone. Default true.
+    ///
+    /// [`AttitudeFilter::attitude_covariance`]: crate::AttitudeFilter::attitude_covariance
+    /// [`FIELD_SPREAD_SMOOTHING_TAU`]: crate::presets::FIELD_SPREAD_SMOOTHING_TAU
+    /// [`FIELD_REFERENCE_TAU`]: crate::presets::FIELD_REFERENCE_TAU
+    pub report_field_spread: bool,
 }
 
 /// Configuration of [`Eskf`](super::Eskf).

@@ -10,6 +10,7 @@ use super::kernels::Jacobian;
 use super::state::{block, ANCHOR, ATT};
 use super::{period_elapsed, Eskf};
 use crate::common::{check_positive, check_positive_f64, lowpass_alpha};
+use crate::presets::FIELD_SPREAD_SMOOTHING_TAU;
 use crate::{FilterError, FusionOutcome, RejectReason};
 
 /// Magnetic disturbance detection against a reference (norm and dip) learned while the field is
@@ -237,6 +238,54 @@ impl<T: Real> HeadingMean<T> {
     }
 }
 
+/// The spread of the field's direction where the sensor moves, from the dip of the accepted
+/// values (see [`HeadingConfig::report_field_spread`](super::HeadingConfig::report_field_spread)).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct FieldSpread<T: Real> {
+    /// The dip's deviation from its reference, low-passed, rad.
+    smoothed: T,
+    /// Mean square of `smoothed`, rad².
+    mean_square: T,
+    /// What the sensor noise and the estimate's own tilt error leave of it, rad²: the
+    /// variance of one value's dip through the low-pass, `var * a / (2 - a)` for a step's
+    /// gain `a`, plus half the tilt variance (the tilt about the axis across the field's
+    /// horizontal direction moves the dip), averaged like it. Both are in the filter's
+    /// covariance already.
+    known: T,
+    /// Time of the last value, s.
+    last_t: Option<f64>,
+}
+
+impl<T: Real> FieldSpread<T> {
+    pub fn new() -> Self {
+        Self {
+            smoothed: T::zero(),
+            mean_square: T::zero(),
+            known: T::zero(),
+            last_t: None,
+        }
+    }
+
+    /// Adds a value at time `t` whose dip deviates by `deviation` (rad) from the reference,
+    /// with the dip's noise variance `noise_var` and the estimate's tilt variance `tilt_var`
+    /// (both axes, rad²); `tau`, s, the averaging of the mean square.
+    fn follow(&mut self, t: f64, deviation: T, noise_var: T, tilt_var: T, tau: f64) {
+        let dt = self.last_t.map_or(0.0, |p| (t - p).max(0.0));
+        self.last_t = Some(t);
+        let a = lowpass_alpha::<T>(dt, FIELD_SPREAD_SMOOTHING_TAU);
+        self.smoothed += (deviation - self.smoothed) * a;
+        let b = lowpass_alpha::<T>(dt, tau);
+        self.mean_square += (self.smoothed * self.smoothed - self.mean_square) * b;
+        let known = noise_var * a / (T::lit(2.0) - a) + tilt_var * T::lit(0.5);
+        self.known += (known - self.known) * b;
+    }
+
+    /// The direction's variance, rad²: the mean square less the known part.
+    fn variance(&self) -> T {
+        (self.mean_square - self.known).max(T::zero())
+    }
+}
+
 /// The magnetometer's running state: the disturbance test and the gathered innovations.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct HeadingState<T: Real> {
@@ -250,6 +299,10 @@ pub(crate) struct HeadingState<T: Real> {
     /// While recovering: the previous update's innovation left after its correction, and
     /// its variance, rad and rad².
     previous: Option<(T, T)>,
+    /// The field's direction spread ([`HeadingConfig::report_field_spread`]).
+    ///
+    /// [`HeadingConfig::report_field_spread`]: super::HeadingConfig::report_field_spread
+    pub spread: FieldSpread<T>,
 }
 
 impl<T: Real> HeadingState<T> {
@@ -259,6 +312,7 @@ impl<T: Real> HeadingState<T> {
             mean: HeadingMean::new(),
             recover_until: None,
             previous: None,
+            spread: FieldSpread::new(),
         }
     }
 }
@@ -330,10 +384,55 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         // `Eskf::external_acceleration`): 3 sigma of it widen the tolerance.
         let tilt_var = self.state.tilt_variance(&self.state.predicted_up());
         let uncertainty = T::lit(3.0) * tilt_var.max(T::zero()).sqrt();
-        self.state
+        let tested = self.state.heading.gate.test(
+            &self.config.mag_disturbance,
+            sample.t,
+            n,
+            dip,
+            uncertainty,
+        );
+        if tested.is_ok() && !self.status.at_rest {
+            self.follow_field_spread(sample.t, dip, tilt_var);
+        }
+        tested
+    }
+
+    /// Follows the field's direction spread with an accepted value's `dip` (rad) at time `t`
+    /// in motion (see [`HeadingConfig::report_field_spread`](super::HeadingConfig::report_field_spread)).
+    fn follow_field_spread(&mut self, t: f64, dip: T, tilt_var: T) {
+        let Some(h) = self
+            .config
             .heading
-            .gate
-            .test(&self.config.mag_disturbance, sample.t, n, dip, uncertainty)
+            .as_ref()
+            .filter(|h| h.report_field_spread)
+        else {
+            return;
+        };
+        let Some(reference) = self.state.heading.gate.reference else {
+            return;
+        };
+        let tau = self.config.mag_disturbance.reference_tau;
+        self.state.heading.spread.follow(
+            t,
+            dip - reference.dip,
+            h.mag_noise_relative * h.mag_noise_relative,
+            tilt_var,
+            tau,
+        );
+    }
+
+    /// The heading variance the field's direction spread adds to the reported covariance,
+    /// rad²: `spread² / cos²(dip)` (zero until learnt, or when not asked for).
+    pub(super) fn field_spread_variance(&self) -> T {
+        let Some(reference) = self.state.heading.gate.reference else {
+            return T::zero();
+        };
+        if !self.config.heading.is_some_and(|h| h.report_field_spread) {
+            return T::zero();
+        }
+        let c = reference.dip.cos();
+        let floor = T::lit(MIN_HORIZONTAL_FRACTION * MIN_HORIZONTAL_FRACTION);
+        self.state.heading.spread.variance() / (c * c).max(floor)
     }
 
     /// The heading observation of a sample after a step `dt` (s), `mag_ok` the disturbance

@@ -494,16 +494,25 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
         self.state.x.map(|x| x.nav_from_body)
     }
 
+    /// The filter's attitude covariance plus what it does not estimate but knows to be there:
+    /// the tilt of the accelerometer's residual bias ([`GravityConfig::residual_bias`]) and
+    /// the heading error of the field's direction spread
+    /// ([`HeadingConfig::report_field_spread`]).
     fn attitude_covariance(&self) -> Option<Matrix3<T>> {
         self.state.x.map(|_| {
-            let p = block(&self.state.p, ATT, ATT).into_owned();
+            let mut p = block(&self.state.p, ATT, ATT).into_owned();
+            let up = self.state.predicted_up();
+            let vertical = up * up.transpose();
             if self.state.six_axis {
                 // The heading variance kept apart (see `six_axis.rs`).
-                let up = self.state.predicted_up();
-                p + up * up.transpose() * self.state.heading_var
-            } else {
-                p
+                p += vertical * self.state.heading_var;
             }
+            p += vertical * self.field_spread_variance();
+            if let Some(g) = self.config.gravity.as_ref() {
+                let tilt = g.residual_bias / self.state.gravity.magnitude;
+                p += (Matrix3::identity() - vertical) * (tilt * tilt);
+            }
+            p
         })
     }
 

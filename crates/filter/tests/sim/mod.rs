@@ -27,6 +27,8 @@ pub struct Sensors {
     pub scale: Vector3<f64>,
     /// Accelerometer noise std per axis, m/s².
     pub accel_std: f64,
+    /// Accelerometer bias, m/s², body frame.
+    pub accel_bias: Vector3<f64>,
     /// Magnetometer noise std per axis, µT.
     pub mag_std: f64,
     /// Gravity, m/s².
@@ -47,6 +49,7 @@ impl Default for Sensors {
             bias: Vector3::zeros(),
             scale: Vector3::zeros(),
             accel_std: 0.05,
+            accel_bias: Vector3::zeros(),
             mag_std: 0.7,
             g: 9.81,
             field: Vector3::new(0.0, dip.cos(), -dip.sin()) * 45.0,
@@ -144,7 +147,7 @@ impl Sim {
         let gyro_std = self.s.gyro_density / self.s.dt.sqrt();
         let gyro = omega + omega.component_mul(&self.s.scale) + self.s.bias + self.noise(gyro_std);
         let up_body = self.q.inverse_transform_vector(&Vector3::z()) * self.s.g;
-        let accel = up_body + self.noise(self.s.accel_std);
+        let accel = up_body + self.s.accel_bias + self.noise(self.s.accel_std);
         let field = self.s.field + (self.disturbance)(self.t);
         let mag = self.q.inverse_transform_vector(&field) + self.noise(self.s.mag_std);
         Step {
@@ -206,6 +209,9 @@ pub fn eskf_config(variant: Variant, s: &Sensors) -> EskfConfig<f64> {
     if let Some(h) = c.heading.as_mut() {
         h.mag_noise_relative = mag_rel * split;
         h.noise_floor = 0.0;
+        // The simulated field is the same everywhere (unless a test disturbs it): no spread
+        // of its direction to report.
+        h.report_field_spread = false;
     }
     // The accelerometer is split between gravity and the frames only when the frames fuse
     // their tilt too.
@@ -214,6 +220,9 @@ pub fn eskf_config(variant: Variant, s: &Sensors) -> EskfConfig<f64> {
         .is_some_and(|t| t.components == FrameComponents::All);
     if let Some(g) = c.gravity.as_mut() {
         g.noise_std = s.accel_std / s.g * if frames_tilt { split } else { 1.0 };
+        // The residual bias the reported covariance covers: the simulated one's size (none
+        // unless a test gives one).
+        g.residual_bias = s.accel_bias.norm() / 3f64.sqrt();
     }
     c
 }

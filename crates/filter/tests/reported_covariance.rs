@@ -1,0 +1,148 @@
+//! The reported attitude covariance covers the errors the ESKF cannot see: an accelerometer
+//! bias (`GravityConfig::residual_bias`) and the spread of the field's direction where the
+//! sensor moves (`HeadingConfig::report_field_spread`); neither changes the estimate.
+
+mod sim;
+
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use rand::rngs::StdRng;
+use rand::SeedableRng;
+use rand_distr::{Distribution, Normal};
+use sim::{eskf_config, inclination_error, Sensors, Sim};
+use triaid_filter::{AttitudeFilter, Eskf, EskfConfig, Variant};
+
+/// The heading and the tilt variance (both tilt axes together) of a body-frame attitude
+/// covariance `p` at the estimate `q` (nav from body), rad².
+fn heading_and_tilt_variance(q: &UnitQuaternion<f64>, p: &Matrix3<f64>) -> (f64, f64) {
+    let up = q.inverse_transform_vector(&Vector3::z());
+    let h = (up.transpose() * p * up)[(0, 0)];
+    (h, p.trace() - h)
+}
+
+/// Heading error, rad: the angle about the nav vertical of `est truth⁻¹`.
+fn heading_error(est: &UnitQuaternion<f64>, truth: &UnitQuaternion<f64>) -> f64 {
+    let e = est * truth.inverse();
+    2.0 * e.k.atan2(e.w)
+}
+
+/// The sensor at rest for 10 s with an accelerometer bias drawn per run from N(0, sigma²)
+/// per axis (3 mg, the preset): the estimate's tilt follows the biased specific force, so its
+/// inclination error is the bias across the vertical over g, which no update can see. With
+/// `residual_bias` = sigma the reported tilt variance covers it: over the runs the mean of
+/// `error² / tilt variance` is 1 (each term is about chi-square(2) / 2, variance 1, so the
+/// mean of K runs has standard deviation 1 / sqrt(K): bound 5 / sqrt(K)). Without it the
+/// covariance claims far more (the noise alone, about 30 times less variance).
+#[test]
+fn an_accelerometer_bias_is_covered_by_the_reported_tilt_variance() {
+    const RUNS: usize = 300;
+    let sigma = triaid_filter::presets::ACCEL_RESIDUAL_BIAS;
+    let draw = Normal::new(0.0, sigma).unwrap();
+    let mut rng = StdRng::seed_from_u64(5);
+    let run = |s: Sensors, config: EskfConfig<f64>, seed: u64| {
+        let mut sim = Sim::new(s, seed);
+        sim.envelope = |_| 0.0;
+        let mut f = Eskf::new(config).unwrap();
+        f.update(&sim.first().sample).unwrap();
+        let mut truth = UnitQuaternion::identity();
+        while sim.advance_time() < 10.0 {
+            let st = sim.advance();
+            f.update(&st.sample).unwrap();
+            truth = st.truth;
+        }
+        let q = f.nav_from_body().unwrap();
+        let (_, tilt) = heading_and_tilt_variance(&q, &f.attitude_covariance().unwrap());
+        inclination_error(&q, &truth).powi(2) / tilt
+    };
+    let (mut covered, mut alone) = (0.0, 0.0);
+    for k in 0..RUNS {
+        let s = Sensors {
+            accel_bias: Vector3::from_fn(|_, _| draw.sample(&mut rng)),
+            ..Sensors::default()
+        };
+        let mut config = eskf_config(Variant::Eskf, &s);
+        config.gravity.as_mut().unwrap().residual_bias = sigma;
+        covered += run(s, config, 100 + k as u64);
+        if k < 20 {
+            config.gravity.as_mut().unwrap().residual_bias = 0.0;
+            alone += run(s, config, 100 + k as u64);
+        }
+    }
+    let (covered, alone) = (covered / RUNS as f64, alone / 20.0);
+    let bound = 5.0 / (RUNS as f64).sqrt();
+    eprintln!("mean error² / tilt variance: {covered:.3} (bound 1 ± {bound:.3}); without the bias {alone:.1}");
+    assert!((covered - 1.0).abs() < bound, "{covered}");
+    assert!(alone > 5.0, "{alone}");
+}
+
+/// The field's direction at the sensor, a unit vector `u` (the default field: north, 68 deg
+/// down), turned by small rotations about two axes across it: `x` (east, which moves the dip)
+/// and `u x x` (which moves the direction east, turning its azimuth by the angle over
+/// cos(dip)), each by 3 deg with periods of 12 and 17 s: a field whose direction wanders alike
+/// in every direction on the sphere, as it does from place to place indoors.
+fn wandering(t: f64) -> Vector3<f64> {
+    let s = Sensors::default();
+    let u = s.field.normalize();
+    let across = u.cross(&Vector3::x());
+    let a = 3f64.to_radians();
+    let w = Vector3::x() * (a * (std::f64::consts::TAU * t / 12.0).sin())
+        + across * (a * (std::f64::consts::TAU * t / 17.0 + 1.0).sin());
+    UnitQuaternion::from_scaled_axis(w).transform_vector(&s.field) - s.field
+}
+
+/// A sensor turning in the field of [`wandering`]: the magnetometer's heading reference errs
+/// by up to 3 deg / cos(68 deg) = 8 deg, correlated over seconds, which the filter follows
+/// with its gain. The reported heading variance adds the spread it learns from the accepted
+/// values' dip: the dip's wander low-passed over 1 s, mean square 3² / 2 deg² times the
+/// low-pass's 1 / (1 + (2 pi 1 s / 12 s)²) = 0.785, over cos²(dip), within 20 % (the mean
+/// square's ripple over its 20 s averaging, about 5 %, and the estimate's own dip errors).
+/// Taken as alike in azimuth, the spread covers the heading error: the mean of `error² /
+/// heading variance` from 60 s on is below 1, while without it the covariance claims
+/// far more. The estimate is the same with and without.
+#[test]
+fn a_wandering_field_direction_is_covered_by_the_reported_heading_variance() {
+    let s = Sensors::default();
+    let run = |report: bool| {
+        let mut config = eskf_config(Variant::Eskf, &s);
+        config.heading.as_mut().unwrap().report_field_spread = report;
+        let mut sim = Sim::new(s, 21);
+        sim.disturbance = wandering;
+        let mut f = Eskf::new(config).unwrap();
+        f.update(&sim.first().sample).unwrap();
+        let (mut ratio, mut n, mut estimates, mut last) = (0.0, 0usize, Vec::new(), (0.0, 0.0));
+        while sim.advance_time() < 120.0 {
+            let st = sim.advance();
+            f.update(&st.sample).unwrap();
+            let q = f.nav_from_body().unwrap();
+            estimates.push(q);
+            if st.sample.t >= 60.0 {
+                let (h, tilt) = heading_and_tilt_variance(&q, &f.attitude_covariance().unwrap());
+                ratio += heading_error(&q, &st.truth).powi(2) / h;
+                n += 1;
+                last = (h, tilt);
+            }
+        }
+        (ratio / n as f64, estimates, last)
+    };
+    let (with, est_with, (h_with, _)) = run(true);
+    let (without, est_without, (h_without, _)) = run(false);
+    assert_eq!(
+        est_with, est_without,
+        "the estimate must not depend on what is reported"
+    );
+    let dip = -(s.field.z / s.field.norm()).asin();
+    let lowpass = 1.0 / (1.0 + (std::f64::consts::TAU / 12.0).powi(2));
+    let expected = 3f64.to_radians().powi(2) / 2.0 * lowpass / dip.cos().powi(2);
+    let learnt = h_with - h_without;
+    eprintln!(
+        "heading variance added {:.2} deg² (expected {:.2}); mean error² / variance {with:.3} \
+         with it, {without:.1} without",
+        learnt.to_degrees().to_degrees(),
+        expected.to_degrees().to_degrees()
+    );
+    assert!(
+        (learnt / expected - 1.0).abs() < 0.2,
+        "{learnt} vs {expected}"
+    );
+    assert!(with < 1.0, "{with}");
+    assert!(without > 10.0, "{without}");
+}
