@@ -261,8 +261,11 @@ enum Command {
     /// inclination, the mean row over files with equal weight, and for BROAD trials the
     /// means of the undisturbed and the disturbed trials and of each kind of motion: slow
     /// rotation, fast rotation, ..., attached magnet), then ns per sample and rejected
-    /// samples per filter, and a line per file with rows skipped (by reason), columns ignored
-    /// or no magnetometer; or with `--json` exactly one JSON object:
+    /// samples per filter, then for the filters that report a covariance its consistency
+    /// (mean of squared error over the reported variance, heading / inclination, per file
+    /// with the mean and median rows; 1 is honest), and a line per file with rows skipped
+    /// (by reason), columns ignored or no magnetometer; or with `--json` exactly one JSON
+    /// object (each result and mean with "consistency", null without a covariance):
     /// {"results":[...],"mean":[...]} (plus "reading":[...] for such files). With `--plot`
     /// (one recording) it also draws each filter's error over time.
     Eval {

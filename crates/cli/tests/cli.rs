@@ -50,6 +50,7 @@ fn eval_json_scores_eskf_better_than_gyro_on_a_simulation() {
     let results = json["results"].as_array().unwrap();
     assert_eq!(results.len(), 2);
     let keys = [
+        "consistency",
         "file",
         "filter",
         "heading_rmse_deg",
@@ -74,6 +75,74 @@ fn eval_json_scores_eskf_better_than_gyro_on_a_simulation() {
     assert_eq!(mean.len(), 2);
     assert_eq!(mean[1]["filter"], "eskf");
     assert!((mean[1]["total_rmse_deg"].as_f64().unwrap() - eskf).abs() < 1e-12);
+}
+
+/// `eval --json` checks the errors against the covariance a filter reports: on the vendored
+/// BROAD trial 05 (BROAD, CC BY 4.0, see tests/data/README.md of the workspace) the ESKF gets
+/// both ratios, the six-axis ESKF the inclination ratio only, Madgwick (no covariance) none;
+/// the markdown report has the table for the first two only.
+#[test]
+fn eval_reports_covariance_consistency_for_filters_with_a_covariance() {
+    let trial = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../tests/data/05_undisturbed_slow_rotation_with_breaks_B.csv.gz");
+    let filters = "eskf,eskf-6d,madgwick";
+    let json = eval_json(&["--filters", filters, p(&trial)]);
+    let positive = |v: &serde_json::Value| v.as_f64().is_some_and(|x| x.is_finite() && x > 0.0);
+    let eskf = &result(&json, "eskf")["consistency"];
+    assert!(
+        positive(&eskf["heading"]) && positive(&eskf["inclination"]),
+        "{eskf}"
+    );
+    let used = eskf["samples"].as_u64().unwrap();
+    let skipped = eskf["skipped"].as_u64().unwrap();
+    assert!(used > 10_000, "{eskf}");
+    // Scored samples only: no more than the samples read.
+    let read = result(&json, "eskf")["samples"].as_u64().unwrap();
+    assert!(used + skipped <= read, "{eskf}");
+    let six = &result(&json, "eskf-6d")["consistency"];
+    assert!(
+        six["heading"].is_null() && positive(&six["inclination"]),
+        "{six}"
+    );
+    assert!(result(&json, "madgwick")["consistency"].is_null());
+    // The means: one file, so mean and median are that file's figure.
+    let mean = |f: &str| {
+        json["mean"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|m| m["filter"] == f)
+            .unwrap()["consistency"]
+            .clone()
+    };
+    let m = mean("eskf");
+    assert_eq!(m["files"], 1);
+    for (k, per_file) in [
+        ("heading_mean", "heading"),
+        ("heading_median", "heading"),
+        ("inclination_mean", "inclination"),
+        ("inclination_median", "inclination"),
+    ] {
+        assert_eq!(m[k], eskf[per_file], "{k}");
+    }
+    assert!(mean("eskf-6d")["heading_mean"].is_null());
+    assert!(mean("madgwick").is_null());
+
+    let md = String::from_utf8(ok(&["eval", "--filters", filters, p(&trial)]).stdout).unwrap();
+    let table: Vec<&str> = md
+        .lines()
+        .skip_while(|l| !l.starts_with("covariance consistency: "))
+        .skip(2)
+        .take_while(|l| l.starts_with('|'))
+        .collect();
+    assert_eq!(
+        table.len(),
+        5,
+        "header, rule, one file, mean, median:\n{md}"
+    );
+    assert_eq!(table[0], "| file | eskf | eskf-6d |");
+    assert!(table[2].starts_with("| 05_undisturbed_slow_rotation_with_breaks_B | "));
+    assert!(table[4].starts_with("| **median** (1 file) | "));
 }
 
 /// Runs `triad` on a simulation, writes a recording whose truth is that estimate, and

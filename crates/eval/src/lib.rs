@@ -35,7 +35,10 @@ pub mod trial_plot;
 mod error;
 
 pub use error::EvalError;
-pub use metric::{AttitudeError, ErrorAccumulator, MeanScores, Scores};
+pub use metric::{
+    AttitudeError, Consistency, ConsistencyAccumulator, ErrorAccumulator, MeanConsistency,
+    MeanScores, Scores,
+};
 pub use runner::{run_filter, ErrorSeries, Run, RunOptions, Tally};
 
 pub use triaid_filter::AttitudeFilter;

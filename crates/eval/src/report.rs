@@ -7,7 +7,7 @@ use std::path::Path;
 use serde::Serialize;
 
 use crate::evaluate::{Evaluation, FileReading};
-use crate::metric::mean_scores;
+use crate::metric::{mean_scores, Consistency, MeanConsistency};
 
 /// The credit that must accompany results on BROAD files (CC BY 4.0).
 pub const BROAD_CREDIT: &str = "Data: BROAD (D. Laidig, M. Caruso, A. Cereatti, T. Seel, \
@@ -128,7 +128,9 @@ fn short_name(file: &str) -> String {
 /// (deg) in each cell and the mean row (for BROAD trials also the means of the undisturbed
 /// and the disturbed trials, see [`broad_groups`], and of each kind of motion, see
 /// [`broad_kinds`]), then a table of cost per sample and rejections per
-/// filter, then a line per file whose reading is worth a note (rows skipped, columns
+/// filter, then, for the filters that report a covariance, a table of files × filters with the
+/// consistency ratios `heading / inclination` ([`crate::metric::Consistency`]) and their mean
+/// and median rows, then a line per file whose reading is worth a note (rows skipped, columns
 /// ignored, no magnetometer; see [`FileReading`]), then the BROAD credit where BROAD files
 /// were scored.
 pub fn markdown(eval: &Evaluation) -> String {
@@ -231,6 +233,7 @@ pub fn markdown(eval: &Evaluation) -> String {
             num(pct)
         );
     }
+    consistency_table(&mut s, eval, &files);
     let notable: Vec<&FileReading> = eval.reading.iter().filter(|r| r.is_notable()).collect();
     if !notable.is_empty() {
         let _ = writeln!(
@@ -248,6 +251,77 @@ pub fn markdown(eval: &Evaluation) -> String {
     s
 }
 
+/// `heading / inclination` of a consistency (`-` for no heading ratio).
+fn ratios(heading: Option<f64>, inclination: f64) -> String {
+    format!("{} / {}", opt(heading), num(inclination))
+}
+
+/// The consistency table of [`markdown`]: files × the filters that report a covariance, then
+/// the mean and median rows; nothing when no filter reports one.
+fn consistency_table(s: &mut String, eval: &Evaluation, files: &[&str]) {
+    let filters: Vec<(&str, MeanConsistency)> = eval
+        .mean
+        .iter()
+        .filter_map(|m| Some((m.filter.as_str(), m.scores.consistency?)))
+        .collect();
+    if filters.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        s,
+        "\ncovariance consistency: mean of squared error over the reported variance, \
+         heading / inclination (1 = honest; larger = the filter claims more accuracy than it \
+         has)\n"
+    );
+    let _ = write!(s, "| file |");
+    for (f, _) in &filters {
+        let _ = write!(s, " {f} |");
+    }
+    let _ = write!(s, "\n|---|");
+    for _ in &filters {
+        let _ = write!(s, "---:|");
+    }
+    s.push('\n');
+    for file in files {
+        let _ = write!(s, "| {} |", short_name(file));
+        for (f, _) in &filters {
+            let cell = eval
+                .get(file, f)
+                .and_then(|r| r.scores.consistency)
+                .map(|c: Consistency| ratios(c.heading, c.inclination));
+            let _ = write!(s, " {} |", cell.unwrap_or_else(|| "-".into()));
+        }
+        s.push('\n');
+    }
+    // A filter averaged over fewer files than the table has (no covariance on some) says so.
+    let fewer = |m: &MeanConsistency| {
+        if m.files < files.len() {
+            format!(" ({})", count_files(m.files))
+        } else {
+            String::new()
+        }
+    };
+    let _ = write!(s, "| **mean** ({}) |", count_files(files.len()));
+    for (_, m) in &filters {
+        let _ = write!(
+            s,
+            " **{}**{} |",
+            ratios(m.heading_mean, m.inclination_mean),
+            fewer(m)
+        );
+    }
+    let _ = write!(s, "\n| **median** ({}) |", count_files(files.len()));
+    for (_, m) in &filters {
+        let _ = write!(
+            s,
+            " **{}**{} |",
+            ratios(m.heading_median, m.inclination_median),
+            fewer(m)
+        );
+    }
+    s.push('\n');
+}
+
 #[derive(Serialize)]
 struct JsonResult<'a> {
     file: &'a str,
@@ -258,6 +332,7 @@ struct JsonResult<'a> {
     samples: u64,
     rejected: u64,
     ns_per_sample: f64,
+    consistency: Option<Consistency>,
 }
 
 #[derive(Serialize)]
@@ -266,6 +341,7 @@ struct JsonMean<'a> {
     total_rmse_deg: Option<f64>,
     heading_rmse_deg: Option<f64>,
     inclination_rmse_deg: f64,
+    consistency: Option<MeanConsistency>,
 }
 
 #[derive(Serialize)]
@@ -289,8 +365,14 @@ struct JsonReport<'a> {
 
 /// The JSON object of the `eval --json` contract (one line):
 /// `{"results":[{"file","filter","total_rmse_deg","heading_rmse_deg"|null,
-/// "inclination_rmse_deg","samples","rejected","ns_per_sample"}...],
-/// "mean":[{"filter","total_rmse_deg"|null,"heading_rmse_deg"|null,"inclination_rmse_deg"}...]}`.
+/// "inclination_rmse_deg","samples","rejected","ns_per_sample","consistency"}...],
+/// "mean":[{"filter","total_rmse_deg"|null,"heading_rmse_deg"|null,"inclination_rmse_deg",
+/// "consistency"}...]}`.
+/// `"consistency"` is `null` for a filter that reports no covariance; else, in a result,
+/// `{"heading"|null,"inclination","samples","skipped"}` (mean squared error over reported
+/// variance, see [`Consistency`]; heading `null` for a filter without a magnetometer) and, in
+/// a mean, `{"heading_mean"|null,"heading_median"|null,"inclination_mean",
+/// "inclination_median","files"}` over the files (see [`MeanConsistency`]).
 /// A value that could not be computed (no scored sample) is `null`. When a file's reading is
 /// worth a note (see [`FileReading::is_notable`]) a third key, `"reading"`, lists those files:
 /// `[{"file","records","skipped_rows","skipped":{REASON:COUNT},"ignored_columns":[...],
@@ -309,6 +391,7 @@ pub fn json(eval: &Evaluation) -> String {
                 samples: r.samples,
                 rejected: r.rejected,
                 ns_per_sample: r.ns_per_sample,
+                consistency: r.scores.consistency,
             })
             .collect(),
         mean: eval
@@ -319,6 +402,7 @@ pub fn json(eval: &Evaluation) -> String {
                 total_rmse_deg: m.scores.total_rmse_deg,
                 heading_rmse_deg: m.scores.heading_rmse_deg,
                 inclination_rmse_deg: m.scores.inclination_rmse_deg,
+                consistency: m.scores.consistency,
             })
             .collect(),
         reading: eval
@@ -361,6 +445,7 @@ mod tests {
                 heading_rmse_deg: heading,
                 inclination_rmse_deg: incl,
                 scored_samples: 100,
+                consistency: None,
             },
             samples: 120,
             rejected: 0,
@@ -464,6 +549,7 @@ mod tests {
             assert_eq!(
                 keys(r),
                 [
+                    "consistency",
                     "file",
                     "filter",
                     "heading_rmse_deg",
@@ -481,13 +567,89 @@ mod tests {
             assert_eq!(
                 keys(m),
                 [
+                    "consistency",
                     "filter",
                     "heading_rmse_deg",
                     "inclination_rmse_deg",
                     "total_rmse_deg"
                 ]
             );
+            assert!(m["consistency"].is_null(), "no covariance reported");
         }
         assert_eq!(mean[1]["total_rmse_deg"], serde_json::Value::Null);
+    }
+
+    fn consistency(heading: Option<f64>, inclination: f64) -> Option<Consistency> {
+        Some(Consistency {
+            heading,
+            inclination,
+            samples: 90,
+            skipped: 10,
+        })
+    }
+
+    /// Filters with a covariance get a table of their ratios after the cost table, with mean
+    /// and median rows; filters without one are left out of it, and without any there is no
+    /// table.
+    #[test]
+    fn consistency_table_follows_the_cost_table() {
+        let files = ["a.csv", "b.csv", "c.csv"];
+        let mut results = Vec::new();
+        for (k, f) in files.iter().enumerate() {
+            let x = k as f64 + 1.0; // 1, 2, 3
+            let mut eskf = result(f, "eskf", 2.0, Some(1.0), 1.0);
+            eskf.scores.consistency = consistency(Some(x * x), x);
+            let mut six = result(f, "eskf-6d", 2.0, None, 1.0);
+            six.scores.consistency = consistency(None, 10.0 * x);
+            results.push(eskf);
+            results.push(six);
+            results.push(result(f, "gyro", 4.0, None, 2.0));
+        }
+        let names = ["eskf".into(), "eskf-6d".into(), "gyro".into()];
+        let eval = Evaluation::from_results(results, &names);
+        let md = markdown(&eval);
+        let lines: Vec<&str> = md.lines().collect();
+        let cost = lines
+            .iter()
+            .position(|l| l.starts_with("| filter | ns/sample"))
+            .unwrap();
+        let title = lines
+            .iter()
+            .position(|l| l.starts_with("covariance consistency: "))
+            .unwrap_or_else(|| panic!("no consistency table in\n{md}"));
+        assert_eq!(
+            title,
+            cost + 2 + names.len() + 1,
+            "after the cost table and a blank"
+        );
+        assert!(lines[title].contains("heading / inclination (1 = honest"));
+        assert_eq!(
+            &lines[title + 2..title + 9],
+            [
+                "| file | eskf | eskf-6d |",
+                "|---|---:|---:|",
+                "| a | 1.00 / 1.00 | - / 10.00 |",
+                "| b | 4.00 / 2.00 | - / 20.00 |",
+                "| c | 9.00 / 3.00 | - / 30.00 |",
+                "| **mean** (3 files) | **4.67 / 2.00** | **- / 20.00** |",
+                "| **median** (3 files) | **4.00 / 2.00** | **- / 20.00** |",
+            ]
+        );
+        let v: serde_json::Value = serde_json::from_str(&json(&eval)).unwrap();
+        let r = &v["results"][0]["consistency"];
+        assert_eq!(r["heading"], 1.0);
+        assert_eq!((&r["samples"], &r["skipped"]), (&90.into(), &10.into()));
+        assert!(v["results"][1]["consistency"]["heading"].is_null());
+        assert!(v["results"][2]["consistency"].is_null());
+        let m = &v["mean"][0]["consistency"];
+        assert_eq!(
+            (&m["heading_median"], &m["inclination_mean"]),
+            (&4.0.into(), &2.0.into())
+        );
+        assert_eq!(m["files"], 3);
+        assert!(v["mean"][2]["consistency"].is_null());
+        // The RMSE table is as before, and no table without a covariance.
+        assert!(md.starts_with("RMSE over moving samples"));
+        assert!(!markdown(&broad_evaluation()).contains("covariance consistency"));
     }
 }

@@ -52,10 +52,12 @@ def evaluate(paths, filters=None):
     ``paths``: a recording (``.csv``, ``.csv.gz``) or a folder of them, or a list of such.
     ``filters``: variant names (a list, or a comma-separated string); None for every variant.
     Returns ``{"results": [{"file", "filter", "total_rmse_deg", "heading_rmse_deg",
-    "inclination_rmse_deg", "samples", "rejected", "ns_per_sample"}, ...], "mean": [{"filter",
-    "total_rmse_deg", "heading_rmse_deg", "inclination_rmse_deg"}, ...]}``: RMSE in degrees
-    over the ``moving`` rows with finite truth (heading and total None for filters without a
-    magnetometer), the mean over files with equal weight. Files run in parallel, without the
+    "inclination_rmse_deg", "consistency", "samples", "rejected", "ns_per_sample"}, ...],
+    "mean": [{"filter", "total_rmse_deg", "heading_rmse_deg", "inclination_rmse_deg",
+    "consistency"}, ...]}``: RMSE in degrees over the ``moving`` rows with finite truth
+    (heading and total None for filters without a magnetometer), the mean over files with
+    equal weight; ``consistency`` the mean of squared error over the reported variance,
+    heading and inclination (1 = honest), None for filters without a covariance. Files run in parallel, without the
     GIL. Results on BROAD files must credit the dataset (CC BY 4.0, see the README).
     """
     if isinstance(paths, (str, bytes, _os.PathLike)):
