@@ -27,6 +27,7 @@ fn frames_bridge_a_gyro_clipped_during_a_roll() {
     let healthy = total_rmse(GyroFullScale::Dps2000, true);
     let clipped = total_rmse(GyroFullScale::Dps250, true);
     let unbridged = total_rmse(GyroFullScale::Dps250, false);
+    eprintln!("healthy {healthy:.2} deg, clipped: frames {clipped:.2}, without {unbridged:.2}");
     // The roll spends about 0.8 s beyond 250 deg/s and loses some 50 deg about the forward
     // axis to clipping; the frames (TRIAD error about 0.3 deg per frame in this clean field,
     // telescoped over the bridge so that only its two ends count) take it back. The goal of

@@ -260,6 +260,7 @@ impl<T: Real> Default for GyroFaultConfig<T> {
             bridge_rate_noise: T::lit(BRIDGE_RATE_NOISE),
             saturation_excess: T::lit(SATURATION_EXCESS),
             clip_frames: false,
+            clip_slopes: true,
             hold_rate: true,
         }
     }

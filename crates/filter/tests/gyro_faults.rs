@@ -580,13 +580,22 @@ fn a_missing_gyro_is_refused_without_bridging() {
     ));
 }
 
-/// Heading error, rad: the angle about the nav vertical of `est truth⁻¹`, in [0, pi].
-fn heading_error(
+/// Heading error, rad: the angle about the nav vertical of `est truth⁻¹`, in (-pi, pi].
+fn signed_heading_error(
     est: &nalgebra::UnitQuaternion<f64>,
     truth: &nalgebra::UnitQuaternion<f64>,
 ) -> f64 {
     let e = est * truth.inverse();
-    (2.0 * e.k.atan2(e.w)).abs()
+    let a = 2.0 * e.k.atan2(e.w);
+    (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+}
+
+/// Heading error, rad, in [0, pi].
+fn heading_error(
+    est: &nalgebra::UnitQuaternion<f64>,
+    truth: &nalgebra::UnitQuaternion<f64>,
+) -> f64 {
+    signed_heading_error(est, truth).abs()
 }
 
 /// The dropout of [`during_a_held_rate_the_magnetometer_keeps_the_heading`], s.
@@ -671,4 +680,86 @@ fn during_a_held_rate_the_magnetometer_keeps_the_heading() {
         worst.to_degrees(),
         bound.to_degrees()
     );
+}
+
+/// A level body at rest for 10 s, then turning back and forth about the vertical,
+/// `3 sin(pi (t - 10))` rad/s.
+fn swinging(t: f64) -> Vector3<f64> {
+    let swing = (t - 10.0).max(0.0);
+    Vector3::z() * (3.0 * (std::f64::consts::PI * swing).sin())
+}
+
+/// The swinging body of [`swinging`] with its gyro clipped at 2 rad/s: each swing's peak
+/// loses `(2 A / w) (sin p - p cos p)` rad, `cos p = R / A` (A = 3 rad/s, w = pi rad/s: 0.35
+/// rad, 20 deg, of alternating sign), all of it heading. The rotation lost is estimated from
+/// the rate's slopes into and out of each clipping (`clip_slopes`): for a sinusoid's peak
+/// the cubic through those slopes gives `s D² / 6` with `s = A w sin p` and `D = 2 p / w`,
+/// 0.34 rad, added at the second sample back within range. Bound on the change of the
+/// (signed) heading error from a clipping's first sample to the second after it: that model
+/// error plus two samples' share of the rotation lost (the slopes and the duration are taken
+/// from whole samples) plus the largest change over as long at rest before the swinging
+/// (noise). Measured: 1.55 deg against 1.79 (2.77 when what the updates took back during
+/// the clipping was added again). Without the estimate (the excess as white noise, which
+/// lets the frames and the magnetometer take part of the loss back during the clipping) the
+/// change is a large part of the rotation lost (5.3 deg).
+#[test]
+fn the_rotation_lost_to_clipping_is_estimated_from_the_slopes() {
+    let s = Sensors::default();
+    let (amplitude, w, range) = (3.0f64, std::f64::consts::PI, 2.0);
+    let p = (range / amplitude).acos();
+    let lost = 2.0 * amplitude / w * (p.sin() - p * p.cos());
+    let cubic = amplitude * w * p.sin() * (2.0 * p / w).powi(2) / 6.0;
+    let duration = 2.0 * p / w;
+    let run = |slopes: bool| {
+        let mut config = eskf_config(Variant::Eskf, &s);
+        config.gyro_fault.as_mut().unwrap().range = Some(range);
+        config.gyro_fault.as_mut().unwrap().clip_slopes = slopes;
+        let mut sim = Sim::new(s, 4).starting_at(nalgebra::UnitQuaternion::identity());
+        sim.rate = Some(swinging);
+        let mut f = Eskf::new(config).unwrap();
+        f.update(&sim.first().sample).unwrap();
+        let (mut rest, mut jump, mut clips) = (Vec::new(), 0.0f64, 0);
+        let (mut at_start, mut since_end) = (None, None::<usize>);
+        while sim.advance_time() < 30.0 {
+            let mut st = sim.advance();
+            let t = st.sample.t;
+            let clipped = clip_axes(st.sample.gyro.as_mut().unwrap(), range);
+            f.update(&st.sample).unwrap();
+            let e = signed_heading_error(&f.nav_from_body().unwrap(), &st.truth);
+            if (5.0..10.0).contains(&t) {
+                rest.push(e);
+            }
+            if clipped {
+                at_start.get_or_insert(e);
+                since_end = Some(0);
+            } else if let Some(n) = since_end.as_mut() {
+                *n += 1;
+                if *n == 2 {
+                    jump = jump.max((e - at_start.take().unwrap()).abs());
+                    clips += 1;
+                    since_end = None;
+                }
+            }
+        }
+        let steps = (duration / s.dt).ceil() as usize + 2;
+        let noise = rest
+            .windows(steps)
+            .map(|w| (w[w.len() - 1] - w[0]).abs())
+            .fold(0.0, f64::max);
+        (jump, noise, clips)
+    };
+    let (with, noise, clips) = run(true);
+    let (without, _, _) = run(false);
+    let bound = (lost - cubic).abs() + 2.0 * lost * s.dt / duration + noise;
+    eprintln!(
+        "{clips} clippings losing {:.1} deg each: heading change over them {:.2} deg (bound \
+         {:.2}), {:.2} without the estimate",
+        lost.to_degrees(),
+        with.to_degrees(),
+        bound.to_degrees(),
+        without.to_degrees()
+    );
+    assert!(clips >= 19, "{clips} clippings");
+    assert!(with < bound, "{:.2} deg", with.to_degrees());
+    assert!(without > 0.25 * lost, "{:.2} deg", without.to_degrees());
 }

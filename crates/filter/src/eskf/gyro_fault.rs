@@ -79,6 +79,25 @@ pub struct GyroFaultConfig<T> {
     /// magnetometer latency) beyond what their covariance, inflated by the measured
     /// acceleration and field deviation, admits, and `saturate:500` grows from 8.9 to 18 deg.
     pub clip_frames: bool,
+    /// Whether the rotation a clipped axis lost is estimated from the rate's slopes into and
+    /// out of the clipping (see `ClipExcess`) and added, with its own size as its standard
+    /// deviation, when the axis is back within range, less what the updates took back of it
+    /// meanwhile; the clipped samples then carry no white excess noise
+    /// ([`Self::saturation_excess`] is for when this is off). Default true. BROAD, mean
+    /// total over the 15 public trials, from without it: `saturate:250` 23.58 -> 23.34 deg,
+    /// `saturate:300` 20.32 -> 21.03 (worse), `saturate:400` 13.06 -> 11.99,
+    /// `saturate:500` 8.47 -> 5.28, `saturate:600` 4.12 -> 3.95, `saturate:800` 2.63 ->
+    /// 2.25. Per clipping, on the fast trials (06, 09, 28, 30) at 500 deg/s, the estimate
+    /// errs by 4-12 deg rms where the rotation lost is 6-30 deg rms. Tried: added without
+    /// carrying each sample's share into the body frame of the clipping's end, 9.44 at 500
+    /// deg/s; with the white excess noise kept during the clipping, 5.64 there and worse at
+    /// 250-300 deg/s; without subtracting what the updates took back, 5.23 at 500 and 20.14
+    /// at 300 on BROAD, but on the simulated swing twice its derived bound
+    /// (`tests/gyro_faults.rs`). With [`Self::clip_frames`] the frames take the loss back
+    /// instead and this is not used (both together corrected the loss twice: the simulated
+    /// 250 dps roll flight 1.89 -> 2.36 deg); without the frames that flight goes 4.98 ->
+    /// 4.42 deg (healthy 1.87).
+    pub clip_slopes: bool,
     /// Whether a fault of all axes (frozen, missing) is first bridged with a held rate
     /// rather than the frames, for as long as the errors measured before the fault say it is
     /// the better guess (see `BridgeHistory`). Default true.
@@ -130,6 +149,115 @@ pub(crate) struct GyroMonitor<T: Real> {
     history: BridgeHistory<T>,
     /// The current fault of all axes, from its first sample; `None` while none is.
     held: Option<HeldRate<T>>,
+    /// Per axis, the slopes into and out of a clipping (see [`GyroFaultConfig::clip_slopes`]).
+    excess: [ClipExcess<T>; 3],
+    /// While an axis clips (and until its loss is added): the corrections the updates
+    /// injected since, carried into the current body frame, rad.
+    pub injected: Option<Vector3<T>>,
+}
+
+/// One axis's rotation lost to clipping, from the rate's slopes into and out of it: a
+/// hand's or a vehicle's rate is smooth, so over a clipping of `D` s the rate beyond the
+/// range is close to the cubic `p(tau)` that leaves the range with the slope `s_in` of the
+/// last two unclipped samples before it and returns with the slope `s_out` of the first two
+/// after (both in the clipped direction's sense): `p = a1 tau + a2 tau² + a3 tau³` with
+/// `a1 = s_in`, `a2 = -(2 s_in + s_out) / D`, `a3 = (s_in + s_out) / D²`. Each clipped
+/// sample's share of the lost rotation is about the axis as it was then; carried into the
+/// current body frame with the increments since, the moments `V_k = sum R tau^k dt e_axis`
+/// (k = 1, 2, 3) give the lost rotation `sum a_k V_k` once `D` and `s_out` are known.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct ClipExcess<T: Real> {
+    /// The last two unclipped values, rad/s (newest first).
+    last: [Option<T>; 2],
+    /// The current clipping, until the second unclipped value after it.
+    clip: Option<Clipping<T>>,
+}
+
+/// One clipping of an axis (see [`ClipExcess`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Clipping<T: Real> {
+    /// The clipped direction, +1 or -1.
+    sign: T,
+    /// The slope into it, rad/s², in that direction's sense.
+    slope_in: T,
+    /// Its duration so far, s.
+    duration: T,
+    /// The moments `V_1..V_3`, rad s^k, in the current body frame.
+    moments: [Vector3<T>; 3],
+    /// The first value back within range, rad/s.
+    first_after: Option<T>,
+}
+
+impl<T: Real> ClipExcess<T> {
+    fn new() -> Self {
+        Self {
+            last: [None, None],
+            clip: None,
+        }
+    }
+
+    /// Follows one sample of axis `axis`: its raw rate `w` (rad/s), whether it is clipped,
+    /// the step `dt` (s) and the step's `end_from_start` rotation. Returns the rotation lost
+    /// to the clipping just ended, rad, in the current body frame. The duration is counted
+    /// in whole clipped samples (interpolating the range's crossings between samples was
+    /// tried: BROAD `saturate:400` 11.99 -> 12.21 deg, `saturate:500` 5.28 -> 5.38).
+    fn follow(
+        &mut self,
+        axis: usize,
+        w: T,
+        clipped: bool,
+        dt: T,
+        end_from_start: &Matrix3<T>,
+    ) -> Option<Vector3<T>> {
+        if let Some(c) = &mut self.clip {
+            for m in c.moments.iter_mut() {
+                *m = end_from_start * *m;
+            }
+        }
+        if clipped {
+            let c = match &mut self.clip {
+                Some(c) if c.first_after.is_none() => c,
+                _ => {
+                    let sign = if w < T::zero() { -T::one() } else { T::one() };
+                    let slope_in = match self.last {
+                        [Some(a), Some(b)] => ((a - b) / dt * sign).max(T::zero()),
+                        _ => T::zero(),
+                    };
+                    self.clip.insert(Clipping {
+                        sign,
+                        slope_in,
+                        duration: T::zero(),
+                        moments: [Vector3::zeros(); 3],
+                        first_after: None,
+                    })
+                }
+            };
+            c.duration += dt;
+            let mut e = Vector3::zeros();
+            e[axis] = c.sign * dt;
+            let tau = c.duration - dt * T::lit(0.5);
+            c.moments[0] += e * tau;
+            c.moments[1] += e * (tau * tau);
+            c.moments[2] += e * (tau * tau * tau);
+            self.last = [None, None];
+            return None;
+        }
+        self.last = [Some(w), self.last[0]];
+        let mut c = self.clip?;
+        let Some(first) = c.first_after else {
+            c.first_after = Some(w);
+            self.clip = Some(c);
+            return None;
+        };
+        self.clip = None;
+        let s_in = c.slope_in;
+        let s_out = ((w - first) / dt * c.sign).min(T::zero());
+        let d = c.duration;
+        let a2 = -(T::lit(2.0) * s_in + s_out) / d;
+        let a3 = (s_in + s_out) / (d * d);
+        let [v1, v2, v3] = c.moments;
+        Some(v1 * s_in + v2 * a2 + v3 * a3)
+    }
 }
 
 /// The anchor of a saturation bridge (see [`GyroMonitor::bridge`]).
@@ -155,6 +283,8 @@ impl<T: Real> GyroMonitor<T> {
             bridged: false,
             history: BridgeHistory::new(),
             held: None,
+            excess: [ClipExcess::new(); 3],
+            injected: None,
         }
     }
 
@@ -409,11 +539,17 @@ impl<T: Real> GyroMonitor<T> {
     ) -> AngularIncrement<T> {
         let mut out = *inc;
         if let GyroHealth::Saturated(axes) = health {
-            // A clipped axis says `|w| >= R` with its sign: the range is kept as the rate,
-            // with the unknown excess as noise; the other axes are the gyro's. (Frames at
-            // each sample in place of the whole rate were tried: on BROAD's fast rotations
-            // their noise costs more than the clipping; see `follow_clip_bridge` for when
-            // they take over.)
+            // A clipped axis says `|w| >= R` with its sign: the range is kept as the rate;
+            // the other axes are the gyro's. The rotation lost beyond the range is added
+            // when the clipping ends, estimated from the rate's slopes with its error as
+            // covariance (`ClipExcess`, `GyroFaultConfig::clip_slopes`); without that
+            // estimate the unknown excess is white noise here. (Frames at each sample in
+            // place of the whole rate were tried: on BROAD's fast rotations their noise
+            // costs more than the clipping; see `follow_clip_bridge` for when they take
+            // over.)
+            if config.clip_slopes && !config.clip_frames {
+                return out;
+            }
             let excess = self.clip_excess(config, inc.dt);
             for i in 0..3 {
                 if axes & (1 << i) != 0 {
@@ -500,8 +636,53 @@ impl<T: Real, S: triaid_measurement::IncrementSource<T> + Clone> super::Eskf<T, 
         } else {
             T::zero()
         };
+        let health = self.state.gyro.check(config, sample);
+        if config.clip_slopes && !config.clip_frames {
+            // The rotation lost to a clipping that has just ended (see `ClipExcess`), with
+            // the shape model's error, taken as large as the estimate, as its covariance.
+            if let (Some(w), false) = (sample.gyro, health.is_all_axes()) {
+                let axes = match health {
+                    GyroHealth::Saturated(a) => a,
+                    _ => 0,
+                };
+                let step = so3::exp(&inc.dtheta)
+                    .to_rotation_matrix()
+                    .into_inner()
+                    .transpose();
+                let monitor = &mut self.state.gyro;
+                let mut lost = Vector3::zeros();
+                for (i, excess) in monitor.excess.iter_mut().enumerate() {
+                    let clipped = axes & (1 << i) != 0;
+                    if let Some(l) = excess.follow(i, w[i], clipped, inc.dt, &step) {
+                        lost += l;
+                    }
+                }
+                // The corrections injected while an axis clips, carried along.
+                let injected = monitor.injected.map(|v| step * v);
+                if lost != Vector3::zeros() {
+                    // What the updates already took back of it during the clipping (they
+                    // saw the prediction lag) is not added again.
+                    let n = lost.norm();
+                    let taken = injected.map_or(T::zero(), |v| v.dot(&lost) / n);
+                    lost *= (T::one() - taken / n).clamp(T::zero(), T::one());
+                }
+                let open = monitor.excess.iter().any(|e| e.clip.is_some());
+                monitor.injected = open.then(|| injected.unwrap_or_else(Vector3::zeros));
+                if lost != Vector3::zeros() {
+                    inc.dtheta += lost;
+                    inc.covariance += lost * lost.transpose();
+                    // The heading innovations gathered for the next update were taken
+                    // against the prediction without it (as for an injection, see `inject`).
+                    let up = self.state.predicted_up();
+                    let along = up.dot(&lost);
+                    self.state.heading.mean.shift(along);
+                    self.state.frame.mean.shift(-along);
+                }
+            } else {
+                self.state.gyro.excess = [ClipExcess::new(); 3];
+            }
+        }
         let monitor = &mut self.state.gyro;
-        let health = monitor.check(config, sample);
         if config.clip_frames {
             monitor.open_clip_bridge(health, acceleration);
         }

@@ -80,6 +80,9 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
                 mean.shift(att.dot(&dth) + anchor * dc);
             }
         }
+        if let Some(v) = s.gyro.injected.as_mut() {
+            *v += dth;
+        }
         x.nav_from_body =
             UnitQuaternion::new_normalize((x.nav_from_body * so3::exp(&dth)).into_inner());
         let db = BIAS.of(&dx);
