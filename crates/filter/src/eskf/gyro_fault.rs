@@ -167,8 +167,10 @@ pub(crate) struct GyroMonitor<T: Real> {
 /// (k = 1, 2, 3) give the lost rotation `sum a_k V_k` once `D` and `s_out` are known.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct ClipExcess<T: Real> {
-    /// The last two unclipped values, rad/s (newest first).
+    /// The last two unclipped values, rad/s (newest first), the newer with the time since
+    /// the older, s.
     last: [Option<T>; 2],
+    since_older: T,
     /// The current clipping, until the second unclipped value after it.
     clip: Option<Clipping<T>>,
 }
@@ -192,6 +194,7 @@ impl<T: Real> ClipExcess<T> {
     fn new() -> Self {
         Self {
             last: [None, None],
+            since_older: T::zero(),
             clip: None,
         }
     }
@@ -220,7 +223,9 @@ impl<T: Real> ClipExcess<T> {
                 _ => {
                     let sign = if w < T::zero() { -T::one() } else { T::one() };
                     let slope_in = match self.last {
-                        [Some(a), Some(b)] => ((a - b) / dt * sign).max(T::zero()),
+                        [Some(a), Some(b)] if self.since_older > T::zero() => {
+                            ((a - b) / self.since_older * sign).max(T::zero())
+                        }
                         _ => T::zero(),
                     };
                     self.clip.insert(Clipping {
@@ -243,6 +248,7 @@ impl<T: Real> ClipExcess<T> {
             return None;
         }
         self.last = [Some(w), self.last[0]];
+        self.since_older = dt;
         let mut c = self.clip?;
         let Some(first) = c.first_after else {
             c.first_after = Some(w);
