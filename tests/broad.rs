@@ -211,17 +211,23 @@ fn eskf_defaults_hold_under_leave_one_kind_out_cross_validation() {
     );
 }
 
-/// The missing-gyro bridge (issue 11) on the 15 public trials, `drop:10:1` and `drop:20:2`:
-/// the README's `eskf` figures plus the headroom as regression bounds (37.15 and 24.36 deg
-/// mean total), and the bridge must beat what cannot bridge: `eskf-gyro-vector`, which
-/// refuses the samples and restarts from TRIAD after each window.
+/// Gyro faults (issue 11) on the 15 public trials: the README's `eskf` figures plus the
+/// headroom as regression bounds (mean total, deg: `drop:10:1` 27.36, `drop:20:2` 20.26,
+/// `freeze:10:1` 27.71, `saturate:500` 5.28); on `drop` the bridge must beat what cannot
+/// bridge: `eskf-gyro-vector`, which refuses the samples and restarts from TRIAD after each
+/// window.
 #[test]
 #[ignore = "needs ../shared/data/broad; run by .ci/run"]
-fn a_dropped_gyro_is_bridged_on_the_public_trials() {
+fn gyro_faults_are_bridged_on_the_public_trials() {
     let dir = shared_broad().expect("../shared/data/broad must exist for this check");
     let files = find_recordings(&[dir]).expect("recordings");
     let filters = ["eskf".to_string(), "eskf-gyro-vector".to_string()];
-    for (model, reported) in [("drop:10:1", 37.15), ("drop:20:2", 24.36)] {
+    for (model, reported) in [
+        ("drop:10:1", 27.36),
+        ("drop:20:2", 20.26),
+        ("freeze:10:1", 27.71),
+        ("saturate:500", 5.28),
+    ] {
         let fault = model.parse().expect("a fault model");
         let eval = triaid_eval::evaluate::evaluate_files_with_fault(
             &files,
@@ -234,8 +240,9 @@ fn a_dropped_gyro_is_bridged_on_the_public_trials() {
         let total = |f: &str| eval.mean_of(f).unwrap().scores.total_rmse_deg.unwrap();
         let (eskf, refused) = (total("eskf"), total("eskf-gyro-vector"));
         println!("{model}: eskf {eskf:.2} deg, eskf-gyro-vector {refused:.2} deg mean total");
+        let beats = !model.starts_with("drop") || eskf < refused;
         assert!(
-            eskf <= reported * HEADROOM && eskf < refused,
+            eskf <= reported * HEADROOM && beats,
             "{model}: eskf {eskf:.2} deg (reported {reported}), eskf-gyro-vector {refused:.2}"
         );
     }
