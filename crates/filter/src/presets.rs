@@ -17,9 +17,9 @@ use core::f64::consts::SQRT_2;
 use triaid_measurement::{GyroConfig, Real, TriadConfig, VectorNoise};
 
 use crate::eskf::{
-    EskfConfig, ExternalAccelerationConfig, FrameComponents, GravityConfig, GyroFaultConfig,
-    GyroScaleConfig, HardIronConfig, HeadingConfig, MagDisturbanceConfig, MagnetometerUse,
-    Propagation, RestConfig, TriaidCorrelation, TriaidFusionConfig,
+    CarriedFieldConfig, EskfConfig, ExternalAccelerationConfig, FrameComponents, GravityConfig,
+    GyroFaultConfig, GyroScaleConfig, HardIronConfig, HeadingConfig, MagDisturbanceConfig,
+    MagnetometerUse, Propagation, RestConfig, TriaidCorrelation, TriaidFusionConfig,
 };
 use crate::TriaidFilterConfig;
 
@@ -227,6 +227,40 @@ pub const HARD_IRON_MIN_ROTATION: f64 = 10f64.to_radians();
 /// µT per hour in 44 µT: an offset is constant unless something in the device moves).
 pub const HARD_IRON_RANDOM_WALK: f64 = 1e-4;
 
+// The carried field (see `eskf::CarriedFieldConfig`).
+
+/// Random walk of the ambient field seen in the body frame by the carried-field tracker,
+/// fraction of the field norm per √s: 0.01 (0.44 µT in a second in 44 µT; BROAD's field in
+/// motion wanders by 0.8-1 µT rms about its mean, against 0.6-0.7 µT of noise at rest).
+pub const CARRIED_AMBIENT_RANDOM_WALK: f64 = 0.01;
+/// Prior standard deviation of each carried-field component at the start, fraction of the
+/// field norm: 0.02 (a calibrated magnetometer's residual hard iron, about 1 µT in 44).
+pub const CARRIED_INITIAL_STD: f64 = 0.02;
+/// Standard deviation of each carried-field component when a value opens it, fraction of
+/// the field norm: 2 (a magnet close to the sensor; BROAD's at 1 cm adds 59 µT, 1.3 field
+/// norms).
+pub const CARRIED_OPEN_STD: f64 = 2.0;
+/// Rotation of the body with every value agreeing after which an opened carried field is
+/// subtracted, rad: 45 deg (a field fixed in the world then differs, in the body frame, by
+/// `2 sin(22.5 deg) = 0.77` of itself from one that is carried).
+pub const CARRIED_SETTLE_ROTATION: f64 = 45f64.to_radians();
+
+impl<T: Real> Default for CarriedFieldConfig<T> {
+    fn default() -> Self {
+        Self {
+            noise_relative: T::lit(MAG_NOISE_RELATIVE),
+            ambient_random_walk: T::lit(CARRIED_AMBIENT_RANDOM_WALK),
+            random_walk: T::lit(HARD_IRON_RANDOM_WALK),
+            initial_std: T::lit(CARRIED_INITIAL_STD),
+            open_std: T::lit(CARRIED_OPEN_STD),
+            gate: T::lit(CHI2_999_3DOF),
+            settle_rotation: T::lit(CARRIED_SETTLE_ROTATION),
+            converged_std: T::lit(HARD_IRON_CONVERGED_STD),
+            min_field: T::lit(FIELD_NORM_TOLERANCE),
+        }
+    }
+}
+
 impl<T: Real> Default for HardIronConfig<T> {
     fn default() -> Self {
         Self {
@@ -289,6 +323,7 @@ impl<T: Real> Default for EskfConfig<T> {
             mag_disturbance: MagDisturbanceConfig::default(),
             gyro_fault: Some(GyroFaultConfig::default()),
             hard_iron: None,
+            carried_field: Some(CarriedFieldConfig::default()),
             declination: T::zero(),
             init: TriadConfig {
                 mag_noise: VectorNoise::white(T::lit(MAG_NOISE_RELATIVE)),
@@ -459,6 +494,7 @@ pub fn eskf_triaid<T: Real>() -> EskfConfig<T> {
         triaid: Some(variant_frames(&base)),
         zero_rate: None,
         magnetometer: MagnetometerUse::Required,
+        carried_field: None,
         ..base
     }
 }

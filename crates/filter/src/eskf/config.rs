@@ -3,6 +3,7 @@
 
 use triaid_measurement::{GyroConfig, GyroIncrements, Real, TriadConfig};
 
+use super::carried_field::CarriedFieldConfig;
 use super::gyro_fault::GyroFaultConfig;
 use super::gyro_scale::GyroScaleConfig;
 use super::hard_iron::HardIronConfig;
@@ -406,6 +407,11 @@ pub struct EskfConfig<T> {
     /// [`HardIronConfig`]; gyro propagation only); `None` disables it. Default `None`.
     #[cfg_attr(feature = "serde", serde(with = "crate::switch::block"))]
     pub hard_iron: Option<HardIronConfig<T>>,
+    /// The carried-field tracker: a field that rides with the sensor, followed with the gyro
+    /// and subtracted once it has shown that it turns with the body (see
+    /// [`CarriedFieldConfig`]; gyro propagation only); `None` disables it.
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::block"))]
+    pub carried_field: Option<CarriedFieldConfig<T>>,
     /// Magnetic declination, rad, positive east (0: `+y` is magnetic north). Default 0.
     pub declination: T,
     /// TRIAD settings of the initialisation, the magnetometer noise as a fraction of the field
@@ -544,6 +550,15 @@ impl<T: Real> EskfConfig<T> {
                     "hard_iron",
                     "is only offered with gyro propagation (applying the estimate would change \
                      the frames that propagate)",
+                ));
+            }
+        }
+        if let Some(c) = &self.carried_field {
+            c.validate()?;
+            if self.propagation == Propagation::Triaid {
+                return Err(invalid(
+                    "carried_field",
+                    "is only offered with gyro propagation (it follows the field with the gyro)",
                 ));
             }
         }

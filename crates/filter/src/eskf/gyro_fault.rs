@@ -340,6 +340,12 @@ impl<T: Real> GyroMonitor<T> {
         self.previous.map_or_else(Vector3::zeros, |p| p.0)
     }
 
+    /// Whether the gyro's last value repeats the one before it exactly on all three axes: a
+    /// frozen register before it is detected (or a still gyro's chance repeat).
+    pub fn repeating(&self) -> bool {
+        self.run > 0
+    }
+
     /// The gyro's health at `sample` (before it is used). A missing value is
     /// [`GyroHealth::Missing`] at once, and leaves the repeat counts and the last value as
     /// they were (the gyro's next value is compared with its last one).

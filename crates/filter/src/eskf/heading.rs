@@ -113,6 +113,19 @@ impl<T: Real> MagGate<T> {
         gate
     }
 
+    /// Whether a value of `norm` and `dip` (rad) passes the test against the current
+    /// reference, without following it (true before there is one).
+    pub fn passes(
+        &self,
+        cfg: &MagDisturbanceConfig<T>,
+        norm: T,
+        dip: T,
+        dip_uncertainty: T,
+    ) -> bool {
+        self.reference
+            .is_none_or(|r| Self::within(cfg, &r, norm, dip, dip_uncertainty).is_ok())
+    }
+
     fn within(
         cfg: &MagDisturbanceConfig<T>,
         r: &FieldReference<T>,

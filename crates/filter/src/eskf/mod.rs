@@ -129,6 +129,7 @@
 //! inclination.
 
 mod bridge_choice;
+mod carried_field;
 mod config;
 mod frame;
 mod gravity;
@@ -146,6 +147,7 @@ mod zero_rate;
 use nalgebra::{Matrix3, Rotation3, SMatrix, UnitQuaternion, Vector3};
 use triaid_measurement::{ImuSample, IncrementSource, Real};
 
+pub use carried_field::{CarriedFieldConfig, CarriedFieldEstimate};
 pub use config::{
     EskfConfig, ExternalAccelerationConfig, FrameComponents, GravityConfig, HeadingConfig,
     MagnetometerUse, Propagation, TriaidCorrelation, TriaidFusionConfig,
@@ -357,6 +359,17 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         } else {
             sample
         };
+        // Then the carried field, once it has shown that it turns with the body; it learns
+        // from the value before its own correction (`carried_input`).
+        let carried_input = sample.mag;
+        let without_carried;
+        let sample = match (self.carried_correction(), sample.mag) {
+            (Some((d, rescue_only)), Some(m)) if !rescue_only || self.disturbed_as_is(&m) => {
+                without_carried = Self::without_carried(sample, &d);
+                &without_carried
+            }
+            _ => sample,
+        };
         let (frame, frame_outcome) = self.build_frame(sample)?;
         // A missing gyro value, where it is bridged, is propagated as a frozen one: the source
         // takes the held rate (the monitor replaces it by the frames' at each frame).
@@ -423,6 +436,10 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         }
         self.update_heading(sample, dt, mag_ok);
         self.inject();
+        let healthy =
+            gyro_propagation && !health.is_faulted() && !self.state.gyro.bridged && !holding;
+        let suspect = self.state.gyro.repeating();
+        self.track_carried_field(&body_change.0, dt, carried_input, healthy, suspect);
         self.learn_hard_iron(sample, raw_mag, mag_ok);
         self.state.last_t = Some(sample.t);
         Ok(())

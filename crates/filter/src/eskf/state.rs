@@ -10,6 +10,7 @@ use nalgebra::{
 };
 use triaid_measurement::Real;
 
+use super::carried_field::CarriedFieldState;
 use super::config::{EskfConfig, Propagation};
 use super::frame::FrameState;
 use super::gravity::GravityState;
@@ -253,6 +254,8 @@ pub(crate) struct State<T: Real, S> {
     pub mag_scale: Option<T>,
     /// The online hard-iron estimate, in the filter's magnetometer unit.
     pub hard_iron: HardIronState<T>,
+    /// The carried-field tracker, in the filter's magnetometer unit.
+    pub carried: CarriedFieldState<T>,
     /// The gyro scale-factor estimate and what depends on it (zero without the scale
     /// states). Kept out of [`Nominal`], which is copied at every step.
     pub scale: ScaleState<T>,
@@ -279,6 +282,7 @@ impl<T: Real, S> State<T, S> {
             waiting_since: None,
             mag_scale: None,
             hard_iron: HardIronState::new(),
+            carried: CarriedFieldState::new(),
             scale: ScaleState::new(),
         }
     }

@@ -74,6 +74,9 @@ pub struct Sim {
     phase: [f64; 3],
     /// Extra magnetic field in the nav frame, µT, as a function of time.
     pub disturbance: fn(f64) -> Vector3<f64>,
+    /// Extra magnetic field in the body frame (carried by the sensor), µT, as a function of
+    /// time.
+    pub carried: fn(f64) -> Vector3<f64>,
     /// Factor on the rate as a function of time (1: the smooth random rotation throughout;
     /// 0: at rest).
     pub envelope: fn(f64) -> f64,
@@ -116,6 +119,7 @@ impl Sim {
             freq,
             phase,
             disturbance: no_disturbance,
+            carried: no_disturbance,
             envelope: always_moving,
             rate: None,
         }
@@ -149,7 +153,9 @@ impl Sim {
         let up_body = self.q.inverse_transform_vector(&Vector3::z()) * self.s.g;
         let accel = up_body + self.s.accel_bias + self.noise(self.s.accel_std);
         let field = self.s.field + (self.disturbance)(self.t);
-        let mag = self.q.inverse_transform_vector(&field) + self.noise(self.s.mag_std);
+        let mag = self.q.inverse_transform_vector(&field)
+            + (self.carried)(self.t)
+            + self.noise(self.s.mag_std);
         Step {
             sample: ImuSample::new(self.t, gyro, accel, Some(mag)),
             truth: self.q,
@@ -212,6 +218,9 @@ pub fn eskf_config(variant: Variant, s: &Sensors) -> EskfConfig<f64> {
         // The simulated field is the same everywhere (unless a test disturbs it): no spread
         // of its direction to report.
         h.report_field_spread = false;
+    }
+    if let Some(cf) = c.carried_field.as_mut() {
+        cf.noise_relative = mag_rel;
     }
     // The accelerometer is split between gravity and the frames only when the frames fuse
     // their tilt too.

@@ -1,0 +1,458 @@
+//! The carried field ([`EskfConfig::carried_field`](super::EskfConfig::carried_field)): a
+//! magnetic field that moves with the sensor (a magnet attached to it, a ferrous or
+//! current-carrying part riding along), tracked with the gyro and subtracted from the
+//! magnetometer once it has shown that it turns with the body.
+//!
+//! (The model and its choices are documented on [`CarriedFieldConfig`].)
+
+use nalgebra::{Matrix3, SMatrix, UnitQuaternion, Vector3};
+use triaid_measurement::{ImuSample, IncrementSource, Real};
+
+use super::Eskf;
+use crate::common::{check_non_negative, check_positive};
+use crate::FilterError;
+
+/// Settings of the carried-field tracker. Every magnitude is a fraction of the field norm
+/// (the filter's magnetometer unit), so that they hold in µT, gauss or raw counts.
+///
+/// ## Model
+/// A magnetometer value is `m = e + d + n`: `e` the ambient (earth) field seen in the body
+/// frame, `d` a field that rides with the body, `n` white noise of `σ` per axis
+/// ([`Self::noise_relative`]). Between two values the body turns by `ΔR` (the gyro's
+/// bias-corrected increments, as the filter propagates), so `e ← ΔRᵀ e`, while `d` stays
+/// (a slow random walk, [`Self::random_walk`]). A 6-state linear Kalman filter over
+/// `(e, d)` separates the two: a field that turns with the world is `e`, one that stays in
+/// the body as the body turns is `d`. Unlike the sphere fit of the hard-iron estimate
+/// ([`HardIronConfig`](super::HardIronConfig)), which finds one offset for the whole run
+/// from the values' geometry, it follows an offset that appears and disappears during the
+/// run, as soon as it appears: the ambient field `e` is known from the gyro at that moment,
+/// so the step in the values is `d`'s. `e` follows the ambient field's slow changes as the
+/// sensor moves through it (its random walk, [`Self::ambient_random_walk`]) and the gyro's
+/// angle noise.
+///
+/// ## When it is subtracted
+/// The tracker starts with `d = 0` and a small prior ([`Self::initial_std`], a calibrated
+/// magnetometer) and is subtracted from the start. A value whose innovation fails a
+/// chi-square test ([`Self::gate`], 3 degrees of freedom) opens `d` (its variance raised to
+/// [`Self::open_std`]², its correlation with `e` dropped), so that the step goes into `d`
+/// and not into `e`. From then on it is not subtracted until the body has turned by
+/// [`Self::settle_rotation`] with every value agreeing with the model: a disturbance that
+/// is fixed in the world (a magnet on the table) or changing does not turn with the body,
+/// and opens `d` again; a carried one does, and is then subtracted. Until then the filter
+/// sees the values as they are (its disturbance test rejects them as before).
+///
+/// While the gyro is faulted, the tracker neither learns nor opens (the increments are the
+/// bridge's); its `d` is still subtracted, and at the next healthy value `e` restarts from
+/// that value less `d`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields, default),
+    serde(bound(deserialize = "T: Real + serde::Deserialize<'de>"))
+)]
+pub struct CarriedFieldConfig<T> {
+    /// Standard deviation per axis of a value's white noise, fraction of the field norm.
+    /// Default [`MAG_NOISE_RELATIVE`](crate::presets::MAG_NOISE_RELATIVE).
+    pub noise_relative: T,
+    /// Random walk of the ambient field seen in the body frame, fraction of the field norm
+    /// per √s (the field's non-uniformity as the sensor moves through it). Default
+    /// [`CARRIED_AMBIENT_RANDOM_WALK`](crate::presets::CARRIED_AMBIENT_RANDOM_WALK).
+    pub ambient_random_walk: T,
+    /// Random walk of each carried-field component, fraction of the field norm per √s.
+    /// Default [`HARD_IRON_RANDOM_WALK`](crate::presets::HARD_IRON_RANDOM_WALK).
+    pub random_walk: T,
+    /// Prior standard deviation of each carried-field component at the start, fraction of
+    /// the field norm. Default [`CARRIED_INITIAL_STD`](crate::presets::CARRIED_INITIAL_STD).
+    pub initial_std: T,
+    /// Standard deviation of each component when a value opens the carried field, fraction
+    /// of the field norm. Default [`CARRIED_OPEN_STD`](crate::presets::CARRIED_OPEN_STD).
+    pub open_std: T,
+    /// Chi-square gate on a value's innovation (3 degrees of freedom). Default
+    /// [`CHI2_999_3DOF`](crate::presets::CHI2_999_3DOF).
+    pub gate: T,
+    /// Rotation of the body, rad, with every value agreeing, after which an opened carried
+    /// field is subtracted. Default
+    /// [`CARRIED_SETTLE_ROTATION`](crate::presets::CARRIED_SETTLE_ROTATION).
+    pub settle_rotation: T,
+    /// The carried field is subtracted only while `sqrt(trace)` of its covariance is at most
+    /// this, fraction of the field norm. Default
+    /// [`HARD_IRON_CONVERGED_STD`](crate::presets::HARD_IRON_CONVERGED_STD).
+    pub converged_std: T,
+    /// The carried field is subtracted only while its norm is at least this, fraction of the
+    /// field norm. Default [`FIELD_NORM_TOLERANCE`](crate::presets::FIELD_NORM_TOLERANCE).
+    pub min_field: T,
+}
+
+impl<T: Real> CarriedFieldConfig<T> {
+    pub(crate) fn validate(&self) -> Result<(), FilterError> {
+        check_positive(self.noise_relative, "carried_field.noise_relative")?;
+        check_non_negative(
+            self.ambient_random_walk,
+            "carried_field.ambient_random_walk",
+        )?;
+        check_non_negative(self.random_walk, "carried_field.random_walk")?;
+        check_positive(self.initial_std, "carried_field.initial_std")?;
+        check_positive(self.open_std, "carried_field.open_std")?;
+        check_positive(self.gate, "carried_field.gate")?;
+        check_non_negative(self.settle_rotation, "carried_field.settle_rotation")?;
+        check_positive(self.converged_std, "carried_field.converged_std")?;
+        check_non_negative(self.min_field, "carried_field.min_field")?;
+        Ok(())
+    }
+}
+
+/// The carried field as the filter reports it, magnetometer units, body frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CarriedFieldEstimate<T> {
+    /// The carried field `d` (a value is ambient + `d`), magnetometer units, body frame.
+    pub field: Vector3<T>,
+    /// Its standard deviation per axis, magnetometer units.
+    pub std: Vector3<T>,
+    /// Whether it is subtracted from the values: it has turned with the body (by
+    /// [`CarriedFieldConfig::settle_rotation`]), its covariance is within
+    /// [`CarriedFieldConfig::converged_std`] and its norm at least
+    /// [`CarriedFieldConfig::min_field`].
+    pub applied: bool,
+    /// Whether, after a gyro fault and until the field has turned with the body again, it is
+    /// subtracted only from values the disturbance test would reject as they are.
+    pub rescue_only: bool,
+    /// How many times a value has opened it.
+    pub openings: u32,
+}
+
+/// The tracker's state, in the filter's magnetometer unit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct CarriedFieldState<T: Real> {
+    /// Ambient field in the body frame `e`, and carried field `d`; `None` before the first
+    /// value.
+    x: Option<(Vector3<T>, Vector3<T>)>,
+    /// Covariance of `(e, d)`.
+    p: SMatrix<T, 6, 6>,
+    /// The body's rotation since the last value, `start_from_end`.
+    turned: UnitQuaternion<T>,
+    /// The gyro's angle variance over that rotation, rad², and its time, s.
+    angle_var: T,
+    elapsed: f64,
+    /// The body's rotation since the settling (re)started (`start_from_end`), and the carried
+    /// field and the trace of its covariance then.
+    settling: UnitQuaternion<T>,
+    anchor: Option<(Vector3<T>, T)>,
+    /// Whether `d` is subtracted.
+    pub applied: bool,
+    /// Whether `e` must restart from the next value (after a gyro fault).
+    stale: bool,
+    /// Whether the field has turned with the body since the last gyro fault (by
+    /// `settle_rotation`): until then it is subtracted only from values that the
+    /// disturbance test would reject as they are.
+    trusted: bool,
+    /// Openings so far.
+    openings: u32,
+    /// Consecutive values that failed the gate.
+    failing: u8,
+}
+
+/// Consecutive values failing the gate that open the carried field: 3 (a single value
+/// beyond a 99.9 % gate is an outlier once in a thousand; three in a row, once in 1e9 for
+/// white noise, while a step persists).
+const OPEN_AFTER: u8 = 3;
+
+impl<T: Real> CarriedFieldState<T> {
+    pub fn new() -> Self {
+        Self {
+            x: None,
+            p: SMatrix::zeros(),
+            turned: UnitQuaternion::identity(),
+            angle_var: T::zero(),
+            elapsed: 0.0,
+            settling: UnitQuaternion::identity(),
+            anchor: None,
+            applied: true,
+            stale: false,
+            trusted: true,
+            openings: 0,
+            failing: 0,
+        }
+    }
+
+    /// The carried field to subtract from a value, when it is applied, and whether only
+    /// from values the disturbance test would reject as they are.
+    pub fn correction(&self, cfg: &CarriedFieldConfig<T>) -> Option<(Vector3<T>, bool)> {
+        let (_, d) = self.x?;
+        let known = self.d_cov().trace().sqrt() <= cfg.converged_std;
+        (self.applied && known && d.norm() >= cfg.min_field).then_some((d, !self.trusted))
+    }
+
+    /// The carried field's covariance.
+    fn d_cov(&self) -> Matrix3<T> {
+        self.p.fixed_view::<3, 3>(3, 3).into_owned()
+    }
+
+    /// The body turned by `start_from_end` in a step of `dt` s, with angle variance
+    /// `angle_var` rad²; `healthy`: whether the gyro was.
+    pub fn advance(
+        &mut self,
+        start_from_end: &UnitQuaternion<T>,
+        angle_var: T,
+        dt: f64,
+        healthy: bool,
+    ) {
+        self.turned *= start_from_end;
+        self.angle_var += angle_var;
+        self.elapsed += dt;
+        if !healthy {
+            self.stale = true;
+        }
+    }
+
+    /// Starts `e` from the value `m` less the carried field, whose covariance it keeps.
+    fn restart(
+        &mut self,
+        cfg: &CarriedFieldConfig<T>,
+        m: &Vector3<T>,
+        d: Vector3<T>,
+        pd: Matrix3<T>,
+    ) {
+        let r = Matrix3::identity() * (cfg.noise_relative * cfg.noise_relative);
+        let mut p = SMatrix::<T, 6, 6>::zeros();
+        p.fixed_view_mut::<3, 3>(0, 0).copy_from(&(pd + r));
+        p.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-pd));
+        p.fixed_view_mut::<3, 3>(3, 0).copy_from(&(-pd));
+        p.fixed_view_mut::<3, 3>(3, 3).copy_from(&pd);
+        self.x = Some((m - d, d));
+        self.p = p;
+        self.stale = false;
+    }
+
+    fn clear_motion(&mut self) {
+        self.turned = UnitQuaternion::identity();
+        self.angle_var = T::zero();
+        self.elapsed = 0.0;
+    }
+
+    /// A fresh value `m` (filter units, before the carried field is subtracted).
+    pub fn observe(&mut self, cfg: &CarriedFieldConfig<T>, m: &Vector3<T>) {
+        if !m.iter().all(|v| v.is_finite()) {
+            return;
+        }
+        let Some((e, d)) = self.x else {
+            let s2 = cfg.initial_std * cfg.initial_std;
+            self.restart(cfg, m, Vector3::zeros(), Matrix3::identity() * s2);
+            self.clear_motion();
+            return;
+        };
+        if self.stale {
+            self.trusted = false;
+            self.settling = UnitQuaternion::identity();
+            self.anchor = None;
+            let pd = self.d_cov();
+            self.restart(cfg, m, d, pd);
+            self.clear_motion();
+            return;
+        }
+        // Propagation: e <- ΔRᵀ e (end_from_start), d unchanged.
+        let a = self.turned.inverse().to_rotation_matrix().into_inner();
+        let dt = T::lit(self.elapsed);
+        let turned = self.turned;
+        let mut p = self.p;
+        let pee = a * p.fixed_view::<3, 3>(0, 0) * a.transpose();
+        let ped = a * p.fixed_view::<3, 3>(0, 3);
+        let qe = self.angle_var * e.norm_squared()
+            + cfg.ambient_random_walk * cfg.ambient_random_walk * dt;
+        let qd = cfg.random_walk * cfg.random_walk * dt;
+        p.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&(pee + Matrix3::identity() * qe));
+        p.fixed_view_mut::<3, 3>(0, 3).copy_from(&ped);
+        p.fixed_view_mut::<3, 3>(3, 0).copy_from(&ped.transpose());
+        let pdd = p.fixed_view::<3, 3>(3, 3) + Matrix3::identity() * qd;
+        p.fixed_view_mut::<3, 3>(3, 3).copy_from(&pdd);
+        let e = a * e;
+        self.clear_motion();
+        let r = Matrix3::identity() * (cfg.noise_relative * cfg.noise_relative);
+        let y = m - e - d;
+        let innovation_cov = |p: &SMatrix<T, 6, 6>| {
+            p.fixed_view::<3, 3>(0, 0)
+                + p.fixed_view::<3, 3>(0, 3)
+                + p.fixed_view::<3, 3>(3, 0)
+                + p.fixed_view::<3, 3>(3, 3)
+                + r
+        };
+        let mut s = innovation_cov(&p);
+        let Some(si) = s.try_inverse() else { return };
+        let nis = y.dot(&(si * y));
+        if !nis.is_finite() {
+            return;
+        }
+        let mut si = si;
+        if nis > cfg.gate {
+            self.failing = self.failing.saturating_add(1);
+            if self.failing < OPEN_AFTER {
+                return;
+            }
+        } else {
+            self.failing = 0;
+        }
+        if self.failing >= OPEN_AFTER {
+            self.failing = 0;
+            // Open: the step goes into d.
+            p.fixed_view_mut::<3, 3>(0, 3).fill(T::zero());
+            p.fixed_view_mut::<3, 3>(3, 0).fill(T::zero());
+            p.fixed_view_mut::<3, 3>(3, 3)
+                .copy_from(&(Matrix3::identity() * (cfg.open_std * cfg.open_std)));
+            s = innovation_cov(&p);
+            let Some(inv) = s.try_inverse() else { return };
+            si = inv;
+            self.applied = false;
+            self.trusted = false;
+            self.settling = UnitQuaternion::identity();
+            self.anchor = None;
+            self.openings = self.openings.saturating_add(1);
+        }
+        // P Hᵀ with H = [I I].
+        let mut pht = SMatrix::<T, 6, 3>::zeros();
+        pht.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&(p.fixed_view::<3, 3>(0, 0) + p.fixed_view::<3, 3>(0, 3)));
+        pht.fixed_view_mut::<3, 3>(3, 0)
+            .copy_from(&(p.fixed_view::<3, 3>(3, 0) + p.fixed_view::<3, 3>(3, 3)));
+        let k = pht * si;
+        let dx = k * y;
+        let mut p = p - k * pht.transpose();
+        p = (p + p.transpose()) * T::lit(0.5);
+        if !(dx.iter().all(|v| v.is_finite()) && p.iter().all(|v| v.is_finite())) {
+            return;
+        }
+        let d = d + dx.fixed_rows::<3>(3);
+        self.x = Some((e + dx.fixed_rows::<3>(0), d));
+        self.p = p;
+        if !(self.applied && self.trusted) {
+            self.settle(cfg, &d, &turned);
+        }
+    }
+
+    /// While settling: the carried field `d` (after the update) must stay where it was when
+    /// the settling started (within the chi-square gate of the two estimates' variances)
+    /// while the body turns by `angle` rad more; a field that moves in the body frame as the
+    /// body turns is not carried, and starts the settling again from where it is now.
+    fn settle(&mut self, cfg: &CarriedFieldConfig<T>, d: &Vector3<T>, turned: &UnitQuaternion<T>) {
+        let var = self.d_cov().trace();
+        let Some((d0, var0)) = self.anchor else {
+            self.anchor = Some((*d, var));
+            return;
+        };
+        let drift = (d - d0).norm_squared();
+        if drift * T::lit(3.0) > cfg.gate * (var + var0) {
+            self.anchor = Some((*d, var));
+            self.settling = UnitQuaternion::identity();
+            return;
+        }
+        // How far a field fixed in the world, equal to `d` at the start, would have turned
+        // away from `d` in the body frame: the rotation about `d` itself reveals nothing.
+        self.settling *= turned;
+        let moved = self.settling.inverse_transform_vector(&d0);
+        let apart = d0.cross(&moved).norm().atan2(d0.dot(&moved));
+        if apart >= cfg.settle_rotation {
+            self.applied = true;
+            self.trusted = true;
+            self.anchor = None;
+        }
+    }
+
+    /// The estimate in magnetometer units, the filter's unit being `1 / scale` of them.
+    pub fn estimate(
+        &self,
+        cfg: &CarriedFieldConfig<T>,
+        scale: T,
+    ) -> Option<CarriedFieldEstimate<T>> {
+        let (_, d) = self.x?;
+        let std = self.d_cov().diagonal().map(|v| v.max(T::zero()).sqrt());
+        let correction = self.correction(cfg);
+        Some(CarriedFieldEstimate {
+            field: d / scale,
+            std: std / scale,
+            applied: correction.is_some(),
+            rescue_only: correction.is_some_and(|c| c.1),
+            openings: self.openings,
+        })
+    }
+}
+
+impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
+    /// The carried-field estimate (magnetometer units, body frame), with its standard
+    /// deviation and whether it is subtracted; `None` when [`EskfConfig::carried_field`] is
+    /// off or no value has entered it since the start.
+    ///
+    /// [`EskfConfig::carried_field`]: super::EskfConfig::carried_field
+    pub fn carried_field(&self) -> Option<CarriedFieldEstimate<T>> {
+        let cfg = self.config.carried_field?;
+        self.state
+            .carried
+            .estimate(&cfg, self.state.mag_scale.unwrap_or_else(T::one))
+    }
+
+    /// The carried field to subtract, when it is applied, and whether only from values the
+    /// disturbance test rejects as they are.
+    pub(super) fn carried_correction(&self) -> Option<(Vector3<T>, bool)> {
+        self.config.carried_field?;
+        if self.state.six_axis {
+            return None;
+        }
+        self.state.carried.correction(&self.config.carried_field?)
+    }
+
+    /// Whether the value `m` (filter units) would fail the magnetic disturbance test as it
+    /// is, at the current attitude (the test's reference is not followed).
+    pub(super) fn disturbed_as_is(&self, m: &Vector3<T>) -> bool {
+        let Some(x) = self.state.x else { return false };
+        let up = self.state.predicted_up();
+        let dip = crate::common::dip_angle(&up, m);
+        let tilt_var = self.state.tilt_variance(&up);
+        let uncertainty = T::lit(3.0) * tilt_var.max(T::zero()).sqrt();
+        let _ = x;
+        !self
+            .state
+            .heading
+            .gate
+            .passes(&self.config.mag_disturbance, m.norm(), dip, uncertainty)
+    }
+
+    /// Follows the carried field at the end of a step: the body's rotation of the step
+    /// (`start_from_end`, over `dt` s), and the step's fresh value `m` before the carried field
+    /// is subtracted; `healthy`: whether the gyro was.
+    pub(super) fn track_carried_field(
+        &mut self,
+        start_from_end: &UnitQuaternion<T>,
+        dt: f64,
+        m: Option<Vector3<T>>,
+        healthy: bool,
+        suspect: bool,
+    ) {
+        let Some(cfg) = self.config.carried_field else {
+            return;
+        };
+        if self.state.six_axis {
+            return;
+        }
+        let nd = self.config.gyro.noise_density;
+        let angle = start_from_end.angle();
+        let dtt = T::lit(dt);
+        let r = self.config.gyro_rate_noise;
+        let var = nd * nd * dtt
+            + if dt > 0.0 {
+                r * r * angle * angle / dtt
+            } else {
+                T::zero()
+            };
+        self.state.carried.advance(start_from_end, var, dt, healthy);
+        if let (Some(m), true, false) = (m, healthy, suspect) {
+            self.state.carried.observe(&cfg, &m);
+        }
+    }
+
+    /// `sample` with the carried field subtracted ([`Self::carried_correction`]).
+    pub(super) fn without_carried(sample: &ImuSample<T>, d: &Vector3<T>) -> ImuSample<T> {
+        ImuSample {
+            mag: sample.mag.map(|m| m - d),
+            ..*sample
+        }
+    }
+}
