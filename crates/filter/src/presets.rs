@@ -245,6 +245,11 @@ pub const CARRIED_OPEN_STD: f64 = 2.0;
 /// `2 sin(22.5 deg) = 0.77` of itself from one that is carried).
 pub const CARRIED_SETTLE_ROTATION: f64 = 45f64.to_radians();
 
+/// Uncertainty of the magnetometer's timing against the gyro's, s: 0.01, a magnetometer's
+/// sample period and filter delay at the usual 75-200 Hz output rates (the HMC5883L's 75 Hz
+/// is 13 ms between values).
+pub const CARRIED_TIMING: f64 = 0.01;
+
 impl<T: Real> Default for CarriedFieldConfig<T> {
     fn default() -> Self {
         Self {
@@ -257,6 +262,7 @@ impl<T: Real> Default for CarriedFieldConfig<T> {
             settle_rotation: T::lit(CARRIED_SETTLE_ROTATION),
             converged_std: T::lit(HARD_IRON_CONVERGED_STD),
             min_field: T::lit(FIELD_NORM_TOLERANCE),
+            timing: CARRIED_TIMING,
         }
     }
 }

@@ -220,3 +220,38 @@ fn a_clean_run_never_opens_the_carried_field() {
         );
     }
 }
+
+/// A magnetometer two steps (20 ms) late, in rotation of up to 3 rad/s: the field it reads
+/// is where the body was 20 ms before, up to 0.06 of the field away from the gyro's
+/// prediction (four times a value's noise). With the tracker's timing uncertainty
+/// (`carried_field.timing`, 10 ms: half that lag, the rest inside the gate's margin) a clean
+/// run never opens the carried field (three seeds x 60 s); without it the lag opens it over
+/// a hundred times a minute, as on BROAD's fast trials (over 700 openings in trial 36).
+#[test]
+fn a_late_magnetometer_does_not_open_the_carried_field() {
+    for seed in 0..3 {
+        let s = Sensors {
+            rate_amplitude: 3.0,
+            ..Sensors::default()
+        };
+        let openings = |timing: f64| {
+            let mut sim = Sim::new(s, 600 + seed);
+            sim.mag_lag = 2;
+            let mut cfg = eskf_config(Variant::Eskf, &sim.s);
+            cfg.carried_field.as_mut().expect("on in eskf").timing = timing;
+            let mut f = Eskf::new(cfg).expect("valid config");
+            f.update(&sim.first().sample).expect("first sample");
+            while sim.advance_time() < 60.0 {
+                f.update(&sim.advance().sample).expect("valid sample");
+            }
+            f.carried_field().expect("tracker on").openings
+        };
+        let (with, without) = (openings(0.01), openings(0.0));
+        println!("seed {seed}: openings {with} with the timing term, {without} without");
+        assert_eq!(with, 0, "seed {seed}");
+        assert!(
+            without > 0,
+            "seed {seed}: the lag should matter without the timing term"
+        );
+    }
+}

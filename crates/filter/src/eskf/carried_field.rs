@@ -82,6 +82,10 @@ pub struct CarriedFieldConfig<T> {
     /// The carried field is subtracted only while its norm is at least this, fraction of the
     /// field norm. Default [`FIELD_NORM_TOLERANCE`](crate::presets::FIELD_NORM_TOLERANCE).
     pub min_field: T,
+    /// Uncertainty of the magnetometer's timing against the gyro's, s: a value's field is
+    /// where the body was up to this long before or after, which adds `rate x timing` of the
+    /// field to its noise. Default [`CARRIED_TIMING`](crate::presets::CARRIED_TIMING).
+    pub timing: f64,
 }
 
 impl<T: Real> CarriedFieldConfig<T> {
@@ -98,6 +102,12 @@ impl<T: Real> CarriedFieldConfig<T> {
         check_non_negative(self.settle_rotation, "carried_field.settle_rotation")?;
         check_positive(self.converged_std, "carried_field.converged_std")?;
         check_non_negative(self.min_field, "carried_field.min_field")?;
+        if !(self.timing >= 0.0 && self.timing.is_finite()) {
+            return Err(crate::common::invalid(
+                "carried_field.timing",
+                "must be finite and non-negative",
+            ));
+        }
         Ok(())
     }
 }
@@ -181,6 +191,11 @@ impl<T: Real> CarriedFieldState<T> {
         let (_, d) = self.x?;
         let known = self.d_cov().trace().sqrt() <= cfg.converged_std;
         (self.applied && known && d.norm() >= cfg.min_field).then_some((d, !self.trusted))
+    }
+
+    /// The carried field's variance per axis (a third of its covariance's trace).
+    pub fn variance_per_axis(&self) -> T {
+        self.d_cov().trace() / T::lit(3.0)
     }
 
     /// The carried field's covariance.
@@ -268,7 +283,15 @@ impl<T: Real> CarriedFieldState<T> {
         p.fixed_view_mut::<3, 3>(3, 3).copy_from(&pdd);
         let e = a * e;
         self.clear_motion();
-        let r = Matrix3::identity() * (cfg.noise_relative * cfg.noise_relative);
+        // The value's noise, and what a timing mismatch between the magnetometer and the gyro
+        // makes of the rotation: the field turns by `rate x timing` between the two.
+        let rate = if dt > T::zero() {
+            turned.angle() / dt
+        } else {
+            T::zero()
+        };
+        let lag = rate * T::lit(cfg.timing) * e.norm();
+        let r = Matrix3::identity() * (cfg.noise_relative * cfg.noise_relative + lag * lag);
         let y = m - e - d;
         let innovation_cov = |p: &SMatrix<T, 6, 6>| {
             p.fixed_view::<3, 3>(0, 0)

@@ -563,7 +563,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         let (nx, ny) = self.coef.north;
         let y = small_atan2(h_nav.x * ny - h_nav.y * nx, h_nav.x * nx + h_nav.y * ny);
         let up = self.state.predicted_up();
-        let var = cfg.mag_noise_relative * cfg.mag_noise_relative / hor2
+        let var = (cfg.mag_noise_relative * cfg.mag_noise_relative + self.state.carried_var) / hor2
             + cfg.noise_floor * cfg.noise_floor;
         Ok((y, var, up))
     }

@@ -363,8 +363,11 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         // from the value before its own correction (`carried_input`).
         let carried_input = sample.mag;
         let without_carried;
+        self.state.carried_var = T::zero();
         let sample = match (self.carried_correction(), sample.mag) {
             (Some((d, rescue_only)), Some(m)) if !rescue_only || self.disturbed_as_is(&m) => {
+                // The heading observation carries the subtracted field's uncertainty too.
+                self.state.carried_var = self.state.carried.variance_per_axis();
                 without_carried = Self::without_carried(sample, &d);
                 &without_carried
             }

@@ -256,6 +256,9 @@ pub(crate) struct State<T: Real, S> {
     pub hard_iron: HardIronState<T>,
     /// The carried-field tracker, in the filter's magnetometer unit.
     pub carried: CarriedFieldState<T>,
+    /// The variance per axis of the carried field subtracted from this sample's value, in the
+    /// filter's magnetometer unit squared (zero when none is).
+    pub carried_var: T,
     /// The gyro scale-factor estimate and what depends on it (zero without the scale
     /// states). Kept out of [`Nominal`], which is copied at every step.
     pub scale: ScaleState<T>,
@@ -283,6 +286,7 @@ impl<T: Real, S> State<T, S> {
             mag_scale: None,
             hard_iron: HardIronState::new(),
             carried: CarriedFieldState::new(),
+            carried_var: T::zero(),
             scale: ScaleState::new(),
         }
     }

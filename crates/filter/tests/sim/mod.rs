@@ -83,6 +83,10 @@ pub struct Sim {
     /// The body rate as a function of time, rad/s, instead of the smooth random rotation
     /// (the envelope still applies).
     pub rate: Option<fn(f64) -> Vector3<f64>>,
+    /// Steps by which the magnetometer lags the other sensors (its value is that of the
+    /// attitude this many steps earlier), and the attitudes it needs.
+    pub mag_lag: usize,
+    past: std::collections::VecDeque<UnitQuaternion<f64>>,
 }
 
 fn no_disturbance(_: f64) -> Vector3<f64> {
@@ -122,6 +126,8 @@ impl Sim {
             carried: no_disturbance,
             envelope: always_moving,
             rate: None,
+            mag_lag: 0,
+            past: std::collections::VecDeque::new(),
         }
     }
 
@@ -153,7 +159,12 @@ impl Sim {
         let up_body = self.q.inverse_transform_vector(&Vector3::z()) * self.s.g;
         let accel = up_body + self.s.accel_bias + self.noise(self.s.accel_std);
         let field = self.s.field + (self.disturbance)(self.t);
-        let mag = self.q.inverse_transform_vector(&field)
+        self.past.push_back(self.q);
+        while self.past.len() > self.mag_lag + 1 {
+            self.past.pop_front();
+        }
+        let q_mag = self.past[0];
+        let mag = q_mag.inverse_transform_vector(&field)
             + (self.carried)(self.t)
             + self.noise(self.s.mag_std);
         Step {
