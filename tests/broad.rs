@@ -52,9 +52,9 @@ const TRIAL_28: &[Row] = &[
     ("triaid", 76.22, 37.27),
     ("madgwick", 4.57, 2.26),
     ("mahony", 46.23, 15.72),
-    ("eskf", 2.14, 1.30),
+    ("eskf", 2.10, 1.30),
     ("eskf-gyro-triaid", 9.85, 7.39),
-    ("eskf-gyro-vector", 1.94, 1.30),
+    ("eskf-gyro-vector", 1.91, 1.30),
     ("eskf-triaid", 76.20, 37.19),
 ];
 
@@ -65,9 +65,9 @@ const ALL_TRIALS: &[Row] = &[
     ("triaid", 42.26, 19.08),
     ("madgwick", 7.31, 1.88),
     ("mahony", 30.56, 6.74),
-    ("eskf", 1.82, 0.66),
-    ("eskf-gyro-triaid", 4.94, 1.80),
-    ("eskf-gyro-vector", 1.91, 0.66),
+    ("eskf", 1.87, 0.66),
+    ("eskf-gyro-triaid", 4.89, 1.79),
+    ("eskf-gyro-vector", 1.94, 0.66),
     ("eskf-triaid", 42.28, 18.82),
 ];
 
@@ -212,8 +212,8 @@ fn eskf_defaults_hold_under_leave_one_kind_out_cross_validation() {
 }
 
 /// Gyro faults (issue 11) on the 15 public trials: the README's `eskf` figures plus the
-/// headroom as regression bounds (mean total, deg: `drop:10:1` 21.63, `drop:20:2` 17.17,
-/// `freeze:10:1` 21.92, `saturate:500` 5.13); on `drop` the bridge must beat what cannot
+/// headroom as regression bounds (mean total, deg: `drop:10:1` 19.83, `drop:20:2` 16.19,
+/// `freeze:10:1` 20.00, `saturate:500` 5.16); on `drop` the bridge must beat what cannot
 /// bridge: `eskf-gyro-vector`, which refuses the samples and restarts from TRIAD after each
 /// window.
 #[test]
@@ -223,10 +223,10 @@ fn gyro_faults_are_bridged_on_the_public_trials() {
     let files = find_recordings(&[dir]).expect("recordings");
     let filters = ["eskf".to_string(), "eskf-gyro-vector".to_string()];
     for (model, reported) in [
-        ("drop:10:1", 21.63),
-        ("drop:20:2", 17.17),
-        ("freeze:10:1", 21.92),
-        ("saturate:500", 5.13),
+        ("drop:10:1", 19.83),
+        ("drop:20:2", 16.19),
+        ("freeze:10:1", 20.00),
+        ("saturate:500", 5.16),
     ] {
         let fault = model.parse().expect("a fault model");
         let eval = triaid_eval::evaluate::evaluate_files_with_fault(
