@@ -101,12 +101,19 @@ fn ours<T: Real>(c: &mut Criterion, ty: &str) {
     group.finish();
 }
 
-/// `eskf` without its gyro monitor (`gyro_fault` off), next to `eskf`: what detecting and
-/// preparing to bridge a fault costs when nothing is faulted.
-fn eskf_without_monitor<T: Real>(c: &mut Criterion, ty: &str) {
+/// `eskf` without one of its parts, next to `eskf`: what the part costs when nothing calls
+/// for it. `eskf-without-gyro-monitor` (`gyro_fault` off): detecting and preparing to
+/// bridge a fault; `eskf-without-carried-field` (`carried_field` off): following a field that
+/// rides with the sensor.
+fn eskf_without<T: Real>(
+    c: &mut Criterion,
+    ty: &str,
+    name: &str,
+    off: fn(&mut triaid::filter::EskfConfig<T>),
+) {
     let data = data::<T>();
     let mut config = triaid::filter::presets::eskf::<T>();
-    config.gyro_fault = None;
+    off(&mut config);
     let mut warm = triaid::filter::Eskf::new(config).expect("the eskf preset");
     for s in data.iter().take(200) {
         let _ = warm.update(s);
@@ -120,7 +127,7 @@ fn eskf_without_monitor<T: Real>(c: &mut Criterion, ty: &str) {
         })
         .collect();
     let mut group = c.benchmark_group("filter_update");
-    group.bench_function(BenchmarkId::new("eskf-without-gyro-monitor", ty), |b| {
+    group.bench_function(BenchmarkId::new(name, ty), |b| {
         b.iter_custom(|iters| {
             let mut f = warm;
             cycle(&rest, iters, |s| {
@@ -195,8 +202,12 @@ fn benches(c: &mut Criterion) {
     peers_ahrs::<f32>(c, "f32");
     ours::<f64>(c, "f64");
     ours::<f32>(c, "f32");
-    eskf_without_monitor::<f64>(c, "f64");
-    eskf_without_monitor::<f32>(c, "f32");
+    let monitor = "eskf-without-gyro-monitor";
+    eskf_without::<f64>(c, "f64", monitor, |c| c.gyro_fault = None);
+    eskf_without::<f32>(c, "f32", monitor, |c| c.gyro_fault = None);
+    let carried = "eskf-without-carried-field";
+    eskf_without::<f64>(c, "f64", carried, |c| c.carried_field = None);
+    eskf_without::<f32>(c, "f32", carried, |c| c.carried_field = None);
 }
 
 criterion_group!(filters, benches);

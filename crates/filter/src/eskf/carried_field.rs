@@ -5,7 +5,7 @@
 //!
 //! (The model and its choices are documented on [`CarriedFieldConfig`].)
 
-use nalgebra::{Matrix3, SMatrix, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use triaid_measurement::{ImuSample, IncrementSource, Real};
 
 use super::Eskf;
@@ -131,14 +131,37 @@ pub struct CarriedFieldEstimate<T> {
     pub openings: u32,
 }
 
+/// The covariance of `(e, d)` by its 3x3 blocks (`de` is `edᵀ`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Blocks<T: Real> {
+    ee: Matrix3<T>,
+    ed: Matrix3<T>,
+    dd: Matrix3<T>,
+}
+
+impl<T: Real> Blocks<T> {
+    fn is_finite(&self) -> bool {
+        self.ee
+            .iter()
+            .chain(self.ed.iter())
+            .chain(self.dd.iter())
+            .all(|x| x.is_finite())
+    }
+}
+
+/// The symmetric part of `m`.
+fn sym<T: Real>(m: &Matrix3<T>) -> Matrix3<T> {
+    (m + m.transpose()) * T::lit(0.5)
+}
+
 /// The tracker's state, in the filter's magnetometer unit.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct CarriedFieldState<T: Real> {
     /// Ambient field in the body frame `e`, and carried field `d`; `None` before the first
     /// value.
     x: Option<(Vector3<T>, Vector3<T>)>,
-    /// Covariance of `(e, d)`.
-    p: SMatrix<T, 6, 6>,
+    /// Covariance of `(e, d)`, by blocks.
+    p: Blocks<T>,
     /// The body's rotation since the last value, `start_from_end`.
     turned: UnitQuaternion<T>,
     /// The gyro's angle variance over that rotation, rad², and its time, s.
@@ -171,7 +194,11 @@ impl<T: Real> CarriedFieldState<T> {
     pub fn new() -> Self {
         Self {
             x: None,
-            p: SMatrix::zeros(),
+            p: Blocks {
+                ee: Matrix3::zeros(),
+                ed: Matrix3::zeros(),
+                dd: Matrix3::zeros(),
+            },
             turned: UnitQuaternion::identity(),
             angle_var: T::zero(),
             elapsed: 0.0,
@@ -200,7 +227,7 @@ impl<T: Real> CarriedFieldState<T> {
 
     /// The carried field's covariance.
     fn d_cov(&self) -> Matrix3<T> {
-        self.p.fixed_view::<3, 3>(3, 3).into_owned()
+        self.p.dd
     }
 
     /// The body turned by `start_from_end` in a step of `dt` s, with angle variance
@@ -229,13 +256,12 @@ impl<T: Real> CarriedFieldState<T> {
         pd: Matrix3<T>,
     ) {
         let r = Matrix3::identity() * (cfg.noise_relative * cfg.noise_relative);
-        let mut p = SMatrix::<T, 6, 6>::zeros();
-        p.fixed_view_mut::<3, 3>(0, 0).copy_from(&(pd + r));
-        p.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-pd));
-        p.fixed_view_mut::<3, 3>(3, 0).copy_from(&(-pd));
-        p.fixed_view_mut::<3, 3>(3, 3).copy_from(&pd);
         self.x = Some((m - d, d));
-        self.p = p;
+        self.p = Blocks {
+            ee: pd + r,
+            ed: -pd,
+            dd: pd,
+        };
         self.stale = false;
     }
 
@@ -269,44 +295,36 @@ impl<T: Real> CarriedFieldState<T> {
         let a = self.turned.inverse().to_rotation_matrix().into_inner();
         let dt = T::lit(self.elapsed);
         let turned = self.turned;
-        let mut p = self.p;
-        let pee = a * p.fixed_view::<3, 3>(0, 0) * a.transpose();
-        let ped = a * p.fixed_view::<3, 3>(0, 3);
         let qe = self.angle_var * e.norm_squared()
             + cfg.ambient_random_walk * cfg.ambient_random_walk * dt;
         let qd = cfg.random_walk * cfg.random_walk * dt;
-        p.fixed_view_mut::<3, 3>(0, 0)
-            .copy_from(&(pee + Matrix3::identity() * qe));
-        p.fixed_view_mut::<3, 3>(0, 3).copy_from(&ped);
-        p.fixed_view_mut::<3, 3>(3, 0).copy_from(&ped.transpose());
-        let pdd = p.fixed_view::<3, 3>(3, 3) + Matrix3::identity() * qd;
-        p.fixed_view_mut::<3, 3>(3, 3).copy_from(&pdd);
+        let mut p = Blocks {
+            ee: a * self.p.ee * a.transpose() + Matrix3::identity() * qe,
+            ed: a * self.p.ed,
+            dd: self.p.dd + Matrix3::identity() * qd,
+        };
         let e = a * e;
         self.clear_motion();
         // The value's noise, and what a timing mismatch between the magnetometer and the gyro
         // makes of the rotation: the field turns by `rate x timing` between the two.
         let rate = if dt > T::zero() {
-            turned.angle() / dt
+            turned.imag().norm() * T::lit(2.0) / dt
         } else {
             T::zero()
         };
         let lag = rate * T::lit(cfg.timing) * e.norm();
         let r = Matrix3::identity() * (cfg.noise_relative * cfg.noise_relative + lag * lag);
         let y = m - e - d;
-        let innovation_cov = |p: &SMatrix<T, 6, 6>| {
-            p.fixed_view::<3, 3>(0, 0)
-                + p.fixed_view::<3, 3>(0, 3)
-                + p.fixed_view::<3, 3>(3, 0)
-                + p.fixed_view::<3, 3>(3, 3)
-                + r
+        // With H = [I I]: P Hᵀ = (u, v), u = Pee + Ped, v = Pedᵀ + Pdd; S = u + v + R.
+        let mut u = p.ee + p.ed;
+        let mut v = p.ed.transpose() + p.dd;
+        let Some(mut si) = (u + v + r).try_inverse() else {
+            return;
         };
-        let mut s = innovation_cov(&p);
-        let Some(si) = s.try_inverse() else { return };
         let nis = y.dot(&(si * y));
         if !nis.is_finite() {
             return;
         }
-        let mut si = si;
         if nis > cfg.gate {
             self.failing = self.failing.saturating_add(1);
             if self.failing < OPEN_AFTER {
@@ -318,12 +336,13 @@ impl<T: Real> CarriedFieldState<T> {
         if self.failing >= OPEN_AFTER {
             self.failing = 0;
             // Open: the step goes into d.
-            p.fixed_view_mut::<3, 3>(0, 3).fill(T::zero());
-            p.fixed_view_mut::<3, 3>(3, 0).fill(T::zero());
-            p.fixed_view_mut::<3, 3>(3, 3)
-                .copy_from(&(Matrix3::identity() * (cfg.open_std * cfg.open_std)));
-            s = innovation_cov(&p);
-            let Some(inv) = s.try_inverse() else { return };
+            p.ed = Matrix3::zeros();
+            p.dd = Matrix3::identity() * (cfg.open_std * cfg.open_std);
+            u = p.ee;
+            v = p.dd;
+            let Some(inv) = (u + v + r).try_inverse() else {
+                return;
+            };
             si = inv;
             self.applied = false;
             self.trusted = false;
@@ -331,21 +350,18 @@ impl<T: Real> CarriedFieldState<T> {
             self.anchor = None;
             self.openings = self.openings.saturating_add(1);
         }
-        // P Hᵀ with H = [I I].
-        let mut pht = SMatrix::<T, 6, 3>::zeros();
-        pht.fixed_view_mut::<3, 3>(0, 0)
-            .copy_from(&(p.fixed_view::<3, 3>(0, 0) + p.fixed_view::<3, 3>(0, 3)));
-        pht.fixed_view_mut::<3, 3>(3, 0)
-            .copy_from(&(p.fixed_view::<3, 3>(3, 0) + p.fixed_view::<3, 3>(3, 3)));
-        let k = pht * si;
-        let dx = k * y;
-        let mut p = p - k * pht.transpose();
-        p = (p + p.transpose()) * T::lit(0.5);
-        if !(dx.iter().all(|v| v.is_finite()) && p.iter().all(|v| v.is_finite())) {
+        let (ke, kd) = (u * si, v * si);
+        let p = Blocks {
+            ee: sym(&(p.ee - ke * u.transpose())),
+            ed: p.ed - ke * v.transpose(),
+            dd: sym(&(p.dd - kd * v.transpose())),
+        };
+        let (de, dd) = (ke * y, kd * y);
+        if !(de.iter().chain(dd.iter()).all(|x| x.is_finite()) && p.is_finite()) {
             return;
         }
-        let d = d + dx.fixed_rows::<3>(3);
-        self.x = Some((e + dx.fixed_rows::<3>(0), d));
+        let d = d + dd;
+        self.x = Some((e + de, d));
         self.p = p;
         if !(self.applied && self.trusted) {
             self.settle(cfg, &d, &turned);
@@ -456,12 +472,13 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             return;
         }
         let nd = self.config.gyro.noise_density;
-        let angle = start_from_end.angle();
+        // The step's angle squared, to second order (`|2 q_v|²`, no trigonometry per sample).
+        let angle2 = start_from_end.imag().norm_squared() * T::lit(4.0);
         let dtt = T::lit(dt);
         let r = self.config.gyro_rate_noise;
         let var = nd * nd * dtt
             + if dt > 0.0 {
-                r * r * angle * angle / dtt
+                r * r * angle2 / dtt
             } else {
                 T::zero()
             };
