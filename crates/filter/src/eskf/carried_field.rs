@@ -140,12 +140,10 @@ struct Blocks<T: Real> {
 }
 
 impl<T: Real> Blocks<T> {
+    /// Whether every entry is finite (a NaN or an infinity makes the sum so; a sum that
+    /// overflows is refused too, as it should be).
     fn is_finite(&self) -> bool {
-        self.ee
-            .iter()
-            .chain(self.ed.iter())
-            .chain(self.dd.iter())
-            .all(|x| x.is_finite())
+        (self.ee.sum() + self.ed.sum() + self.dd.sum()).is_finite()
     }
 }
 
@@ -168,9 +166,9 @@ pub(crate) struct CarriedFieldState<T: Real> {
     angle_var: T,
     elapsed: f64,
     /// The body's rotation since the settling (re)started (`start_from_end`), and the carried
-    /// field and the trace of its covariance then.
+    /// field, the trace of its covariance and `|d|² cos(settle_rotation)` then.
     settling: UnitQuaternion<T>,
-    anchor: Option<(Vector3<T>, T)>,
+    anchor: Option<(Vector3<T>, T, T)>,
     /// Whether `d` is subtracted.
     pub applied: bool,
     /// Whether `e` must restart from the next value (after a gyro fault).
@@ -357,7 +355,7 @@ impl<T: Real> CarriedFieldState<T> {
             dd: sym(&(p.dd - kd * v.transpose())),
         };
         let (de, dd) = (ke * y, kd * y);
-        if !(de.iter().chain(dd.iter()).all(|x| x.is_finite()) && p.is_finite()) {
+        if !((de.sum() + dd.sum()).is_finite() && p.is_finite()) {
             return;
         }
         let d = d + dd;
@@ -374,13 +372,16 @@ impl<T: Real> CarriedFieldState<T> {
     /// body turns is not carried, and starts the settling again from where it is now.
     fn settle(&mut self, cfg: &CarriedFieldConfig<T>, d: &Vector3<T>, turned: &UnitQuaternion<T>) {
         let var = self.d_cov().trace();
-        let Some((d0, var0)) = self.anchor else {
-            self.anchor = Some((*d, var));
+        // Turned by `settle_rotation` away from `d0` is `d0 . moved <= |d0|² cos(angle)`
+        // (`moved` has `d0`'s norm): the bound is worked out once per anchor.
+        let anchor = |d: &Vector3<T>| (*d, var, d.norm_squared() * cfg.settle_rotation.cos());
+        let Some((d0, var0, bound)) = self.anchor else {
+            self.anchor = Some(anchor(d));
             return;
         };
         let drift = (d - d0).norm_squared();
         if drift * T::lit(3.0) > cfg.gate * (var + var0) {
-            self.anchor = Some((*d, var));
+            self.anchor = Some(anchor(d));
             self.settling = UnitQuaternion::identity();
             return;
         }
@@ -388,8 +389,7 @@ impl<T: Real> CarriedFieldState<T> {
         // away from `d` in the body frame: the rotation about `d` itself reveals nothing.
         self.settling *= turned;
         let moved = self.settling.inverse_transform_vector(&d0);
-        let apart = d0.cross(&moved).norm().atan2(d0.dot(&moved));
-        if apart >= cfg.settle_rotation {
+        if cfg.settle_rotation <= T::zero() || d0.dot(&moved) <= bound {
             self.applied = true;
             self.trusted = true;
             self.anchor = None;
@@ -441,12 +441,13 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     /// Whether the value `m` (filter units) would fail the magnetic disturbance test as it
     /// is, at the current attitude (the test's reference is not followed).
     pub(super) fn disturbed_as_is(&self, m: &Vector3<T>) -> bool {
-        let Some(x) = self.state.x else { return false };
+        if self.state.x.is_none() {
+            return false;
+        }
         let up = self.state.predicted_up();
         let dip = crate::common::dip_angle(&up, m);
         let tilt_var = self.state.tilt_variance(&up);
         let uncertainty = T::lit(3.0) * tilt_var.max(T::zero()).sqrt();
-        let _ = x;
         !self
             .state
             .heading
