@@ -657,11 +657,20 @@ impl<T: Real, S: triaid_measurement::IncrementSource<T> + Clone> super::Eskf<T, 
                     GyroHealth::Saturated(a) => a,
                     _ => 0,
                 };
-                let step = so3::exp(&inc.dtheta)
-                    .to_rotation_matrix()
-                    .into_inner()
-                    .transpose();
                 let monitor = &mut self.state.gyro;
+                // The step's rotation carries an open clipping's moments and the corrections
+                // injected during it; with none open and none starting it is not needed.
+                let carried = axes != 0
+                    || monitor.injected.is_some()
+                    || monitor.excess.iter().any(|e| e.clip.is_some());
+                let step = if carried {
+                    so3::exp(&inc.dtheta)
+                        .to_rotation_matrix()
+                        .into_inner()
+                        .transpose()
+                } else {
+                    Matrix3::identity()
+                };
                 let mut lost = Vector3::zeros();
                 for (i, excess) in monitor.excess.iter_mut().enumerate() {
                     let clipped = axes & (1 << i) != 0;
