@@ -11,7 +11,7 @@
 //! Every variant is selectable by name ([`VARIANT_NAMES`], [`Variant`], [`AnyFilter::from_name`])
 //! with its default configuration; configurations are plain structs with documented defaults
 //! (serde behind the `serde` feature, optional settings written `false` when off: see
-//! [`switch`](crate::switch)), validated by each filter's `new`. With the `toml` feature a
+//! the `switch` module, there with `serde`), validated by each filter's `new`. With the `toml` feature a
 //! partial TOML file is laid over a variant's defaults (`VariantConfig::overlay_toml`).
 //!
 //! ```

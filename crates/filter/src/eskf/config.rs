@@ -379,6 +379,18 @@ pub struct EskfConfig<T> {
     /// Initial standard deviation of the TRIAD reference heading (the anchor), rad.
     /// Default [`ANCHOR_HEADING_STD`].
     ///
+    /// With the anchor uncertain, the TRIAD frames are fused as increments (they say where
+    /// the body is relative to the anchor, not where north is), and the heading observation
+    /// gives the absolute heading. Without a heading observation ([`Self::heading`] `None`)
+    /// nothing then observes the absolute heading: every frame update moves the body heading
+    /// and the anchor together by a share of its innovation, and frames whose errors keep one
+    /// sign for seconds (fast translation) take both away (BROAD, `eskf` with `heading =
+    /// false`: mean total 35.8 deg over the 15 public trials; trial 15 runs off by 125 deg in
+    /// 6 s). Set to 0, the anchor is the TRIAD reference itself and the frames carry its
+    /// absolute heading: 3.41 deg there, and `eskf-gyro-triaid` 4.89 -> 4.38. With the
+    /// heading observation on, 0 moves BROAD from 1.874 to 1.843 but the simulated flight from
+    /// 1.84 to 1.91 (the frames' tilt is the raw accelerometer's), so the default stays.
+    ///
     /// [`ANCHOR_HEADING_STD`]: crate::presets::ANCHOR_HEADING_STD
     pub anchor_heading_std: T,
     /// Random walk of the anchor heading, rad/√s. Default 0.
