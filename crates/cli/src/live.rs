@@ -26,7 +26,7 @@ use triaid_eval::{EvalError, Tally};
 use triaid_sensors::protocol::{DecoderStats, FrameDecoder, FrameToSample, BAUD};
 
 use crate::commands::Result;
-use crate::run::{hard_iron_line, summary_line, EstimateRows, Preparation};
+use crate::run::{carried_field_line, hard_iron_line, summary_line, EstimateRows, Preparation};
 
 /// The AH100B's output rate in output mode 1, Hz (research/sensors.md §1.3).
 const RATE_HZ: f64 = 100.0;
@@ -261,6 +261,9 @@ fn report(port: &str, filter_name: &str, filter: &DynFilter, live: &Live) -> Res
     );
     eprintln!("{}", summary_line(filter_name, &live.tally));
     if let Some(line) = hard_iron_line(filter_name, filter) {
+        eprintln!("{line}");
+    }
+    if let Some(line) = carried_field_line(filter_name, filter) {
         eprintln!("{line}");
     }
     match &live.end {

@@ -204,6 +204,9 @@ pub fn run(
     if let Some(line) = hard_iron_line(filter, &f) {
         eprintln!("{line}");
     }
+    if let Some(line) = carried_field_line(filter, &f) {
+        eprintln!("{line}");
+    }
     Ok(())
 }
 
@@ -234,6 +237,24 @@ pub fn summary_line(filter: &str, tally: &Tally) -> String {
         s.push_str(&format!("; fusions: {}", parts.join(", ")));
     }
     s
+}
+
+/// The carried-field estimate at the end of a run, where the filter tracks one (the ESKF's
+/// gyro-propagated variants): the field riding with the sensor, its std, whether it is
+/// subtracted, and how often a value opened it, in the recording's magnetometer unit (µT
+/// once read).
+pub fn carried_field_line(filter: &str, f: &DynFilter) -> Option<String> {
+    let c = f.carried_field()?;
+    let state = match (c.applied, c.rescue_only) {
+        (true, false) => "subtracted",
+        (true, true) => "subtracted from the values the disturbance test rejects",
+        (false, _) => "not subtracted",
+    };
+    Some(format!(
+        "{filter}: carried field [{:.2}, {:.2}, {:.2}] µT (std [{:.2}, {:.2}, {:.2}]), {state}, \
+         opened {} times",
+        c.field.x, c.field.y, c.field.z, c.std.x, c.std.y, c.std.z, c.openings
+    ))
 }
 
 /// The online hard-iron estimate at the end of a run, where the filter has one (the ESKF

@@ -259,3 +259,46 @@ fn calibrate_on_the_vendored_broad_trial_finds_its_still_period() {
     eprintln!("eskf total: {raw:.3} -> {fixed:.3} deg");
     assert!((fixed - raw).abs() < 0.2);
 }
+
+/// The default `eskf` on the recording's motion with hard iron only and no calibration: the
+/// iron rides with the sensor from the first value on, so the carried-field tracker learns it
+/// as the sensor turns (the values then disagree with a field that turns with the world) and
+/// subtracts it; the `run` summary prints it within
+/// three of its reported std per axis (plus the print's rounding) of the simulated offset in
+/// the body frame (the module frame turned by pi about x).
+#[test]
+fn run_reports_the_carried_field_a_hard_iron_offset_becomes() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = simulated(dir.path(), "hard.csv", HARD_IRON, Matrix3::identity());
+    let o = ok(&[
+        "run",
+        "--filter",
+        "eskf",
+        "--input",
+        p(&rec),
+        "--out",
+        p(&dir.path().join("est.csv")),
+    ]);
+    let summary = String::from_utf8(o.stderr).unwrap();
+    let line = summary
+        .lines()
+        .find(|l| l.starts_with("eskf: carried field ["))
+        .unwrap_or_else(|| panic!("{summary}"));
+    eprintln!("{line}");
+    assert!(line.contains("), subtracted, opened "), "{line}");
+    let numbers = |after: &str| -> Vec<f64> {
+        let rest = &line[line.find(after).unwrap() + after.len()..];
+        rest[..rest.find(']').unwrap()]
+            .split(", ")
+            .map(|x| x.parse().unwrap())
+            .collect()
+    };
+    let (est, std) = (numbers("field ["), numbers("std ["));
+    let body = Vector3::new(HARD_IRON.x, -HARD_IRON.y, -HARD_IRON.z);
+    for k in 0..3 {
+        assert!(
+            (est[k] - body[k]).abs() <= 3.0 * std[k] + 0.01,
+            "axis {k}: {line}"
+        );
+    }
+}

@@ -11,7 +11,9 @@ use crate::baseline::{
     TriadFilterConfig, TriaidFilter, TriaidFilterConfig,
 };
 use crate::eskf::{ConfiguredSource, Eskf, EskfConfig};
-use crate::{presets, AttitudeFilter, FilterError, HardIronEstimate, StepStatus};
+use crate::{
+    presets, AttitudeFilter, CarriedFieldEstimate, FilterError, HardIronEstimate, StepStatus,
+};
 
 /// States the variants once, each with its documentation, name and default configuration:
 /// the enum [`Variant`], [`Variant::ALL`], [`VARIANT_NAMES`], [`Variant::name`] and
@@ -222,6 +224,10 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for AnyFilter<T, 
 
     fn hard_iron(&self) -> Option<HardIronEstimate<T>> {
         self.inner().hard_iron()
+    }
+
+    fn carried_field(&self) -> Option<CarriedFieldEstimate<T>> {
+        self.inner().carried_field()
     }
 
     fn status(&self) -> &StepStatus<T> {

@@ -3,7 +3,7 @@
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use triaid_measurement::{ImuSample, Real};
 
-use crate::{FilterError, HardIronEstimate, StepStatus};
+use crate::{CarriedFieldEstimate, FilterError, HardIronEstimate, StepStatus};
 
 /// The common face of every attitude filter.
 ///
@@ -34,6 +34,14 @@ pub trait AttitudeFilter<T: Real> {
     /// [`EskfConfig::hard_iron`](crate::EskfConfig::hard_iron) on, once a value has entered
     /// it.
     fn hard_iron(&self) -> Option<HardIronEstimate<T>> {
+        None
+    }
+
+    /// The field riding with the sensor as tracked (magnetometer units, body frame), where
+    /// the filter tracks one: the ESKF with
+    /// [`EskfConfig::carried_field`](crate::EskfConfig::carried_field) on (every
+    /// gyro-propagated variant), once a value has entered it.
+    fn carried_field(&self) -> Option<CarriedFieldEstimate<T>> {
         None
     }
 

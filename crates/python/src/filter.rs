@@ -554,6 +554,28 @@ impl Filter {
         Ok(Some(d))
     }
 
+    /// The field riding with the sensor as the ESKF's carried-field tracker has it (on in
+    /// every gyro-propagated ESKF variant), or None (off, or no value has entered it yet): a
+    /// dict with `field` and `std` (3,) in the magnetometer's unit, body frame (a value is
+    /// the ambient field plus `field`), `applied` (subtracted from the values),
+    /// `rescue_only` (after a gyro fault, subtracted only from values the disturbance test
+    /// rejects, until it has turned with the body again) and `openings` (how often a value
+    /// opened it).
+    #[getter]
+    fn carried_field<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some(c) = self.filter.carried_field() else {
+            return Ok(None);
+        };
+        let d = PyDict::new(py);
+        let v = |x: nalgebra::Vector3<f64>| arrays::to_numpy(py, vec![x.x, x.y, x.z], &[]);
+        d.set_item(intern!(py, "field"), v(c.field)?)?;
+        d.set_item(intern!(py, "std"), v(c.std)?)?;
+        d.set_item(intern!(py, "applied"), c.applied)?;
+        d.set_item(intern!(py, "rescue_only"), c.rescue_only)?;
+        d.set_item(intern!(py, "openings"), c.openings)?;
+        Ok(Some(d))
+    }
+
     /// Status of the last `update` (or of the last row of `update_batch`): `t` (s),
     /// `accepted`, `error` (a `triaid.SAMPLE_ERRORS` name or None), `message`,
     /// `initialised`, `at_rest`, `fused` and `rejected` counts, and `outcomes`: per fusion

@@ -146,6 +146,25 @@ def test_the_online_hard_iron_estimate_has_its_outcomes(part):
     assert triaid.Filter("eskf").hard_iron is None
 
 
+def test_the_carried_field_estimate_on_the_undisturbed_trial(trial):
+    # On in every gyro-propagated ESKF variant; the undisturbed trial carries no field: the
+    # whole trial never opens it, and what it holds stays under the 5 % of the field norm
+    # below which it is not subtracted.
+    f = triaid.Filter("eskf")
+    for k in range(len(trial["t"])):
+        m = trial["mag"][k]
+        f.update(trial["t"][k], trial["gyr"][k], trial["acc"][k], None if np.isnan(m[0]) else m)
+    c = f.carried_field
+    assert c is not None and set(c) == {"field", "std", "applied", "rescue_only", "openings"}
+    assert c["field"].shape == (3,) and c["std"].shape == (3,) and np.all(c["std"] > 0)
+    assert c["openings"] == 0 and not c["applied"] and not c["rescue_only"]
+    m = trial["mag"][~np.isnan(trial["mag"][:, 0])]
+    assert np.linalg.norm(c["field"]) < 0.05 * np.median(np.linalg.norm(m, axis=1))
+    # Not tracked without gyro propagation, nor by the baselines.
+    assert triaid.Filter("eskf-triaid").carried_field is None
+    assert triaid.Filter("madgwick").carried_field is None
+
+
 def test_magnetometer_nan_rows_are_not_fresh(part):
     # Rows of NaN mean "no fresh value": the same as passing None for that sample.
     f = triaid.Filter("eskf")

@@ -416,12 +416,10 @@ impl<T: Real> CarriedFieldState<T> {
 }
 
 impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
-    /// The carried-field estimate (magnetometer units, body frame), with its standard
-    /// deviation and whether it is subtracted; `None` when [`EskfConfig::carried_field`] is
-    /// off or no value has entered it since the start.
+    /// The carried-field estimate (see [`AttitudeFilter::carried_field`]).
     ///
-    /// [`EskfConfig::carried_field`]: super::EskfConfig::carried_field
-    pub fn carried_field(&self) -> Option<CarriedFieldEstimate<T>> {
+    /// [`AttitudeFilter::carried_field`]: crate::AttitudeFilter::carried_field
+    pub(super) fn carried_estimate(&self) -> Option<CarriedFieldEstimate<T>> {
         let cfg = self.config.carried_field?;
         self.state
             .carried

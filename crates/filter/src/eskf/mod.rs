@@ -546,6 +546,13 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
             .estimate(self.state.mag_scale.unwrap_or_else(T::one))
     }
 
+    /// The carried-field estimate (magnetometer units, body frame), with its standard
+    /// deviation, whether it is subtracted and how often it was opened; `None` when
+    /// [`EskfConfig::carried_field`] is off or no value has entered it since the start.
+    fn carried_field(&self) -> Option<CarriedFieldEstimate<T>> {
+        self.carried_estimate()
+    }
+
     fn gyro_bias(&self) -> Option<Vector3<T>> {
         match self.config.propagation {
             Propagation::Gyro => self.state.x.map(|x| x.bias),

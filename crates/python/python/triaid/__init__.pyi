@@ -79,6 +79,12 @@ class Filter:
         (3,) in the magnetometer's unit, ``field_norm``, ``applied``, ``values``; None when
         off or before a value entered it."""
     @property
+    def carried_field(self) -> Optional[Dict[str, Any]]:
+        """The field riding with the sensor as the ESKF's carried-field tracker has it (every
+        gyro-propagated ESKF variant): ``field`` and ``std`` (3,) in the magnetometer's unit,
+        body frame, ``applied``, ``rescue_only``, ``openings``; None when off or before a
+        value entered it."""
+    @property
     def status(self) -> Dict[str, Any]:
         """The last update: ``t`` (s), ``accepted``, ``error`` (a ``SAMPLE_ERRORS`` name or
         None), ``message``, ``initialised``, ``at_rest``, ``fused``, ``rejected`` (counts;
