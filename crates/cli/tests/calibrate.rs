@@ -147,27 +147,9 @@ fn run_reports_the_online_hard_iron_estimate() {
         summary.contains("; fusions: ") && summary.contains("hard-iron "),
         "{summary}"
     );
-    let line = summary
-        .lines()
-        .find(|l| l.starts_with("eskf: online hard iron ["))
-        .unwrap_or_else(|| panic!("{summary}"));
-    eprintln!("{line}");
+    let line = summary_estimate(&summary, "eskf: online hard iron [");
     assert!(line.ends_with(", applied"), "{line}");
-    let numbers = |after: &str| -> Vec<f64> {
-        let rest = &line[line.find(after).unwrap() + after.len()..];
-        rest[..rest.find(']').unwrap()]
-            .split(", ")
-            .map(|x| x.parse().unwrap())
-            .collect()
-    };
-    let (est, std) = (numbers("iron ["), numbers("std ["));
-    let body = Vector3::new(HARD_IRON.x, -HARD_IRON.y, -HARD_IRON.z);
-    for k in 0..3 {
-        assert!(
-            (est[k] - body[k]).abs() <= 3.0 * std[k] + 0.01,
-            "axis {k}: {line}"
-        );
-    }
+    assert_body_hard_iron(line, "eskf: online hard iron [");
 }
 
 #[test]
@@ -280,12 +262,25 @@ fn run_reports_the_carried_field_a_hard_iron_offset_becomes() {
         p(&dir.path().join("est.csv")),
     ]);
     let summary = String::from_utf8(o.stderr).unwrap();
+    let line = summary_estimate(&summary, "eskf: carried field [");
+    assert!(line.contains("), subtracted, opened "), "{line}");
+    assert_body_hard_iron(line, "eskf: carried field [");
+}
+
+/// The line of a `run` summary that starts with `prefix` (printed, for the test's log).
+fn summary_estimate<'a>(summary: &'a str, prefix: &str) -> &'a str {
     let line = summary
         .lines()
-        .find(|l| l.starts_with("eskf: carried field ["))
+        .find(|l| l.starts_with(prefix))
         .unwrap_or_else(|| panic!("{summary}"));
     eprintln!("{line}");
-    assert!(line.contains("), subtracted, opened "), "{line}");
+    line
+}
+
+/// The summary line's estimate, the `[x, y, z]` right after `prefix`, lies within three of its
+/// `std [..]` per axis (plus the print's rounding) of [`HARD_IRON`] in the body frame (the
+/// module frame turned by pi about x).
+fn assert_body_hard_iron(line: &str, prefix: &str) {
     let numbers = |after: &str| -> Vec<f64> {
         let rest = &line[line.find(after).unwrap() + after.len()..];
         rest[..rest.find(']').unwrap()]
@@ -293,7 +288,7 @@ fn run_reports_the_carried_field_a_hard_iron_offset_becomes() {
             .map(|x| x.parse().unwrap())
             .collect()
     };
-    let (est, std) = (numbers("field ["), numbers("std ["));
+    let (est, std) = (numbers(prefix), numbers("std ["));
     let body = Vector3::new(HARD_IRON.x, -HARD_IRON.y, -HARD_IRON.z);
     for k in 0..3 {
         assert!(

@@ -269,6 +269,11 @@ impl Batch {
     }
 }
 
+/// A body-frame 3-vector as a NumPy array of shape (3,).
+fn vector3(py: Python<'_>, v: nalgebra::Vector3<f64>) -> PyResult<Bound<'_, PyAny>> {
+    arrays::to_numpy(py, vec![v.x, v.y, v.z], &[])
+}
+
 fn error_code(e: &FilterError) -> i8 {
     let name = error_name(e);
     let names = sample_error_names();
@@ -529,10 +534,7 @@ impl Filter {
     /// Gyro bias estimate (3,), rad/s, body frame, or None where the filter has none.
     #[getter]
     fn bias<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyAny>>> {
-        self.filter
-            .gyro_bias()
-            .map(|b| arrays::to_numpy(py, vec![b.x, b.y, b.z], &[]))
-            .transpose()
+        self.filter.gyro_bias().map(|b| vector3(py, b)).transpose()
     }
 
     /// The online hard-iron estimate (the ESKF with `hard_iron` on), or None (off, or no
@@ -545,9 +547,8 @@ impl Filter {
             return Ok(None);
         };
         let d = PyDict::new(py);
-        let v = |x: nalgebra::Vector3<f64>| arrays::to_numpy(py, vec![x.x, x.y, x.z], &[]);
-        d.set_item(intern!(py, "offset"), v(h.offset)?)?;
-        d.set_item(intern!(py, "std"), v(h.std)?)?;
+        d.set_item(intern!(py, "offset"), vector3(py, h.offset)?)?;
+        d.set_item(intern!(py, "std"), vector3(py, h.std)?)?;
         d.set_item(intern!(py, "field_norm"), h.field_norm)?;
         d.set_item(intern!(py, "applied"), h.applied)?;
         d.set_item(intern!(py, "values"), h.values)?;
@@ -567,9 +568,8 @@ impl Filter {
             return Ok(None);
         };
         let d = PyDict::new(py);
-        let v = |x: nalgebra::Vector3<f64>| arrays::to_numpy(py, vec![x.x, x.y, x.z], &[]);
-        d.set_item(intern!(py, "field"), v(c.field)?)?;
-        d.set_item(intern!(py, "std"), v(c.std)?)?;
+        d.set_item(intern!(py, "field"), vector3(py, c.field)?)?;
+        d.set_item(intern!(py, "std"), vector3(py, c.std)?)?;
         d.set_item(intern!(py, "applied"), c.applied)?;
         d.set_item(intern!(py, "rescue_only"), c.rescue_only)?;
         d.set_item(intern!(py, "openings"), c.openings)?;

@@ -214,18 +214,13 @@ impl<T: Real> CarriedFieldState<T> {
     /// from values the disturbance test would reject as they are.
     pub fn correction(&self, cfg: &CarriedFieldConfig<T>) -> Option<(Vector3<T>, bool)> {
         let (_, d) = self.x?;
-        let known = self.d_cov().trace().sqrt() <= cfg.converged_std;
+        let known = self.p.dd.trace().sqrt() <= cfg.converged_std;
         (self.applied && known && d.norm() >= cfg.min_field).then_some((d, !self.trusted))
     }
 
     /// The carried field's variance per axis (a third of its covariance's trace).
     pub fn variance_per_axis(&self) -> T {
-        self.d_cov().trace() / T::lit(3.0)
-    }
-
-    /// The carried field's covariance.
-    fn d_cov(&self) -> Matrix3<T> {
-        self.p.dd
+        self.p.dd.trace() / T::lit(3.0)
     }
 
     /// The body turned by `start_from_end` in a step of `dt` s, with angle variance
@@ -284,7 +279,7 @@ impl<T: Real> CarriedFieldState<T> {
             self.trusted = false;
             self.settling = UnitQuaternion::identity();
             self.anchor = None;
-            let pd = self.d_cov();
+            let pd = self.p.dd;
             self.restart(cfg, m, d, pd);
             self.clear_motion();
             return;
@@ -371,7 +366,7 @@ impl<T: Real> CarriedFieldState<T> {
     /// while the body turns by `angle` rad more; a field that moves in the body frame as the
     /// body turns is not carried, and starts the settling again from where it is now.
     fn settle(&mut self, cfg: &CarriedFieldConfig<T>, d: &Vector3<T>, turned: &UnitQuaternion<T>) {
-        let var = self.d_cov().trace();
+        let var = self.p.dd.trace();
         // Turned by `settle_rotation` away from `d0` is `d0 . moved <= |d0|² cos(angle)`
         // (`moved` has `d0`'s norm): the bound is worked out once per anchor.
         let anchor = |d: &Vector3<T>| (*d, var, d.norm_squared() * cfg.settle_rotation.cos());
@@ -403,7 +398,7 @@ impl<T: Real> CarriedFieldState<T> {
         scale: T,
     ) -> Option<CarriedFieldEstimate<T>> {
         let (_, d) = self.x?;
-        let std = self.d_cov().diagonal().map(|v| v.max(T::zero()).sqrt());
+        let std = self.p.dd.diagonal().map(|v| v.max(T::zero()).sqrt());
         let correction = self.correction(cfg);
         Some(CarriedFieldEstimate {
             field: d / scale,
@@ -416,16 +411,6 @@ impl<T: Real> CarriedFieldState<T> {
 }
 
 impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
-    /// The carried-field estimate (see [`AttitudeFilter::carried_field`]).
-    ///
-    /// [`AttitudeFilter::carried_field`]: crate::AttitudeFilter::carried_field
-    pub(super) fn carried_estimate(&self) -> Option<CarriedFieldEstimate<T>> {
-        let cfg = self.config.carried_field?;
-        self.state
-            .carried
-            .estimate(&cfg, self.state.mag_scale.unwrap_or_else(T::one))
-    }
-
     /// The carried field to subtract, when it is applied, and whether only from values the
     /// disturbance test rejects as they are.
     pub(super) fn carried_correction(&self) -> Option<(Vector3<T>, bool)> {

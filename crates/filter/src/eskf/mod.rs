@@ -550,7 +550,10 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
     /// deviation, whether it is subtracted and how often it was opened; `None` when
     /// [`EskfConfig::carried_field`] is off or no value has entered it since the start.
     fn carried_field(&self) -> Option<CarriedFieldEstimate<T>> {
-        self.carried_estimate()
+        let cfg = self.config.carried_field?;
+        self.state
+            .carried
+            .estimate(&cfg, self.state.mag_scale.unwrap_or_else(T::one))
     }
 
     fn gyro_bias(&self) -> Option<Vector3<T>> {
