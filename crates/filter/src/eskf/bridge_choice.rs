@@ -212,13 +212,14 @@ impl<T: Real> BridgeHistory<T> {
             };
             let h = T::lit(end.t - start.t);
             let actual = start.q.inverse() * end.q;
+            let back_from_end = actual.inverse();
             for (i, held) in HELD.iter().enumerate() {
-                let rate = match held {
-                    Held::Last => start.last,
-                    Held::Mean => start.mean,
-                    Held::Zero => Vector3::zeros(),
+                let e = match held {
+                    Held::Last => angle(&(back_from_end * so3::exp(&(start.last * h)))),
+                    Held::Mean => angle(&(back_from_end * so3::exp(&(start.mean * h)))),
+                    // Holding no rotation errs by the whole rotation.
+                    Held::Zero => angle(&back_from_end),
                 };
-                let e = angle(&(actual.inverse() * so3::exp(&(rate * h))));
                 self.held[i].add(k, e * e, alpha);
             }
             if let (Some(a), Some(b)) = (start.frame, end.frame) {

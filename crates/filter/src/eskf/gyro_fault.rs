@@ -199,6 +199,13 @@ impl<T: Real> ClipExcess<T> {
         }
     }
 
+    /// Keeps an unclipped value `w` (rad/s), `dt` s after the last one, as the newest.
+    #[inline]
+    fn keep(&mut self, w: T, dt: T) {
+        self.last = [Some(w), self.last[0]];
+        self.since_older = dt;
+    }
+
     /// Follows one sample of axis `axis`: its raw rate `w` (rad/s), whether it is clipped,
     /// the step `dt` (s) and the step's `end_from_start` rotation. Returns the rotation lost
     /// to the clipping just ended, rad, in the current body frame. The duration is counted
@@ -247,8 +254,7 @@ impl<T: Real> ClipExcess<T> {
             self.last = [None, None];
             return None;
         }
-        self.last = [Some(w), self.last[0]];
-        self.since_older = dt;
+        self.keep(w, dt);
         let mut c = self.clip?;
         let Some(first) = c.first_after else {
             c.first_after = Some(w);
@@ -673,6 +679,11 @@ impl<T: Real, S: triaid_measurement::IncrementSource<T> + Clone> super::Eskf<T, 
                 };
                 let mut lost = Vector3::zeros();
                 for (i, excess) in monitor.excess.iter_mut().enumerate() {
+                    if !carried {
+                        // Nothing clipped, nothing open: only the last values move on.
+                        excess.keep(w[i], inc.dt);
+                        continue;
+                    }
                     let clipped = axes & (1 << i) != 0;
                     if let Some(l) = excess.follow(i, w[i], clipped, inc.dt, &step) {
                         lost += l;
