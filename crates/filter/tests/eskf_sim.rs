@@ -4,8 +4,12 @@
 mod sim;
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use rand::rngs::StdRng;
+use rand::SeedableRng;
+use rand_distr::{Distribution, Normal};
 use sim::{attitude_error, eskf_config, inclination_error, Sensors, Sim};
 use triaid_filter::measurement::ImuSample;
+use triaid_filter::presets::CARRIED_INITIAL_STD;
 use triaid_filter::{AttitudeFilter, Eskf, FusionOutcome, Variant};
 
 /// The ESKF variants: those with an ESKF configuration.
@@ -177,6 +181,15 @@ fn attitude_nees_is_consistent() {
     ] {
         let mut sum = vec![0.0; times.len()];
         for run in 0..RUNS {
+            // Each run's magnetometer has a residual hard iron drawn from the prior the
+            // filter's carried-field tracker assumes (`CARRIED_INITIAL_STD` of the field per
+            // axis): the reported heading covariance covers such a field until it is known.
+            let mut rng = StdRng::seed_from_u64(7000 + run as u64);
+            let normal = Normal::new(0.0, CARRIED_INITIAL_STD * s.field.norm()).unwrap();
+            let s = Sensors {
+                hard_iron: Vector3::from_fn(|_, _| normal.sample(&mut rng)),
+                ..s
+            };
             for (acc, x) in sum
                 .iter_mut()
                 .zip(nees_run(v, s, 1000 + run as u64, &times))

@@ -104,6 +104,9 @@ fn a_wandering_field_direction_is_covered_by_the_reported_heading_variance() {
     let run = |report: bool| {
         let mut config = eskf_config(Variant::Eskf, &s);
         config.heading.as_mut().unwrap().report_field_spread = report;
+        // The carried-field tracker would take part of the wander for a carried field and
+        // report its heading share too: off, so that the spread's share is seen alone.
+        config.carried_field = None;
         let mut sim = Sim::new(s, 21);
         sim.disturbance = wandering;
         let mut f = Eskf::new(config).unwrap();

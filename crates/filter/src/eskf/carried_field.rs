@@ -64,6 +64,13 @@ pub struct CarriedFieldConfig<T> {
     pub random_walk: T,
     /// Prior standard deviation of each carried-field component at the start, fraction of
     /// the field norm. Default [`CARRIED_INITIAL_STD`](crate::presets::CARRIED_INITIAL_STD).
+    ///
+    /// While the carried field is not subtracted from the values the heading uses, the
+    /// reported attitude covariance adds the heading variance it implies: the mean square
+    /// of the estimate's component across the ambient horizontal field (the estimate's
+    /// square plus its variance), over that field's square. Simulated with a residual hard
+    /// iron drawn from this prior, the mean NEES of `eskf` at 30 s is then within its 95 %
+    /// bounds (`tests/eskf_sim.rs::attitude_nees_is_consistent`), 1041 without the term.
     pub initial_std: T,
     /// Standard deviation of each component when a value opens the carried field, fraction
     /// of the field norm. Default [`CARRIED_OPEN_STD`](crate::presets::CARRIED_OPEN_STD).
@@ -216,6 +223,46 @@ impl<T: Real> CarriedFieldState<T> {
         let (_, d) = self.x?;
         let known = self.p.dd.trace().sqrt() <= cfg.converged_std;
         (self.applied && known && d.norm() >= cfg.min_field).then_some((d, !self.trusted))
+    }
+
+    /// The heading variance, rad², that the carried field adds while it is not subtracted
+    /// from the values the heading uses (not applied, or only to values the disturbance test
+    /// rejects as they are): those values carry it, and it turns their horizontal field by
+    /// about its component across the ambient horizontal field over that field's size, of
+    /// which the estimate `d` and its covariance give the mean square. Zero before the first
+    /// value, and when the ambient field has no horizontal part to speak of (`min_horizontal`
+    /// of its norm). `nav_from_body`: the attitude the fields are seen from.
+    pub fn unsubtracted_heading_variance(
+        &self,
+        cfg: &CarriedFieldConfig<T>,
+        nav_from_body: &UnitQuaternion<T>,
+        min_horizontal: T,
+    ) -> T {
+        let Some((e, d)) = self.x else {
+            return T::zero();
+        };
+        if self
+            .correction(cfg)
+            .is_some_and(|(_, rescue_only)| !rescue_only)
+        {
+            return T::zero();
+        }
+        let e_nav = nav_from_body.transform_vector(&e);
+        let h2 = e_nav.x * e_nav.x + e_nav.y * e_nav.y;
+        let floor = min_horizontal * e.norm();
+        if !(h2 > floor * floor) {
+            return T::zero();
+        }
+        // The horizontal direction across the ambient horizontal field, in the body frame.
+        let h = h2.sqrt();
+        let across = nav_from_body.inverse_transform_vector(&Vector3::new(
+            -e_nav.y / h,
+            e_nav.x / h,
+            T::zero(),
+        ));
+        let d_across = across.dot(&d);
+        let var_across = (across.transpose() * self.p.dd * across)[(0, 0)].max(T::zero());
+        (d_across * d_across + var_across) / h2
     }
 
     /// The carried field's variance per axis (a third of its covariance's trace).

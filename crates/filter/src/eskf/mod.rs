@@ -528,6 +528,18 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
                 p += vertical * self.state.heading_var;
             }
             p += vertical * self.field_spread_variance();
+            if let (Some(cfg), Some(x), false) = (
+                self.config.carried_field.as_ref(),
+                self.state.x.as_ref(),
+                self.state.six_axis,
+            ) {
+                p += vertical
+                    * self.state.carried.unsubtracted_heading_variance(
+                        cfg,
+                        &x.nav_from_body,
+                        T::lit(heading::MIN_HORIZONTAL_FRACTION),
+                    );
+            }
             if let Some(g) = self.config.gravity.as_ref() {
                 let tilt = g.residual_bias / self.state.gravity.magnitude;
                 p += (Matrix3::identity() - vertical) * (tilt * tilt);

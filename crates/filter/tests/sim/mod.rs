@@ -37,6 +37,8 @@ pub struct Sensors {
     pub field: Vector3<f64>,
     /// Amplitude of each rate component, rad/s.
     pub rate_amplitude: f64,
+    /// Residual hard iron: a constant field in the body frame, µT.
+    pub hard_iron: Vector3<f64>,
 }
 
 impl Default for Sensors {
@@ -54,6 +56,7 @@ impl Default for Sensors {
             g: 9.81,
             field: Vector3::new(0.0, dip.cos(), -dip.sin()) * 45.0,
             rate_amplitude: 1.0,
+            hard_iron: Vector3::zeros(),
         }
     }
 }
@@ -166,6 +169,7 @@ impl Sim {
         let q_mag = self.past[0];
         let mag = q_mag.inverse_transform_vector(&field)
             + (self.carried)(self.t)
+            + self.s.hard_iron
             + self.noise(self.s.mag_std);
         Step {
             sample: ImuSample::new(self.t, gyro, accel, Some(mag)),
