@@ -8,6 +8,7 @@
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use triaid_measurement::{ImuSample, IncrementSource, Real};
 
+use super::heading::MIN_HORIZONTAL_FRACTION;
 use super::Eskf;
 use crate::common::{check_non_negative, check_positive};
 use crate::FilterError;
@@ -230,13 +231,13 @@ impl<T: Real> CarriedFieldState<T> {
     /// rejects as they are): those values carry it, and it turns their horizontal field by
     /// about its component across the ambient horizontal field over that field's size, of
     /// which the estimate `d` and its covariance give the mean square. Zero before the first
-    /// value, and when the ambient field has no horizontal part to speak of (`min_horizontal`
-    /// of its norm). `nav_from_body`: the attitude the fields are seen from.
+    /// value, and when the ambient field has no horizontal part to speak of (less of its norm
+    /// than the heading observation takes, [`MIN_HORIZONTAL_FRACTION`]). `nav_from_body`: the
+    /// attitude the fields are seen from.
     pub fn unsubtracted_heading_variance(
         &self,
         cfg: &CarriedFieldConfig<T>,
         nav_from_body: &UnitQuaternion<T>,
-        min_horizontal: T,
     ) -> T {
         let Some((e, d)) = self.x else {
             return T::zero();
@@ -249,7 +250,7 @@ impl<T: Real> CarriedFieldState<T> {
         }
         let e_nav = nav_from_body.transform_vector(&e);
         let h2 = e_nav.x * e_nav.x + e_nav.y * e_nav.y;
-        let floor = min_horizontal * e.norm();
+        let floor = T::lit(MIN_HORIZONTAL_FRACTION) * e.norm();
         if !(h2 > floor * floor) {
             return T::zero();
         }

@@ -300,6 +300,42 @@ impl<T: Real> GyroMonitor<T> {
         }
     }
 
+    /// The clip slopes at a sample where an axis clips, a clipping is open or corrections
+    /// are carried along (see [`ClipExcess`]): each axis follows its clipping in the step's
+    /// rotation (`inc`, raw rate `w`, clipped `axes`). Returns the rotation lost to a
+    /// clipping that has just ended, less what the updates took back of it meanwhile, rad
+    /// (zero when none ended).
+    fn follow_clip_slopes(
+        &mut self,
+        w: &Vector3<T>,
+        axes: u8,
+        inc: &AngularIncrement<T>,
+    ) -> Vector3<T> {
+        let step = so3::exp(&inc.dtheta)
+            .to_rotation_matrix()
+            .into_inner()
+            .transpose();
+        let mut lost = Vector3::zeros();
+        for (i, excess) in self.excess.iter_mut().enumerate() {
+            let clipped = axes & (1 << i) != 0;
+            if let Some(l) = excess.follow(i, w[i], clipped, inc.dt, &step) {
+                lost += l;
+            }
+        }
+        // The corrections injected while an axis clips, carried along.
+        let injected = self.injected.map(|v| step * v);
+        if lost != Vector3::zeros() {
+            // What the updates already took back of it during the clipping (they saw the
+            // prediction lag) is not added again.
+            let n = lost.norm();
+            let taken = injected.map_or(T::zero(), |v| v.dot(&lost) / n);
+            lost *= (T::one() - taken / n).clamp(T::zero(), T::one());
+        }
+        let open = self.excess.iter().any(|e| e.clip.is_some());
+        self.injected = open.then(|| injected.unwrap_or_else(Vector3::zeros));
+        lost
+    }
+
     /// Whether the held rate propagates this sample (see [`HeldRate`]).
     pub fn holding(&self) -> bool {
         self.held.is_some_and(|h| !h.switched)
@@ -664,51 +700,28 @@ impl<T: Real, S: triaid_measurement::IncrementSource<T> + Clone> super::Eskf<T, 
                     _ => 0,
                 };
                 let monitor = &mut self.state.gyro;
-                // The step's rotation carries an open clipping's moments and the corrections
-                // injected during it; with none open and none starting it is not needed.
+                // With no axis clipped, no clipping open and no correction carried along, only
+                // each axis's last values move on (neither the step's rotation nor a loss is
+                // needed).
                 let carried = axes != 0
                     || monitor.injected.is_some()
                     || monitor.excess.iter().any(|e| e.clip.is_some());
-                let step = if carried {
-                    so3::exp(&inc.dtheta)
-                        .to_rotation_matrix()
-                        .into_inner()
-                        .transpose()
-                } else {
-                    Matrix3::identity()
-                };
-                let mut lost = Vector3::zeros();
-                for (i, excess) in monitor.excess.iter_mut().enumerate() {
-                    if !carried {
-                        // Nothing clipped, nothing open: only the last values move on.
+                if !carried {
+                    for (i, excess) in monitor.excess.iter_mut().enumerate() {
                         excess.keep(w[i], inc.dt);
-                        continue;
                     }
-                    let clipped = axes & (1 << i) != 0;
-                    if let Some(l) = excess.follow(i, w[i], clipped, inc.dt, &step) {
-                        lost += l;
+                } else {
+                    let lost = monitor.follow_clip_slopes(&w, axes, inc);
+                    if lost != Vector3::zeros() {
+                        inc.dtheta += lost;
+                        inc.covariance += lost * lost.transpose();
+                        // The heading innovations gathered for the next update were taken
+                        // against the prediction without it (as for an injection, see `inject`).
+                        let up = self.state.predicted_up();
+                        let along = up.dot(&lost);
+                        self.state.heading.mean.shift(along);
+                        self.state.frame.mean.shift(-along);
                     }
-                }
-                // The corrections injected while an axis clips, carried along.
-                let injected = monitor.injected.map(|v| step * v);
-                if lost != Vector3::zeros() {
-                    // What the updates already took back of it during the clipping (they
-                    // saw the prediction lag) is not added again.
-                    let n = lost.norm();
-                    let taken = injected.map_or(T::zero(), |v| v.dot(&lost) / n);
-                    lost *= (T::one() - taken / n).clamp(T::zero(), T::one());
-                }
-                let open = monitor.excess.iter().any(|e| e.clip.is_some());
-                monitor.injected = open.then(|| injected.unwrap_or_else(Vector3::zeros));
-                if lost != Vector3::zeros() {
-                    inc.dtheta += lost;
-                    inc.covariance += lost * lost.transpose();
-                    // The heading innovations gathered for the next update were taken
-                    // against the prediction without it (as for an injection, see `inject`).
-                    let up = self.state.predicted_up();
-                    let along = up.dot(&lost);
-                    self.state.heading.mean.shift(along);
-                    self.state.frame.mean.shift(-along);
                 }
             } else {
                 self.state.gyro.excess = [ClipExcess::new(); 3];

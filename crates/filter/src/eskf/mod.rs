@@ -534,11 +534,10 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
                 self.state.six_axis,
             ) {
                 p += vertical
-                    * self.state.carried.unsubtracted_heading_variance(
-                        cfg,
-                        &x.nav_from_body,
-                        T::lit(heading::MIN_HORIZONTAL_FRACTION),
-                    );
+                    * self
+                        .state
+                        .carried
+                        .unsubtracted_heading_variance(cfg, &x.nav_from_body);
             }
             if let Some(g) = self.config.gravity.as_ref() {
                 let tilt = g.residual_bias / self.state.gravity.magnitude;
