@@ -383,6 +383,7 @@ impl<T: Real> Default for ExternalAccelerationConfig<T> {
             bias_instability: T::lit(BIAS_INSTABILITY),
             norm_tolerance: None,
             persistence_tau: Some(EXTERNAL_ACCELERATION_PERSISTENCE_TAU),
+            dip_check: true,
         }
     }
 }

@@ -265,6 +265,27 @@ pub struct ExternalAccelerationConfig<T> {
     /// [`EXTERNAL_ACCELERATION_PERSISTENCE_TAU`]: crate::presets::EXTERNAL_ACCELERATION_PERSISTENCE_TAU
     #[cfg_attr(feature = "serde", serde(with = "crate::switch::value"))]
     pub persistence_tau: Option<f64>,
+    /// Whether the magnetometer's dip tells a sustained acceleration from a drifted
+    /// attitude while the observation is rejected. The two explain the same disagreement
+    /// with different attitudes: an acceleration says the attitude before the gravity updates
+    /// of about the last [`Self::persistence_tau`] was right (they followed the acceleration's
+    /// onset until the test caught it), a drift (a gyro bias that changed) says the attitude
+    /// that puts the low-passed vector up is. The one whose attitude puts the low-passed
+    /// field (the values the disturbance test accepts) nearer its reference dip wins, when
+    /// their log-likelihood ratio exceeds that of a 3 sigma deviation (the variance: the
+    /// field's direction spread where the sensor moves, the noise left in the low-passed
+    /// field, and the uncertainty of each attitude: the prediction's tilt, or the low-passed
+    /// vector's through its sensitivity to the bias error). An acceleration has those updates
+    /// taken back; a drift ends the rejection with the tilt variance raised to the
+    /// disagreement and the bias variance to the rate that drifts by it in one persistence
+    /// time, so that the gravity updates correct both (not at rest, where the zero-rate
+    /// updates learn the bias). Neither is decided while the disagreement lies about the
+    /// horizontal field's direction (where the dip does not change), without a magnetometer,
+    /// or while the field is disturbed. Default true: the simulated AH100B flights (seeds 1-8)
+    /// 1.18-2.01 -> 0.77-1.48 deg total RMSE and the demo's (seed 2018) 1.84 -> 1.32; BROAD
+    /// unchanged (bit-identical), with a 1 deg/s bias step `bias-step:y:1:60` 5.63 -> 2.69,
+    /// `bias-step:x:1:60` 2.33 -> 2.39, `bias-step:z:1:60` unchanged.
+    pub dip_check: bool,
 }
 
 /// Heading (magnetometer) observation settings.

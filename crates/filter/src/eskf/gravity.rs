@@ -8,10 +8,10 @@ use triaid_measurement::{so3, ImuSample, IncrementSource, Real};
 
 use super::config::{ExternalAccelerationConfig, Propagation};
 use super::kernels::Jacobian;
-use super::state::{block_mut, ATT};
+use super::state::{block, block_mut, ATT, BIAS};
 use super::{period_elapsed, Eskf};
 use crate::common::lowpass_alpha;
-use crate::presets::{ACCEL_LOWPASS_TAU, STANDARD_GRAVITY};
+use crate::presets::{ACCEL_LOWPASS_TAU, FIELD_SPREAD_SMOOTHING_TAU, STANDARD_GRAVITY};
 use crate::{FusionOutcome, GyroHealth, RejectReason};
 
 /// The accelerometer low-pass and the gravity observation's running state.
@@ -45,6 +45,17 @@ pub(crate) struct GravityState<T: Real> {
     /// The external-acceleration residual (low-passed specific force direction minus the
     /// predicted up, body frame, unitless) through its second low-pass.
     pub residual_lp: Vector3<T>,
+    /// The tilt corrections the gravity updates made recently, nav frame, rad (summed, each
+    /// decaying with the persistence time constant), for the dip check.
+    pub onset: Vector3<T>,
+    /// The magnetometer low-passed in the gyro-rotated body frame (the values the
+    /// disturbance test accepts), for the dip check.
+    pub field_lp: Option<FieldLowpass<T>>,
+    /// During a rejection not yet told from a drift: the onset corrections at its start.
+    pub undecided: Option<Vector3<T>>,
+    /// After the dip check decided for a drift, for one persistence time: the corrections
+    /// until then are the drift's, not an acceleration's onset. Time, s.
+    pub onset_after: f64,
 }
 
 impl<T: Real> GravityState<T> {
@@ -63,6 +74,10 @@ impl<T: Real> GravityState<T> {
             gyro_was_faulted: false,
             rejected_rotation: T::zero(),
             residual_lp: Vector3::zeros(),
+            onset: Vector3::zeros(),
+            field_lp: None,
+            undecided: None,
+            onset_after: f64::NEG_INFINITY,
         }
     }
 
@@ -74,6 +89,18 @@ impl<T: Real> GravityState<T> {
             ..Self::new()
         }
     }
+}
+
+/// The magnetometer low-passed in the gyro-rotated body frame, for the dip check
+/// ([`ExternalAccelerationConfig::dip_check`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct FieldLowpass<T: Real> {
+    /// The low-passed value, body frame, magnetometer units.
+    pub value: Vector3<T>,
+    /// Variance of the white noise left in it, in units of one value's.
+    pub var: T,
+    /// Time of the last value, s.
+    pub last_t: f64,
 }
 
 /// Time constants of the accelerometer low-pass for which the external-acceleration test is
@@ -128,6 +155,13 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         let Some(gc) = self.config.gravity else {
             return false;
         };
+        let dip_check = gc
+            .external_acceleration
+            .as_ref()
+            .is_some_and(|ec| ec.dip_check && gc.tau.is_some());
+        if dip_check {
+            self.follow_onset(&gc, dt, &body_change.1);
+        }
         let gs = &self.state.gravity;
         let ext = match (&gc.external_acceleration, gc.tau, gs.accel_lp) {
             (Some(ec), Some(_), Some(lp)) => {
@@ -172,7 +206,14 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
                         (Matrix3::zeros(), Matrix3::zeros())
                     };
                     let e = self.coef.active.scale().then_some(e);
-                    self.observe_gravity(&v, &d, e.as_ref(), sd, gc.gate)
+                    let before = ATT.of(&self.state.pending);
+                    let outcome = self.observe_gravity(&v, &d, e.as_ref(), sd, gc.gate);
+                    let onset = dip_check && sample.t >= self.state.gravity.onset_after;
+                    if let (true, Some(x)) = (onset, self.state.x) {
+                        let correction = ATT.of(&self.state.pending) - before;
+                        self.state.gravity.onset += x.nav_from_body * correction;
+                    }
+                    outcome
                 }
                 None => FusionOutcome::Rejected {
                     reason: RejectReason::AccelerationNorm,
@@ -236,6 +277,149 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         gs.accel_lp = Some(rotated * keep + sample.accel * (T::one() - keep));
         gs.accel_lp_var = gs.accel_lp_var * keep * keep + (T::one() - keep) * (T::one() - keep);
         gs.accel_lp_var * (T::one() + k_nom) / (T::one() - k_nom)
+    }
+
+    /// Follows a step `dt` (s) whose body rotation is `end_from_start` for the dip check
+    /// ([`ExternalAccelerationConfig::dip_check`]): the recent gravity corrections decay with
+    /// the persistence time constant (the low-pass's without one), the low-passed field
+    /// turns with the body.
+    fn follow_onset(&mut self, gc: &super::GravityConfig<T>, dt: f64, end_from_start: &Matrix3<T>) {
+        let tau = gc
+            .external_acceleration
+            .as_ref()
+            .and_then(|ec| ec.persistence_tau)
+            .or(gc.tau)
+            .unwrap_or(ACCEL_LOWPASS_TAU);
+        let gs = &mut self.state.gravity;
+        gs.onset *= T::one() - lowpass_alpha::<T>(dt, tau);
+        if let Some(f) = gs.field_lp.as_mut() {
+            f.value = end_from_start * f.value;
+        }
+    }
+
+    /// Follows the fresh magnetometer value of `sample` into the low-passed field of the dip
+    /// check, when the disturbance test `accepted` it.
+    pub(super) fn follow_field(&mut self, sample: &ImuSample<T>, accepted: bool) {
+        let on = self.config.gravity.as_ref().is_some_and(|gc| {
+            gc.tau.is_some() && gc.external_acceleration.is_some_and(|ec| ec.dip_check)
+        });
+        let (true, true, Some(m)) = (on, accepted, sample.mag) else {
+            return;
+        };
+        let gs = &mut self.state.gravity;
+        gs.field_lp = Some(match gs.field_lp {
+            Some(f) => {
+                let a = lowpass_alpha::<T>(sample.t - f.last_t, FIELD_SPREAD_SMOOTHING_TAU);
+                let k = T::one() - a;
+                FieldLowpass {
+                    value: f.value + (m - f.value) * a,
+                    var: f.var * k * k + a * a,
+                    last_t: sample.t,
+                }
+            }
+            None => FieldLowpass {
+                value: m,
+                var: T::one(),
+                last_t: sample.t,
+            },
+        });
+    }
+
+    /// Raises the attitude covariance so that the tilt variance off `up` (body frame), now
+    /// `tilt_var`, is at least `angle²` (rad²), half on each tilt axis.
+    fn raise_tilt_variance(&mut self, angle: T, tilt_var: T, up: &Vector3<T>) {
+        if angle * angle > tilt_var {
+            let c = (angle * angle - tilt_var) * T::lit(0.5);
+            let tilt = (Matrix3::identity() - up * up.transpose()) * c;
+            let mut pa = block_mut(&mut self.state.p, ATT, ATT);
+            pa += tilt;
+        }
+    }
+
+    /// Ends a rejection at time `t` (s) that the dip check found to be a drift of the
+    /// prediction by `angle` (rad) off `up` (body frame), whose tilt variance is `tilt_var`
+    /// (rad²): the tilt variance is raised to the squared angle, and the bias variance about
+    /// the tilt axes to the rate that drifts by the angle in one persistence time (the
+    /// disagreement grew past the gate within about that), so that the gravity updates
+    /// correct the tilt at once and learn the bias. The corrections of the next persistence
+    /// time are the drift's, not an acceleration's onset.
+    fn take_drift(
+        &mut self,
+        ec: &ExternalAccelerationConfig<T>,
+        t: f64,
+        angle: T,
+        tilt_var: T,
+        up: &Vector3<T>,
+    ) {
+        let tau = ec.persistence_tau.unwrap_or(ACCEL_LOWPASS_TAU);
+        let gs = &mut self.state.gravity;
+        gs.rejected_since = None;
+        gs.rejected_rotation = T::zero();
+        gs.undecided = None;
+        gs.onset = Vector3::zeros();
+        gs.onset_after = t + tau;
+        self.raise_tilt_variance(angle, tilt_var, up);
+        let rate = angle / T::lit(tau);
+        let across = Matrix3::identity() - up * up.transpose();
+        let mut pb = block_mut(&mut self.state.p, BIAS, BIAS);
+        pb += across * (rate * rate * T::lit(0.5));
+    }
+
+    /// Which the magnetometer's dip favours where the low-passed accelerometer `lp` (body
+    /// frame) disagrees with the prediction, after the gravity updates moved the attitude by
+    /// `onset` (nav frame, rad) in the time before: `Some(true)` a sustained acceleration
+    /// (the attitude before those corrections puts the field at its reference dip), `Some(false)`
+    /// a drifted attitude (the attitude that puts `lp` up does), `None` when their
+    /// log-likelihood ratio is within that of a 3 sigma deviation (the disagreement about the
+    /// horizontal field's direction, which leaves the dip as it is), or without a field.
+    fn dip_favours(&self, onset: &Vector3<T>, lp: &Vector3<T>) -> Option<bool> {
+        let x = self.state.x?;
+        let reference = self.state.heading.gate.reference?;
+        let field = self.state.gravity.field_lp?;
+        let h = x.nav_from_body * field.value;
+        let lp_nav = x.nav_from_body * lp;
+        let axis = lp_nav.cross(&Vector3::z());
+        let s = axis.norm();
+        let turn = if s > T::zero() {
+            axis * (s.atan2(lp_nav.z) / s)
+        } else {
+            Vector3::zeros()
+        };
+        let dip = |v: Vector3<T>| (-v.z / v.norm()).clamp(-T::one(), T::one()).asin();
+        let e_acc = dip(so3::exp(&-onset) * h) - reference.dip;
+        let e_drift = dip(so3::exp(&turn) * h) - reference.dip;
+        // The dip's variance under each: the field's direction spread and the noise left in
+        // the low-passed field (relative per axis, so an angle), plus the uncertainty of the
+        // attitude the hypothesis names about one tilt axis: the prediction's tilt (the
+        // attitude before the corrections), or the low-passed vector's direction through its
+        // sensitivity to the bias error (its past samples were rotated with the bias
+        // estimate: after a bias change it is off by as much).
+        let up = self.state.predicted_up();
+        let noise = self
+            .config
+            .heading
+            .as_ref()
+            .map_or(T::zero(), |h| h.mag_noise_relative);
+        let field_var = self.state.heading.spread.variance() + noise * noise * field.var;
+        let half = T::lit(0.5);
+        let var_acc = field_var + self.state.tilt_variance(&up) * half;
+        let d = self.state.gravity.accel_lp_bias;
+        let pb = block(&self.state.p, BIAS, BIAS);
+        let var_drift = field_var + (d * pb * d.transpose()).trace() * half / lp.norm_squared();
+        if !(var_acc > T::zero() && var_drift > T::zero()) {
+            return None;
+        }
+        // Log-likelihood ratio of the two (Gaussian), decided beyond that of a 3 sigma
+        // deviation against none.
+        let ratio = e_drift * e_drift / var_drift - e_acc * e_acc / var_acc;
+        let gate = T::lit(9.0);
+        if ratio > gate {
+            Some(true)
+        } else if ratio < -gate {
+            Some(false)
+        } else {
+            None
+        }
     }
 
     /// [`Self::correct_gravity`] without the injection; `scale_sensitivity`, `d accel / d ds`
@@ -407,7 +591,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         if gs.recovering {
             if !accelerated && t >= gs.recover_until {
                 gs.recovering = false;
-            } else if angle * angle > tilt_var {
+            } else {
                 // While recovering, the prediction is known to carry an error of the size of
                 // the disagreement (the bridge's, a timed-out rejection's): the tilt
                 // variance is raised to the squared angle, half on each tilt axis, so that
@@ -418,10 +602,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
                 // `drop:20:2` 24.33 -> 23.69, `freeze:7:0.5` 32.62 -> 32.17; but `freeze:30:3`
                 // 20.47 -> 22.66, one trial (32, a magnet attached) 26 -> 70; raised only
                 // after the suspension, it changed little either way; unfaulted 1.978 -> 1.976.
-                let c = (angle * angle - tilt_var) * T::lit(0.5);
-                let tilt = (Matrix3::identity() - up * up.transpose()) * c;
-                let mut pa = block_mut(&mut self.state.p, ATT, ATT);
-                pa += tilt;
+                self.raise_tilt_variance(angle, tilt_var, &up);
             }
             return None;
         }
@@ -440,7 +621,34 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         if gs.rejected_since.is_none() {
             gs.rejected_since = Some(t);
             gs.rejected_rotation = T::zero();
+            gs.undecided = Some(core::mem::replace(&mut gs.onset, Vector3::zeros()));
         }
+        // Acceleration or drift, by the magnetometer's dip, while rejecting (see
+        // `ExternalAccelerationConfig::dip_check`). At rest a drift is left to the zero-rate
+        // updates, which measure the bias itself: fused at once there, the tilt error the
+        // old bias left pulls the bias being relearnt through their correlation (a 0.5 deg/s
+        // step at rest: 0.013 deg/s off after 10 s against a std of 0.002).
+        if ec.dip_check {
+            let onset = self.state.gravity.undecided.unwrap_or_else(Vector3::zeros);
+            match self.dip_favours(&onset, lp) {
+                Some(false) if !self.status.at_rest => {
+                    self.take_drift(ec, t, angle, tilt_var, &up);
+                    return None;
+                }
+                Some(true) => {
+                    // The corrections followed the acceleration: taken back (as part of
+                    // this sample's correction).
+                    if let (Some(onset), Some(x)) =
+                        (self.state.gravity.undecided.take(), self.state.x)
+                    {
+                        let mut pending = self.state.pending.fixed_rows_mut::<3>(ATT.start);
+                        pending -= x.nav_from_body.inverse_transform_vector(&onset);
+                    }
+                }
+                _ => {}
+            }
+        }
+        let gs = &mut self.state.gravity;
         let since = gs.rejected_since.unwrap_or(t);
         if t - since > ec.max_rejection {
             gs.rejected_since = None;

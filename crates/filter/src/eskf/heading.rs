@@ -294,7 +294,7 @@ impl<T: Real> FieldSpread<T> {
     }
 
     /// The direction's variance, rad²: the mean square less the known part.
-    fn variance(&self) -> T {
+    pub(super) fn variance(&self) -> T {
         (self.mean_square - self.known).max(T::zero())
     }
 }

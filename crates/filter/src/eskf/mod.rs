@@ -434,6 +434,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         self.gravity_after_gyro_fault(sample, health, holding);
         let external_acceleration = self.update_gravity(sample, dt, &body_change);
         let mag_ok = self.test_mag(sample);
+        self.follow_field(sample, mag_ok.is_ok());
         if gyro_propagation && !self.state.gyro.bridged && !holding {
             self.update_frame(sample, dt, frame.as_ref(), mag_ok, external_acceleration);
         }
