@@ -15,13 +15,13 @@ use triaid_filter::{
 };
 
 /// Runs 10 s at rest, 25 s at 1.5 m/s² forward (body x), 15 s at rest again, at a fixed
-/// tilted attitude; returns the largest inclination error (deg) and the time (s) for which
-/// the gravity observation was rejected for external acceleration.
-fn run(v: Variant, detector: bool) -> (f64, f64) {
+/// tilted attitude; returns the largest inclination error (deg), the time (s) for which
+/// the gravity observation was rejected for external acceleration, and the largest
+/// inclination error from 3 s into the acceleration to its end (deg).
+fn run_with(v: Variant, detector: Option<ExternalAccelerationConfig<f64>>) -> (f64, f64, f64) {
     let s = Sensors::default();
     let mut cfg = eskf_config(v, &s);
-    cfg.gravity.as_mut().unwrap().external_acceleration =
-        detector.then(ExternalAccelerationConfig::default);
+    cfg.gravity.as_mut().unwrap().external_acceleration = detector;
     // Each gravity update stands for `period` of samples.
     let period = cfg.gravity.unwrap().period.max(s.dt);
     let mut f = Eskf::new(cfg).unwrap();
@@ -30,7 +30,7 @@ fn run(v: Variant, detector: bool) -> (f64, f64) {
     let gyro_n = Normal::new(0.0, s.gyro_density / s.dt.sqrt()).unwrap();
     let acc_n = Normal::new(0.0, s.accel_std).unwrap();
     let mag_n = Normal::new(0.0, s.mag_std).unwrap();
-    let (mut worst, mut rejected) = (0.0f64, 0);
+    let (mut worst, mut rejected, mut held) = (0.0f64, 0, 0.0f64);
     for k in 0..5000 {
         let t = k as f64 * s.dt;
         let lin = if (10.0..35.0).contains(&t) { 1.5 } else { 0.0 };
@@ -50,11 +50,20 @@ fn run(v: Variant, detector: bool) -> (f64, f64) {
         {
             rejected += 1;
         }
+        let e = inclination_error(&f.nav_from_body().unwrap(), &q).to_degrees();
         if t > 2.0 {
-            worst = worst.max(inclination_error(&f.nav_from_body().unwrap(), &q).to_degrees());
+            worst = worst.max(e);
+        }
+        if (13.0..35.0).contains(&t) {
+            held = held.max(e);
         }
     }
-    (worst, rejected as f64 * period)
+    (worst, rejected as f64 * period, held)
+}
+
+fn run(v: Variant, detector: bool) -> (f64, f64) {
+    let (worst, rejected, _) = run_with(v, detector.then(ExternalAccelerationConfig::default));
+    (worst, rejected)
 }
 
 #[test]
@@ -76,4 +85,95 @@ fn sustained_acceleration_is_rejected_and_does_not_tilt() {
         assert!(rejected > 10.0, "{v}: rejected for {rejected} s");
         assert!(worst_off > 5.0, "{v}: without the detector {worst_off} deg");
     }
+}
+
+/// The onset taken back: until the test catches a sustained acceleration the gravity updates
+/// follow it (at most 2.1 deg here, see above); once caught, the magnetometer's dip (a clean
+/// field, fixed attitude) says that the attitude before those updates was right, and they are
+/// taken back. The sum taken back keeps each update with the weight `exp(-age / 2 s)`; the
+/// updates that followed lie within the 0.83 s before the test caught the acceleration, so at
+/// least `exp(-0.83 / 2) = 0.66` of what was followed is taken back and at most a third stays.
+/// From 3 s into the acceleration on, the error is then below a third of what it is without
+/// the dip check (which keeps what was followed), plus the gyro's drift and the learnt bias
+/// (0.03 + 0.25 deg, as above).
+#[test]
+fn the_onset_the_estimate_followed_is_taken_back() {
+    for v in [Variant::Eskf, Variant::EskfGyroVector] {
+        let (_, _, held) = run_with(v, Some(ExternalAccelerationConfig::default()));
+        let without = ExternalAccelerationConfig {
+            dip_check: false,
+            ..ExternalAccelerationConfig::default()
+        };
+        let (_, _, held_without) = run_with(v, Some(without));
+        eprintln!("{v}: inclination error from 3 s in {held:.3} deg, without the dip check {held_without:.3}");
+        let bound = (1.0 - (-0.83f64 / 2.0).exp()) * held_without + 0.03 + 0.25;
+        assert!(held < bound, "{v}: {held:.3} deg, bound {bound:.3}");
+        assert!(
+            held_without > bound,
+            "{v}: without the dip check {held_without:.3} deg"
+        );
+    }
+}
+
+/// A gyro whose bias steps by 1 deg/s about body x at 20 s, in slow random rotation (0.1
+/// rad/s per axis: never at rest, so no zero-rate update takes the bias) in a clean field:
+/// the prediction tilts away, the low-passed accelerometer does not, and the angle alone
+/// takes the disagreement for a sustained acceleration. The magnetometer's dip tells the
+/// drift (the attitude that puts the low-passed vector up puts the field at its dip), so
+/// the gravity updates go on, and learn the bias. Meanwhile the estimate follows the
+/// low-passed vector, whose past samples the drifting gyro rotated: it lags the vertical by
+/// up to the drift over one low-pass time constant (1 deg/s times 3 s), plus the gate's
+/// floor (0.5 deg) and the TRIAD start (0.3 deg): 3.8 deg. At the end (70 s later) the bias
+/// is learnt and the error is under 1 deg. Without the dip check the rejection lasts (up to
+/// `max_rejection`, 60 s) and the error grows at the drift's rate: on average over the
+/// seeds more than twice the bound.
+#[test]
+fn a_drifting_gyro_in_motion_is_not_taken_for_a_sustained_acceleration() {
+    let s = Sensors {
+        rate_amplitude: 0.1,
+        ..Sensors::default()
+    };
+    let step = Vector3::new(1f64.to_radians(), 0.0, 0.0);
+    let run = |seed: u64, dip_check: bool| {
+        let mut cfg = eskf_config(Variant::Eskf, &s);
+        let g = cfg.gravity.as_mut().unwrap();
+        g.external_acceleration.as_mut().unwrap().dip_check = dip_check;
+        let mut f = Eskf::new(cfg).unwrap();
+        let mut sim = sim::Sim::new(s, seed);
+        f.update(&sim.first().sample).unwrap();
+        let (mut worst, mut last) = (0.0f64, 0.0);
+        while sim.advance_time() < 90.0 {
+            let mut st = sim.advance();
+            if st.sample.t >= 20.0 {
+                st.sample.gyro = st.sample.gyro.map(|w| w + step);
+            }
+            f.update(&st.sample).unwrap();
+            last = inclination_error(&f.nav_from_body().unwrap(), &st.truth).to_degrees();
+            if st.sample.t > 20.0 {
+                worst = worst.max(last);
+            }
+        }
+        (worst, last)
+    };
+    let bound = 3.0 + 0.5 + 0.3;
+    let mut without = 0.0;
+    let seeds = [1u64, 2, 3, 4];
+    for seed in seeds {
+        let (worst, last) = run(seed, true);
+        let (worst_off, _) = run(seed, false);
+        eprintln!("seed {seed}: largest {worst:.2} deg, at the end {last:.2}; without the dip check {worst_off:.2}");
+        assert!(
+            worst < bound,
+            "seed {seed}: largest inclination error {worst:.2} deg"
+        );
+        assert!(
+            last < 1.0,
+            "seed {seed}: inclination error at the end {last:.2} deg"
+        );
+        without += worst_off / seeds.len() as f64;
+    }
+    assert!(
+        without > 2.0 * bound,
+        "without the dip check: mean largest error {without:.2} deg"
+    );
 }

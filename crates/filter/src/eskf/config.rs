@@ -281,10 +281,13 @@ pub struct ExternalAccelerationConfig<T> {
     /// time, so that the gravity updates correct both (not at rest, where the zero-rate
     /// updates learn the bias). Neither is decided while the disagreement lies about the
     /// horizontal field's direction (where the dip does not change), without a magnetometer,
-    /// or while the field is disturbed. Default true: the simulated AH100B flights (seeds 1-8)
-    /// 1.18-2.01 -> 0.77-1.48 deg total RMSE and the demo's (seed 2018) 1.84 -> 1.32; BROAD
-    /// unchanged (bit-identical), with a 1 deg/s bias step `bias-step:y:1:60` 5.63 -> 2.69,
-    /// `bias-step:x:1:60` 2.33 -> 2.39, `bias-step:z:1:60` unchanged.
+    /// or while the field is disturbed, nor while the gyro is faulted (the low-passed vector
+    /// was rotated by it). Default true: the simulated AH100B flights (seeds 1-8) 1.18-2.01
+    /// -> 0.77-1.48 deg total RMSE and the demo's (seed 2018) 1.84 -> 1.32; BROAD unchanged
+    /// (bit-identical); with a 1 deg/s bias step `bias-step:y:1:60` 5.63 -> 2.69 (the phone
+    /// trial 27 locked out for a minute: 50 -> 6.5), `bias-step:x:1:60` 2.33 -> 2.39,
+    /// `bias-step:z:1:60`, `freeze`, `drop`, `saturate` unchanged; but `scale:1.01` 5.52 ->
+    /// 5.71 (the 1 cm magnet, trial 32: 1.9 -> 4.8, its dip taken for the reference's).
     pub dip_check: bool,
 }
 

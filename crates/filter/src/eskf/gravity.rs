@@ -359,10 +359,12 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         gs.onset = Vector3::zeros();
         gs.onset_after = t + tau;
         self.raise_tilt_variance(angle, tilt_var, up);
-        let rate = angle / T::lit(tau);
-        let across = Matrix3::identity() - up * up.transpose();
-        let mut pb = block_mut(&mut self.state.p, BIAS, BIAS);
-        pb += across * (rate * rate * T::lit(0.5));
+        {
+            let rate = angle / T::lit(tau);
+            let across = Matrix3::identity() - up * up.transpose();
+            let mut pb = block_mut(&mut self.state.p, BIAS, BIAS);
+            pb += across * (rate * rate * T::lit(0.5));
+        }
     }
 
     /// Which the magnetometer's dip favours where the low-passed accelerometer `lp` (body
@@ -388,8 +390,9 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         let dip = |v: Vector3<T>| (-v.z / v.norm()).clamp(-T::one(), T::one()).asin();
         let e_acc = dip(so3::exp(&-onset) * h) - reference.dip;
         let e_drift = dip(so3::exp(&turn) * h) - reference.dip;
-        // The dip's variance under each: the field's direction spread and the noise left in
-        // the low-passed field (relative per axis, so an angle), plus the uncertainty of the
+        // The dip's variance under each: the field's direction spread, the noise left in the
+        // low-passed field and the uncertainty of a carried field subtracted from it
+        // (relative per axis, so an angle), plus the uncertainty of the
         // attitude the hypothesis names about one tilt axis: the prediction's tilt (the
         // attitude before the corrections), or the low-passed vector's direction through its
         // sensitivity to the bias error (its past samples were rotated with the bias
@@ -400,7 +403,9 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             .heading
             .as_ref()
             .map_or(T::zero(), |h| h.mag_noise_relative);
-        let field_var = self.state.heading.spread.variance() + noise * noise * field.var;
+        let field_var = self.state.heading.spread.variance()
+            + noise * noise * field.var
+            + self.state.carried_var;
         let half = T::lit(0.5);
         let var_acc = field_var + self.state.tilt_variance(&up) * half;
         let d = self.state.gravity.accel_lp_bias;
@@ -628,7 +633,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         // updates, which measure the bias itself: fused at once there, the tilt error the
         // old bias left pulls the bias being relearnt through their correlation (a 0.5 deg/s
         // step at rest: 0.013 deg/s off after 10 s against a std of 0.002).
-        if ec.dip_check {
+        if ec.dip_check && !self.status.gyro_health.is_faulted() {
             let onset = self.state.gravity.undecided.unwrap_or_else(Vector3::zeros);
             match self.dip_favours(&onset, lp) {
                 Some(false) if !self.status.at_rest => {
