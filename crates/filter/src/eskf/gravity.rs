@@ -48,6 +48,8 @@ pub(crate) struct GravityState<T: Real> {
     /// The tilt corrections the gravity updates made recently, nav frame, rad (summed, each
     /// decaying with the persistence time constant), for the dip check.
     pub onset: Vector3<T>,
+    /// Time of `onset`'s last correction, s (it decays from then).
+    pub onset_t: f64,
     /// The magnetometer low-passed in the gyro-rotated body frame (the values the
     /// disturbance test accepts), for the dip check.
     pub field_lp: Option<FieldLowpass<T>>,
@@ -75,6 +77,7 @@ impl<T: Real> GravityState<T> {
             rejected_rotation: T::zero(),
             residual_lp: Vector3::zeros(),
             onset: Vector3::zeros(),
+            onset_t: 0.0,
             field_lp: None,
             undecided: None,
             onset_after: f64::NEG_INFINITY,
@@ -101,6 +104,26 @@ pub(crate) struct FieldLowpass<T: Real> {
     pub var: T,
     /// Time of the last value, s.
     pub last_t: f64,
+    /// The last step between values, s, and its low-pass gain.
+    pub gain: (f64, T),
+}
+
+impl<T: Real> GravityState<T> {
+    /// The recent gravity corrections ([`Self::onset`]) at time `t` (s), decayed with the
+    /// time constant `tau` (s) since the last.
+    pub fn decayed_onset(&self, t: f64, tau: f64) -> Vector3<T> {
+        self.onset * T::lit((-(t - self.onset_t).max(0.0) / tau).exp())
+    }
+}
+
+/// Time constant of the recent gravity corrections the dip check takes back, s: the
+/// persistence low-pass's (the low-pass's without one).
+fn onset_tau<T: Real>(gc: &super::GravityConfig<T>) -> f64 {
+    gc.external_acceleration
+        .as_ref()
+        .and_then(|ec| ec.persistence_tau)
+        .or(gc.tau)
+        .unwrap_or(ACCEL_LOWPASS_TAU)
 }
 
 /// Time constants of the accelerometer low-pass for which the external-acceleration test is
@@ -160,7 +183,9 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             .as_ref()
             .is_some_and(|ec| ec.dip_check && gc.tau.is_some());
         if dip_check {
-            self.follow_onset(&gc, dt, &body_change.1);
+            if let Some(f) = self.state.gravity.field_lp.as_mut() {
+                f.value = body_change.1 * f.value;
+            }
         }
         let gs = &self.state.gravity;
         let ext = match (&gc.external_acceleration, gc.tau, gs.accel_lp) {
@@ -211,7 +236,10 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
                     let onset = dip_check && sample.t >= self.state.gravity.onset_after;
                     if let (true, Some(x)) = (onset, self.state.x) {
                         let correction = ATT.of(&self.state.pending) - before;
-                        self.state.gravity.onset += x.nav_from_body * correction;
+                        let gs = &mut self.state.gravity;
+                        gs.onset = gs.decayed_onset(sample.t, onset_tau(&gc))
+                            + x.nav_from_body * correction;
+                        gs.onset_t = sample.t;
                     }
                     outcome
                 }
@@ -279,24 +307,6 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         gs.accel_lp_var * (T::one() + k_nom) / (T::one() - k_nom)
     }
 
-    /// Follows a step `dt` (s) whose body rotation is `end_from_start` for the dip check
-    /// ([`ExternalAccelerationConfig::dip_check`]): the recent gravity corrections decay with
-    /// the persistence time constant (the low-pass's without one), the low-passed field
-    /// turns with the body.
-    fn follow_onset(&mut self, gc: &super::GravityConfig<T>, dt: f64, end_from_start: &Matrix3<T>) {
-        let tau = gc
-            .external_acceleration
-            .as_ref()
-            .and_then(|ec| ec.persistence_tau)
-            .or(gc.tau)
-            .unwrap_or(ACCEL_LOWPASS_TAU);
-        let gs = &mut self.state.gravity;
-        gs.onset *= T::one() - lowpass_alpha::<T>(dt, tau);
-        if let Some(f) = gs.field_lp.as_mut() {
-            f.value = end_from_start * f.value;
-        }
-    }
-
     /// Follows the fresh magnetometer value of `sample` into the low-passed field of the dip
     /// check, when the disturbance test `accepted` it.
     pub(super) fn follow_field(&mut self, sample: &ImuSample<T>, accepted: bool) {
@@ -309,18 +319,26 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         let gs = &mut self.state.gravity;
         gs.field_lp = Some(match gs.field_lp {
             Some(f) => {
-                let a = lowpass_alpha::<T>(sample.t - f.last_t, FIELD_SPREAD_SMOOTHING_TAU);
+                // The gain of the last step is kept: values come at a steady rate.
+                let dt = sample.t - f.last_t;
+                let a = if dt == f.gain.0 {
+                    f.gain.1
+                } else {
+                    lowpass_alpha::<T>(dt, FIELD_SPREAD_SMOOTHING_TAU)
+                };
                 let k = T::one() - a;
                 FieldLowpass {
                     value: f.value + (m - f.value) * a,
                     var: f.var * k * k + a * a,
                     last_t: sample.t,
+                    gain: (dt, a),
                 }
             }
             None => FieldLowpass {
                 value: m,
                 var: T::one(),
                 last_t: sample.t,
+                gain: (f64::NAN, T::zero()),
             },
         });
     }
@@ -626,7 +644,13 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         if gs.rejected_since.is_none() {
             gs.rejected_since = Some(t);
             gs.rejected_rotation = T::zero();
-            gs.undecided = Some(core::mem::replace(&mut gs.onset, Vector3::zeros()));
+            let tau = self
+                .config
+                .gravity
+                .as_ref()
+                .map_or(ACCEL_LOWPASS_TAU, onset_tau);
+            gs.undecided = Some(gs.decayed_onset(t, tau));
+            gs.onset = Vector3::zeros();
         }
         // Acceleration or drift, by the magnetometer's dip, while rejecting (see
         // `ExternalAccelerationConfig::dip_check`). At rest a drift is left to the zero-rate
