@@ -272,22 +272,26 @@ pub struct ExternalAccelerationConfig<T> {
     /// onset until the test caught it), a drift (a gyro bias that changed) says the attitude
     /// that puts the low-passed vector up is. The one whose attitude puts the low-passed
     /// field (the values the disturbance test accepts) nearer its reference dip wins, when
-    /// their log-likelihood ratio exceeds that of a 3 sigma deviation (the variance: the
-    /// field's direction spread where the sensor moves, the noise left in the low-passed
-    /// field, and the uncertainty of each attitude: the prediction's tilt, or the low-passed
-    /// vector's through its sensitivity to the bias error). An acceleration has those updates
-    /// taken back; a drift ends the rejection with the tilt variance raised to the
-    /// disagreement and the bias variance to the rate that drifts by it in one persistence
-    /// time, so that the gravity updates correct both (not at rest, where the zero-rate
-    /// updates learn the bias). Neither is decided while the disagreement lies about the
-    /// horizontal field's direction (where the dip does not change), without a magnetometer,
-    /// or while the field is disturbed, nor while the gyro is faulted (the low-passed vector
-    /// was rotated by it). Default true: the simulated AH100B flights (seeds 1-8) 1.18-2.01
-    /// -> 0.77-1.48 deg total RMSE and the demo's (seed 2018) 1.84 -> 1.32; BROAD unchanged
-    /// (bit-identical); with a 1 deg/s bias step `bias-step:y:1:60` 5.63 -> 2.69 (the phone
-    /// trial 27 locked out for a minute: 50 -> 6.5), `bias-step:x:1:60` 2.33 -> 2.39,
-    /// `bias-step:z:1:60`, `freeze`, `drop`, `saturate` unchanged; but `scale:1.01` 5.52 ->
-    /// 5.71 (the 1 cm magnet, trial 32: 1.9 -> 4.8, its dip taken for the reference's).
+    /// their log-likelihood ratio exceeds that of a 3 sigma deviation. The variance: how far
+    /// the dip where the low-passed vector is up (attitude-free: the angle between the two
+    /// low-passed vectors) strayed from the reference at the fused updates of the last
+    /// persistence time (the field's irregularity where the sensor moves, and what the
+    /// low-pass holds of the motion's acceleration), the field's direction spread, the noise
+    /// left in the low-passed field, a subtracted carried field's uncertainty, and each
+    /// attitude's own: the prediction's tilt, or the low-passed vector's through its
+    /// sensitivity to the bias error. An acceleration has those updates taken back; a drift
+    /// ends the rejection with the tilt variance raised to the disagreement and the bias
+    /// variance to the rate that drifts by it in one persistence time, so that the gravity
+    /// updates correct both. Nothing is decided at rest (the zero-rate updates learn the
+    /// bias), while the gyro is faulted (the low-passed vector was rotated by it), without a
+    /// magnetometer, in an irregular field, or while the disagreement lies about the
+    /// horizontal field's direction (where the dip does not change). Default true: the
+    /// simulated AH100B flights (seeds 1-8) 1.18-2.01 -> 0.80-1.52 deg total RMSE and the
+    /// demo's (seed 2018) 1.84 -> 1.36; on BROAD, whose lab field is irregular, it decides
+    /// rarely: unfaulted bit-identical (and so the cross-validation, 1.942), `scale:1.01`,
+    /// `freeze`, `drop`, `saturate`, `bias-step:z:1:60` unchanged, `bias-step:x:1:60` 2.335
+    /// -> 2.334, `bias-step:y:1:60` 5.63 -> 2.74 (the phone trial 27, locked out for a
+    /// minute: 50 -> 6.6).
     pub dip_check: bool,
 }
 

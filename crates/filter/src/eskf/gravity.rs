@@ -106,6 +106,10 @@ pub(crate) struct FieldLowpass<T: Real> {
     pub last_t: f64,
     /// The last step between values, s, and its low-pass gain.
     pub gain: (f64, T),
+    /// Mean square of the dip deviation where the low-passed accelerometer is up, at the
+    /// fused gravity updates, rad², low-passed over the persistence time (see
+    /// `Eskf::follow_dip_residual`).
+    pub residual2: T,
 }
 
 impl<T: Real> GravityState<T> {
@@ -210,6 +214,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         *time += dt;
         let due = gc.tau.is_none() || period_elapsed(*time, dt, gc.period);
         let samples = T::lit(f64::from(*waited));
+        let elapsed = *time;
         if due {
             gs.wait = (0, 0.0);
         }
@@ -240,6 +245,9 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
                         gs.onset = gs.decayed_onset(sample.t, onset_tau(&gc))
                             + x.nav_from_body * correction;
                         gs.onset_t = sample.t;
+                    }
+                    if dip_check && matches!(outcome, FusionOutcome::Fused { .. }) {
+                        self.follow_dip_residual(&v, elapsed, onset_tau(&gc));
                     }
                     outcome
                 }
@@ -332,6 +340,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
                     var: f.var * k * k + a * a,
                     last_t: sample.t,
                     gain: (dt, a),
+                    ..f
                 }
             }
             None => FieldLowpass {
@@ -339,8 +348,37 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
                 var: T::one(),
                 last_t: sample.t,
                 gain: (f64::NAN, T::zero()),
+                residual2: T::zero(),
             },
         });
+    }
+
+    /// The dip the low-passed field has where the low-passed accelerometer `lp` (body frame)
+    /// is up, less the reference dip, rad: attitude-free (the angle between the two vectors),
+    /// so a drifted prediction leaves it as it is; `None` without a field.
+    fn lowpassed_dip_deviation(&self, lp: &Vector3<T>) -> Option<T> {
+        let reference = self.state.heading.gate.reference?;
+        let field = self.state.gravity.field_lp?;
+        let (nl, nf) = (lp.norm(), field.value.norm());
+        if !(nl > T::zero() && nf > T::zero()) {
+            return None;
+        }
+        let s = (-lp.dot(&field.value) / (nl * nf)).clamp(-T::one(), T::one());
+        Some(s.asin() - reference.dip)
+    }
+
+    /// Follows, at a gravity update that was fused after `elapsed` s, how far the low-passed
+    /// field's dip strays from the reference where the low-passed accelerometer is up (the
+    /// field's direction where the sensor has just been, and what the low-pass holds of the
+    /// motion's acceleration): its mean square, low-passed over the persistence time.
+    fn follow_dip_residual(&mut self, lp: &Vector3<T>, elapsed: f64, tau: f64) {
+        let Some(d) = self.lowpassed_dip_deviation(lp) else {
+            return;
+        };
+        let a = lowpass_alpha::<T>(elapsed, tau);
+        if let Some(f) = self.state.gravity.field_lp.as_mut() {
+            f.residual2 += (d * d - f.residual2) * a;
+        }
     }
 
     /// Raises the attitude covariance so that the tilt variance off `up` (body frame), now
@@ -397,20 +435,13 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         let reference = self.state.heading.gate.reference?;
         let field = self.state.gravity.field_lp?;
         let h = x.nav_from_body * field.value;
-        let lp_nav = x.nav_from_body * lp;
-        let axis = lp_nav.cross(&Vector3::z());
-        let s = axis.norm();
-        let turn = if s > T::zero() {
-            axis * (s.atan2(lp_nav.z) / s)
-        } else {
-            Vector3::zeros()
-        };
-        let dip = |v: Vector3<T>| (-v.z / v.norm()).clamp(-T::one(), T::one()).asin();
-        let e_acc = dip(so3::exp(&-onset) * h) - reference.dip;
-        let e_drift = dip(so3::exp(&turn) * h) - reference.dip;
-        // The dip's variance under each: the field's direction spread, the noise left in the
-        // low-passed field and the uncertainty of a carried field subtracted from it
-        // (relative per axis, so an angle), plus the uncertainty of the
+        let v = so3::exp(&-onset) * h;
+        let e_acc = (-v.z / v.norm()).clamp(-T::one(), T::one()).asin() - reference.dip;
+        let e_drift = self.lowpassed_dip_deviation(lp)?;
+        // The dip's variance under each: the field's direction spread, how far the dip where
+        // the low-passed vector is up strayed from the reference while gravity was fused,
+        // the noise left in the low-passed field and the uncertainty of a carried field
+        // subtracted from it (relative per axis, so an angle), plus the uncertainty of the
         // attitude the hypothesis names about one tilt axis: the prediction's tilt (the
         // attitude before the corrections), or the low-passed vector's direction through its
         // sensitivity to the bias error (its past samples were rotated with the bias
@@ -422,6 +453,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             .as_ref()
             .map_or(T::zero(), |h| h.mag_noise_relative);
         let field_var = self.state.heading.spread.variance()
+            + field.residual2
             + noise * noise * field.var
             + self.state.carried_var;
         let half = T::lit(0.5);
