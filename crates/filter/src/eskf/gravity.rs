@@ -116,7 +116,7 @@ impl<T: Real> GravityState<T> {
     /// The recent gravity corrections ([`Self::onset`]) at time `t` (s), decayed with the
     /// time constant `tau` (s) since the last.
     pub fn decayed_onset(&self, t: f64, tau: f64) -> Vector3<T> {
-        self.onset * T::lit((-(t - self.onset_t).max(0.0) / tau).exp())
+        self.onset * T::lit(-(t - self.onset_t).max(0.0) / tau).exp()
     }
 }
 
