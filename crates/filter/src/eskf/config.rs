@@ -279,15 +279,16 @@ pub struct ExternalAccelerationConfig<T> {
     /// low-pass holds of the motion's acceleration), the field's direction spread, the noise
     /// left in the low-passed field, a subtracted carried field's uncertainty, and each
     /// attitude's own: the prediction's tilt, or the low-passed vector's through its
-    /// sensitivity to the bias error. An acceleration has those updates taken back; a drift
+    /// sensitivity to the bias error. An acceleration has those updates taken back (their
+    /// attitude and bias corrections); a drift
     /// ends the rejection with the tilt variance raised to the disagreement and the bias
     /// variance to the rate that drifts by it in one persistence time, so that the gravity
     /// updates correct both. Nothing is decided at rest (the zero-rate updates learn the
     /// bias), while the gyro is faulted (the low-passed vector was rotated by it), without a
     /// magnetometer, in an irregular field, or while the disagreement lies about the
     /// horizontal field's direction (where the dip does not change). Default true: the
-    /// simulated AH100B flights (seeds 1-8) 1.18-2.01 -> 0.80-1.52 deg total RMSE and the
-    /// demo's (seed 2018) 1.84 -> 1.36; on BROAD, whose lab field is irregular, it decides
+    /// simulated AH100B flights (seeds 1-8) 1.18-2.01 -> 0.73-1.47 deg total RMSE and the
+    /// demo's (seed 2018) 1.84 -> 1.32; on BROAD, whose lab field is irregular, it decides
     /// rarely: unfaulted bit-identical (and so the cross-validation, 1.942), `scale:1.01`,
     /// `freeze`, `drop`, `saturate`, `bias-step:z:1:60` unchanged, `bias-step:x:1:60` 2.335
     /// -> 2.334, `bias-step:y:1:60` 5.63 -> 2.74 (the phone trial 27, locked out for a

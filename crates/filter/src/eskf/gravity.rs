@@ -48,13 +48,15 @@ pub(crate) struct GravityState<T: Real> {
     /// The tilt corrections the gravity updates made recently, nav frame, rad (summed, each
     /// decaying with the persistence time constant), for the dip check.
     pub onset: Vector3<T>,
+    /// The bias corrections that came with them, rad/s (body frame), summed alike.
+    pub onset_bias: Vector3<T>,
     /// Time of `onset`'s last correction, s (it decays from then).
     pub onset_t: f64,
     /// The magnetometer low-passed in the gyro-rotated body frame (the values the
     /// disturbance test accepts), for the dip check.
     pub field_lp: Option<FieldLowpass<T>>,
     /// During a rejection not yet told from a drift: the onset corrections at its start.
-    pub undecided: Option<Vector3<T>>,
+    pub undecided: Option<(Vector3<T>, Vector3<T>)>,
     /// After the dip check decided for a drift, for one persistence time: the corrections
     /// until then are the drift's, not an acceleration's onset. Time, s.
     pub onset_after: f64,
@@ -77,6 +79,7 @@ impl<T: Real> GravityState<T> {
             rejected_rotation: T::zero(),
             residual_lp: Vector3::zeros(),
             onset: Vector3::zeros(),
+            onset_bias: Vector3::zeros(),
             onset_t: 0.0,
             field_lp: None,
             undecided: None,
@@ -113,10 +116,11 @@ pub(crate) struct FieldLowpass<T: Real> {
 }
 
 impl<T: Real> GravityState<T> {
-    /// The recent gravity corrections ([`Self::onset`]) at time `t` (s), decayed with the
-    /// time constant `tau` (s) since the last.
-    pub fn decayed_onset(&self, t: f64, tau: f64) -> Vector3<T> {
-        self.onset * T::lit(-(t - self.onset_t).max(0.0) / tau).exp()
+    /// The recent gravity corrections ([`Self::onset`], [`Self::onset_bias`]) at time `t`
+    /// (s), decayed with the time constant `tau` (s) since the last.
+    pub fn decayed_onset(&self, t: f64, tau: f64) -> (Vector3<T>, Vector3<T>) {
+        let k = T::lit(-(t - self.onset_t).max(0.0) / tau).exp();
+        (self.onset * k, self.onset_bias * k)
     }
 }
 
@@ -236,14 +240,15 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
                         (Matrix3::zeros(), Matrix3::zeros())
                     };
                     let e = self.coef.active.scale().then_some(e);
-                    let before = ATT.of(&self.state.pending);
+                    let before = self.state.pending;
                     let outcome = self.observe_gravity(&v, &d, e.as_ref(), sd, gc.gate);
                     let onset = dip_check && sample.t >= self.state.gravity.onset_after;
                     if let (true, Some(x)) = (onset, self.state.x) {
-                        let correction = ATT.of(&self.state.pending) - before;
+                        let correction = self.state.pending - before;
                         let gs = &mut self.state.gravity;
-                        gs.onset = gs.decayed_onset(sample.t, onset_tau(&gc))
-                            + x.nav_from_body * correction;
+                        let (att, bias) = gs.decayed_onset(sample.t, onset_tau(&gc));
+                        gs.onset = att + x.nav_from_body * ATT.of(&correction);
+                        gs.onset_bias = bias + BIAS.of(&correction);
                         gs.onset_t = sample.t;
                     }
                     if dip_check && matches!(outcome, FusionOutcome::Fused { .. }) {
@@ -413,6 +418,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         gs.rejected_rotation = T::zero();
         gs.undecided = None;
         gs.onset = Vector3::zeros();
+        gs.onset_bias = Vector3::zeros();
         gs.onset_after = t + tau;
         self.raise_tilt_variance(angle, tilt_var, up);
         {
@@ -683,6 +689,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
                 .map_or(ACCEL_LOWPASS_TAU, onset_tau);
             gs.undecided = Some(gs.decayed_onset(t, tau));
             gs.onset = Vector3::zeros();
+            gs.onset_bias = Vector3::zeros();
         }
         // Acceleration or drift, by the magnetometer's dip, while rejecting (see
         // `ExternalAccelerationConfig::dip_check`). At rest a drift is left to the zero-rate
@@ -690,7 +697,11 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         // old bias left pulls the bias being relearnt through their correlation (a 0.5 deg/s
         // step at rest: 0.013 deg/s off after 10 s against a std of 0.002).
         if ec.dip_check && !self.status.gyro_health.is_faulted() {
-            let onset = self.state.gravity.undecided.unwrap_or_else(Vector3::zeros);
+            let onset = self
+                .state
+                .gravity
+                .undecided
+                .map_or_else(Vector3::zeros, |u| u.0);
             match self.dip_favours(&onset, lp) {
                 Some(false) if !self.status.at_rest => {
                     self.take_drift(ec, t, angle, tilt_var, &up);
@@ -699,11 +710,14 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
                 Some(true) => {
                     // The corrections followed the acceleration: taken back (as part of
                     // this sample's correction).
-                    if let (Some(onset), Some(x)) =
+                    if let (Some((onset, bias)), Some(x)) =
                         (self.state.gravity.undecided.take(), self.state.x)
                     {
-                        let mut pending = self.state.pending.fixed_rows_mut::<3>(ATT.start);
-                        pending -= x.nav_from_body.inverse_transform_vector(&onset);
+                        let p = &mut self.state.pending;
+                        let mut att = p.fixed_rows_mut::<3>(ATT.start);
+                        att -= x.nav_from_body.inverse_transform_vector(&onset);
+                        let mut b = p.fixed_rows_mut::<3>(BIAS.start);
+                        b -= bias;
                     }
                 }
                 _ => {}
