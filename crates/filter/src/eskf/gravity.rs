@@ -122,6 +122,20 @@ impl<T: Real> GravityState<T> {
         let k = T::lit(-(t - self.onset_t).max(0.0) / tau).exp();
         (self.onset * k, self.onset_bias * k)
     }
+
+    /// [`Self::decayed_onset`], which starts afresh.
+    fn take_onset(&mut self, t: f64, tau: f64) -> (Vector3<T>, Vector3<T>) {
+        let taken = self.decayed_onset(t, tau);
+        self.onset = Vector3::zeros();
+        self.onset_bias = Vector3::zeros();
+        taken
+    }
+}
+
+/// Whether the dip check runs ([`ExternalAccelerationConfig::dip_check`], with the
+/// accelerometer low-pass it compares).
+fn dip_check_on<T: Real>(gc: &super::GravityConfig<T>) -> bool {
+    gc.tau.is_some() && gc.external_acceleration.is_some_and(|ec| ec.dip_check)
 }
 
 /// Time constant of the recent gravity corrections the dip check takes back, s: the
@@ -186,10 +200,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         let Some(gc) = self.config.gravity else {
             return false;
         };
-        let dip_check = gc
-            .external_acceleration
-            .as_ref()
-            .is_some_and(|ec| ec.dip_check && gc.tau.is_some());
+        let dip_check = dip_check_on(&gc);
         if dip_check {
             if let Some(f) = self.state.gravity.field_lp.as_mut() {
                 f.value = body_change.1 * f.value;
@@ -323,9 +334,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     /// Follows the fresh magnetometer value of `sample` into the low-passed field of the dip
     /// check, when the disturbance test `accepted` it.
     pub(super) fn follow_field(&mut self, sample: &ImuSample<T>, accepted: bool) {
-        let on = self.config.gravity.as_ref().is_some_and(|gc| {
-            gc.tau.is_some() && gc.external_acceleration.is_some_and(|ec| ec.dip_check)
-        });
+        let on = self.config.gravity.as_ref().is_some_and(dip_check_on);
         let (true, true, Some(m)) = (on, accepted, sample.mag) else {
             return;
         };
@@ -364,12 +373,10 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     fn lowpassed_dip_deviation(&self, lp: &Vector3<T>) -> Option<T> {
         let reference = self.state.heading.gate.reference?;
         let field = self.state.gravity.field_lp?;
-        let (nl, nf) = (lp.norm(), field.value.norm());
-        if !(nl > T::zero() && nf > T::zero()) {
+        if !(lp.norm() > T::zero() && field.value.norm() > T::zero()) {
             return None;
         }
-        let s = (-lp.dot(&field.value) / (nl * nf)).clamp(-T::one(), T::one());
-        Some(s.asin() - reference.dip)
+        Some(crate::common::dip_angle(lp, &field.value) - reference.dip)
     }
 
     /// Follows, at a gravity update that was fused after `elapsed` s, how far the low-passed
@@ -400,33 +407,22 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     /// Ends a rejection at time `t` (s) that the dip check found to be a drift of the
     /// prediction by `angle` (rad) off `up` (body frame), whose tilt variance is `tilt_var`
     /// (rad²): the tilt variance is raised to the squared angle, and the bias variance about
-    /// the tilt axes to the rate that drifts by the angle in one persistence time (the
-    /// disagreement grew past the gate within about that), so that the gravity updates
+    /// the tilt axes to the rate that drifts by the angle in one persistence time `tau` (s;
+    /// the disagreement grew past the gate within about that), so that the gravity updates
     /// correct the tilt at once and learn the bias. The corrections of the next persistence
     /// time are the drift's, not an acceleration's onset.
-    fn take_drift(
-        &mut self,
-        ec: &ExternalAccelerationConfig<T>,
-        t: f64,
-        angle: T,
-        tilt_var: T,
-        up: &Vector3<T>,
-    ) {
-        let tau = ec.persistence_tau.unwrap_or(ACCEL_LOWPASS_TAU);
+    fn take_drift(&mut self, t: f64, tau: f64, angle: T, tilt_var: T, up: &Vector3<T>) {
         let gs = &mut self.state.gravity;
         gs.rejected_since = None;
         gs.rejected_rotation = T::zero();
         gs.undecided = None;
-        gs.onset = Vector3::zeros();
-        gs.onset_bias = Vector3::zeros();
+        gs.take_onset(t, tau);
         gs.onset_after = t + tau;
         self.raise_tilt_variance(angle, tilt_var, up);
-        {
-            let rate = angle / T::lit(tau);
-            let across = Matrix3::identity() - up * up.transpose();
-            let mut pb = block_mut(&mut self.state.p, BIAS, BIAS);
-            pb += across * (rate * rate * T::lit(0.5));
-        }
+        let rate = angle / T::lit(tau);
+        let across = Matrix3::identity() - up * up.transpose();
+        let mut pb = block_mut(&mut self.state.p, BIAS, BIAS);
+        pb += across * (rate * rate * T::lit(0.5));
     }
 
     /// Which the magnetometer's dip favours where the low-passed accelerometer `lp` (body
@@ -441,8 +437,8 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         let reference = self.state.heading.gate.reference?;
         let field = self.state.gravity.field_lp?;
         let h = x.nav_from_body * field.value;
-        let v = so3::exp(&-onset) * h;
-        let e_acc = (-v.z / v.norm()).clamp(-T::one(), T::one()).asin() - reference.dip;
+        let e_acc =
+            crate::common::dip_angle(&Vector3::z(), &(so3::exp(&-onset) * h)) - reference.dip;
         let e_drift = self.lowpassed_dip_deviation(lp)?;
         // The dip's variance under each: the field's direction spread, how far the dip where
         // the low-passed vector is up strayed from the reference while gravity was fused,
@@ -679,17 +675,15 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             }
             return None;
         }
+        let recent_tau = self
+            .config
+            .gravity
+            .as_ref()
+            .map_or(ACCEL_LOWPASS_TAU, onset_tau);
         if gs.rejected_since.is_none() {
             gs.rejected_since = Some(t);
             gs.rejected_rotation = T::zero();
-            let tau = self
-                .config
-                .gravity
-                .as_ref()
-                .map_or(ACCEL_LOWPASS_TAU, onset_tau);
-            gs.undecided = Some(gs.decayed_onset(t, tau));
-            gs.onset = Vector3::zeros();
-            gs.onset_bias = Vector3::zeros();
+            gs.undecided = Some(gs.take_onset(t, recent_tau));
         }
         // Acceleration or drift, by the magnetometer's dip, while rejecting (see
         // `ExternalAccelerationConfig::dip_check`). At rest a drift is left to the zero-rate
@@ -704,7 +698,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
                 .map_or_else(Vector3::zeros, |u| u.0);
             match self.dip_favours(&onset, lp) {
                 Some(false) if !self.status.at_rest => {
-                    self.take_drift(ec, t, angle, tilt_var, &up);
+                    self.take_drift(t, recent_tau, angle, tilt_var, &up);
                     return None;
                 }
                 Some(true) => {
