@@ -763,3 +763,72 @@ fn the_rotation_lost_to_clipping_is_estimated_from_the_slopes() {
     assert!(with < bound, "{:.2} deg", with.to_degrees());
     assert!(without > 0.25 * lost, "{:.2} deg", without.to_degrees());
 }
+
+/// A dropout (2 s) in shaking that outlasts it by 0.25 s: 3 Hz, 2 g horizontal (nav frame),
+/// at its peak when the gyro returns, so the sample the accelerometer low-pass restarts from
+/// is tilted by atan(2) = 63 deg. The restarted low-pass is the mean of its samples until its
+/// time constant holds as many, so what is left of the shaking in it after `n` samples is the
+/// shaken samples' sum over `n`, which bounds the inclination error from one second after the
+/// shaking on (plus five standard deviations of a frame's tilt noise, as above). Measured
+/// per second from 1 s: 2.6, 1.4, 1.0, 0.7, 0.5 deg against bounds of 6.4, 4.5, 3.7, 3.4, 3.1.
+/// An exponential low-pass started from that one sample would keep it with weight
+/// exp(-t / tau): 57 deg of error 1 s after the shaking, 19 deg 5 s after.
+#[test]
+fn a_dropout_ending_in_shaking_is_recovered_from_within_seconds() {
+    let s = Sensors {
+        rate_amplitude: 0.3,
+        ..Sensors::default()
+    };
+    let config = eskf_config(Variant::Eskf, &s);
+    let (window, shaken) = (20.0..22.0, 19.5..22.25);
+    let (amplitude, freq) = (2.0 * s.g, 3.0);
+    let mut sim = Sim::new(s, 12);
+    let mut f = Eskf::new(config).unwrap();
+    f.update(&sim.first().sample).unwrap();
+    // Per second after the shaking: the worst inclination error, and the samples in the
+    // restarted low-pass at the second's start.
+    let mut worst = [0.0f64; 5];
+    let mut held = [0usize; 5];
+    // The shaken samples' acceleration summed since the gyro returned (nav x, m/s²), and the
+    // samples since.
+    let (mut shaking_sum, mut since) = (0.0, 0usize);
+    while sim.advance_time() < shaken.end + 6.0 {
+        let mut st = sim.advance();
+        let t = st.sample.t;
+        if window.contains(&t) {
+            st.sample.gyro = None;
+        }
+        if t >= window.end {
+            since += 1;
+        }
+        if shaken.contains(&t) {
+            let a = amplitude * (std::f64::consts::TAU * freq * (t - window.end)).cos();
+            st.sample.accel += st.truth.inverse() * Vector3::new(a, 0.0, 0.0);
+            if t >= window.end {
+                shaking_sum += a;
+            }
+        }
+        f.update(&st.sample).unwrap();
+        let e = inclination_error(&f.nav_from_body().unwrap(), &st.truth);
+        let after = t - shaken.end;
+        if after >= 1.0 {
+            let k = (after as usize - 1).min(4);
+            if held[k] == 0 {
+                held[k] = since;
+            }
+            worst[k] = worst[k].max(e);
+        }
+    }
+    let sigma = s.accel_std / s.g;
+    for k in 0..5 {
+        let left = (shaking_sum.abs() / held[k] as f64 / s.g).atan();
+        let bound = left + 5.0 * 2f64.sqrt() * sigma;
+        assert!(
+            worst[k] < bound,
+            "inclination error {:.2} deg {} s after the shaking > {:.2} deg",
+            worst[k].to_degrees(),
+            k + 1,
+            bound.to_degrees()
+        );
+    }
+}

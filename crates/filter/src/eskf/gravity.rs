@@ -14,6 +14,9 @@ use crate::common::lowpass_alpha;
 use crate::presets::{ACCEL_LOWPASS_TAU, FIELD_SPREAD_SMOOTHING_TAU, STANDARD_GRAVITY};
 use crate::{FusionOutcome, GyroHealth, RejectReason};
 
+/// [`GravityState::accel_lp_count`] once the low-pass has filled.
+pub(crate) const FILLED: u32 = u32::MAX;
+
 /// The accelerometer low-pass and the gravity observation's running state.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct GravityState<T: Real> {
@@ -23,6 +26,9 @@ pub(crate) struct GravityState<T: Real> {
     pub accel_lp_bias: Matrix3<T>,
     /// Variance of the white sensor noise left in `accel_lp`, in units of one sample's.
     pub accel_lp_var: T,
+    /// Samples in `accel_lp` since it (re)started, while fewer than its time constant holds
+    /// (until then it is their plain mean, see `Eskf::lowpass_accel`); [`FILLED`] after.
+    pub accel_lp_count: u32,
     /// Low-passed squared linear acceleration, (m/s²)².
     pub lin_acc2: T,
     /// Samples and time since the last gravity update (see
@@ -69,6 +75,7 @@ impl<T: Real> GravityState<T> {
             accel_lp: None,
             accel_lp_bias: Matrix3::zeros(),
             accel_lp_var: T::one(),
+            accel_lp_count: 1,
             lin_acc2: T::zero(),
             wait: (0, 0.0),
             magnitude: T::lit(STANDARD_GRAVITY),
@@ -313,7 +320,24 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         let prev = gs.accel_lp.unwrap_or(sample.accel);
         let rotated = end_from_start * prev;
         let k_nom = T::one() - lowpass_alpha::<T>(dt, tau);
-        let keep = if norm_ok { k_nom } else { T::one() };
+        // A young low-pass is the mean of its samples (the new one weighs 1 / n) until its
+        // time constant holds as many: started from one sample, the exponential would keep
+        // that sample's error (the linear acceleration of the moment it restarted, such as
+        // the end of a gyro fault in fast motion) with weight exp(-t / tau).
+        let keep = if !norm_ok {
+            T::one()
+        } else if gs.accel_lp_count == FILLED {
+            k_nom
+        } else {
+            gs.accel_lp_count += 1;
+            let mean = T::one() - T::one() / T::lit(f64::from(gs.accel_lp_count));
+            if mean < k_nom {
+                mean
+            } else {
+                gs.accel_lp_count = FILLED;
+                k_nom
+            }
+        };
         // The past samples were rotated with the bias estimate: with the true bias b + db
         // each step rotates by -db dt more, so d lp / d db follows
         // D <- keep (dAᵀ D - dt [dAᵀ lp_prev]x).

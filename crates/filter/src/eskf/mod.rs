@@ -80,8 +80,13 @@
 //! error shared by consecutive updates is counted once when the update's variance is
 //! `v (1 + k) / (1 - k)` raw-sample variances (the variance of the mean of `n` samples of such
 //! a process is that over `n`). `v` is tracked from the start, `v <- k² v + (1 - k)²`, from 1
-//! (the low-pass starts at the first sample). Once the low-pass has filled (a few `tau`)
-//! the factor is 1 and the update weighs like one raw sample; right after the start it is
+//! (the low-pass starts at the first sample). While it holds fewer samples than its time
+//! constant, the low-pass is their plain mean (the `n`-th weighs `1 / n`, so `v = 1 / n`), and
+//! so after a restart (a gyro fault, see `Eskf::restart_gravity_lowpass`): an exponential
+//! start kept the first sample, with whatever linear acceleration it carried, at weight
+//! `exp(-t / tau)` (BROAD `freeze:10:1` 20.00 -> 15.81 deg, `drop:10:1` 19.83 -> 15.56; the
+//! demo flight 1.32 -> 1.19; unfaulted BROAD 1.874 -> 1.878). Once the low-pass has filled
+//! (a few `tau`) the factor is 1 and the update weighs like one raw sample; right after the start it is
 //! about `2 tau / dt`: the first sample's noise stays in the filtered vector for `tau`, and
 //! fusing it hundreds of times at the raw variance made the filter overconfident (a mean NEES
 //! of 7 instead of 3 after 30 s on the consistency test, 19 without TRIAID, and a bias NEES
