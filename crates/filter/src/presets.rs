@@ -369,6 +369,7 @@ impl<T: Real> Default for GravityConfig<T> {
             period: UPDATE_PERIOD,
             external_acceleration: Some(ExternalAccelerationConfig::default()),
             residual_bias: T::lit(ACCEL_RESIDUAL_BIAS),
+            report_acceleration: true,
         }
     }
 }

@@ -770,7 +770,7 @@ fn the_rotation_lost_to_clipping_is_estimated_from_the_slopes() {
 /// time constant holds as many, so what is left of the shaking in it after `n` samples is the
 /// shaken samples' sum over `n`, which bounds the inclination error from one second after the
 /// shaking on (plus five standard deviations of a frame's tilt noise, as above). Measured
-/// per second from 1 s: 2.6, 1.4, 1.0, 0.7, 0.5 deg against bounds of 6.4, 4.5, 3.7, 3.4, 3.1.
+/// per second from 1 s: 2.7, 1.5, 1.1, 0.8, 0.6 deg against bounds of 6.4, 4.5, 3.7, 3.4, 3.1.
 /// An exponential low-pass started from that one sample would keep it with weight
 /// exp(-t / tau): 57 deg of error 1 s after the shaking, 19 deg 5 s after.
 #[test]

@@ -1,6 +1,7 @@
 //! The reported attitude covariance covers the errors the ESKF cannot see: an accelerometer
-//! bias (`GravityConfig::residual_bias`) and the spread of the field's direction where the
-//! sensor moves (`HeadingConfig::report_field_spread`); neither changes the estimate.
+//! bias (`GravityConfig::residual_bias`), the linear acceleration the low-pass leaves
+//! (`GravityConfig::report_acceleration`) and the spread of the field's direction where the
+//! sensor moves (`HeadingConfig::report_field_spread`); none changes the estimate.
 
 mod sim;
 
@@ -148,4 +149,82 @@ fn a_wandering_field_direction_is_covered_by_the_reported_heading_variance() {
     );
     assert!(with < 1.0, "{with}");
     assert!(without > 10.0, "{without}");
+}
+
+/// A sensor turning while it is moved back and forth along every axis (nav frame): a
+/// sinusoid per axis of 1 m/s², with periods of 3.7, 5.3 and 4.4 s (east, north, up) and a
+/// phase per run. The 3 s low-pass (inertial in effect, see the ESKF's module documentation)
+/// keeps `1 / sqrt(1 + (2 pi tau / P)²)` of each: 0.19-0.27, a tilt of 0.8-1.1 deg rms that
+/// the gravity updates take for gravity. The reported tilt variance adds, per axis, the
+/// low-passed mean square of the low-passed vector's relative norm deviation, here the up
+/// axis's share: `(0.23 m/s² / g)² / 2` (0.94 deg rms). Time-averaged over 60 s it is within
+/// 25 % of that (measured 0.976-1.006 times it; the 3 s average of the squared sinusoid ripples by 12 %, the 10 s mean it is
+/// taken about removes 7 % of its amplitude). The estimate follows the low-passed vector
+/// only through its gains, which smooth it further: the reported variance covers its error
+/// (mean of `error² / tilt variance` from 20 s on, over the runs, below 1: measured 0.18),
+/// while without the added share the covariance claims hundreds of times less (292). The estimate is the same with
+/// and without.
+#[test]
+fn an_unaveraged_linear_acceleration_is_covered_by_the_reported_tilt_variance() {
+    const RUNS: u64 = 10;
+    let s = Sensors {
+        rate_amplitude: 0.3,
+        ..Sensors::default()
+    };
+    let periods = [3.7, 5.3, 4.4];
+    let tau = triaid_filter::presets::ACCEL_LOWPASS_TAU;
+    // (ratio, mean tilt variance) from 20 s on, and the estimates.
+    let run = |seed: u64, report: bool| {
+        let mut config = eskf_config(Variant::Eskf, &s);
+        config.gravity.as_mut().unwrap().report_acceleration = report;
+        let mut sim = Sim::new(s, 300 + seed);
+        let mut f = Eskf::new(config).unwrap();
+        f.update(&sim.first().sample).unwrap();
+        let (mut ratio, mut variance, mut n, mut estimates) = (0.0, 0.0, 0usize, Vec::new());
+        while sim.advance_time() < 80.0 {
+            let mut st = sim.advance();
+            let t = st.sample.t;
+            let a = Vector3::from_fn(|i, _| {
+                (std::f64::consts::TAU * t / periods[i] + seed as f64 * (1.0 + i as f64)).sin()
+            });
+            st.sample.accel += st.truth.inverse() * a;
+            f.update(&st.sample).unwrap();
+            let q = f.nav_from_body().unwrap();
+            estimates.push(q);
+            if t >= 20.0 {
+                let (_, tilt) = heading_and_tilt_variance(&q, &f.attitude_covariance().unwrap());
+                ratio += inclination_error(&q, &st.truth).powi(2) / tilt;
+                variance += tilt;
+                n += 1;
+            }
+        }
+        (ratio / n as f64, variance / n as f64, estimates)
+    };
+    let kept = |p: f64| 1.0 / (1.0 + (std::f64::consts::TAU * tau / p).powi(2)).sqrt();
+    let expected = (kept(periods[2]) / s.g).powi(2) / 2.0;
+    let (mut with, mut without) = (0.0, 0.0);
+    for seed in 0..RUNS {
+        let (r_with, v_with, e_with) = run(seed, true);
+        let (r_without, v_without, e_without) = run(seed, false);
+        assert_eq!(
+            e_with, e_without,
+            "the estimate must not depend on what is reported"
+        );
+        // Both tilt axes: twice the per-axis share.
+        let added = (v_with - v_without) / 2.0;
+        assert!(
+            (added / expected - 1.0).abs() < 0.25,
+            "seed {seed}: added {:.3} deg rms per axis, expected {:.3}",
+            added.sqrt().to_degrees(),
+            expected.sqrt().to_degrees()
+        );
+        eprintln!("seed {seed}: added / expected {:.3}", added / expected);
+        with += r_with / RUNS as f64;
+        without += r_without / RUNS as f64;
+    }
+    eprintln!(
+        "mean error² / tilt variance {with:.3}; without the acceleration's share {without:.1}"
+    );
+    assert!(with < 1.0, "{with}");
+    assert!(without > 100.0, "{without}");
 }

@@ -191,6 +191,23 @@ pub struct GravityConfig<T> {
     ///
     /// [`ACCEL_RESIDUAL_BIAS`]: crate::presets::ACCEL_RESIDUAL_BIAS
     pub residual_bias: T,
+    /// Whether the reported attitude covariance
+    /// ([`AttitudeFilter::attitude_covariance`](crate::AttitudeFilter::attitude_covariance))
+    /// covers the linear acceleration left in the low-passed specific force (with `tau`: the
+    /// low-pass averages a motion's acceleration only as far as its velocity changes little
+    /// over `tau`, and the updates take what is left for gravity). What is left, `r`, tilts
+    /// the observed up direction by its horizontal part over g, and changes the vector's norm
+    /// by its vertical part; taking it as alike in every direction, each tilt axis gets the
+    /// mean square of the relative norm deviation `(|f| - g) / g`, low-passed over `tau`,
+    /// about its own mean over [`GRAVITY_LEARNING_TAU`] (a motion's acceleration averages out
+    /// over time, an error of the magnitude `g` does not: one taken from a single sample in
+    /// motion is off by that sample's noise), less the white sensor noise the updates model.
+    /// Without `tau` the raw samples' acceleration is the white noise the updates model, and
+    /// nothing is added. The filter's own covariance, which weighs the updates, is left alone.
+    /// Default true.
+    ///
+    /// [`GRAVITY_LEARNING_TAU`]: crate::presets::GRAVITY_LEARNING_TAU
+    pub report_acceleration: bool,
 }
 
 /// Sustained external acceleration (see [`GravityConfig::external_acceleration`]): the

@@ -11,7 +11,9 @@ use super::kernels::Jacobian;
 use super::state::{block, block_mut, ATT, BIAS};
 use super::{period_elapsed, Eskf};
 use crate::common::lowpass_alpha;
-use crate::presets::{ACCEL_LOWPASS_TAU, FIELD_SPREAD_SMOOTHING_TAU, STANDARD_GRAVITY};
+use crate::presets::{
+    ACCEL_LOWPASS_TAU, FIELD_SPREAD_SMOOTHING_TAU, GRAVITY_LEARNING_TAU, STANDARD_GRAVITY,
+};
 use crate::{FusionOutcome, GyroHealth, RejectReason};
 
 /// [`GravityState::accel_lp_count`] once the low-pass has filled.
@@ -26,11 +28,15 @@ pub(crate) struct GravityState<T: Real> {
     pub accel_lp_bias: Matrix3<T>,
     /// Variance of the white sensor noise left in `accel_lp`, in units of one sample's.
     pub accel_lp_var: T,
-    /// Samples in `accel_lp` since it (re)started, while fewer than its time constant holds
-    /// (until then it is their plain mean, see `Eskf::lowpass_accel`); [`FILLED`] after.
+    /// Samples in `accel_lp` since it restarted after a gyro fault, while fewer than its time
+    /// constant holds (until then it is their plain mean, see `Eskf::lowpass_accel`);
+    /// [`FILLED`] after, and from the filter's start.
     pub accel_lp_count: u32,
     /// Low-passed squared linear acceleration, (m/s²)².
     pub lin_acc2: T,
+    /// The low-passed specific force's norm deviation, for the reported tilt variance
+    /// ([`GravityConfig::report_acceleration`](super::GravityConfig::report_acceleration)).
+    pub norm_deviation: NormDeviation<T>,
     /// Samples and time since the last gravity update (see
     /// [`GravityConfig::period`](super::GravityConfig::period)).
     pub wait: (u32, f64),
@@ -77,6 +83,7 @@ impl<T: Real> GravityState<T> {
             accel_lp_var: T::one(),
             accel_lp_count: 1,
             lin_acc2: T::zero(),
+            norm_deviation: NormDeviation::new(),
             wait: (0, 0.0),
             magnitude: T::lit(STANDARD_GRAVITY),
             rejected_since: None,
@@ -94,13 +101,56 @@ impl<T: Real> GravityState<T> {
         }
     }
 
-    /// From the first sample's specific force `accel` (m/s², body frame).
+    /// From the first sample's specific force `accel` (m/s², body frame). The low-pass is the
+    /// exponential from that sample, not a mean: the initial attitude came from it, and a
+    /// mean of the first samples in motion, fused against it, is the motion's acceleration
+    /// (a 1 m/s² back-and-forth from the start, ten seeds: inclination 1.3-1.8 deg rms with
+    /// the exponential, 1.6-2.0 with the mean, and two lock-outs at 21-25 deg with the mean
+    /// weighed as `1 / n`).
     pub fn started(accel: &Vector3<T>) -> Self {
         Self {
             accel_lp: Some(*accel),
+            accel_lp_count: FILLED,
             magnitude: accel.norm(),
             ..Self::new()
         }
+    }
+}
+
+/// The low-passed specific force's relative norm deviation `(|f| - g) / g` at the gravity
+/// updates (see [`GravityConfig::report_acceleration`](super::GravityConfig::report_acceleration)).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct NormDeviation<T: Real> {
+    /// Its mean over [`GRAVITY_LEARNING_TAU`] (the plain mean of the updates while fewer
+    /// than that holds): the offset of the magnitude `g` against the true one.
+    mean: T,
+    /// The updates in `mean`.
+    count: u32,
+    /// The squared deviation from the mean, low-passed over the accelerometer low-pass's
+    /// time constant.
+    pub square: T,
+}
+
+impl<T: Real> NormDeviation<T> {
+    pub fn new() -> Self {
+        Self {
+            mean: T::zero(),
+            count: 0,
+            square: T::zero(),
+        }
+    }
+
+    /// Follows one gravity update of the low-passed specific force `v` (m/s², body frame)
+    /// against the magnitude `g` (m/s²), `elapsed` s after the previous one, with the
+    /// low-pass time constant `tau` (s).
+    pub fn follow(&mut self, v: &Vector3<T>, g: T, elapsed: f64, tau: f64) {
+        let dev = (v.norm() - g) / g;
+        self.count = self.count.saturating_add(1);
+        let a = lowpass_alpha::<T>(elapsed, GRAVITY_LEARNING_TAU);
+        let first = T::one() / T::lit(f64::from(self.count));
+        self.mean += (dev - self.mean) * if first > a { first } else { a };
+        let d = dev - self.mean;
+        self.square += (d * d - self.square) * lowpass_alpha::<T>(elapsed, tau);
     }
 }
 
@@ -123,6 +173,16 @@ pub(crate) struct FieldLowpass<T: Real> {
 }
 
 impl<T: Real> GravityState<T> {
+    /// The tilt variance per axis of the linear acceleration left in the low-passed specific
+    /// force, rad² (see
+    /// [`GravityConfig::report_acceleration`](super::GravityConfig::report_acceleration)):
+    /// the mean square of its relative norm deviation less what the white sensor noise left
+    /// in the low-pass gives it (`noise_std²` times `accel_lp_var`, which the updates model).
+    pub fn residual_acceleration_variance(&self, gc: &super::GravityConfig<T>) -> T {
+        let white = gc.noise_std * gc.noise_std * self.accel_lp_var;
+        (self.norm_deviation.square - white).max(T::zero())
+    }
+
     /// The recent gravity corrections ([`Self::onset`], [`Self::onset_bias`]) at time `t`
     /// (s), decayed with the time constant `tau` (s) since the last.
     pub fn decayed_onset(&self, t: f64, tau: f64) -> (Vector3<T>, Vector3<T>) {
@@ -239,6 +299,9 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         let elapsed = *time;
         if due {
             gs.wait = (0, 0.0);
+            if let (true, Some(tau), Some(v)) = (gc.report_acceleration, gc.tau, observed) {
+                gs.norm_deviation.follow(&v, g, elapsed, tau);
+            }
         }
         self.status.gravity = if due {
             Some(match observed {
@@ -320,10 +383,16 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         let prev = gs.accel_lp.unwrap_or(sample.accel);
         let rotated = end_from_start * prev;
         let k_nom = T::one() - lowpass_alpha::<T>(dt, tau);
-        // A young low-pass is the mean of its samples (the new one weighs 1 / n) until its
-        // time constant holds as many: started from one sample, the exponential would keep
-        // that sample's error (the linear acceleration of the moment it restarted, such as
-        // the end of a gyro fault in fast motion) with weight exp(-t / tau).
+        // Restarted after a gyro fault, the low-pass is the mean of its samples (the new one
+        // weighs 1 / n) until its time constant holds as many: the exponential would keep
+        // the restart sample's error (the linear acceleration of the fault's end, in fast
+        // motion 2-3 g) with weight exp(-t / tau), against an attitude the bridge brought
+        // that knows nothing of it. Its noise variance (`accel_lp_var`, which weighs the
+        // updates) stays the exponential's: the young mean's error is the motion's
+        // acceleration, not white noise that 1 / n would describe (fusing the mean with
+        // that variance followed it into a wrong bias and a lock-out, started in motion).
+        // At the filter's start the low-pass is the exponential from the first sample, the
+        // one the initial attitude came from (see `GravityState::started`).
         let keep = if !norm_ok {
             T::one()
         } else if gs.accel_lp_count == FILLED {
@@ -351,7 +420,8 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
                 (end_from_start * gs.accel_lp_bias - so3::skew(&rotated) * T::lit(dt)) * keep;
         }
         gs.accel_lp = Some(rotated * keep + sample.accel * (T::one() - keep));
-        gs.accel_lp_var = gs.accel_lp_var * keep * keep + (T::one() - keep) * (T::one() - keep);
+        let k = if norm_ok { k_nom } else { T::one() };
+        gs.accel_lp_var = gs.accel_lp_var * k * k + (T::one() - k) * (T::one() - k);
         gs.accel_lp_var * (T::one() + k_nom) / (T::one() - k_nom)
     }
 

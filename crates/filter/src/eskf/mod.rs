@@ -80,14 +80,13 @@
 //! error shared by consecutive updates is counted once when the update's variance is
 //! `v (1 + k) / (1 - k)` raw-sample variances (the variance of the mean of `n` samples of such
 //! a process is that over `n`). `v` is tracked from the start, `v <- k² v + (1 - k)²`, from 1
-//! (the low-pass starts at the first sample). While it holds fewer samples than its time
-//! constant, the low-pass is their plain mean (the `n`-th weighs `1 / n`, so `v = 1 / n`), and
-//! so after a restart (a gyro fault, see `Eskf::restart_gravity_lowpass`): an exponential
-//! start kept the first sample, with whatever linear acceleration it carried, at weight
-//! `exp(-t / tau)` (BROAD `freeze:10:1` 20.00 -> 15.81 deg, `drop:10:1` 19.83 -> 15.56; the
-//! demo flight 1.32 -> 1.19; unfaulted BROAD 1.874 -> 1.878). Once the low-pass has filled
-//! (a few `tau`) the factor is 1 and the update weighs like one raw sample; right after the start it is
-//! about `2 tau / dt`: the first sample's noise stays in the filtered vector for `tau`, and
+//! (the low-pass starts at the first sample). Restarted after a gyro fault (see
+//! `Eskf::restart_gravity_lowpass`), the low-pass is the plain mean of its samples until its
+//! time constant holds as many, with `v` as above: an exponential restart kept the one sample
+//! it restarted from, with whatever linear acceleration it carried, at weight `exp(-t / tau)`
+//! (BROAD `freeze:10:1` 20.00 -> 15.99 deg, `drop:10:1` 19.83 -> 15.73; unfaulted
+//! unchanged). Once the low-pass has filled (a few `tau`) the factor is 1 and the update
+//! weighs like one raw sample; right after the start it is about `2 tau / dt`: the first sample's noise stays in the filtered vector for `tau`, and
 //! fusing it hundreds of times at the raw variance made the filter overconfident (a mean NEES
 //! of 7 instead of 3 after 30 s on the consistency test, 19 without TRIAID, and a bias NEES
 //! of 38; with the factor 2.6 and 2.7, bias 2.7).
@@ -521,8 +520,9 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
     }
 
     /// The filter's attitude covariance plus what it does not estimate but knows to be there:
-    /// the tilt of the accelerometer's residual bias ([`GravityConfig::residual_bias`]) and
-    /// the heading error of the field's direction spread
+    /// the tilt of the accelerometer's residual bias ([`GravityConfig::residual_bias`]), that
+    /// of the linear acceleration left in the observed specific force
+    /// ([`GravityConfig::report_acceleration`]), and the heading error of the field's direction spread
     /// ([`HeadingConfig::report_field_spread`]).
     fn attitude_covariance(&self) -> Option<Matrix3<T>> {
         self.state.x.map(|_| {
@@ -547,7 +547,11 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
             }
             if let Some(g) = self.config.gravity.as_ref() {
                 let tilt = g.residual_bias / self.state.gravity.magnitude;
-                p += (Matrix3::identity() - vertical) * (tilt * tilt);
+                let mut var = tilt * tilt;
+                if g.report_acceleration && g.tau.is_some() {
+                    var += self.state.gravity.residual_acceleration_variance(g);
+                }
+                p += (Matrix3::identity() - vertical) * var;
             }
             p
         })

@@ -247,6 +247,11 @@ pub fn eskf_config(variant: Variant, s: &Sensors) -> EskfConfig<f64> {
         // The residual bias the reported covariance covers: the simulated one's size (none
         // unless a test gives one).
         g.residual_bias = s.accel_bias.norm() / 3f64.sqrt();
+        // The simulated accelerometer has no linear acceleration (unless a test gives one):
+        // none to report. (Reported, the norm's shrink while the early bias error spreads
+        // the low-passed samples adds about a quarter to the tilt variance at 30 s, which
+        // the bias covariance already covers: NEES 2.76 -> 2.23 on `attitude_nees_is_consistent`.)
+        g.report_acceleration = false;
     }
     c
 }
