@@ -81,7 +81,7 @@ impl<T: Real> GravityState<T> {
             accel_lp: None,
             accel_lp_bias: Matrix3::zeros(),
             accel_lp_var: T::one(),
-            accel_lp_count: 1,
+            accel_lp_count: FILLED,
             lin_acc2: T::zero(),
             norm_deviation: NormDeviation::new(),
             wait: (0, 0.0),
@@ -110,7 +110,6 @@ impl<T: Real> GravityState<T> {
     pub fn started(accel: &Vector3<T>) -> Self {
         Self {
             accel_lp: Some(*accel),
-            accel_lp_count: FILLED,
             magnitude: accel.norm(),
             ..Self::new()
         }

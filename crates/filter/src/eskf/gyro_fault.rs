@@ -652,9 +652,11 @@ impl<T: Real, S: triaid_measurement::IncrementSource<T> + Clone> super::Eskf<T, 
     /// Restarts the accelerometer low-pass at `sample` while no gyro axis can be used (frozen
     /// or missing): the past samples in it were rotated into the body frame by increments that
     /// did not come from a working gyro (the frames' or the held rate), whose error would stay
-    /// in the low-passed vector for its time constant and be fused as gravity. Restarted, it holds one sample, with the variance factor of one (so the
-    /// gravity update weighs it as the low-pass's first sample, see the ESKF's module
-    /// documentation).
+    /// in the low-passed vector for its time constant and be fused as gravity. Restarted, it
+    /// holds one sample, with the variance factor of one (so the gravity update weighs it as
+    /// the low-pass's first sample, see the ESKF's module documentation), and is the mean of
+    /// the samples that follow until its time constant holds as many (see
+    /// `Eskf::lowpass_accel`).
     pub(super) fn restart_gravity_lowpass(&mut self, sample: &ImuSample<T>) {
         let g = &mut self.state.gravity;
         g.accel_lp = Some(sample.accel);

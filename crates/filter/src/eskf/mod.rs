@@ -82,12 +82,13 @@
 //! a process is that over `n`). `v` is tracked from the start, `v <- k² v + (1 - k)²`, from 1
 //! (the low-pass starts at the first sample). Restarted after a gyro fault (see
 //! `Eskf::restart_gravity_lowpass`), the low-pass is the plain mean of its samples until its
-//! time constant holds as many, with `v` as above: an exponential restart kept the one sample
-//! it restarted from, with whatever linear acceleration it carried, at weight `exp(-t / tau)`
-//! (BROAD `freeze:10:1` 20.00 -> 15.99 deg, `drop:10:1` 19.83 -> 15.73; unfaulted
-//! unchanged). Once the low-pass has filled (a few `tau`) the factor is 1 and the update
-//! weighs like one raw sample; right after the start it is about `2 tau / dt`: the first sample's noise stays in the filtered vector for `tau`, and
-//! fusing it hundreds of times at the raw variance made the filter overconfident (a mean NEES
+//! time constant holds as many, while `v` is tracked with `k` as above (not `1 / n`: the young
+//! mean's error is the motion's acceleration, not white noise). An exponential restart kept
+//! the one sample it restarted from, with whatever linear acceleration it carried, at weight
+//! `exp(-t / tau)` (BROAD `freeze:10:1` 20.00 -> 15.99 deg, `drop:10:1` 19.83 -> 15.73;
+//! unfaulted unchanged). Once the low-pass has filled (a few `tau`) the factor is 1 and the
+//! update weighs like one raw sample; right after the start it is about `2 tau / dt`: the
+//! first sample's noise stays in the filtered vector for `tau`, and fusing it hundreds of times at the raw variance made the filter overconfident (a mean NEES
 //! of 7 instead of 3 after 30 s on the consistency test, 19 without TRIAID, and a bias NEES
 //! of 38; with the factor 2.6 and 2.7, bias 2.7).
 //!
@@ -521,9 +522,9 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
 
     /// The filter's attitude covariance plus what it does not estimate but knows to be there:
     /// the tilt of the accelerometer's residual bias ([`GravityConfig::residual_bias`]), that
-    /// of the linear acceleration left in the observed specific force
-    /// ([`GravityConfig::report_acceleration`]), and the heading error of the field's direction spread
-    /// ([`HeadingConfig::report_field_spread`]).
+    /// of the linear acceleration left in the low-passed specific force
+    /// ([`GravityConfig::report_acceleration`]), and the heading error of the field's
+    /// direction spread ([`HeadingConfig::report_field_spread`]).
     fn attitude_covariance(&self) -> Option<Matrix3<T>> {
         self.state.x.map(|_| {
             let mut p = block(&self.state.p, ATT, ATT).into_owned();
