@@ -93,6 +93,46 @@ pub(crate) fn lowpass_alpha<T: Real>(dt: f64, tau: f64) -> T {
     T::lit(dt / (tau + dt))
 }
 
+/// [`MeanStart`] count once the low-pass has filled.
+const FILLED: u32 = u32::MAX;
+
+/// A first-order low-pass that starts as the plain mean of its inputs (the `n`-th weighs
+/// `1 / n`) until its own coefficient weighs more: what it started from is then forgotten as
+/// `1 / n`, not kept at weight `exp(-t / tau)`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct MeanStart {
+    /// Inputs so far, while the mean weighs them; [`FILLED`] after.
+    count: u32,
+}
+
+impl MeanStart {
+    /// Started from one input.
+    pub fn started() -> Self {
+        Self { count: 1 }
+    }
+
+    /// Already filled: the plain low-pass.
+    pub fn filled() -> Self {
+        Self { count: FILLED }
+    }
+
+    /// The coefficient for the next input, given the low-pass's own `alpha`.
+    #[inline]
+    pub fn gain<T: Real>(&mut self, alpha: T) -> T {
+        if self.count == FILLED {
+            return alpha;
+        }
+        self.count += 1;
+        let mean = T::one() / T::lit(f64::from(self.count));
+        if mean > alpha {
+            mean
+        } else {
+            self.count = FILLED;
+            alpha
+        }
+    }
+}
+
 /// The dip (inclination, rad, positive when the field points down) of `mag` relative to the
 /// up direction `up` (both body frame, any length).
 #[inline]

@@ -10,14 +10,11 @@ use super::config::{ExternalAccelerationConfig, Propagation};
 use super::kernels::Jacobian;
 use super::state::{block, block_mut, ATT, BIAS};
 use super::{period_elapsed, Eskf};
-use crate::common::lowpass_alpha;
+use crate::common::{lowpass_alpha, MeanStart};
 use crate::presets::{
     ACCEL_LOWPASS_TAU, FIELD_SPREAD_SMOOTHING_TAU, GRAVITY_LEARNING_TAU, STANDARD_GRAVITY,
 };
 use crate::{FusionOutcome, GyroHealth, RejectReason};
-
-/// [`GravityState::accel_lp_count`] once the low-pass has filled.
-pub(crate) const FILLED: u32 = u32::MAX;
 
 /// The accelerometer low-pass and the gravity observation's running state.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -28,10 +25,10 @@ pub(crate) struct GravityState<T: Real> {
     pub accel_lp_bias: Matrix3<T>,
     /// Variance of the white sensor noise left in `accel_lp`, in units of one sample's.
     pub accel_lp_var: T,
-    /// Samples in `accel_lp` since it restarted after a gyro fault, while fewer than its time
-    /// constant holds (until then it is their plain mean, see `Eskf::lowpass_accel`);
-    /// [`FILLED`] after, and from the filter's start.
-    pub accel_lp_count: u32,
+    /// After a restart at a gyro fault's end, `accel_lp` is the plain mean of its samples until
+    /// its time constant holds as many (see `Eskf::lowpass_accel`); filled from the filter's
+    /// start.
+    pub accel_lp_start: MeanStart,
     /// Low-passed squared linear acceleration, (m/s²)².
     pub lin_acc2: T,
     /// The low-passed specific force's norm deviation, for the reported tilt variance
@@ -81,7 +78,7 @@ impl<T: Real> GravityState<T> {
             accel_lp: None,
             accel_lp_bias: Matrix3::zeros(),
             accel_lp_var: T::one(),
-            accel_lp_count: FILLED,
+            accel_lp_start: MeanStart::filled(),
             lin_acc2: T::zero(),
             norm_deviation: NormDeviation::new(),
             wait: (0, 0.0),
@@ -121,10 +118,9 @@ impl<T: Real> GravityState<T> {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct NormDeviation<T: Real> {
     /// Its mean over [`GRAVITY_LEARNING_TAU`] (the plain mean of the updates while fewer
-    /// than that holds): the offset of the magnitude `g` against the true one.
-    mean: T,
-    /// The updates in `mean`.
-    count: u32,
+    /// than that holds): the offset of the magnitude `g` against the true one. `None` before
+    /// the first update.
+    mean: Option<(T, MeanStart)>,
     /// The squared deviation from the mean, low-passed over the accelerometer low-pass's
     /// time constant.
     pub square: T,
@@ -133,8 +129,7 @@ pub(crate) struct NormDeviation<T: Real> {
 impl<T: Real> NormDeviation<T> {
     pub fn new() -> Self {
         Self {
-            mean: T::zero(),
-            count: 0,
+            mean: None,
             square: T::zero(),
         }
     }
@@ -144,11 +139,15 @@ impl<T: Real> NormDeviation<T> {
     /// low-pass time constant `tau` (s).
     pub fn follow(&mut self, v: &Vector3<T>, g: T, elapsed: f64, tau: f64) {
         let dev = (v.norm() - g) / g;
-        self.count = self.count.saturating_add(1);
-        let a = lowpass_alpha::<T>(elapsed, GRAVITY_LEARNING_TAU);
-        let first = T::one() / T::lit(f64::from(self.count));
-        self.mean += (dev - self.mean) * if first > a { first } else { a };
-        let d = dev - self.mean;
+        let mean = match &mut self.mean {
+            Some((mean, start)) => {
+                let a = start.gain(lowpass_alpha::<T>(elapsed, GRAVITY_LEARNING_TAU));
+                *mean += (dev - *mean) * a;
+                *mean
+            }
+            None => self.mean.insert((dev, MeanStart::started())).0,
+        };
+        let d = dev - mean;
         self.square += (d * d - self.square) * lowpass_alpha::<T>(elapsed, tau);
     }
 }
@@ -177,6 +176,7 @@ impl<T: Real> GravityState<T> {
     /// [`GravityConfig::report_acceleration`](super::GravityConfig::report_acceleration)):
     /// the mean square of its relative norm deviation less what the white sensor noise left
     /// in the low-pass gives it (`noise_std²` times `accel_lp_var`, which the updates model).
+    /// Zero without the low-pass (`tau`), where the deviation is not followed.
     pub fn residual_acceleration_variance(&self, gc: &super::GravityConfig<T>) -> T {
         let white = gc.noise_std * gc.noise_std * self.accel_lp_var;
         (self.norm_deviation.square - white).max(T::zero())
@@ -381,7 +381,8 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         let norm_ok = norm_gate.is_none_or(|gate| ((sample.accel.norm() - g) / g).abs() <= gate);
         let prev = gs.accel_lp.unwrap_or(sample.accel);
         let rotated = end_from_start * prev;
-        let k_nom = T::one() - lowpass_alpha::<T>(dt, tau);
+        let alpha = lowpass_alpha::<T>(dt, tau);
+        let k_nom = T::one() - alpha;
         // Restarted after a gyro fault, the low-pass is the mean of its samples (the new one
         // weighs 1 / n) until its time constant holds as many: the exponential would keep
         // the restart sample's error (the linear acceleration of the fault's end, in fast
@@ -392,19 +393,10 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         // that variance followed it into a wrong bias and a lock-out, started in motion).
         // At the filter's start the low-pass is the exponential from the first sample, the
         // one the initial attitude came from (see `GravityState::started`).
-        let keep = if !norm_ok {
-            T::one()
-        } else if gs.accel_lp_count == FILLED {
-            k_nom
+        let keep = if norm_ok {
+            T::one() - gs.accel_lp_start.gain(alpha)
         } else {
-            gs.accel_lp_count += 1;
-            let mean = T::one() - T::one() / T::lit(f64::from(gs.accel_lp_count));
-            if mean < k_nom {
-                mean
-            } else {
-                gs.accel_lp_count = FILLED;
-                k_nom
-            }
+            T::one()
         };
         // The past samples were rotated with the bias estimate: with the true bias b + db
         // each step rotates by -db dt more, so d lp / d db follows

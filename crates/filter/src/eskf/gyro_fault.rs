@@ -661,7 +661,7 @@ impl<T: Real, S: triaid_measurement::IncrementSource<T> + Clone> super::Eskf<T, 
         let g = &mut self.state.gravity;
         g.accel_lp = Some(sample.accel);
         g.accel_lp_var = T::one();
-        g.accel_lp_count = 1;
+        g.accel_lp_start = crate::common::MeanStart::started();
         g.accel_lp_bias = Matrix3::zeros();
         self.state.scale.accel_lp = Matrix3::zeros();
     }

@@ -549,7 +549,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
             if let Some(g) = self.config.gravity.as_ref() {
                 let tilt = g.residual_bias / self.state.gravity.magnitude;
                 let mut var = tilt * tilt;
-                if g.report_acceleration && g.tau.is_some() {
+                if g.report_acceleration {
                     var += self.state.gravity.residual_acceleration_variance(g);
                 }
                 p += (Matrix3::identity() - vertical) * var;
