@@ -1,7 +1,8 @@
 //! The reported attitude covariance covers the errors the ESKF cannot see: an accelerometer
 //! bias (`GravityConfig::residual_bias`), the linear acceleration the low-pass leaves
-//! (`GravityConfig::report_acceleration`) and the spread of the field's direction where the
-//! sensor moves (`HeadingConfig::report_field_spread`); none changes the estimate.
+//! (`GravityConfig::report_acceleration`), the heading error that tilt drags with it, and the
+//! spread of the field's direction where the sensor moves
+//! (`HeadingConfig::report_field_spread`); none changes the estimate.
 
 mod sim;
 
@@ -20,10 +21,11 @@ fn heading_and_tilt_variance(q: &UnitQuaternion<f64>, p: &Matrix3<f64>) -> (f64,
     (h, p.trace() - h)
 }
 
-/// Heading error, rad: the angle about the nav vertical of `est truth⁻¹`.
+/// Heading error, rad: the angle about the nav vertical of `est truth⁻¹`, within [-pi, pi]
+/// (of whichever sign of the quaternion has `w >= 0`).
 fn heading_error(est: &UnitQuaternion<f64>, truth: &UnitQuaternion<f64>) -> f64 {
     let e = est * truth.inverse();
-    2.0 * e.k.atan2(e.w)
+    2.0 * (e.k * e.w.signum()).atan2(e.w.abs())
 }
 
 /// The sensor at rest for 10 s with an accelerometer bias drawn per run from N(0, sigma²)
@@ -151,67 +153,105 @@ fn a_wandering_field_direction_is_covered_by_the_reported_heading_variance() {
     assert!(without > 10.0, "{without}");
 }
 
-/// A sensor turning while it is moved back and forth along every axis (nav frame): a
-/// sinusoid per axis of 1 m/s², with periods of 3.7, 5.3 and 4.4 s (east, north, up) and a
-/// phase per run. The 3 s low-pass (inertial in effect, see the ESKF's module documentation)
-/// keeps `1 / sqrt(1 + (2 pi tau / P)²)` of each: 0.19-0.27, a tilt of 0.8-1.1 deg rms that
-/// the gravity updates take for gravity. The reported tilt variance adds, per axis, the
-/// low-passed mean square of the low-passed vector's relative norm deviation, here the up
-/// axis's share: `(0.23 m/s² / g)² / 2` (0.94 deg rms). Time-averaged over 60 s it is within
-/// 25 % of that (measured 0.976-1.006 times it; the 3 s average of the squared sinusoid ripples by 12 %, the 10 s mean it is
-/// taken about removes 7 % of its amplitude). The estimate follows the low-passed vector
-/// only through its gains, which smooth it further: the reported variance covers its error
-/// (mean of `error² / tilt variance` from 20 s on, over the runs, below 1: measured 0.18),
-/// while without the added share the covariance claims hundreds of times less (292). The estimate is the same with
+/// The means over a run, from 20 s on, of `error² / variance` and of the variance, rad², of
+/// the tilt (both axes) and of the heading.
+struct Covered {
+    tilt_ratio: f64,
+    tilt_variance: f64,
+    heading_ratio: f64,
+    heading_variance: f64,
+}
+
+/// Periods of the back-and-forth acceleration along east, north and up (nav frame), s.
+const BACK_AND_FORTH_PERIODS: [f64; 3] = [3.7, 5.3, 4.4];
+
+/// The sensors of the back-and-forth runs: turning slowly (0.3 rad/s per component).
+fn back_and_forth_sensors() -> Sensors {
+    Sensors {
+        rate_amplitude: 0.3,
+        ..Sensors::default()
+    }
+}
+
+/// One 80 s run of `variant` on [`back_and_forth_sensors`], moved back and forth by a
+/// sinusoid of 1 m/s² per nav axis ([`BACK_AND_FORTH_PERIODS`], a phase per `seed`), with
+/// `report_acceleration` as given: what the reported covariance covers, and the estimates.
+fn back_and_forth(
+    variant: Variant,
+    seed: u64,
+    report: bool,
+) -> (Covered, Vec<UnitQuaternion<f64>>) {
+    let s = back_and_forth_sensors();
+    let mut config = eskf_config(variant, &s);
+    config.gravity.as_mut().unwrap().report_acceleration = report;
+    let mut sim = Sim::new(s, 300 + seed);
+    let mut f = Eskf::new(config).unwrap();
+    f.update(&sim.first().sample).unwrap();
+    let mut c = Covered {
+        tilt_ratio: 0.0,
+        tilt_variance: 0.0,
+        heading_ratio: 0.0,
+        heading_variance: 0.0,
+    };
+    let (mut n, mut estimates) = (0usize, Vec::new());
+    while sim.advance_time() < 80.0 {
+        let mut st = sim.advance();
+        let t = st.sample.t;
+        let a = Vector3::from_fn(|i, _| {
+            (std::f64::consts::TAU * t / BACK_AND_FORTH_PERIODS[i] + seed as f64 * (1.0 + i as f64))
+                .sin()
+        });
+        st.sample.accel += st.truth.inverse() * a;
+        f.update(&st.sample).unwrap();
+        let q = f.nav_from_body().unwrap();
+        estimates.push(q);
+        if t >= 20.0 {
+            let (heading, tilt) = heading_and_tilt_variance(&q, &f.attitude_covariance().unwrap());
+            c.tilt_ratio += inclination_error(&q, &st.truth).powi(2) / tilt;
+            c.tilt_variance += tilt;
+            c.heading_ratio += heading_error(&q, &st.truth).powi(2) / heading;
+            c.heading_variance += heading;
+            n += 1;
+        }
+    }
+    let n = n as f64;
+    c.tilt_ratio /= n;
+    c.tilt_variance /= n;
+    c.heading_ratio /= n;
+    c.heading_variance /= n;
+    (c, estimates)
+}
+
+/// A sensor turning while it is moved back and forth along every axis
+/// ([`back_and_forth`]). The 3 s low-pass (inertial in effect, see the ESKF's module
+/// documentation) keeps `1 / sqrt(1 + (2 pi tau / P)²)` of each sinusoid: 0.19-0.27, a tilt
+/// of 0.8-1.1 deg rms that the gravity updates take for gravity. The reported tilt variance
+/// adds, per axis, the low-passed mean square of the low-passed vector's relative norm
+/// deviation, here the up axis's share: `(0.23 m/s² / g)² / 2` (0.94 deg rms). Time-averaged
+/// over 60 s it is within 25 % of that (measured 0.976-1.006 times it; the 3 s average of the
+/// squared sinusoid ripples by 12 %, the 10 s mean it is taken about removes 7 % of its
+/// amplitude). The estimate follows the low-passed vector only through its gains, which
+/// smooth it further: the reported variance covers its error (mean of `error² / tilt
+/// variance` from 20 s on, over the runs, below 1: measured 0.18), while without the added
+/// share the covariance claims hundreds of times less (292). The estimate is the same with
 /// and without.
 #[test]
 fn an_unaveraged_linear_acceleration_is_covered_by_the_reported_tilt_variance() {
     const RUNS: u64 = 10;
-    let s = Sensors {
-        rate_amplitude: 0.3,
-        ..Sensors::default()
-    };
-    let periods = [3.7, 5.3, 4.4];
+    let s = back_and_forth_sensors();
     let tau = triaid_filter::presets::ACCEL_LOWPASS_TAU;
-    // (ratio, mean tilt variance) from 20 s on, and the estimates.
-    let run = |seed: u64, report: bool| {
-        let mut config = eskf_config(Variant::Eskf, &s);
-        config.gravity.as_mut().unwrap().report_acceleration = report;
-        let mut sim = Sim::new(s, 300 + seed);
-        let mut f = Eskf::new(config).unwrap();
-        f.update(&sim.first().sample).unwrap();
-        let (mut ratio, mut variance, mut n, mut estimates) = (0.0, 0.0, 0usize, Vec::new());
-        while sim.advance_time() < 80.0 {
-            let mut st = sim.advance();
-            let t = st.sample.t;
-            let a = Vector3::from_fn(|i, _| {
-                (std::f64::consts::TAU * t / periods[i] + seed as f64 * (1.0 + i as f64)).sin()
-            });
-            st.sample.accel += st.truth.inverse() * a;
-            f.update(&st.sample).unwrap();
-            let q = f.nav_from_body().unwrap();
-            estimates.push(q);
-            if t >= 20.0 {
-                let (_, tilt) = heading_and_tilt_variance(&q, &f.attitude_covariance().unwrap());
-                ratio += inclination_error(&q, &st.truth).powi(2) / tilt;
-                variance += tilt;
-                n += 1;
-            }
-        }
-        (ratio / n as f64, variance / n as f64, estimates)
-    };
     let kept = |p: f64| 1.0 / (1.0 + (std::f64::consts::TAU * tau / p).powi(2)).sqrt();
-    let expected = (kept(periods[2]) / s.g).powi(2) / 2.0;
+    let expected = (kept(BACK_AND_FORTH_PERIODS[2]) / s.g).powi(2) / 2.0;
     let (mut with, mut without) = (0.0, 0.0);
     for seed in 0..RUNS {
-        let (r_with, v_with, e_with) = run(seed, true);
-        let (r_without, v_without, e_without) = run(seed, false);
+        let (c_with, e_with) = back_and_forth(Variant::Eskf, seed, true);
+        let (c_without, e_without) = back_and_forth(Variant::Eskf, seed, false);
         assert_eq!(
             e_with, e_without,
             "the estimate must not depend on what is reported"
         );
         // Both tilt axes: twice the per-axis share.
-        let added = (v_with - v_without) / 2.0;
+        let added = (c_with.tilt_variance - c_without.tilt_variance) / 2.0;
         assert!(
             (added / expected - 1.0).abs() < 0.25,
             "seed {seed}: added {:.3} deg rms per axis, expected {:.3}",
@@ -219,12 +259,52 @@ fn an_unaveraged_linear_acceleration_is_covered_by_the_reported_tilt_variance() 
             expected.sqrt().to_degrees()
         );
         eprintln!("seed {seed}: added / expected {:.3}", added / expected);
-        with += r_with / RUNS as f64;
-        without += r_without / RUNS as f64;
+        with += c_with.tilt_ratio / RUNS as f64;
+        without += c_without.tilt_ratio / RUNS as f64;
     }
     eprintln!(
         "mean error² / tilt variance {with:.3}; without the acceleration's share {without:.1}"
     );
     assert!(with < 1.0, "{with}");
     assert!(without > 100.0, "{without}");
+}
+
+/// The tilt error the acceleration leaves ([`back_and_forth`]) drags the heading with it: the
+/// heading observation turns the estimate until the field's horizontal part points north
+/// again, so a tilt `a` about magnetic north comes with a heading error of `-tan(dip) a`
+/// (the estimate turned about the field), while a tilt about east only moves the dip. The
+/// reported covariance adds to the heading `tan²(dip)` times the tilt variance it adds per
+/// axis: within 15 % (measured 0.98-1.07; the filter's `tan` is that of the dip it learnt,
+/// whose error of up to the 1 deg tilt error moves `tan²(68 deg)` by up to 11 %). It covers
+/// the heading error of `eskf-gyro-vector` (mean `error² / heading variance` below 1:
+/// measured 0.41, 5.5 without the acceleration's share). In `eskf` the TRIAD frames' heading
+/// is measured with the raw accelerometer's tilt, which carries the whole sinusoid, so its
+/// heading error (1.4, 9.1 without) is covered by less: weighing the frames by that tilt
+/// was tried, and costs BROAD 0.012 deg.
+#[test]
+fn the_heading_a_tilt_error_drags_is_covered_by_the_reported_heading_variance() {
+    const RUNS: u64 = 10;
+    let s = back_and_forth_sensors();
+    let dip = (-s.field.z / s.field.norm()).asin();
+    let (mut with, mut without) = (0.0, 0.0);
+    for seed in 0..RUNS {
+        let (c_with, _) = back_and_forth(Variant::EskfGyroVector, seed, true);
+        let (c_without, _) = back_and_forth(Variant::EskfGyroVector, seed, false);
+        let tilt_added = (c_with.tilt_variance - c_without.tilt_variance) / 2.0;
+        let heading_added = c_with.heading_variance - c_without.heading_variance;
+        let r = heading_added / (dip.tan().powi(2) * tilt_added);
+        eprintln!(
+            "seed {seed}: heading added / (tan² dip x tilt added) {r:.3}; error² / variance \
+             {:.3} ({:.3} without)",
+            c_with.heading_ratio, c_without.heading_ratio
+        );
+        assert!((r - 1.0).abs() < 0.15, "seed {seed}: {r}");
+        with += c_with.heading_ratio / RUNS as f64;
+        without += c_without.heading_ratio / RUNS as f64;
+    }
+    eprintln!(
+        "mean error² / heading variance {with:.3}; without the acceleration's share {without:.1}"
+    );
+    assert!(with < 1.0, "{with}");
+    assert!(without > 2.0, "{without}");
 }

@@ -185,8 +185,10 @@ pub struct GravityConfig<T> {
     /// m/s². The filter does not estimate it: a bias `b` tilts the observed up direction by
     /// `b / g`, an error no update can see, so the reported attitude covariance
     /// ([`AttitudeFilter::attitude_covariance`](crate::AttitudeFilter::attitude_covariance))
-    /// adds `(residual_bias / g)²` on each tilt axis (the filter's own covariance, which
-    /// weighs the updates, is left alone). 0 reports the filter's covariance alone. Default
+    /// adds `(residual_bias / g)²` on each tilt axis, and with a magnetometer heading
+    /// `tan²(dip)` times that on the heading, which the tilt about magnetic north drags with
+    /// it (the filter's own covariance, which weighs the updates, is left alone). 0 reports
+    /// the filter's covariance alone. Default
     /// [`ACCEL_RESIDUAL_BIAS`].
     ///
     /// [`ACCEL_RESIDUAL_BIAS`]: crate::presets::ACCEL_RESIDUAL_BIAS
@@ -201,10 +203,11 @@ pub struct GravityConfig<T> {
     /// mean square of the relative norm deviation `(|f| - g) / g`, low-passed over `tau`,
     /// about its own mean over [`GRAVITY_LEARNING_TAU`] (a motion's acceleration averages out
     /// over time, an error of the magnitude `g` does not: one taken from a single sample in
-    /// motion is off by that sample's noise), less the white sensor noise the updates model.
-    /// Without `tau` the raw samples' acceleration is the white noise the updates model, and
-    /// nothing is added. The filter's own covariance, which weighs the updates, is left alone.
-    /// Default true.
+    /// motion is off by that sample's noise), less the white sensor noise the updates model;
+    /// with a magnetometer heading, the heading gets `tan²(dip)` times it as well (as with
+    /// [`residual_bias`](Self::residual_bias)). Without `tau` the raw samples' acceleration
+    /// is the white noise the updates model, and nothing is added. The filter's own
+    /// covariance, which weighs the updates, is left alone. Default true.
     ///
     /// [`GRAVITY_LEARNING_TAU`]: crate::presets::GRAVITY_LEARNING_TAU
     pub report_acceleration: bool,

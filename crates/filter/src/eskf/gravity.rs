@@ -234,6 +234,22 @@ pub(super) fn tangent_basis<T: Real>(up: &Vector3<T>) -> (Vector3<T>, Vector3<T>
 }
 
 impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
+    /// The tilt variance per horizontal axis that the filter's covariance leaves out, rad²:
+    /// that of the accelerometer's residual bias ([`GravityConfig::residual_bias`](super::GravityConfig::residual_bias)) and of the
+    /// linear acceleration left in the low-passed specific force
+    /// ([`GravityConfig::report_acceleration`](super::GravityConfig::report_acceleration)); zero without the gravity observation.
+    pub(super) fn unestimated_tilt_variance(&self) -> T {
+        let Some(g) = self.config.gravity.as_ref() else {
+            return T::zero();
+        };
+        let tilt = g.residual_bias / self.state.gravity.magnitude;
+        let mut var = tilt * tilt;
+        if g.report_acceleration {
+            var += self.state.gravity.residual_acceleration_variance(g);
+        }
+        var
+    }
+
     /// Fuses a specific force (body frame, any length) as an observation of the up
     /// direction.  `noise_std` is the observation's angular standard deviation per tilt axis,
     /// rad. `bias_sensitivity` is `d accel / d db` ((m/s²)/(rad/s)): nonzero when `accel`

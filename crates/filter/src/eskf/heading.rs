@@ -3,7 +3,7 @@
 //! heading-projected update, and the innovations gathered over a period by their
 //! information ([`HeadingMean`], also used by the TRIAD frames' heading).
 
-use nalgebra::{SMatrix, SVector, Vector3};
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 use triaid_measurement::{ImuSample, IncrementSource, Real};
 
 use super::kernels::Jacobian;
@@ -261,9 +261,8 @@ pub(crate) struct FieldSpread<T: Real> {
     mean_square: T,
     /// What the sensor noise and the estimate's own tilt error leave of it, rad²: the
     /// variance of one value's dip through the low-pass, `var * a / (2 - a)` for a step's
-    /// gain `a`, plus half the tilt variance (the tilt about the axis across the field's
-    /// horizontal direction moves the dip), averaged like it. Both are in the filter's
-    /// covariance already.
+    /// gain `a`, plus the tilt variance about the axis across the field's horizontal
+    /// direction (that tilt moves the dip), averaged like it. Both are reported already.
     known: T,
     /// Time of the last value, s.
     last_t: Option<f64>,
@@ -280,16 +279,17 @@ impl<T: Real> FieldSpread<T> {
     }
 
     /// Adds a value at time `t` whose dip deviates by `deviation` (rad) from the reference,
-    /// with the dip's noise variance `noise_var` and the estimate's tilt variance `tilt_var`
-    /// (both axes, rad²); `tau`, s, the averaging of the mean square.
-    fn follow(&mut self, t: f64, deviation: T, noise_var: T, tilt_var: T, tau: f64) {
+    /// with the dip's noise variance `noise_var` and the reported tilt variance about the
+    /// horizontal axis across the field `across_var` (rad²); `tau`, s, the averaging of the
+    /// mean square.
+    fn follow(&mut self, t: f64, deviation: T, noise_var: T, across_var: T, tau: f64) {
         let dt = self.last_t.map_or(0.0, |p| (t - p).max(0.0));
         self.last_t = Some(t);
         let a = lowpass_alpha::<T>(dt, FIELD_SPREAD_SMOOTHING_TAU);
         self.smoothed += (deviation - self.smoothed) * a;
         let b = lowpass_alpha::<T>(dt, tau);
         self.mean_square += (self.smoothed * self.smoothed - self.mean_square) * b;
-        let known = noise_var * a / (T::lit(2.0) - a) + tilt_var * T::lit(0.5);
+        let known = noise_var * a / (T::lit(2.0) - a) + across_var;
         self.known += (known - self.known) * b;
     }
 
@@ -361,6 +361,34 @@ fn small_atan2<T: Real>(s: T, c: T) -> T {
 }
 
 impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
+    /// What a unit tilt variance about each horizontal axis adds to the attitude covariance
+    /// besides itself (body frame, `up` the body-frame vertical) while the magnetometer
+    /// holds the heading: `t² up upᵀ - t (n upᵀ + up nᵀ)`, `n` magnetic north's horizontal
+    /// direction and `t = tan(dip)` of the learned field. The heading observation turns the
+    /// estimate about the vertical until the field's horizontal part points north again;
+    /// after a tilt error `a` about `n` that takes a heading error of `-t a`, so that the
+    /// error is a turn about the field itself (`n - t up` per unit of `a`), which leaves the
+    /// magnetometer nothing to see. A tilt about the horizontal axis across the field only
+    /// moves the dip and leaves the heading alone. `None` without a magnetometer heading
+    /// (6-axis, no heading observation, no field learned yet).
+    pub(super) fn tilt_heading_coupling(&self, up: &Vector3<T>) -> Option<Matrix3<T>> {
+        self.config.heading.as_ref()?;
+        if self.state.six_axis {
+            return None;
+        }
+        let reference = self.state.heading.gate.reference?;
+        let x = self.state.x.as_ref()?;
+        let (nx, ny) = self.coef.north;
+        let north = x
+            .nav_from_body
+            .inverse_transform_vector(&Vector3::new(nx, ny, T::zero()));
+        let north = (north - up * up.dot(&north)).try_normalize(T::zero())?;
+        let (s, c) = reference.dip.sin_cos();
+        let t = s / c.max(T::lit(MIN_HORIZONTAL_FRACTION));
+        let cross = north * up.transpose() + up * north.transpose();
+        Some(up * up.transpose() * (t * t) - cross * t)
+    }
+
     /// Fuses a fresh magnetometer value (body frame, magnetometer units: it is scaled as every
     /// value is, see [`HeadingConfig::mag_noise_relative`](super::HeadingConfig::mag_noise_relative))
     /// as a heading observation, after the disturbance test. The correction turns the
@@ -411,7 +439,10 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     }
 
     /// Follows the field's direction spread with an accepted value's `dip` (rad) at time `t`
-    /// in motion (see [`HeadingConfig::report_field_spread`](super::HeadingConfig::report_field_spread)).
+    /// in motion (see [`HeadingConfig::report_field_spread`](super::HeadingConfig::report_field_spread)),
+    /// `tilt_var` the filter's tilt variance (both axes). Half of it and the tilt variance
+    /// the covariance leaves out ([`Self::unestimated_tilt_variance`], per axis) are the
+    /// tilt about the axis across the field, which moves the dip without being the field's.
     fn follow_field_spread(&mut self, t: f64, dip: T, tilt_var: T) {
         let Some(h) = self
             .config
@@ -429,7 +460,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             t,
             dip - reference.dip,
             h.mag_noise_relative * h.mag_noise_relative,
-            tilt_var,
+            tilt_var * T::lit(0.5) + self.unestimated_tilt_variance(),
             tau,
         );
     }

@@ -523,8 +523,10 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
     /// The filter's attitude covariance plus what it does not estimate but knows to be there:
     /// the tilt of the accelerometer's residual bias ([`GravityConfig::residual_bias`]), that
     /// of the linear acceleration left in the low-passed specific force
-    /// ([`GravityConfig::report_acceleration`]), and the heading error of the field's
-    /// direction spread ([`HeadingConfig::report_field_spread`]).
+    /// ([`GravityConfig::report_acceleration`]), the heading error both drag with them
+    /// while the magnetometer holds the heading (a tilt about magnetic north turns the
+    /// estimate about the field, see `tilt_heading_coupling`), and the heading error of the
+    /// field's direction spread ([`HeadingConfig::report_field_spread`]).
     fn attitude_covariance(&self) -> Option<Matrix3<T>> {
         self.state.x.map(|_| {
             let mut p = block(&self.state.p, ATT, ATT).into_owned();
@@ -546,13 +548,10 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
                         .carried
                         .unsubtracted_heading_variance(cfg, &x.nav_from_body);
             }
-            if let Some(g) = self.config.gravity.as_ref() {
-                let tilt = g.residual_bias / self.state.gravity.magnitude;
-                let mut var = tilt * tilt;
-                if g.report_acceleration {
-                    var += self.state.gravity.residual_acceleration_variance(g);
-                }
-                p += (Matrix3::identity() - vertical) * var;
+            let var = self.unestimated_tilt_variance();
+            p += (Matrix3::identity() - vertical) * var;
+            if let Some(coupling) = self.tilt_heading_coupling(&up) {
+                p += coupling * var;
             }
             p
         })
