@@ -11,14 +11,15 @@
 //! `TICK * 2^k` s (`k < HORIZONS`: 0.125 to 2 s; each horizon every `2^k` ticks, so that
 //! its windows do not overlap), the rotation each way would have given since the tick a
 //! horizon back is compared with the rotation the gyro integrated, and the squared errors
-//! are low-passed over `ERROR_TAU`. At a fault, the held rate with the
-//! smallest error at one second propagates for as long as its error at the time elapsed is
-//! below the frames'; then the frames take over.
+//! (as chords, `2 sin(angle / 2)`: the angle to within 1 % up to 28 deg, 5 % at 60 deg,
+//! without an inverse trigonometric function) are low-passed over `ERROR_TAU`. At a fault,
+//! the held rate with the smallest error at one second propagates for as long as its error
+//! at the time elapsed is below the frames'; then the frames take over.
 //!
 //! The gyro is the reference here, its own noise and bias errors are far below the errors
 //! measured (a few tenths of a degree per second against degrees). Per sample it costs one
 //! first-order quaternion step (normalised at the ticks); per tick (8 Hz) about two
-//! horizons' comparisons.
+//! horizons' comparisons, each two quaternion exponentials and products.
 
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 use triaid_measurement::{so3, Real};
@@ -63,8 +64,8 @@ struct Tick<T: Real> {
     mean: Vector3<T>,
 }
 
-/// Error curves of one way to bridge: the low-passed squared error per horizon, rad², and
-/// whether it has been measured.
+/// Error curves of one way to bridge: the low-passed squared error (chord) per horizon,
+/// rad², and whether it has been measured.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Curve<T: Real> {
     err2: [T; HORIZONS],
@@ -132,7 +133,8 @@ pub struct BridgeHistory<T: Real> {
     q: UnitQuaternion<T>,
     last: Vector3<T>,
     mean: Option<Vector3<T>>,
-    frame: Option<Matrix3<T>>,
+    /// Whether a frame came in the stretch (the ticks take the latest one).
+    framed: bool,
     held: [Curve<T>; 3],
     frames: Curve<T>,
 }
@@ -147,7 +149,7 @@ impl<T: Real> BridgeHistory<T> {
             q: UnitQuaternion::identity(),
             last: Vector3::zeros(),
             mean: None,
-            frame: None,
+            framed: false,
             held: [Curve::new(); 3],
             frames: Curve::new(),
         }
@@ -161,12 +163,21 @@ impl<T: Real> BridgeHistory<T> {
         self.next_tick = None;
         self.q = UnitQuaternion::identity();
         self.mean = None;
-        self.frame = None;
+        self.framed = false;
     }
 
-    /// Follows a healthy sample at `t` (s): its raw rate `w` (rad/s) over `dt` (s) and its
-    /// TRIAD frame, if any.
-    pub fn follow(&mut self, t: f64, w: &Vector3<T>, dt: T, frame: Option<&Matrix3<T>>) {
+    /// Follows a healthy sample at `t` (s): its raw rate `w` (rad/s) over `dt` (s), whether
+    /// it has a TRIAD frame (`framed`), and the latest frame up to it (`latest`: its own, or
+    /// the last before it; read only at a tick, so that no frame is copied per sample).
+    #[inline]
+    pub fn follow(
+        &mut self,
+        t: f64,
+        w: &Vector3<T>,
+        dt: T,
+        framed: bool,
+        latest: Option<&Matrix3<T>>,
+    ) {
         // First order: the rotation over one sample is small; the norm is restored at ticks.
         let h = w * (dt * T::lit(0.5));
         let q = self.q.into_inner() * Quaternion::new(T::one(), h.x, h.y, h.z);
@@ -175,9 +186,7 @@ impl<T: Real> BridgeHistory<T> {
         let a = lowpass_alpha::<T>(dt.to_f64(), MEAN_TAU);
         let mean = self.mean.get_or_insert(*w);
         *mean += (w - *mean) * a;
-        if let Some(f) = frame {
-            self.frame = Some(*f);
-        }
+        self.framed |= framed;
         let next = *self.next_tick.get_or_insert(t);
         if t < next {
             return;
@@ -189,7 +198,7 @@ impl<T: Real> BridgeHistory<T> {
         self.ring[self.head] = Some(Tick {
             t,
             q: self.q,
-            frame: self.frame,
+            frame: latest.copied().filter(|_| self.framed),
             last: self.last,
             mean: *mean,
         });
@@ -198,7 +207,7 @@ impl<T: Real> BridgeHistory<T> {
 
     /// Compares, for each horizon back from the newest tick, each way to bridge with the gyro.
     fn measure(&mut self) {
-        let Some(end) = self.ring[self.head] else {
+        let Some(end) = &self.ring[self.head] else {
             return;
         };
         for k in 0..HORIZONS {
@@ -207,27 +216,29 @@ impl<T: Real> BridgeHistory<T> {
                 continue;
             }
             let alpha = T::lit(TICK * back as f64 / ERROR_TAU);
-            let Some(start) = self.ring[(self.head + RING - back) % RING] else {
+            let Some(start) = &self.ring[(self.head + RING - back) % RING] else {
                 continue;
             };
             let h = T::lit(end.t - start.t);
             let actual = start.q.inverse() * end.q;
             let back_from_end = actual.inverse();
             for (i, held) in HELD.iter().enumerate() {
-                let e = match held {
-                    Held::Last => angle(&(back_from_end * so3::exp(&(start.last * h)))),
-                    Held::Mean => angle(&(back_from_end * so3::exp(&(start.mean * h)))),
+                let e2 = match held {
+                    Held::Last => chord2(&(back_from_end * so3::exp(&(start.last * h)))),
+                    Held::Mean => chord2(&(back_from_end * so3::exp(&(start.mean * h)))),
                     // Holding no rotation errs by the whole rotation.
-                    Held::Zero => angle(&back_from_end),
+                    Held::Zero => chord2(&back_from_end),
                 };
-                self.held[i].add(k, e * e, alpha);
+                self.held[i].add(k, e2, alpha);
             }
             if let (Some(a), Some(b)) = (start.frame, end.frame) {
-                // The frames' rotation, `start_from_end` = M_start M_endᵀ.
-                let d = actual.to_rotation_matrix().matrix().transpose() * a * b.transpose();
-                let cos = ((d.trace() - T::one()) * T::lit(0.5)).clamp(-T::one(), T::one());
-                let e = cos.acos();
-                self.frames.add(k, e * e, alpha);
+                // The frames' rotation, `start_from_end` = M_start M_endᵀ, against the gyro's
+                // `R`: the error `D = Rᵀ M_start M_endᵀ`, whose chord² is `3 - tr D`, with
+                // `tr D` the entrywise product of `R` and `M_start M_endᵀ`.
+                let r = actual.to_rotation_matrix().into_inner();
+                let trace = r.component_mul(&(a * b.transpose())).sum();
+                self.frames
+                    .add(k, (T::lit(3.0) - trace).max(T::zero()), alpha);
             }
         }
     }
@@ -253,8 +264,8 @@ impl<T: Real> BridgeHistory<T> {
     }
 }
 
-/// The rotation angle of a unit quaternion, rad, in [0, pi].
-fn angle<T: Real>(q: &UnitQuaternion<T>) -> T {
-    let v = q.imag().norm();
-    T::lit(2.0) * v.atan2(q.w.abs())
+/// The squared chord of a unit quaternion's rotation, rad²: `(2 sin(angle / 2))²`, four times
+/// its vector part's squared norm.
+fn chord2<T: Real>(q: &UnitQuaternion<T>) -> T {
+    T::lit(4.0) * q.imag().norm_squared()
 }

@@ -736,9 +736,12 @@ impl<T: Real, S: triaid_measurement::IncrementSource<T> + Clone> super::Eskf<T, 
         }
         match (health, sample.gyro) {
             (GyroHealth::Healthy, Some(w)) if config.hold_rate => {
+                // The last frame is the stretch's latest once one came in it: every frame of
+                // a healthy sample is pushed below (no rate is held then).
+                let latest = frame.or(monitor.last_frame.as_ref()).map(|f| &f.matrix);
                 monitor
                     .history
-                    .follow(sample.t, &w, inc.dt, frame.map(|f| &f.matrix));
+                    .follow(sample.t, &w, inc.dt, frame.is_some(), latest);
             }
             _ => monitor.history.interrupt(),
         }
