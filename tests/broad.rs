@@ -212,8 +212,8 @@ fn eskf_defaults_hold_under_leave_one_kind_out_cross_validation() {
 }
 
 /// Gyro faults (issue 11) on the 15 public trials: the README's `eskf` figures plus the
-/// headroom as regression bounds (mean total, deg: `drop:10:1` 19.83, `drop:20:2` 16.19,
-/// `freeze:10:1` 20.00, `saturate:500` 5.16); on `drop` the bridge must beat what cannot
+/// headroom as regression bounds (mean total, deg: `drop:10:1` 15.45, `drop:20:2` 13.85,
+/// `freeze:10:1` 15.61, `saturate:500` 5.16); on `drop` the bridge must beat what cannot
 /// bridge: `eskf-gyro-vector`, which refuses the samples and restarts from TRIAD after each
 /// window.
 #[test]
@@ -223,9 +223,9 @@ fn gyro_faults_are_bridged_on_the_public_trials() {
     let files = find_recordings(&[dir]).expect("recordings");
     let filters = ["eskf".to_string(), "eskf-gyro-vector".to_string()];
     for (model, reported) in [
-        ("drop:10:1", 19.83),
-        ("drop:20:2", 16.19),
-        ("freeze:10:1", 20.00),
+        ("drop:10:1", 15.45),
+        ("drop:20:2", 13.85),
+        ("freeze:10:1", 15.61),
         ("saturate:500", 5.16),
     ] {
         let fault = model.parse().expect("a fault model");
@@ -246,4 +246,36 @@ fn gyro_faults_are_bridged_on_the_public_trials() {
             "{model}: eskf {eskf:.2} deg (reported {reported}), eskf-gyro-vector {refused:.2}"
         );
     }
+}
+
+/// Mean total RMSE of `eskf` over the 15 public trials played backwards (`eval --reverse`),
+/// deg, as the README reports it.
+const REVERSED_ESKF_TOTAL: f64 = 2.96;
+
+/// The 15 public trials played backwards in time (`triaid_eval::reversal`): recordings of
+/// motions the defaults were not tuned on, with the sensors' lags turned into leads. `eskf`
+/// must stay below VQF measured on the same reversed files, and within the headroom of the
+/// figure the README reports.
+#[test]
+#[ignore = "needs ../shared/data/broad; run by .ci/run"]
+fn time_reversed_trials_keep_eskf_ahead_of_vqf() {
+    let dir = shared_broad().expect("../shared/data/broad must exist for this check");
+    let files = find_recordings(&[dir]).expect("recordings");
+    let filters = ["eskf".to_string(), "peer-vqf".to_string()];
+    let options = triaid_eval::evaluate::EvalOptions {
+        reverse: true,
+        ..Default::default()
+    };
+    let eval =
+        triaid_eval::evaluate::evaluate_files_with(&files, &filters, build_filter, &options, || {})
+            .expect("evaluation");
+    let total = |f: &str| eval.mean_of(f).unwrap().scores.total_rmse_deg.unwrap();
+    let (eskf, vqf) = (total("eskf"), total("peer-vqf"));
+    println!(
+        "15 trials played backwards: eskf {eskf:.3} deg, VQF (vqf-rs) {vqf:.3} deg mean total"
+    );
+    assert!(
+        eskf < vqf && eskf <= REVERSED_ESKF_TOTAL * HEADROOM,
+        "reversed: eskf {eskf:.3} deg (reported {REVERSED_ESKF_TOTAL}), VQF {vqf:.3}"
+    );
 }

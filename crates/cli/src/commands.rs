@@ -35,13 +35,15 @@ fn progress_bar(len: u64, what: &str) -> ProgressBar {
     bar
 }
 
-/// What `eval` does besides scoring: `--inject`, `--calibration`, `--plot`.
+/// What `eval` does besides scoring: `--inject`, `--reverse`, `--calibration`, `--plot`.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct EvalPrepare<'a> {
     /// A filter configuration (TOML) laid over every filter's defaults.
     pub config: Option<&'a Path>,
     /// A gyro fault model.
     pub inject: Option<&'a str>,
+    /// Whether the recordings are played backwards in time (before the fault model).
+    pub reverse: bool,
     /// A calibration file.
     pub calibration: Option<&'a Path>,
     /// A plot of the one recording.
@@ -107,6 +109,7 @@ pub fn eval(
     let bar = progress_bar((files.len() * names.len()) as u64, "eval");
     let options = EvalOptions {
         reader: reader.clone(),
+        reverse: with.reverse,
         fault,
     };
     let prepare = |records: &mut [triaid_eval::Record<f64>]| {
@@ -155,6 +158,7 @@ pub fn cross_validate(
     filter_list: Option<&str>,
     candidates: &Path,
     inject: Option<&str>,
+    reverse: bool,
     paths: &[PathBuf],
     reader: &ReaderOptions,
 ) -> Result<()> {
@@ -171,6 +175,7 @@ pub fn cross_validate(
     let candidates = crossval::parse_candidates(&text, candidates)?;
     let options = EvalOptions {
         reader: reader.clone(),
+        reverse,
         fault: inject.map(str::parse::<GyroFault>).transpose()?,
     };
     let files = evaluate::find_recordings_with(paths, reader)?;

@@ -294,6 +294,13 @@ enum Command {
         /// the candidates are scored on the faulted recordings.
         #[arg(long, value_name = "MODEL")]
         inject: Option<String>,
+        /// Play every recording backwards in time before `--inject` and the filters: a
+        /// recording of the reversed motion (rows in reverse order on the same clock, the gyro
+        /// rates negated, each fresh magnetometer value at its own row), more test data for
+        /// what the defaults were not tuned on. Sensor lags turn into leads (BROAD's
+        /// accelerometer, a row ahead of the gyro, falls a row behind).
+        #[arg(long)]
+        reverse: bool,
         /// Calibration file from `triaid calibrate` (TOML), applied to every sample of every
         /// recording (after `--inject`) before the filters: one sensor's calibration.
         #[arg(long, value_name = "FILE.toml", conflicts_with = "cross_validate")]
@@ -417,6 +424,7 @@ fn main() -> ExitCode {
             cross_validate,
             config,
             inject,
+            reverse,
             calibration,
             plot,
             paths,
@@ -426,6 +434,7 @@ fn main() -> ExitCode {
                 filters.as_deref(),
                 &c,
                 inject.as_deref(),
+                reverse,
                 &paths,
                 &read.options(),
             ),
@@ -435,6 +444,7 @@ fn main() -> ExitCode {
                 commands::EvalPrepare {
                     config: config.as_deref(),
                     inject: inject.as_deref(),
+                    reverse,
                     calibration: calibration.as_deref(),
                     plot: plot.as_deref(),
                 },

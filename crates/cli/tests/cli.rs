@@ -911,3 +911,33 @@ fn eval_config_scores_a_variant_of_the_filter() {
     assert!(stderr.contains("gyro_faults"), "{stderr}");
     assert!(o.stdout.is_empty());
 }
+
+/// `eval --reverse` scores the recording played backwards: on the vendored BROAD trial 05
+/// (BROAD, CC BY 4.0, see tests/data/README.md of the workspace) the same samples are read and
+/// scored, the figures differ from the forward run's (another motion), and `eskf` stays ahead
+/// of gyro dead reckoning as it is forwards. This checks the flag's way through the command;
+/// `crates/eval/tests/reversal.rs` checks the reversal itself (the rates carry the truth
+/// backwards, and would not if left unnegated).
+#[test]
+fn eval_reverse_scores_the_recording_played_backwards() {
+    let trial = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../tests/data/05_undisturbed_slow_rotation_with_breaks_B.csv.gz");
+    let forward = eval_json(&["--filters", "eskf,gyro", p(&trial)]);
+    let backward = eval_json(&["--filters", "eskf,gyro", "--reverse", p(&trial)]);
+    let total = |json: &serde_json::Value, f: &str| {
+        result(json, f)["total_rmse_deg"]
+            .as_f64()
+            .unwrap_or(f64::NAN)
+    };
+    for f in ["eskf", "gyro"] {
+        assert_eq!(
+            result(&forward, f)["samples"],
+            result(&backward, f)["samples"]
+        );
+    }
+    let (fe, be) = (total(&forward, "eskf"), total(&backward, "eskf"));
+    assert!(fe.is_finite() && be.is_finite() && fe != be, "{fe} {be}");
+    for json in [&forward, &backward] {
+        assert!(total(json, "eskf") < total(json, "gyro"), "{json}");
+    }
+}

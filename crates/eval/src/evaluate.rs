@@ -149,12 +149,15 @@ impl FileReading {
     }
 }
 
-/// Options of an evaluation besides the filters: how files are read, and a gyro fault to
-/// apply after reading.
+/// Options of an evaluation besides the filters: how files are read, whether they are played
+/// backwards, and a gyro fault to apply after reading.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct EvalOptions {
     /// How recordings are read (column map, units, strict).
     pub reader: ReaderOptions,
+    /// Whether every recording is played backwards in time after it is read, before the
+    /// fault model (see [`crate::reversal`]).
+    pub reverse: bool,
     /// Gyro fault model applied to every recording after it is read (see [`crate::faults`]).
     pub fault: Option<GyroFault>,
 }
@@ -376,6 +379,9 @@ where
         columns,
         summary,
     } = load_recording_with(path, &options.reader)?;
+    if options.reverse {
+        crate::reversal::reverse_in_time(&mut records);
+    }
     let start = records.first().map_or(0.0, |r| r.sample.t);
     let mut fault_spans = Vec::new();
     if let Some(f) = options.fault {

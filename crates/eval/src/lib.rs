@@ -4,8 +4,9 @@
 //! ([`metric`]), a runner that feeds records to any [`AttitudeFilter`] and measures what it
 //! fused, rejected and cost ([`runner`]), evaluation of many files × filters in parallel with
 //! markdown and JSON reports ([`evaluate`], [`report`]), plots ([`plot`]; one recording's
-//! errors with a fault model's windows: [`trial_plot`]), and whole-file
-//! outputs that are never left half-written ([`output`]).
+//! errors with a fault model's windows: [`trial_plot`]), recordings played backwards as more
+//! test data ([`reversal`]), and whole-file outputs that are never left half-written
+//! ([`output`]).
 //!
 //! Conventions are the workspace's: ENU navigation frame, `nav_from_body` Hamilton
 //! quaternions, SI units; reports give angles in degrees.
@@ -28,6 +29,7 @@ pub mod peers;
 pub mod phases;
 pub mod plot;
 pub mod report;
+pub mod reversal;
 pub mod runner;
 pub mod scenario;
 pub mod trial_plot;
