@@ -61,6 +61,15 @@ pub const BIAS_RANDOM_WALK: f64 = 2e-5;
 /// error of about 1e-3 (scale factor and misalignment, seen by integrating the gyro alone
 /// against the optical truth) shows as `6e-5 * sqrt(286 Hz) = 1e-3` per BROAD sample.
 pub const GYRO_RATE_NOISE: f64 = 6e-5;
+/// The gyro's relative rate error that the reported covariance covers in the low-passed
+/// specific force, unitless ([`GravityConfig::rate_error`]): 1e-3, what BROAD's IMU shows
+/// when its rates alone are integrated from the true attitude with the true rest bias (about
+/// 0.4 deg/s of drift at 7 rad/s rms, issue #10), the figure [`GYRO_RATE_NOISE`] stands for
+/// as white noise. (The L3G4200D's sensitivity spread, 2/3 % per axis, is the bound for an
+/// uncalibrated chip; not tuned.)
+///
+/// [`GravityConfig::rate_error`]: crate::eskf::GravityConfig::rate_error
+pub const GYRO_RATE_ERROR: f64 = 1e-3;
 /// Prior standard deviation of each gyro axis's scale-factor error, unitless
 /// ([`GyroScaleConfig::initial_std`]): 2/3 %, the L3G4200D's "sensitivity drift ±2 % from
 /// -40 to +85 °C" taken as 3 σ (as the AH100B model of `triaid-sensors` draws it).
@@ -370,6 +379,7 @@ impl<T: Real> Default for GravityConfig<T> {
             external_acceleration: Some(ExternalAccelerationConfig::default()),
             residual_bias: T::lit(ACCEL_RESIDUAL_BIAS),
             report_acceleration: true,
+            rate_error: T::lit(GYRO_RATE_ERROR),
         }
     }
 }

@@ -1,7 +1,8 @@
 //! The reported attitude covariance covers the errors the ESKF cannot see: an accelerometer
 //! bias (`GravityConfig::residual_bias`), the linear acceleration the low-pass leaves
-//! (`GravityConfig::report_acceleration`), the heading error that tilt drags with it, and the
-//! spread of the field's direction where the sensor moves
+//! (`GravityConfig::report_acceleration`), the gyro's rate error in it
+//! (`GravityConfig::rate_error`), the heading error that tilt drags with it, and the spread of
+//! the field's direction where the sensor moves
 //! (`HeadingConfig::report_field_spread`); none changes the estimate.
 
 mod sim;
@@ -307,4 +308,74 @@ fn the_heading_a_tilt_error_drags_is_covered_by_the_reported_heading_variance() 
     );
     assert!(with < 1.0, "{with}");
     assert!(without > 2.0, "{without}");
+}
+
+/// A gyro whose rates read `1 + e` times the truth on every axis (`e` = 2/3 %, the
+/// L3G4200D's sensitivity spread), turning at 2 rad/s per axis in smooth random directions
+/// (`Sim`'s sinusoids, ten seeds). The low-pass turns its past samples into the current frame
+/// with those rates, so its direction errs by about `e |w| tau`; with `rate_error = e` the
+/// reported tilt variance adds `(e tau)²` times the squared rate low-passed over `tau` per
+/// axis. Time-averaged from 20 s to 80 s that is the mean of `(e tau)² |w|²` within 10 % (the
+/// low-pass's lag over `tau` of the 60 s; measured within 0.9 %). It covers the error (mean
+/// of `error² / tilt variance` below 1: measured 0.33; the bias learns part of the error
+/// where the rotation stays about one axis for a while), where without it the covariance
+/// claims thousands of times less (7 583). The estimate is the same with and without.
+#[test]
+fn a_gyro_rate_error_in_the_low_pass_is_covered_by_the_reported_tilt_variance() {
+    const RUNS: u64 = 10;
+    let e = 0.02 / 3.0;
+    let s = Sensors {
+        rate_amplitude: 2.0,
+        scale: Vector3::repeat(e),
+        ..Sensors::default()
+    };
+    let tau = triaid_filter::presets::ACCEL_LOWPASS_TAU;
+    // (mean error² / tilt variance, mean tilt variance, mean squared rate) from 20 s on, and
+    // the estimates.
+    let run = |seed: u64, rate_error: f64| {
+        let mut config = eskf_config(Variant::Eskf, &s);
+        config.gravity.as_mut().unwrap().rate_error = rate_error;
+        let mut sim = Sim::new(s, 500 + seed);
+        let mut f = Eskf::new(config).unwrap();
+        f.update(&sim.first().sample).unwrap();
+        let (mut ratio, mut var, mut rate2, mut n) = (0.0, 0.0, 0.0, 0usize);
+        let mut estimates = Vec::new();
+        while sim.advance_time() < 80.0 {
+            let st = sim.advance();
+            f.update(&st.sample).unwrap();
+            let q = f.nav_from_body().unwrap();
+            estimates.push(q);
+            if st.sample.t >= 20.0 {
+                let (_, tilt) = heading_and_tilt_variance(&q, &f.attitude_covariance().unwrap());
+                ratio += inclination_error(&q, &st.truth).powi(2) / tilt;
+                var += tilt;
+                rate2 += st.sample.gyro.unwrap().norm_squared();
+                n += 1;
+            }
+        }
+        let n = n as f64;
+        ((ratio / n, var / n, rate2 / n), estimates)
+    };
+    let (mut with, mut without) = (0.0, 0.0);
+    for seed in 0..RUNS {
+        let ((r_with, v_with, rate2), e_with) = run(seed, e);
+        let ((r_without, v_without, _), e_without) = run(seed, 0.0);
+        assert_eq!(
+            e_with, e_without,
+            "the estimate must not depend on what is reported"
+        );
+        // Both tilt axes: twice the per-axis share.
+        let added = (v_with - v_without) / 2.0;
+        let expected = (e * tau).powi(2) * rate2;
+        eprintln!("seed {seed}: added / expected {:.4}", added / expected);
+        assert!(
+            (added / expected - 1.0).abs() < 0.1,
+            "seed {seed}: added {added:e}, expected {expected:e}"
+        );
+        with += r_with / RUNS as f64;
+        without += r_without / RUNS as f64;
+    }
+    eprintln!("mean error² / tilt variance {with:.3}; without the rate error's share {without:.0}");
+    assert!(with < 1.0, "{with}");
+    assert!(without > 100.0, "{without}");
 }

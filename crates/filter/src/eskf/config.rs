@@ -211,6 +211,21 @@ pub struct GravityConfig<T> {
     ///
     /// [`GRAVITY_LEARNING_TAU`]: crate::presets::GRAVITY_LEARNING_TAU
     pub report_acceleration: bool,
+    /// The gyro's relative rate error (scale factor and misalignment, unitless; 0 reports
+    /// none) that the reported attitude covariance
+    /// ([`AttitudeFilter::attitude_covariance`](crate::AttitudeFilter::attitude_covariance))
+    /// covers in the low-passed specific force (with `tau`). Its past samples were turned
+    /// into the current body frame with the gyro: a sample of age `u` is off by `e |w| u`
+    /// more for a rate error `e`, and the exponential low-pass's mean age is `tau`, so its
+    /// direction, which the updates take for up, errs by about `e |w| tau`. Each tilt axis
+    /// gets `(e tau)²` times the squared rate low-passed over `tau` (and the heading its
+    /// `tan²(dip)` share, as with [`residual_bias`](Self::residual_bias)); a steady rotation
+    /// adds up so, a back-and-forth one partly cancels. Not with the scale-factor states
+    /// ([`EskfConfig::gyro_scale`]), whose covariance covers it. The filter's own covariance,
+    /// which weighs the updates, is left alone. Default [`GYRO_RATE_ERROR`].
+    ///
+    /// [`GYRO_RATE_ERROR`]: crate::presets::GYRO_RATE_ERROR
+    pub rate_error: T,
 }
 
 /// Sustained external acceleration (see [`GravityConfig::external_acceleration`]): the
@@ -563,6 +578,8 @@ impl<T: Real> EskfConfig<T> {
                 check_positive_f64(tau, "gravity.tau")?;
             }
             check_positive(g.noise_std, "gravity.noise_std")?;
+            check_non_negative(g.residual_bias, "gravity.residual_bias")?;
+            check_non_negative(g.rate_error, "gravity.rate_error")?;
             check_non_negative(g.acceleration_gain, "gravity.acceleration_gain")?;
             check_positive_f64(g.acceleration_tau, "gravity.acceleration_tau")?;
             if let Some(x) = g.norm_gate {

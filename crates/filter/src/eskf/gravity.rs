@@ -31,6 +31,9 @@ pub(crate) struct GravityState<T: Real> {
     pub accel_lp_start: MeanStart,
     /// Low-passed squared linear acceleration, (m/s²)².
     pub lin_acc2: T,
+    /// The squared rate the gyro measured, low-passed over the accelerometer low-pass's time
+    /// constant, (rad/s)² (for [`GravityConfig::rate_error`](super::GravityConfig::rate_error)).
+    pub rate2_lp: T,
     /// The low-passed specific force's norm deviation, for the reported tilt variance
     /// ([`GravityConfig::report_acceleration`](super::GravityConfig::report_acceleration)).
     pub norm_deviation: NormDeviation<T>,
@@ -80,6 +83,7 @@ impl<T: Real> GravityState<T> {
             accel_lp_var: T::one(),
             accel_lp_start: MeanStart::filled(),
             lin_acc2: T::zero(),
+            rate2_lp: T::zero(),
             norm_deviation: NormDeviation::new(),
             wait: (0, 0.0),
             magnitude: T::lit(STANDARD_GRAVITY),
@@ -235,9 +239,13 @@ pub(super) fn tangent_basis<T: Real>(up: &Vector3<T>) -> (Vector3<T>, Vector3<T>
 
 impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     /// The tilt variance per horizontal axis that the filter's covariance leaves out, rad²:
-    /// that of the accelerometer's residual bias ([`GravityConfig::residual_bias`](super::GravityConfig::residual_bias)) and of the
-    /// linear acceleration left in the low-passed specific force
-    /// ([`GravityConfig::report_acceleration`](super::GravityConfig::report_acceleration)); zero without the gravity observation.
+    /// that of the accelerometer's residual bias
+    /// ([`GravityConfig::residual_bias`](super::GravityConfig::residual_bias)), of the linear
+    /// acceleration left in the low-passed specific force
+    /// ([`GravityConfig::report_acceleration`](super::GravityConfig::report_acceleration)), and
+    /// of the gyro's rate error in the low-pass's turned samples
+    /// ([`GravityConfig::rate_error`](super::GravityConfig::rate_error)); zero without the
+    /// gravity observation.
     pub(super) fn unestimated_tilt_variance(&self) -> T {
         let Some(g) = self.config.gravity.as_ref() else {
             return T::zero();
@@ -247,7 +255,34 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         if g.report_acceleration {
             var += self.state.gravity.residual_acceleration_variance(g);
         }
+        // With the scale-factor states the low-pass's sensitivity to the scale error is in
+        // the covariance already.
+        if let (Some(tau), None) = (g.tau, self.config.gyro_scale.as_ref()) {
+            let turned = g.rate_error * T::lit(tau);
+            var += self.state.gravity.rate2_lp * turned * turned;
+        }
         var
+    }
+
+    /// Follows the squared rate of a step of `dt` s whose body rotation is `step` (from its
+    /// quaternion's vector part, `2 |q.v| / dt`, the rate to within `(w dt)² / 24`), over the
+    /// low-pass's time constant; only where it is reported
+    /// ([`GravityConfig::rate_error`](super::GravityConfig::rate_error)).
+    fn follow_rate(&mut self, dt: f64, step: &UnitQuaternion<T>) {
+        let Some(tau) = self
+            .config
+            .gravity
+            .as_ref()
+            .filter(|g| g.rate_error > T::zero() && self.config.gyro_scale.is_none())
+            .and_then(|g| g.tau)
+        else {
+            return;
+        };
+        if dt > 0.0 {
+            let rate2 = step.imag().norm_squared() * T::lit(4.0 / (dt * dt));
+            let gs = &mut self.state.gravity;
+            gs.rate2_lp += (rate2 - gs.rate2_lp) * lowpass_alpha::<T>(dt, tau);
+        }
     }
 
     /// Fuses a specific force (body frame, any length) as an observation of the up
@@ -278,6 +313,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         body_change: &(UnitQuaternion<T>, Matrix3<T>),
     ) -> bool {
         self.track_linear_acceleration(sample, dt);
+        self.follow_rate(dt, &body_change.0);
         let lp_white_factor = self.lowpass_accel(sample, dt, &body_change.1);
         let Some(gc) = self.config.gravity else {
             return false;

@@ -252,6 +252,9 @@ pub fn eskf_config(variant: Variant, s: &Sensors) -> EskfConfig<f64> {
         // the low-passed samples adds about a quarter to the tilt variance at 30 s, which
         // the bias covariance already covers: NEES 2.76 -> 2.23 on `attitude_nees_is_consistent`.)
         g.report_acceleration = false;
+        // Nor a rate error in the low-pass beyond the simulated gyro's scale error (none
+        // unless a test gives one).
+        g.rate_error = s.scale.abs().max();
     }
     c
 }
