@@ -87,6 +87,14 @@ pub(crate) fn check_max_dt(max_dt: Option<f64>) -> Result<(), FilterError> {
     }
 }
 
+/// The squared chord of a unit quaternion's rotation, rad²: `(2 sin(angle / 2))²`, four times
+/// its vector part's squared norm; the squared angle to within `angle⁴ / 12`, with no
+/// trigonometry (a step's rotation, or an error between two).
+#[inline]
+pub(crate) fn chord2<T: Real>(q: &UnitQuaternion<T>) -> T {
+    T::lit(4.0) * q.imag().norm_squared()
+}
+
 /// First-order low-pass coefficient for a step `dt` and time constant `tau` (both s).
 #[inline]
 pub(crate) fn lowpass_alpha<T: Real>(dt: f64, tau: f64) -> T {

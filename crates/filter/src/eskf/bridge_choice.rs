@@ -24,7 +24,7 @@
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 use triaid_measurement::{so3, Real};
 
-use crate::common::lowpass_alpha;
+use crate::common::{chord2, lowpass_alpha};
 
 /// Time between ticks, s.
 pub const TICK: f64 = 0.125;
@@ -262,10 +262,4 @@ impl<T: Real> BridgeHistory<T> {
         };
         Some((rate, self.held[i], self.frames))
     }
-}
-
-/// The squared chord of a unit quaternion's rotation, rad²: `(2 sin(angle / 2))²`, four times
-/// its vector part's squared norm.
-fn chord2<T: Real>(q: &UnitQuaternion<T>) -> T {
-    T::lit(4.0) * q.imag().norm_squared()
 }

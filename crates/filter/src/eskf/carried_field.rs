@@ -10,7 +10,7 @@ use triaid_measurement::{ImuSample, IncrementSource, Real};
 
 use super::heading::MIN_HORIZONTAL_FRACTION;
 use super::Eskf;
-use crate::common::{check_non_negative, check_positive};
+use crate::common::{check_non_negative, check_positive, chord2};
 use crate::FilterError;
 
 /// Settings of the carried-field tracker. Every magnitude is a fraction of the field norm
@@ -349,7 +349,7 @@ impl<T: Real> CarriedFieldState<T> {
         // The value's noise, and what a timing mismatch between the magnetometer and the gyro
         // makes of the rotation: the field turns by `rate x timing` between the two.
         let rate = if dt > T::zero() {
-            turned.imag().norm() * T::lit(2.0) / dt
+            chord2(&turned).sqrt() / dt
         } else {
             T::zero()
         };
@@ -504,8 +504,8 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             return;
         }
         let nd = self.config.gyro.noise_density;
-        // The step's angle squared, to second order (`|2 q_v|²`, no trigonometry per sample).
-        let angle2 = start_from_end.imag().norm_squared() * T::lit(4.0);
+        // The step's angle squared, to second order (no trigonometry per sample).
+        let angle2 = chord2(start_from_end);
         let dtt = T::lit(dt);
         let r = self.config.gyro_rate_noise;
         let var = nd * nd * dtt

@@ -10,7 +10,7 @@ use super::config::{ExternalAccelerationConfig, Propagation};
 use super::kernels::Jacobian;
 use super::state::{block, block_mut, ATT, BIAS};
 use super::{period_elapsed, Eskf};
-use crate::common::{lowpass_alpha, MeanStart};
+use crate::common::{chord2, lowpass_alpha, MeanStart};
 use crate::presets::{
     ACCEL_LOWPASS_TAU, FIELD_SPREAD_SMOOTHING_TAU, GRAVITY_LEARNING_TAU, STANDARD_GRAVITY,
 };
@@ -255,31 +255,31 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         if g.report_acceleration {
             var += self.state.gravity.residual_acceleration_variance(g);
         }
-        // With the scale-factor states the low-pass's sensitivity to the scale error is in
-        // the covariance already.
-        if let (Some(tau), None) = (g.tau, self.config.gyro_scale.as_ref()) {
-            let turned = g.rate_error * T::lit(tau);
+        if let Some((rate_error, tau)) = self.reported_rate_error() {
+            let turned = rate_error * T::lit(tau);
             var += self.state.gravity.rate2_lp * turned * turned;
         }
         var
     }
 
-    /// Follows the squared rate of a step of `dt` s whose body rotation is `step` (from its
-    /// quaternion's vector part, `2 |q.v| / dt`, the rate to within `(w dt)² / 24`), over the
-    /// low-pass's time constant; only where it is reported
-    /// ([`GravityConfig::rate_error`](super::GravityConfig::rate_error)).
+    /// The gyro's rate error the reported covariance covers in the low-pass, and the
+    /// low-pass's time constant, s
+    /// ([`GravityConfig::rate_error`](super::GravityConfig::rate_error)): `None` without the
+    /// low-pass, with a zero error, or with the scale-factor states, whose covariance holds
+    /// the low-pass's sensitivity to the scale error already.
+    fn reported_rate_error(&self) -> Option<(T, f64)> {
+        let g = self.config.gravity.as_ref()?;
+        let tau = g.tau?;
+        (g.rate_error > T::zero() && self.config.gyro_scale.is_none())
+            .then_some((g.rate_error, tau))
+    }
+
+    /// Follows the squared rate of a step of `dt` s whose body rotation is `step` (its chord
+    /// over `dt`: the rate to within `(w dt)² / 24`), over the low-pass's time constant; only
+    /// where it is reported ([`Self::reported_rate_error`]).
     fn follow_rate(&mut self, dt: f64, step: &UnitQuaternion<T>) {
-        let Some(tau) = self
-            .config
-            .gravity
-            .as_ref()
-            .filter(|g| g.rate_error > T::zero() && self.config.gyro_scale.is_none())
-            .and_then(|g| g.tau)
-        else {
-            return;
-        };
-        if dt > 0.0 {
-            let rate2 = step.imag().norm_squared() * T::lit(4.0 / (dt * dt));
+        if let (Some((_, tau)), true) = (self.reported_rate_error(), dt > 0.0) {
+            let rate2 = chord2(step) / T::lit(dt * dt);
             let gs = &mut self.state.gravity;
             gs.rate2_lp += (rate2 - gs.rate2_lp) * lowpass_alpha::<T>(dt, tau);
         }
