@@ -155,12 +155,58 @@ fn a_wandering_field_direction_is_covered_by_the_reported_heading_variance() {
 }
 
 /// The means over a run, from 20 s on, of `error² / variance` and of the variance, rad², of
-/// the tilt (both axes) and of the heading.
+/// the tilt (both axes) and of the heading, and of the measured squared rate, (rad/s)².
+#[derive(Default)]
 struct Covered {
     tilt_ratio: f64,
     tilt_variance: f64,
     heading_ratio: f64,
     heading_variance: f64,
+    rate2: f64,
+}
+
+/// One 80 s run of an ESKF with `config` on `s` (simulation seed `sim_seed`), the linear
+/// acceleration `accel(t)` (nav frame, m/s²) added to the accelerometer: what the reported
+/// covariance covers from 20 s on, and the estimates.
+fn covered(
+    config: EskfConfig<f64>,
+    s: Sensors,
+    sim_seed: u64,
+    accel: impl Fn(f64) -> Vector3<f64>,
+) -> (Covered, Vec<UnitQuaternion<f64>>) {
+    let mut sim = Sim::new(s, sim_seed);
+    let mut f = Eskf::new(config).unwrap();
+    f.update(&sim.first().sample).unwrap();
+    let mut c = Covered::default();
+    let (mut n, mut estimates) = (0usize, Vec::new());
+    while sim.advance_time() < 80.0 {
+        let mut st = sim.advance();
+        let t = st.sample.t;
+        st.sample.accel += st.truth.inverse() * accel(t);
+        f.update(&st.sample).unwrap();
+        let q = f.nav_from_body().unwrap();
+        estimates.push(q);
+        if t >= 20.0 {
+            let (heading, tilt) = heading_and_tilt_variance(&q, &f.attitude_covariance().unwrap());
+            c.tilt_ratio += inclination_error(&q, &st.truth).powi(2) / tilt;
+            c.tilt_variance += tilt;
+            c.heading_ratio += heading_error(&q, &st.truth).powi(2) / heading;
+            c.heading_variance += heading;
+            c.rate2 += st.sample.gyro.unwrap().norm_squared();
+            n += 1;
+        }
+    }
+    let n = n as f64;
+    for v in [
+        &mut c.tilt_ratio,
+        &mut c.tilt_variance,
+        &mut c.heading_ratio,
+        &mut c.heading_variance,
+        &mut c.rate2,
+    ] {
+        *v /= n;
+    }
+    (c, estimates)
 }
 
 /// Periods of the back-and-forth acceleration along east, north and up (nav frame), s.
@@ -185,42 +231,12 @@ fn back_and_forth(
     let s = back_and_forth_sensors();
     let mut config = eskf_config(variant, &s);
     config.gravity.as_mut().unwrap().report_acceleration = report;
-    let mut sim = Sim::new(s, 300 + seed);
-    let mut f = Eskf::new(config).unwrap();
-    f.update(&sim.first().sample).unwrap();
-    let mut c = Covered {
-        tilt_ratio: 0.0,
-        tilt_variance: 0.0,
-        heading_ratio: 0.0,
-        heading_variance: 0.0,
-    };
-    let (mut n, mut estimates) = (0usize, Vec::new());
-    while sim.advance_time() < 80.0 {
-        let mut st = sim.advance();
-        let t = st.sample.t;
-        let a = Vector3::from_fn(|i, _| {
+    covered(config, s, 300 + seed, |t| {
+        Vector3::from_fn(|i, _| {
             (std::f64::consts::TAU * t / BACK_AND_FORTH_PERIODS[i] + seed as f64 * (1.0 + i as f64))
                 .sin()
-        });
-        st.sample.accel += st.truth.inverse() * a;
-        f.update(&st.sample).unwrap();
-        let q = f.nav_from_body().unwrap();
-        estimates.push(q);
-        if t >= 20.0 {
-            let (heading, tilt) = heading_and_tilt_variance(&q, &f.attitude_covariance().unwrap());
-            c.tilt_ratio += inclination_error(&q, &st.truth).powi(2) / tilt;
-            c.tilt_variance += tilt;
-            c.heading_ratio += heading_error(&q, &st.truth).powi(2) / heading;
-            c.heading_variance += heading;
-            n += 1;
-        }
-    }
-    let n = n as f64;
-    c.tilt_ratio /= n;
-    c.tilt_variance /= n;
-    c.heading_ratio /= n;
-    c.heading_variance /= n;
-    (c, estimates)
+        })
+    })
 }
 
 /// A sensor turning while it is moved back and forth along every axis
@@ -330,50 +346,29 @@ fn a_gyro_rate_error_in_the_low_pass_is_covered_by_the_reported_tilt_variance() 
         ..Sensors::default()
     };
     let tau = triaid_filter::presets::ACCEL_LOWPASS_TAU;
-    // (mean error² / tilt variance, mean tilt variance, mean squared rate) from 20 s on, and
-    // the estimates.
     let run = |seed: u64, rate_error: f64| {
         let mut config = eskf_config(Variant::Eskf, &s);
         config.gravity.as_mut().unwrap().rate_error = rate_error;
-        let mut sim = Sim::new(s, 500 + seed);
-        let mut f = Eskf::new(config).unwrap();
-        f.update(&sim.first().sample).unwrap();
-        let (mut ratio, mut var, mut rate2, mut n) = (0.0, 0.0, 0.0, 0usize);
-        let mut estimates = Vec::new();
-        while sim.advance_time() < 80.0 {
-            let st = sim.advance();
-            f.update(&st.sample).unwrap();
-            let q = f.nav_from_body().unwrap();
-            estimates.push(q);
-            if st.sample.t >= 20.0 {
-                let (_, tilt) = heading_and_tilt_variance(&q, &f.attitude_covariance().unwrap());
-                ratio += inclination_error(&q, &st.truth).powi(2) / tilt;
-                var += tilt;
-                rate2 += st.sample.gyro.unwrap().norm_squared();
-                n += 1;
-            }
-        }
-        let n = n as f64;
-        ((ratio / n, var / n, rate2 / n), estimates)
+        covered(config, s, 500 + seed, |_| Vector3::zeros())
     };
     let (mut with, mut without) = (0.0, 0.0);
     for seed in 0..RUNS {
-        let ((r_with, v_with, rate2), e_with) = run(seed, e);
-        let ((r_without, v_without, _), e_without) = run(seed, 0.0);
+        let (c_with, e_with) = run(seed, e);
+        let (c_without, e_without) = run(seed, 0.0);
         assert_eq!(
             e_with, e_without,
             "the estimate must not depend on what is reported"
         );
         // Both tilt axes: twice the per-axis share.
-        let added = (v_with - v_without) / 2.0;
-        let expected = (e * tau).powi(2) * rate2;
+        let added = (c_with.tilt_variance - c_without.tilt_variance) / 2.0;
+        let expected = (e * tau).powi(2) * c_with.rate2;
         eprintln!("seed {seed}: added / expected {:.4}", added / expected);
         assert!(
             (added / expected - 1.0).abs() < 0.1,
             "seed {seed}: added {added:e}, expected {expected:e}"
         );
-        with += r_with / RUNS as f64;
-        without += r_without / RUNS as f64;
+        with += c_with.tilt_ratio / RUNS as f64;
+        without += c_without.tilt_ratio / RUNS as f64;
     }
     eprintln!("mean error² / tilt variance {with:.3}; without the rate error's share {without:.0}");
     assert!(with < 1.0, "{with}");
