@@ -380,6 +380,7 @@ impl<T: Real> Default for GravityConfig<T> {
             residual_bias: T::lit(ACCEL_RESIDUAL_BIAS),
             report_acceleration: true,
             rate_error: T::lit(GYRO_RATE_ERROR),
+            adapt_tau: true,
         }
     }
 }

@@ -348,7 +348,11 @@ fn a_gyro_rate_error_in_the_low_pass_is_covered_by_the_reported_tilt_variance() 
     let tau = triaid_filter::presets::ACCEL_LOWPASS_TAU;
     let run = |seed: u64, rate_error: f64| {
         let mut config = eskf_config(Variant::Eskf, &s);
-        config.gravity.as_mut().unwrap().rate_error = rate_error;
+        let gravity = config.gravity.as_mut().unwrap();
+        gravity.rate_error = rate_error;
+        // The time constant fixed at `tau`: it would otherwise follow the rate error, which
+        // this test gives and takes away (`tests/adaptive_lowpass.rs` covers that).
+        gravity.adapt_tau = false;
         covered(config, s, 500 + seed, |_| Vector3::zeros())
     };
     let (mut with, mut without) = (0.0, 0.0);

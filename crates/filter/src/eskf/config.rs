@@ -226,6 +226,27 @@ pub struct GravityConfig<T> {
     ///
     /// [`GYRO_RATE_ERROR`]: crate::presets::GYRO_RATE_ERROR
     pub rate_error: T,
+    /// Whether the low-pass's time constant follows the motion, at most `tau`: shorter where
+    /// the gyro's rate error in the turned samples would outweigh the linear acceleration the
+    /// low-pass averages. Per tilt axis the low-passed direction errs by the rate error's
+    /// `(e t)² w²` ([`rate_error`](Self::rate_error) `e`, `w²` the squared rate low-passed over
+    /// `tau`) and by the acceleration it leaves, `A / t` (the share an exponential low-pass
+    /// of time constant `t` keeps of a white acceleration). `A` is `r t` for the share `r`
+    /// measured at the current `t` (as [`report_acceleration`](Self::report_acceleration)
+    /// measures it, and at least the white sensor noise's share, below which the norm
+    /// deviation cannot tell an acceleration). Their sum is least at
+    /// `t* = (A / (2 e² w²))^(1/3)`, which the time constant follows at each gravity update
+    /// over `tau` (followed at once, the time constant and the acceleration it lets through
+    /// chase each other), not below [`period`](Self::period). Only with the low-pass, a
+    /// nonzero `rate_error` and without the scale-factor states (whose estimate takes the
+    /// rate error out of the turned samples). The updates' noise, the bias sensitivity and
+    /// the reported shares follow the time constant in use. Default true: on the 15 public
+    /// BROAD trials the time constant is 1.2-1.8 s in the fast and slow rotations and stays
+    /// at 3 s in the translations and the vibration; `eskf` 1.874 -> 1.862 deg total,
+    /// inclination 0.656 -> 0.643 (and so `eskf-6d`'s), the trials played backwards
+    /// 2.965 -> 2.942, `saturate:500` 5.16 -> 4.63; the simulated AH100B flights, whose
+    /// accelerometer noise exceeds the acceleration share, keep 3 s.
+    pub adapt_tau: bool,
 }
 
 /// Sustained external acceleration (see [`GravityConfig::external_acceleration`]): the

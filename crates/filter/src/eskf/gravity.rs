@@ -34,6 +34,10 @@ pub(crate) struct GravityState<T: Real> {
     /// The squared rate the gyro measured, low-passed over the accelerometer low-pass's time
     /// constant, (rad/s)² (for [`GravityConfig::rate_error`](super::GravityConfig::rate_error)).
     pub rate2_lp: T,
+    /// The low-pass's time constant in use, s, when it follows the motion
+    /// ([`GravityConfig::adapt_tau`](super::GravityConfig::adapt_tau)); `None`: the
+    /// configured one.
+    pub tau_now: Option<f64>,
     /// The low-passed specific force's norm deviation, for the reported tilt variance
     /// ([`GravityConfig::report_acceleration`](super::GravityConfig::report_acceleration)).
     pub norm_deviation: NormDeviation<T>,
@@ -84,6 +88,7 @@ impl<T: Real> GravityState<T> {
             accel_lp_start: MeanStart::filled(),
             lin_acc2: T::zero(),
             rate2_lp: T::zero(),
+            tau_now: None,
             norm_deviation: NormDeviation::new(),
             wait: (0, 0.0),
             magnitude: T::lit(STANDARD_GRAVITY),
@@ -256,7 +261,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             var += self.state.gravity.residual_acceleration_variance(g);
         }
         if let Some((rate_error, tau)) = self.reported_rate_error() {
-            let turned = rate_error * T::lit(tau);
+            let turned = rate_error * T::lit(self.state.gravity.tau_now.unwrap_or(tau));
             var += self.state.gravity.rate2_lp * turned * turned;
         }
         var
@@ -272,6 +277,30 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         let tau = g.tau?;
         (g.rate_error > T::zero() && self.config.gyro_scale.is_none())
             .then_some((g.rate_error, tau))
+    }
+
+    /// Follows the low-pass's time constant at a gravity update `elapsed` s after the
+    /// previous one ([`GravityConfig::adapt_tau`](super::GravityConfig::adapt_tau)).
+    fn adapt_lowpass_tau(&mut self, gc: &super::GravityConfig<T>, elapsed: f64) {
+        let (true, Some((e, tau))) = (gc.adapt_tau, self.reported_rate_error()) else {
+            return;
+        };
+        let gs = &mut self.state.gravity;
+        let now = gs.tau_now.unwrap_or(tau);
+        let white = gc.noise_std * gc.noise_std * gs.accel_lp_var;
+        let share = gs.residual_acceleration_variance(gc).max(white);
+        let rate = T::lit(2.0) * e * e * gs.rate2_lp;
+        let best = if rate > T::zero() {
+            (share * T::lit(now) / rate).cbrt().to_f64()
+        } else {
+            tau
+        };
+        let best = if best.is_finite() {
+            best.clamp(gc.period.min(tau), tau)
+        } else {
+            tau
+        };
+        gs.tau_now = Some(now + (best - now) * elapsed / (tau + elapsed));
     }
 
     /// Follows the squared rate of a step of `dt` s whose body rotation is `step` (its chord
@@ -350,9 +379,11 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         let elapsed = *time;
         if due {
             gs.wait = (0, 0.0);
-            if let (true, Some(tau), Some(v)) = (gc.report_acceleration, gc.tau, observed) {
+            let followed = gc.report_acceleration || gc.adapt_tau;
+            if let (true, Some(tau), Some(v)) = (followed, gc.tau, observed) {
                 gs.norm_deviation.follow(&v, g, elapsed, tau);
             }
+            self.adapt_lowpass_tau(&gc, elapsed);
         }
         self.status.gravity = if due {
             Some(match observed {
@@ -419,12 +450,13 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     /// step `dt` (s) whose body rotation is `end_from_start`. Returns the white-equivalent
     /// variance factor of the noise left in it (see the module documentation of the ESKF).
     fn lowpass_accel(&mut self, sample: &ImuSample<T>, dt: f64, end_from_start: &Matrix3<T>) -> T {
-        let tau = self
-            .config
-            .gravity
-            .as_ref()
-            .and_then(|g| g.tau)
-            .unwrap_or(ACCEL_LOWPASS_TAU);
+        let tau = self.state.gravity.tau_now.unwrap_or_else(|| {
+            self.config
+                .gravity
+                .as_ref()
+                .and_then(|g| g.tau)
+                .unwrap_or(ACCEL_LOWPASS_TAU)
+        });
         let norm_gate = self.config.gravity.as_ref().and_then(|gc| gc.norm_gate);
         let propagation = self.config.propagation;
         let scale = self.coef.active.scale().then_some(&mut self.state.scale);

@@ -217,6 +217,13 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         })
     }
 
+    /// The accelerometer low-pass's time constant in use, s: the configured one, or what
+    /// it follows with [`GravityConfig::adapt_tau`]; `None` without the low-pass.
+    pub fn lowpass_tau(&self) -> Option<f64> {
+        let tau = self.config.gravity.as_ref()?.tau?;
+        Some(self.state.gravity.tau_now.unwrap_or(tau))
+    }
+
     /// The increment source.
     pub fn source(&self) -> &S {
         &self.state.source
