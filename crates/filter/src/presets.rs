@@ -119,6 +119,14 @@ pub const STANDARD_GRAVITY: f64 = 9.81;
 /// mean rate at rest, the gathered heading innovations), s: 0.1 s, 30 updates per
 /// [`ACCEL_LOWPASS_TAU`], so that fusing more often would add no information.
 pub const UPDATE_PERIOD: f64 = 0.1;
+/// Uncertainty of the accelerometer's timing against the gyro's, s
+/// ([`GravityConfig::timing`]): 5 ms, the difference of the two sensors' own filter delays at
+/// the usual 100 Hz output rate (the ADXL345 decimates to a bandwidth of half its output rate,
+/// about 5 ms of delay; the L3G4200D's 12.5 or 25 Hz cut-off delays by 6-13 ms). BROAD's
+/// accelerometer leads its gyro by about one of its 3.5 ms rows.
+///
+/// [`GravityConfig::timing`]: crate::eskf::GravityConfig::timing
+pub const ACCEL_TIMING: f64 = 0.005;
 /// Time constant of the accelerometer low-pass, s (VQF's `tauAcc`).
 pub const ACCEL_LOWPASS_TAU: f64 = 3.0;
 /// Time constant of the linear-acceleration estimate, s.
@@ -380,6 +388,7 @@ impl<T: Real> Default for GravityConfig<T> {
             residual_bias: T::lit(ACCEL_RESIDUAL_BIAS),
             report_acceleration: true,
             rate_error: T::lit(GYRO_RATE_ERROR),
+            timing: ACCEL_TIMING,
             adapt_tau: true,
         }
     }

@@ -11,7 +11,7 @@ use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use rand::rngs::StdRng;
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
-use sim::{eskf_config, inclination_error, Sensors, Sim};
+use sim::{eskf_config, inclination_error, Sensors, Sim, Step};
 use triaid_filter::{AttitudeFilter, Eskf, EskfConfig, Variant};
 
 /// The heading and the tilt variance (both tilt axes together) of a body-frame attitude
@@ -174,6 +174,18 @@ fn covered(
     sim_seed: u64,
     accel: impl Fn(f64) -> Vector3<f64>,
 ) -> (Covered, Vec<UnitQuaternion<f64>>) {
+    covered_with(config, s, sim_seed, |st| {
+        st.sample.accel += st.truth.inverse() * accel(st.sample.t);
+    })
+}
+
+/// [`covered`] with each simulated step changed by `change` before the filter sees it.
+fn covered_with(
+    config: EskfConfig<f64>,
+    s: Sensors,
+    sim_seed: u64,
+    mut change: impl FnMut(&mut Step),
+) -> (Covered, Vec<UnitQuaternion<f64>>) {
     let mut sim = Sim::new(s, sim_seed);
     let mut f = Eskf::new(config).unwrap();
     f.update(&sim.first().sample).unwrap();
@@ -182,7 +194,7 @@ fn covered(
     while sim.advance_time() < 80.0 {
         let mut st = sim.advance();
         let t = st.sample.t;
-        st.sample.accel += st.truth.inverse() * accel(t);
+        change(&mut st);
         f.update(&st.sample).unwrap();
         let q = f.nav_from_body().unwrap();
         estimates.push(q);
@@ -375,6 +387,60 @@ fn a_gyro_rate_error_in_the_low_pass_is_covered_by_the_reported_tilt_variance() 
         without += c_without.tilt_ratio / RUNS as f64;
     }
     eprintln!("mean error² / tilt variance {with:.3}; without the rate error's share {without:.0}");
+    assert!(with < 1.0, "{with}");
+    assert!(without > 100.0, "{without}");
+}
+
+/// An accelerometer one row (10 ms) late against the gyro, turning at 2 rad/s per axis (ten
+/// seeds): each of its samples shows gravity where the body was 10 ms before, `|w| d` off,
+/// and a steady rotation keeps that in the low-pass (the low-pass's time constant fixed at
+/// 3 s: the simulated gyro has no rate error to shorten it for, so that this share is alone).
+/// With `timing = d` the reported tilt variance adds `d²` times the squared rate low-passed
+/// over `tau` per axis: within 10 % of `d²` times the mean squared rate, as the rate error's
+/// share (measured within 1 %). It covers the error (mean of `error² / tilt variance` below 1:
+/// measured 0.08, a bound: only the rate across the vertical moves up, and the updates smooth
+/// the low-passed vector further), where without it the covariance claims hundreds of times
+/// less (451). The estimate is the same with and without.
+#[test]
+fn an_accelerometer_late_against_the_gyro_is_covered_by_the_reported_tilt_variance() {
+    const RUNS: u64 = 10;
+    let s = Sensors {
+        rate_amplitude: 2.0,
+        ..Sensors::default()
+    };
+    let late = s.dt;
+    let run = |seed: u64, timing: f64| {
+        let mut config = eskf_config(Variant::Eskf, &s);
+        let gravity = config.gravity.as_mut().unwrap();
+        gravity.timing = timing;
+        let mut previous: Option<Vector3<f64>> = None;
+        covered_with(config, s, 900 + seed, move |st| {
+            let now = st.sample.accel;
+            if let Some(p) = previous {
+                st.sample.accel = p;
+            }
+            previous = Some(now);
+        })
+    };
+    let (mut with, mut without) = (0.0, 0.0);
+    for seed in 0..RUNS {
+        let (c_with, e_with) = run(seed, late);
+        let (c_without, e_without) = run(seed, 0.0);
+        assert_eq!(
+            e_with, e_without,
+            "the estimate must not depend on what is reported"
+        );
+        let added = (c_with.tilt_variance - c_without.tilt_variance) / 2.0;
+        let expected = late * late * c_with.rate2;
+        eprintln!("seed {seed}: added / expected {:.4}", added / expected);
+        assert!(
+            (added / expected - 1.0).abs() < 0.1,
+            "seed {seed}: added {added:e}, expected {expected:e}"
+        );
+        with += c_with.tilt_ratio / RUNS as f64;
+        without += c_without.tilt_ratio / RUNS as f64;
+    }
+    eprintln!("mean error² / tilt variance {with:.3}; without the timing's share {without:.0}");
     assert!(with < 1.0, "{with}");
     assert!(without > 100.0, "{without}");
 }

@@ -226,6 +226,16 @@ pub struct GravityConfig<T> {
     ///
     /// [`GYRO_RATE_ERROR`]: crate::presets::GYRO_RATE_ERROR
     pub rate_error: T,
+    /// Uncertainty of the accelerometer's timing against the gyro's, s, that the reported
+    /// attitude covariance covers in the low-passed specific force: the low-pass turns each
+    /// sample with the gyro as if it had been taken at its row's time, and one taken `d`
+    /// earlier or later is off by the rotation in between, `|w| d`, which a steady rotation
+    /// keeps in the low-pass whatever its time constant. Each tilt axis gets `d²` times the
+    /// squared rate low-passed over `tau` (with [`rate_error`](Self::rate_error)'s share).
+    /// Default [`ACCEL_TIMING`].
+    ///
+    /// [`ACCEL_TIMING`]: crate::presets::ACCEL_TIMING
+    pub timing: f64,
     /// Whether the low-pass's time constant follows the motion, at most `tau`: shorter where
     /// the gyro's rate error in the turned samples would outweigh the linear acceleration the
     /// low-pass averages. Per tilt axis the low-passed direction errs by the rate error's
@@ -601,6 +611,7 @@ impl<T: Real> EskfConfig<T> {
             check_positive(g.noise_std, "gravity.noise_std")?;
             check_non_negative(g.residual_bias, "gravity.residual_bias")?;
             check_non_negative(g.rate_error, "gravity.rate_error")?;
+            check_non_negative_f64(g.timing, "gravity.timing")?;
             check_non_negative(g.acceleration_gain, "gravity.acceleration_gain")?;
             check_positive_f64(g.acceleration_tau, "gravity.acceleration_tau")?;
             if let Some(x) = g.norm_gate {

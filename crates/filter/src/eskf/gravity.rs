@@ -260,31 +260,40 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         if g.report_acceleration {
             var += self.state.gravity.residual_acceleration_variance(g);
         }
-        if let Some((rate_error, tau)) = self.reported_rate_error() {
+        if let Some((rate_error, timing, tau)) = self.rate_shares() {
             let turned = rate_error * T::lit(self.state.gravity.tau_now.unwrap_or(tau));
-            var += self.state.gravity.rate2_lp * turned * turned;
+            let late = T::lit(timing);
+            var += self.state.gravity.rate2_lp * (turned * turned + late * late);
         }
         var
     }
 
-    /// The gyro's rate error the reported covariance covers in the low-pass, and the
-    /// low-pass's time constant, s
-    /// ([`GravityConfig::rate_error`](super::GravityConfig::rate_error)): `None` without the
-    /// low-pass, with a zero error, or with the scale-factor states, whose covariance holds
-    /// the low-pass's sensitivity to the scale error already.
-    fn reported_rate_error(&self) -> Option<(T, f64)> {
+    /// What the reported covariance covers of the gyro's rate in the low-pass: the rate error
+    /// ([`GravityConfig::rate_error`](super::GravityConfig::rate_error); zero with the
+    /// scale-factor states, whose covariance holds the low-pass's sensitivity to the scale
+    /// error already), the accelerometer's timing
+    /// ([`GravityConfig::timing`](super::GravityConfig::timing), s), and the low-pass's
+    /// configured time constant, s. `None` without the low-pass or when both are zero.
+    fn rate_shares(&self) -> Option<(T, f64, f64)> {
         let g = self.config.gravity.as_ref()?;
         let tau = g.tau?;
-        (g.rate_error > T::zero() && self.config.gyro_scale.is_none())
-            .then_some((g.rate_error, tau))
+        let error = if self.config.gyro_scale.is_none() {
+            g.rate_error
+        } else {
+            T::zero()
+        };
+        (error > T::zero() || g.timing > 0.0).then_some((error, g.timing, tau))
     }
 
     /// Follows the low-pass's time constant at a gravity update `elapsed` s after the
     /// previous one ([`GravityConfig::adapt_tau`](super::GravityConfig::adapt_tau)).
     fn adapt_lowpass_tau(&mut self, gc: &super::GravityConfig<T>, elapsed: f64) {
-        let (true, Some((e, tau))) = (gc.adapt_tau, self.reported_rate_error()) else {
+        let (true, Some((e, _, tau))) = (gc.adapt_tau, self.rate_shares()) else {
             return;
         };
+        if !(e > T::zero()) {
+            return;
+        }
         let gs = &mut self.state.gravity;
         let now = gs.tau_now.unwrap_or(tau);
         let white = gc.noise_std * gc.noise_std * gs.accel_lp_var;
@@ -305,9 +314,9 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
 
     /// Follows the squared rate of a step of `dt` s whose body rotation is `step` (its chord
     /// over `dt`: the rate to within `(w dt)² / 24`), over the low-pass's time constant; only
-    /// where it is reported ([`Self::reported_rate_error`]).
+    /// where it is used ([`Self::rate_shares`]).
     fn follow_rate(&mut self, dt: f64, step: &UnitQuaternion<T>) {
-        if let (Some((_, tau)), true) = (self.reported_rate_error(), dt > 0.0) {
+        if let (Some((_, _, tau)), true) = (self.rate_shares(), dt > 0.0) {
             let rate2 = chord2(step) / T::lit(dt * dt);
             let gs = &mut self.state.gravity;
             gs.rate2_lp += (rate2 - gs.rate2_lp) * lowpass_alpha::<T>(dt, tau);

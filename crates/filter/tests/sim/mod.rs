@@ -255,6 +255,8 @@ pub fn eskf_config(variant: Variant, s: &Sensors) -> EskfConfig<f64> {
         // Nor a rate error in the low-pass beyond the simulated gyro's scale error (none
         // unless a test gives one).
         g.rate_error = s.scale.abs().max();
+        // The simulated sensors are sampled together: no timing between them to report.
+        g.timing = 0.0;
     }
     c
 }
