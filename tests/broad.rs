@@ -39,9 +39,9 @@ const TRIAL_05: &[Row] = &[
     ("triaid", 10.06, 4.27),
     ("madgwick", 2.66, 0.57),
     ("mahony", 1.21, 0.53),
-    ("eskf", 0.79, 0.35),
+    ("eskf", 0.76, 0.34),
     ("eskf-gyro-triaid", 2.81, 0.41),
-    ("eskf-gyro-vector", 0.82, 0.35),
+    ("eskf-gyro-vector", 0.79, 0.34),
     ("eskf-triaid", 10.07, 4.27),
 ];
 
@@ -52,9 +52,9 @@ const TRIAL_28: &[Row] = &[
     ("triaid", 76.22, 37.27),
     ("madgwick", 4.57, 2.26),
     ("mahony", 46.23, 15.72),
-    ("eskf", 2.10, 1.30),
+    ("eskf", 2.04, 1.24),
     ("eskf-gyro-triaid", 9.85, 7.39),
-    ("eskf-gyro-vector", 1.91, 1.30),
+    ("eskf-gyro-vector", 1.87, 1.24),
     ("eskf-triaid", 76.20, 37.19),
 ];
 
@@ -65,9 +65,9 @@ const ALL_TRIALS: &[Row] = &[
     ("triaid", 42.26, 19.08),
     ("madgwick", 7.31, 1.88),
     ("mahony", 30.56, 6.74),
-    ("eskf", 1.87, 0.66),
+    ("eskf", 1.86, 0.64),
     ("eskf-gyro-triaid", 4.89, 1.79),
-    ("eskf-gyro-vector", 1.94, 0.66),
+    ("eskf-gyro-vector", 1.93, 0.64),
     ("eskf-triaid", 42.28, 18.82),
 ];
 
@@ -212,8 +212,8 @@ fn eskf_defaults_hold_under_leave_one_kind_out_cross_validation() {
 }
 
 /// Gyro faults (issue 11) on the 15 public trials: the README's `eskf` figures plus the
-/// headroom as regression bounds (mean total, deg: `drop:10:1` 15.45, `drop:20:2` 13.85,
-/// `freeze:10:1` 15.61, `saturate:500` 5.16); on `drop` the bridge must beat what cannot
+/// headroom as regression bounds (mean total, deg: `drop:10:1` 15.47, `drop:20:2` 13.89,
+/// `freeze:10:1` 15.63, `saturate:500` 4.64); on `drop` the bridge must beat what cannot
 /// bridge: `eskf-gyro-vector`, which refuses the samples and restarts from TRIAD after each
 /// window.
 #[test]
@@ -223,10 +223,10 @@ fn gyro_faults_are_bridged_on_the_public_trials() {
     let files = find_recordings(&[dir]).expect("recordings");
     let filters = ["eskf".to_string(), "eskf-gyro-vector".to_string()];
     for (model, reported) in [
-        ("drop:10:1", 15.45),
-        ("drop:20:2", 13.85),
-        ("freeze:10:1", 15.61),
-        ("saturate:500", 5.16),
+        ("drop:10:1", 15.47),
+        ("drop:20:2", 13.89),
+        ("freeze:10:1", 15.63),
+        ("saturate:500", 4.64),
     ] {
         let fault = model.parse().expect("a fault model");
         let eval = triaid_eval::evaluate::evaluate_files_with_fault(
@@ -250,7 +250,7 @@ fn gyro_faults_are_bridged_on_the_public_trials() {
 
 /// Mean total RMSE of `eskf` over the 15 public trials played backwards (`eval --reverse`),
 /// deg, as the README reports it.
-const REVERSED_ESKF_TOTAL: f64 = 2.96;
+const REVERSED_ESKF_TOTAL: f64 = 2.94;
 
 /// The 15 public trials played backwards in time (`triaid_eval::reversal`): recordings of
 /// motions the defaults were not tuned on, with the sensors' lags turned into leads. `eskf`

@@ -247,9 +247,9 @@ pub struct GravityConfig<T> {
     /// deviation cannot tell an acceleration). Their sum is least at
     /// `t* = (A / (2 e² w²))^(1/3)`, which the time constant follows at each gravity update
     /// over `tau` (followed at once, the time constant and the acceleration it lets through
-    /// chase each other), not below [`period`](Self::period). Only with the low-pass, a
-    /// nonzero `rate_error` and without the scale-factor states (whose estimate takes the
-    /// rate error out of the turned samples). The updates' noise, the bias sensitivity and
+    /// chase each other), not below [`period`](Self::period). Only with the low-pass, the
+    /// gyro propagating, a nonzero `rate_error` and without the scale-factor states (whose
+    /// estimate takes the rate error out of the turned samples). The updates' noise, the bias sensitivity and
     /// the reported shares follow the time constant in use. Default true: on the 15 public
     /// BROAD trials the time constant is 1.2-1.8 s in the fast and slow rotations and stays
     /// at 3 s in the translations and the vibration; `eskf` 1.874 -> 1.862 deg total,

@@ -291,7 +291,9 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         let (true, Some((e, _, tau))) = (gc.adapt_tau, self.rate_shares()) else {
             return;
         };
-        if !(e > T::zero()) {
+        // The rate error is the gyro's: with TRIAID propagation the low-pass is turned by the
+        // frames, whose errors are not proportional to the rate.
+        if !(e > T::zero()) || self.config.propagation != Propagation::Gyro {
             return;
         }
         let gs = &mut self.state.gravity;
