@@ -338,6 +338,41 @@ fn the_heading_a_tilt_error_drags_is_covered_by_the_reported_heading_variance() 
     assert!(without > 2.0, "{without}");
 }
 
+/// Ten runs of a share of the reported tilt variance that goes with the squared rate, each
+/// with the share and without (`run(seed, with)`): the estimate is the same; the variance it
+/// adds per tilt axis is within 10 % of `per_rate2` times the mean squared rate (the
+/// low-pass's lag over `tau` of the 60 s averaged); with it the mean of `error² / tilt
+/// variance` is below 1, without it above 100.
+fn rate_share_is_covered(
+    name: &str,
+    per_rate2: f64,
+    run: impl Fn(u64, bool) -> (Covered, Vec<UnitQuaternion<f64>>),
+) {
+    const RUNS: u64 = 10;
+    let (mut with, mut without) = (0.0, 0.0);
+    for seed in 0..RUNS {
+        let (c_with, e_with) = run(seed, true);
+        let (c_without, e_without) = run(seed, false);
+        assert_eq!(
+            e_with, e_without,
+            "the estimate must not depend on what is reported"
+        );
+        // Both tilt axes: twice the per-axis share.
+        let added = (c_with.tilt_variance - c_without.tilt_variance) / 2.0;
+        let expected = per_rate2 * c_with.rate2;
+        eprintln!("seed {seed}: added / expected {:.4}", added / expected);
+        assert!(
+            (added / expected - 1.0).abs() < 0.1,
+            "seed {seed}: added {added:e}, expected {expected:e}"
+        );
+        with += c_with.tilt_ratio / RUNS as f64;
+        without += c_without.tilt_ratio / RUNS as f64;
+    }
+    eprintln!("mean error² / tilt variance {with:.3}; without the {name}'s share {without:.0}");
+    assert!(with < 1.0, "{with}");
+    assert!(without > 100.0, "{without}");
+}
+
 /// A gyro whose rates read `1 + e` times the truth on every axis (`e` = 2/3 %, the
 /// L3G4200D's sensitivity spread), turning at 2 rad/s per axis in smooth random directions
 /// (`Sim`'s sinusoids, ten seeds). The low-pass turns its past samples into the current frame
@@ -350,7 +385,6 @@ fn the_heading_a_tilt_error_drags_is_covered_by_the_reported_heading_variance() 
 /// claims thousands of times less (7 583). The estimate is the same with and without.
 #[test]
 fn a_gyro_rate_error_in_the_low_pass_is_covered_by_the_reported_tilt_variance() {
-    const RUNS: u64 = 10;
     let e = 0.02 / 3.0;
     let s = Sensors {
         rate_amplitude: 2.0,
@@ -367,28 +401,9 @@ fn a_gyro_rate_error_in_the_low_pass_is_covered_by_the_reported_tilt_variance() 
         gravity.adapt_tau = false;
         covered(config, s, 500 + seed, |_| Vector3::zeros())
     };
-    let (mut with, mut without) = (0.0, 0.0);
-    for seed in 0..RUNS {
-        let (c_with, e_with) = run(seed, e);
-        let (c_without, e_without) = run(seed, 0.0);
-        assert_eq!(
-            e_with, e_without,
-            "the estimate must not depend on what is reported"
-        );
-        // Both tilt axes: twice the per-axis share.
-        let added = (c_with.tilt_variance - c_without.tilt_variance) / 2.0;
-        let expected = (e * tau).powi(2) * c_with.rate2;
-        eprintln!("seed {seed}: added / expected {:.4}", added / expected);
-        assert!(
-            (added / expected - 1.0).abs() < 0.1,
-            "seed {seed}: added {added:e}, expected {expected:e}"
-        );
-        with += c_with.tilt_ratio / RUNS as f64;
-        without += c_without.tilt_ratio / RUNS as f64;
-    }
-    eprintln!("mean error² / tilt variance {with:.3}; without the rate error's share {without:.0}");
-    assert!(with < 1.0, "{with}");
-    assert!(without > 100.0, "{without}");
+    rate_share_is_covered("rate error", (e * tau).powi(2), |seed, with| {
+        run(seed, if with { e } else { 0.0 })
+    });
 }
 
 /// An accelerometer one row (10 ms) late against the gyro, turning at 2 rad/s per axis (ten
@@ -403,7 +418,6 @@ fn a_gyro_rate_error_in_the_low_pass_is_covered_by_the_reported_tilt_variance() 
 /// less (451). The estimate is the same with and without.
 #[test]
 fn an_accelerometer_late_against_the_gyro_is_covered_by_the_reported_tilt_variance() {
-    const RUNS: u64 = 10;
     let s = Sensors {
         rate_amplitude: 2.0,
         ..Sensors::default()
@@ -422,25 +436,7 @@ fn an_accelerometer_late_against_the_gyro_is_covered_by_the_reported_tilt_varian
             previous = Some(now);
         })
     };
-    let (mut with, mut without) = (0.0, 0.0);
-    for seed in 0..RUNS {
-        let (c_with, e_with) = run(seed, late);
-        let (c_without, e_without) = run(seed, 0.0);
-        assert_eq!(
-            e_with, e_without,
-            "the estimate must not depend on what is reported"
-        );
-        let added = (c_with.tilt_variance - c_without.tilt_variance) / 2.0;
-        let expected = late * late * c_with.rate2;
-        eprintln!("seed {seed}: added / expected {:.4}", added / expected);
-        assert!(
-            (added / expected - 1.0).abs() < 0.1,
-            "seed {seed}: added {added:e}, expected {expected:e}"
-        );
-        with += c_with.tilt_ratio / RUNS as f64;
-        without += c_without.tilt_ratio / RUNS as f64;
-    }
-    eprintln!("mean error² / tilt variance {with:.3}; without the timing's share {without:.0}");
-    assert!(with < 1.0, "{with}");
-    assert!(without > 100.0, "{without}");
+    rate_share_is_covered("timing", late * late, |seed, with| {
+        run(seed, if with { late } else { 0.0 })
+    });
 }
