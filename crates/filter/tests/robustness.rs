@@ -38,12 +38,16 @@ fn invalid_configurations_are_refused() {
     assert!(triaid_filter::Eskf::new(c).is_err());
     // What only the reported covariance reads is checked too (a NaN there would make it NaN).
     for bad in [f64::NAN, -1e-3, f64::INFINITY] {
-        for field in 0..2 {
+        for field in 0..3 {
             let mut c = Variant::Eskf.eskf_config::<f64>().unwrap();
             let g = c.gravity.as_mut().unwrap();
-            *[&mut g.residual_bias, &mut g.rate_error][field] = bad;
+            *[&mut g.residual_bias, &mut g.rate_error, &mut g.timing][field] = bad;
             let e = triaid_filter::Eskf::new(c).unwrap_err();
-            let name = ["gravity.residual_bias", "gravity.rate_error"][field];
+            let name = [
+                "gravity.residual_bias",
+                "gravity.rate_error",
+                "gravity.timing",
+            ][field];
             assert!(e.to_string().contains(name), "{bad}: {e}");
         }
     }
