@@ -26,7 +26,9 @@ use triaid_eval::{EvalError, Tally};
 use triaid_sensors::protocol::{DecoderStats, FrameDecoder, FrameToSample, BAUD};
 
 use crate::commands::Result;
-use crate::run::{carried_field_line, hard_iron_line, summary_line, EstimateRows, Preparation};
+use crate::run::{
+    carried_field_line, hard_iron_line, summary_line, EstimateRows, LowpassSpan, Preparation,
+};
 
 /// The AH100B's output rate in output mode 1, Hz (research/sensors.md §1.3).
 const RATE_HZ: f64 = 100.0;
@@ -51,6 +53,8 @@ pub enum End {
 pub struct Live {
     /// The filter's tally.
     pub tally: Tally,
+    /// The accelerometer low-pass's time constant over the run.
+    pub lowpass: LowpassSpan,
     /// The decoder's counts (after the end of the stream: an incomplete last frame counted
     /// as rejected).
     pub stats: DecoderStats,
@@ -92,6 +96,7 @@ pub fn stream<R: Read + ?Sized>(
     let mut conv = FrameToSample::new(RATE_HZ);
     let mut chunk = vec![0u8; 4096];
     let mut tally = Tally::new();
+    let mut lowpass = LowpassSpan::default();
     let mut rows = EstimateRows::default();
     let mut line = String::new();
     let (mut estimates, mut written, mut lost) = (0u64, 0u64, 0u64);
@@ -138,6 +143,7 @@ pub fn stream<R: Read + ?Sized>(
             lost += missed;
             let s = preparation.apply(conv.convert::<f64>(&frame));
             tally.record(filter.update(&s));
+            lowpass.follow(filter);
             if filter.nav_from_body().is_none() {
                 continue;
             }
@@ -171,6 +177,7 @@ pub fn stream<R: Read + ?Sized>(
     }
     Ok(Live {
         tally,
+        lowpass,
         stats: *decoder.stats(),
         lost_frames: lost,
         rows: written,
@@ -264,6 +271,9 @@ fn report(port: &str, filter_name: &str, filter: &DynFilter, live: &Live) -> Res
         eprintln!("{line}");
     }
     if let Some(line) = carried_field_line(filter_name, filter) {
+        eprintln!("{line}");
+    }
+    if let Some(line) = live.lowpass.line(filter_name) {
         eprintln!("{line}");
     }
     match &live.end {

@@ -169,6 +169,7 @@ pub fn run(
     };
     let mut samples = open_input(path, format, prepare.reader)?;
     let mut tally = Tally::new();
+    let mut lowpass = LowpassSpan::default();
     let mut rows = EstimateRows::default();
     let mut body = String::new();
     let mut estimates = 0u64;
@@ -176,6 +177,7 @@ pub fn run(
     while let Some(s) = samples.next() {
         let s = preparation.apply(s?);
         tally.record(f.update(&s));
+        lowpass.follow(&f);
         if f.nav_from_body().is_none() {
             continue;
         }
@@ -207,7 +209,41 @@ pub fn run(
     if let Some(line) = carried_field_line(filter, &f) {
         eprintln!("{line}");
     }
+    if let Some(line) = lowpass.line(filter) {
+        eprintln!("{line}");
+    }
     Ok(())
+}
+
+/// The accelerometer low-pass's time constant over a run, where the filter has one (the
+/// ESKF's, which follows the motion by default): its range and mean over the samples.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct LowpassSpan {
+    samples: u64,
+    sum: f64,
+    range: Option<(f64, f64)>,
+}
+
+impl LowpassSpan {
+    /// Follows the time constant after a sample.
+    pub fn follow(&mut self, f: &DynFilter) {
+        let Some(tau) = f.lowpass_tau() else { return };
+        self.samples += 1;
+        self.sum += tau;
+        self.range = Some(
+            self.range
+                .map_or((tau, tau), |(lo, hi)| (lo.min(tau), hi.max(tau))),
+        );
+    }
+
+    /// The summary line, when the filter had a low-pass.
+    pub fn line(&self, filter: &str) -> Option<String> {
+        let (lo, hi) = self.range?;
+        let mean = self.sum / self.samples as f64;
+        Some(format!(
+            "{filter}: accelerometer low-pass time constant {lo:.2}-{hi:.2} s (mean {mean:.2} s)"
+        ))
+    }
 }
 
 /// Writes `text` and flushes; errors name `<stdout>`.

@@ -225,6 +225,20 @@ fn run_writes_estimates_and_a_summary() {
         summary.contains("eskf: read 1001 samples, fused "),
         "{summary}"
     );
+    // The low-pass's time constant over the run, within what `adapt_tau` allows: between the
+    // update period and the configured time constant.
+    let span = summary
+        .lines()
+        .find_map(|l| l.strip_prefix("eskf: accelerometer low-pass time constant "))
+        .unwrap_or_else(|| panic!("no time constant in {summary}"));
+    let (lo, rest) = span.split_once('-').unwrap();
+    let hi = rest.split_once(' ').unwrap().0;
+    let (lo, hi): (f64, f64) = (lo.parse().unwrap(), hi.parse().unwrap());
+    let gravity = triaid_filter::presets::ACCEL_LOWPASS_TAU;
+    assert!(
+        triaid_filter::presets::UPDATE_PERIOD <= lo && lo <= hi && hi <= gravity,
+        "{span}"
+    );
     // To stdout without --out; AH100B stream input gives the same number of samples.
     let stream = dir.path().join("flight.ah100b");
     ok(&[
@@ -242,9 +256,9 @@ fn run_writes_estimates_and_a_summary() {
     let o = ok(&["run", "--filter", "madgwick", "--input", p(&stream)]);
     let stdout = String::from_utf8(o.stdout).unwrap();
     assert!(stdout.starts_with("t,qw,qx,qy,qz\n"));
-    assert!(String::from_utf8(o.stderr)
-        .unwrap()
-        .contains("read 1001 samples"));
+    let summary = String::from_utf8(o.stderr).unwrap();
+    assert!(summary.contains("read 1001 samples"));
+    assert!(!summary.contains("low-pass time constant"), "{summary}");
 }
 
 #[test]

@@ -230,6 +230,10 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for AnyFilter<T, 
         self.inner().carried_field()
     }
 
+    fn lowpass_tau(&self) -> Option<f64> {
+        self.inner().lowpass_tau()
+    }
+
     fn status(&self) -> &StepStatus<T> {
         self.inner().status()
     }

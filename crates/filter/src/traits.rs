@@ -45,6 +45,13 @@ pub trait AttitudeFilter<T: Real> {
         None
     }
 
+    /// The accelerometer low-pass's time constant in use, s, where the filter has one: the
+    /// ESKF's gravity observation (the configured one, or what it follows with
+    /// [`GravityConfig::adapt_tau`](crate::GravityConfig::adapt_tau)).
+    fn lowpass_tau(&self) -> Option<f64> {
+        None
+    }
+
     /// Status of the last step (the same record `update` returned).
     fn status(&self) -> &StepStatus<T>;
 

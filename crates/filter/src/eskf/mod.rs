@@ -217,13 +217,6 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         })
     }
 
-    /// The accelerometer low-pass's time constant in use, s: the configured one, or what
-    /// it follows with [`GravityConfig::adapt_tau`]; `None` without the low-pass.
-    pub fn lowpass_tau(&self) -> Option<f64> {
-        let tau = self.config.gravity.as_ref()?.tau?;
-        Some(self.state.gravity.tau_now.unwrap_or(tau))
-    }
-
     /// The increment source.
     pub fn source(&self) -> &S {
         &self.state.source
@@ -582,6 +575,13 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
         self.state
             .carried
             .estimate(&cfg, self.state.mag_scale.unwrap_or_else(T::one))
+    }
+
+    /// The accelerometer low-pass's time constant in use, s: the configured one, or what
+    /// it follows with [`GravityConfig::adapt_tau`]; `None` without the low-pass.
+    fn lowpass_tau(&self) -> Option<f64> {
+        let tau = self.config.gravity.as_ref()?.tau?;
+        Some(self.state.gravity.tau_now.unwrap_or(tau))
     }
 
     fn gyro_bias(&self) -> Option<Vector3<T>> {
