@@ -18,7 +18,7 @@
 
 mod common;
 
-use common::shared_broad;
+use common::{public_trials, shared_broad};
 
 use std::path::{Path, PathBuf};
 
@@ -188,11 +188,10 @@ fn all_public_trials_meet_the_reported_figures() {
 #[ignore = "needs ../shared/data/broad; run by .ci/run"]
 fn eskf_defaults_hold_under_leave_one_kind_out_cross_validation() {
     use triaid_eval::crossval::{parse_candidates, score_candidates, Criterion};
-    let dir = shared_broad().expect("../shared/data/broad must exist for this check");
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("crates/eval/assets/cv-eskf.toml");
     let text = std::fs::read_to_string(&path).expect("candidates");
     let candidates = parse_candidates(&text, &path).expect("candidates parse");
-    let files = find_recordings(&[dir]).expect("recordings");
+    let files = public_trials();
     let table = score_candidates(&files, "eskf", &candidates, Criterion::Total, || {})
         .expect("cross-validation runs");
     println!("{}", table.markdown());
@@ -219,8 +218,7 @@ fn eskf_defaults_hold_under_leave_one_kind_out_cross_validation() {
 #[test]
 #[ignore = "needs ../shared/data/broad; run by .ci/run"]
 fn gyro_faults_are_bridged_on_the_public_trials() {
-    let dir = shared_broad().expect("../shared/data/broad must exist for this check");
-    let files = find_recordings(&[dir]).expect("recordings");
+    let files = public_trials();
     let filters = ["eskf".to_string(), "eskf-gyro-vector".to_string()];
     for (model, reported) in [
         ("drop:10:1", 15.47),
@@ -259,8 +257,7 @@ const REVERSED_ESKF_TOTAL: f64 = 2.94;
 #[test]
 #[ignore = "needs ../shared/data/broad; run by .ci/run"]
 fn time_reversed_trials_keep_eskf_ahead_of_vqf() {
-    let dir = shared_broad().expect("../shared/data/broad must exist for this check");
-    let files = find_recordings(&[dir]).expect("recordings");
+    let files = public_trials();
     let filters = ["eskf".to_string(), "peer-vqf".to_string()];
     let options = triaid_eval::evaluate::EvalOptions {
         reverse: true,

@@ -16,13 +16,13 @@
 
 mod common;
 
-use common::shared_broad;
+use common::public_trials;
 
 use std::path::{Path, PathBuf};
 
 use nalgebra::UnitQuaternion;
 use triaid::filter::AnyFilter;
-use triaid_eval::evaluate::{evaluate_files, find_recordings, load_recording};
+use triaid_eval::evaluate::{evaluate_files, load_recording};
 use triaid_eval::filters::build_filter;
 use triaid_eval::{run_filter, Record, RunOptions};
 
@@ -133,8 +133,7 @@ fn six_axis_filters_never_see_the_magnetometer_and_meet_their_bounds() {
 #[test]
 #[ignore = "needs ../shared/data/broad; run by .ci/run"]
 fn eskf_6d_meets_its_bound_and_vqf_6d_over_the_public_trials() {
-    let dir = shared_broad().expect("../shared/data/broad must exist for this check");
-    let files = find_recordings(&[dir]).expect("recordings");
+    let files = public_trials();
     let filters = ["eskf-6d".to_string(), "peer-vqf-6d".to_string()];
     let eval = evaluate_files(&files, &filters, build_filter, || {}).expect("evaluation");
     assert_eq!(

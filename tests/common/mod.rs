@@ -11,3 +11,9 @@ pub fn shared_broad() -> Option<PathBuf> {
         .join("data/broad");
     dir.is_dir().then_some(dir)
 }
+
+/// The 15 public BROAD recordings, for the checks `.ci/run` runs (which need them).
+pub fn public_trials() -> Vec<PathBuf> {
+    let dir = shared_broad().expect("../shared/data/broad must exist for this check");
+    triaid_eval::evaluate::find_recordings(&[dir]).expect("recordings")
+}

@@ -127,12 +127,7 @@ pub fn score_candidates_with(
         .into_iter()
         .map(|r| {
             let mut records = r.records;
-            if options.reverse {
-                crate::reversal::reverse_in_time(&mut records);
-            }
-            if let Some(fault) = options.fault {
-                fault.apply(&mut records);
-            }
+            options.prepare(&mut records, false);
             records
         })
         .collect();

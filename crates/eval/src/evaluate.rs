@@ -162,6 +162,26 @@ pub struct EvalOptions {
     pub fault: Option<GyroFault>,
 }
 
+impl EvalOptions {
+    /// Prepares the freshly read `records` as these options ask: played backwards, then the
+    /// fault model applied (in that order: a fault's windows count from the first row of the
+    /// recording the filters see). Returns the spans the fault acts on, s, when `spans` asks
+    /// for them (empty otherwise).
+    pub fn prepare(&self, records: &mut [Record<f64>], spans: bool) -> Vec<(f64, f64)> {
+        if self.reverse {
+            crate::reversal::reverse_in_time(records);
+        }
+        let mut fault_spans = Vec::new();
+        if let Some(f) = self.fault {
+            if spans {
+                fault_spans = f.spans(records);
+            }
+            f.apply(records);
+        }
+        fault_spans
+    }
+}
+
 /// The result of one filter on one file.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct FileResult {
@@ -379,17 +399,8 @@ where
         columns,
         summary,
     } = load_recording_with(path, &options.reader)?;
-    if options.reverse {
-        crate::reversal::reverse_in_time(&mut records);
-    }
+    let fault_spans = options.prepare(&mut records, keep_series);
     let start = records.first().map_or(0.0, |r| r.sample.t);
-    let mut fault_spans = Vec::new();
-    if let Some(f) = options.fault {
-        if keep_series {
-            fault_spans = f.spans(&records);
-        }
-        f.apply(&mut records);
-    }
     prepare(&mut records);
     let label = path.display().to_string();
     let run_options = RunOptions {

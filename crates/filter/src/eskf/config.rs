@@ -249,13 +249,13 @@ pub struct GravityConfig<T> {
     /// over `tau` (followed at once, the time constant and the acceleration it lets through
     /// chase each other), not below [`period`](Self::period). Only with the low-pass, the
     /// gyro propagating, a nonzero `rate_error` and without the scale-factor states (whose
-    /// estimate takes the rate error out of the turned samples). The updates' noise, the bias sensitivity and
-    /// the reported shares follow the time constant in use. Default true: on the 15 public
-    /// BROAD trials the time constant is 1.2-1.8 s in the fast and slow rotations and stays
-    /// at 3 s in the translations and the vibration; `eskf` 1.874 -> 1.862 deg total,
-    /// inclination 0.656 -> 0.643 (and so `eskf-6d`'s), the trials played backwards
-    /// 2.965 -> 2.942, `saturate:500` 5.16 -> 4.63; the simulated AH100B flights, whose
-    /// accelerometer noise exceeds the acceleration share, keep 3 s.
+    /// estimate takes the rate error out of the turned samples). The updates' noise, the
+    /// bias sensitivity and the reported shares follow the time constant in use. Default
+    /// true: on the 15 public BROAD trials the time constant is 1.2-1.8 s in the fast and
+    /// slow rotations and stays at 3 s in the translations and the vibration; `eskf` 1.874
+    /// -> 1.862 deg total, inclination 0.656 -> 0.643 (and so `eskf-6d`'s), the trials played
+    /// backwards 2.965 -> 2.942, `saturate:500` 5.16 -> 4.64; the simulated AH100B flights,
+    /// whose accelerometer noise exceeds the acceleration share, keep 3 s.
     pub adapt_tau: bool,
 }
 

@@ -180,6 +180,12 @@ pub(crate) struct FieldLowpass<T: Real> {
 }
 
 impl<T: Real> GravityState<T> {
+    /// The low-pass's time constant in use, s, given the `configured` one (what it follows
+    /// with [`GravityConfig::adapt_tau`](super::GravityConfig::adapt_tau), or that).
+    pub fn tau_in_use(&self, configured: f64) -> f64 {
+        self.tau_now.unwrap_or(configured)
+    }
+
     /// The tilt variance per axis of the linear acceleration left in the low-passed specific
     /// force, rad² (see
     /// [`GravityConfig::report_acceleration`](super::GravityConfig::report_acceleration)):
@@ -248,9 +254,10 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     /// ([`GravityConfig::residual_bias`](super::GravityConfig::residual_bias)), of the linear
     /// acceleration left in the low-passed specific force
     /// ([`GravityConfig::report_acceleration`](super::GravityConfig::report_acceleration)), and
-    /// of the gyro's rate error in the low-pass's turned samples
-    /// ([`GravityConfig::rate_error`](super::GravityConfig::rate_error)); zero without the
-    /// gravity observation.
+    /// of the gyro's rate error and of the accelerometer's timing in the low-pass's turned
+    /// samples ([`GravityConfig::rate_error`](super::GravityConfig::rate_error) at the time
+    /// constant in use, [`GravityConfig::timing`](super::GravityConfig::timing)); zero without
+    /// the gravity observation.
     pub(super) fn unestimated_tilt_variance(&self) -> T {
         let Some(g) = self.config.gravity.as_ref() else {
             return T::zero();
@@ -261,7 +268,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             var += self.state.gravity.residual_acceleration_variance(g);
         }
         if let Some((rate_error, timing, tau)) = self.rate_shares() {
-            let turned = rate_error * T::lit(self.state.gravity.tau_now.unwrap_or(tau));
+            let turned = rate_error * T::lit(self.state.gravity.tau_in_use(tau));
             let late = T::lit(timing);
             var += self.state.gravity.rate2_lp * (turned * turned + late * late);
         }
@@ -297,7 +304,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             return;
         }
         let gs = &mut self.state.gravity;
-        let now = gs.tau_now.unwrap_or(tau);
+        let now = gs.tau_in_use(tau);
         let white = gc.noise_std * gc.noise_std * gs.accel_lp_var;
         let share = gs.residual_acceleration_variance(gc).max(white);
         let rate = T::lit(2.0) * e * e * gs.rate2_lp;
@@ -461,13 +468,11 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     /// step `dt` (s) whose body rotation is `end_from_start`. Returns the white-equivalent
     /// variance factor of the noise left in it (see the module documentation of the ESKF).
     fn lowpass_accel(&mut self, sample: &ImuSample<T>, dt: f64, end_from_start: &Matrix3<T>) -> T {
-        let tau = self.state.gravity.tau_now.unwrap_or_else(|| {
-            self.config
-                .gravity
-                .as_ref()
-                .and_then(|g| g.tau)
-                .unwrap_or(ACCEL_LOWPASS_TAU)
-        });
+        let configured = self.config.gravity.as_ref().and_then(|g| g.tau);
+        let tau = self
+            .state
+            .gravity
+            .tau_in_use(configured.unwrap_or(ACCEL_LOWPASS_TAU));
         let norm_gate = self.config.gravity.as_ref().and_then(|gc| gc.norm_gate);
         let propagation = self.config.propagation;
         let scale = self.coef.active.scale().then_some(&mut self.state.scale);

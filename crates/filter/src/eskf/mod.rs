@@ -523,8 +523,10 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
     /// The filter's attitude covariance plus what it does not estimate but knows to be there:
     /// the tilt of the accelerometer's residual bias ([`GravityConfig::residual_bias`]), that
     /// of the linear acceleration left in the low-passed specific force
-    /// ([`GravityConfig::report_acceleration`]), the heading error both drag with them
-    /// while the magnetometer holds the heading (a tilt about magnetic north turns the
+    /// ([`GravityConfig::report_acceleration`]), that of the gyro's rate error and the
+    /// accelerometer's timing in it ([`GravityConfig::rate_error`],
+    /// [`GravityConfig::timing`]), the heading error these drag with them while the
+    /// magnetometer holds the heading (a tilt about magnetic north turns the
     /// estimate about the field, see `tilt_heading_coupling`), and the heading error of the
     /// field's direction spread ([`HeadingConfig::report_field_spread`]).
     fn attitude_covariance(&self) -> Option<Matrix3<T>> {
@@ -581,7 +583,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
     /// it follows with [`GravityConfig::adapt_tau`]; `None` without the low-pass.
     fn lowpass_tau(&self) -> Option<f64> {
         let tau = self.config.gravity.as_ref()?.tau?;
-        Some(self.state.gravity.tau_now.unwrap_or(tau))
+        Some(self.state.gravity.tau_in_use(tau))
     }
 
     fn gyro_bias(&self) -> Option<Vector3<T>> {
