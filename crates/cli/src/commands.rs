@@ -40,6 +40,8 @@ fn progress_bar(len: u64, what: &str) -> ProgressBar {
 pub struct EvalPrepare<'a> {
     /// A filter configuration (TOML) laid over every filter's defaults.
     pub config: Option<&'a Path>,
+    /// The sensor the ESKF variants are set for (under `config`).
+    pub sensor: triaid_filter::Sensor,
     /// A gyro fault model.
     pub inject: Option<&'a str>,
     /// Whether the recordings are played backwards in time (before the fault model).
@@ -86,9 +88,9 @@ pub fn eval(
                 })
         })
         .transpose()?;
-    let build = |name: &str| match &config {
-        Some((text, path)) => filters::build_filter_from_toml(name, text, path),
-        None => filters::build_filter(name),
+    let build = |name: &str| {
+        let overlay = config.as_ref().map(|(text, path)| (text.as_str(), *path));
+        filters::build_filter_for(name, with.sensor, overlay)
     };
     if let Some(plot) = with.plot {
         triaid_eval::plot::check_name(plot)?;

@@ -12,7 +12,7 @@ use triaid_sensors::recording::{ReaderOptions, RecordingReader};
 use crate::commands::Result;
 use crate::Format;
 
-fn infer_format(path: &Path) -> Format {
+pub(crate) fn infer_format(path: &Path) -> Format {
     let name = path
         .file_name()
         .and_then(|n| n.to_str())

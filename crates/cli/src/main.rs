@@ -152,6 +152,16 @@ fn parse_seed(text: &str) -> Result<u64, String> {
         .map_err(|_| format!("must be a whole number from 0 to {}", u64::MAX))
 }
 
+/// `--sensor`: a name of [`triaid_filter::Sensor::NAMES`].
+fn parse_sensor(text: &str) -> std::result::Result<triaid_filter::Sensor, String> {
+    text.parse().map_err(|_| {
+        format!(
+            "unknown sensor `{text}` (known: {})",
+            triaid_filter::Sensor::NAMES.join(", ")
+        )
+    })
+}
+
 #[derive(Debug, Subcommand)]
 enum Command {
     /// Simulate the AH100B on a built-in 120 s flight (seed 2018), run every filter variant,
@@ -219,6 +229,13 @@ enum Command {
         /// `true` (its defaults) or a table.
         #[arg(long, value_name = "FILE.toml")]
         config: Option<PathBuf>,
+        /// The sensor the ESKF variants are set for (their gyro errors; other filters are
+        /// unchanged): `broad` (the BROAD IMU's figures, the defaults) or `ah100b` (the
+        /// AH100B's gyro: a 0.1 deg/s bias prior, its 2/3 % sensitivity spread as rate
+        /// noise). Default: `ah100b` for an AH100B capture or port, `broad` otherwise. A
+        /// `--config` file is laid over it.
+        #[arg(long, value_name = "NAME", value_parser = parse_sensor)]
+        sensor: Option<triaid_filter::Sensor>,
         /// Input file: a recording CSV (gzipped or not) or an AH100B capture.
         #[arg(
             long,
@@ -287,6 +304,10 @@ enum Command {
         /// filter of `--filters` (so usually one), to score a variant of it.
         #[arg(long, value_name = "FILE.toml", conflicts_with = "cross_validate")]
         config: Option<PathBuf>,
+        /// The sensor the ESKF variants are set for (as `run --sensor`), default `broad`:
+        /// `ah100b` for recordings of the AH100B (`triaid simulate` writes them).
+        #[arg(long, value_name = "NAME", value_parser = parse_sensor, conflicts_with = "cross_validate")]
+        sensor: Option<triaid_filter::Sensor>,
         /// Gyro fault model applied to every recording after it is read, times from its first
         /// row: `saturate:R` (each axis clipped to ±R deg/s), `freeze:P:L` (the value before
         /// each window held for L s of every P s, windows from P/2), `drop:P:L` (no gyro value
@@ -396,6 +417,7 @@ fn main() -> ExitCode {
         Command::Run {
             filter,
             config,
+            sensor,
             input,
             serial,
             format,
@@ -408,6 +430,7 @@ fn main() -> ExitCode {
             run::run(
                 &filter,
                 config.as_deref(),
+                sensor,
                 source,
                 run::Prepare {
                     reader: &read.options(),
@@ -423,6 +446,7 @@ fn main() -> ExitCode {
             json,
             cross_validate,
             config,
+            sensor,
             inject,
             reverse,
             calibration,
@@ -443,6 +467,7 @@ fn main() -> ExitCode {
                 json,
                 commands::EvalPrepare {
                     config: config.as_deref(),
+                    sensor: sensor.unwrap_or_default(),
                     inject: inject.as_deref(),
                     reverse,
                     calibration: calibration.as_deref(),

@@ -11,8 +11,9 @@ use triaid_measurement::{ImuCalibration, ImuSample};
 use triaid_sensors::recording::ReaderOptions;
 
 use crate::commands::{check_output_folder, load_calibration, Result};
-use crate::input::open_input;
+use crate::input::{infer_format, open_input};
 use crate::Format;
+use triaid_filter::Sensor;
 
 /// How `run` reads its input and what is done to each sample before the filter sees it
 /// (`--columns`/`--units`/`--strict`, `--inject`, `--calibration`).
@@ -36,6 +37,18 @@ pub enum Source<'a> {
 }
 
 impl<'a> Source<'a> {
+    /// The sensor a run on this source is set for without `--sensor`: the AH100B for its
+    /// capture or port, the defaults' otherwise.
+    pub fn sensor(&self) -> Sensor {
+        match self {
+            Source::Serial(_) => Sensor::Ah100b,
+            Source::File(path, format) => match format.unwrap_or_else(|| infer_format(path)) {
+                Format::Ah100b => Sensor::Ah100b,
+                Format::Csv => Sensor::Broad,
+            },
+        }
+    }
+
     /// The source of `--input` or `--serial` (clap requires exactly one).
     pub fn of(
         input: Option<&'a Path>,
@@ -142,6 +155,7 @@ impl EstimateRows {
 pub fn run(
     filter: &str,
     config: Option<&Path>,
+    sensor: Option<Sensor>,
     source: Source<'_>,
     prepare: Prepare<'_>,
     every: u64,
@@ -151,16 +165,16 @@ pub fn run(
         check_output_folder(path)?;
     }
     let mut preparation = Preparation::new(&prepare)?;
-    let mut f = match config {
-        Some(path) => {
-            let text = std::fs::read_to_string(path).map_err(|source| EvalError::Io {
+    let text = config
+        .map(|path| {
+            std::fs::read_to_string(path).map_err(|source| EvalError::Io {
                 path: path.to_path_buf(),
                 source,
-            })?;
-            filters::build_filter_from_toml(filter, &text, path)?
-        }
-        None => filters::build_filter(filter)?,
-    };
+            })
+        })
+        .transpose()?;
+    let overlay = text.as_deref().zip(config);
+    let mut f = filters::build_filter_for(filter, sensor.unwrap_or(source.sensor()), overlay)?;
     let (path, format) = match source {
         Source::File(path, format) => (path, format),
         Source::Serial(port) => {

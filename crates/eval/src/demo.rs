@@ -4,9 +4,11 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use triaid_filter::Sensor;
 use triaid_measurement::TriaidConfig;
 
-use crate::filters::{build_filter, filter_names};
+use crate::evaluate::DynFilter;
+use crate::filters::{build_filter_for, filter_names};
 use crate::increments::{gyro_increments, triaid_increments};
 use crate::output::write_atomically;
 use crate::phases::{
@@ -64,6 +66,12 @@ pub fn demo_phases(records: &[Record<f64>]) -> Vec<Phase> {
     )
 }
 
+/// The filter `name` as the demo runs it: set for the AH100B it simulates
+/// ([`Sensor::Ah100b`]).
+pub fn demo_filter(name: &str) -> Result<DynFilter, EvalError> {
+    build_filter_for(name, Sensor::Ah100b, None)
+}
+
 /// Runs the demo and writes into `out`: `errors.png` (total attitude error over time per
 /// filter), `inclination.png`, `increments.png` (TRIAID against gyro increments, about the
 /// body z axis, during the first turn), `errors.csv`, `increments.csv` and `summary.md`.
@@ -72,7 +80,7 @@ pub fn run_demo(out: &Path) -> Result<DemoReport, EvalError> {
     let records = demo_records()?;
     let mut runs = Vec::new();
     for name in filter_names() {
-        let mut f = build_filter(name)?;
+        let mut f = demo_filter(name)?;
         let run = run_filter(
             f.as_mut(),
             &records,

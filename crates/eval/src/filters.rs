@@ -2,7 +2,9 @@
 //! filters of the build (`peer-vqf`, `peer-vqf-6d` with the `peer-vqf` feature; also
 //! `peer-madgwick`, `peer-mahony` with `peers`).
 
-use triaid_filter::{AnyFilter, FilterError, OverlayError, Variant, VariantConfig, VARIANT_NAMES};
+use triaid_filter::{
+    AnyFilter, FilterError, OverlayError, Sensor, Variant, VariantConfig, VARIANT_NAMES,
+};
 
 use crate::evaluate::DynFilter;
 use crate::EvalError;
@@ -50,14 +52,50 @@ pub fn filter_error(name: &str, e: FilterError) -> EvalError {
 
 /// Builds the filter `name` with its default configuration.
 pub fn build_filter(name: &str) -> Result<DynFilter, EvalError> {
-    if let Some(peer) = name.strip_prefix("peer-") {
-        return build_peer(name, peer);
+    build_filter_for(name, Sensor::Broad, None)
+}
+
+/// Builds the filter `name` set for `sensor` ([`VariantConfig::for_sensor`]: the ESKF
+/// variants take its gyro errors), with the TOML `overlay` (its text and the file it came
+/// from) laid over that when given. A peer filter keeps its own defaults and takes no
+/// overlay.
+pub fn build_filter_for(
+    name: &str,
+    sensor: Sensor,
+    overlay: Option<(&str, &std::path::Path)>,
+) -> Result<DynFilter, EvalError> {
+    match (name.strip_prefix("peer-"), overlay) {
+        (Some(peer), None) => build_peer(name, peer),
+        _ => Ok(Box::new(any_filter_for(name, sensor, overlay)?)),
     }
-    if !VARIANT_NAMES.contains(&name) {
-        return Err(unknown(name));
+}
+
+/// As [`build_filter_for`], returning the concrete [`AnyFilter`] (not a peer).
+pub fn any_filter_for(
+    name: &str,
+    sensor: Sensor,
+    overlay: Option<(&str, &std::path::Path)>,
+) -> Result<AnyFilter<f64>, EvalError> {
+    match overlay {
+        Some((text, path)) => {
+            let variant = configurable_variant(name, path)?;
+            build(
+                variant
+                    .default_config()
+                    .for_sensor(sensor)
+                    .overlay_toml(text),
+                path,
+            )
+        }
+        None => {
+            let variant: Variant = name.parse().map_err(|_| unknown(name))?;
+            variant
+                .default_config()
+                .for_sensor(sensor)
+                .build()
+                .map_err(|e| filter_error(name, e))
+        }
     }
-    let f = AnyFilter::<f64>::from_name(name).map_err(|e| filter_error(name, e))?;
-    Ok(Box::new(f))
 }
 
 /// Splits a comma-separated list of names (`"eskf,gyro"`), checking each; `None` or an empty
@@ -110,8 +148,7 @@ pub fn any_filter_from_toml(
     text: &str,
     path: &std::path::Path,
 ) -> Result<AnyFilter<f64>, EvalError> {
-    let variant = configurable_variant(name, path)?;
-    build(variant.default_config().overlay_toml(text), path)
+    any_filter_for(name, Sensor::Broad, Some((text, path)))
 }
 
 /// As [`any_filter_from_toml`], from a table already parsed or built in code (the Python
@@ -196,6 +233,25 @@ mod tests {
                 v
             );
         }
+    }
+
+    #[test]
+    fn a_sensor_is_laid_under_the_overlay() {
+        // The overlay wins over the sensor's figures; the sensor's stay where it is silent.
+        let text = "gyro_rate_noise = 1e-4\n";
+        let path = Path::new("s.toml");
+        let AnyFilter::Eskf(f) =
+            any_filter_for("eskf", Sensor::Ah100b, Some((text, path))).unwrap()
+        else {
+            panic!("not an ESKF")
+        };
+        assert_eq!(f.config().gyro_rate_noise, 1e-4);
+        assert_eq!(f.config().initial_bias_std, Sensor::Ah100b.gyro_errors().0);
+        // Without either, the default filter.
+        let plain = any_filter_for("eskf", Sensor::Broad, None).unwrap();
+        assert_same(&plain, &Variant::Eskf.build().unwrap(), "eskf");
+        assert!(build_filter_for("madgwick", Sensor::Ah100b, None).is_ok());
+        assert!(any_filter_for("no-such", Sensor::Broad, None).is_err());
     }
 
     #[test]

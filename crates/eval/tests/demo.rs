@@ -1,14 +1,14 @@
 //! The demo's phases and its inclination errors per phase.
 
-use triaid_eval::demo::{demo_phases, demo_records, run_demo};
-use triaid_eval::filters::{build_filter, filter_names};
+use triaid_eval::demo::{demo_filter, demo_phases, demo_records, run_demo};
+use triaid_eval::filters::filter_names;
 use triaid_eval::phases::{combined_rmse, inclination_by_phase, Motion};
 use triaid_eval::{run_filter, Run, RunOptions};
 use triaid_sensors::recording::Record;
 
 /// Runs filter `name` over `records`, keeping the error series.
 fn run_with_series(name: &str, records: &[Record<f64>]) -> Run {
-    let mut f = build_filter(name).unwrap();
+    let mut f = demo_filter(name).unwrap();
     run_filter(
         f.as_mut(),
         records,

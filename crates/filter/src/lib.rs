@@ -37,6 +37,7 @@ pub mod eskf;
 #[cfg(feature = "toml")]
 mod overlay;
 pub mod presets;
+mod sensor;
 mod status;
 #[cfg(feature = "serde")]
 pub use triaid_measurement::switch;
@@ -55,6 +56,7 @@ pub use eskf::{
 };
 #[cfg(feature = "toml")]
 pub use overlay::{overlay, OverlayError};
+pub use sensor::Sensor;
 pub use status::{FilterError, Fusion, FusionOutcome, GyroHealth, RejectReason, StepStatus};
 pub use traits::AttitudeFilter;
 

@@ -94,6 +94,24 @@ pub const SATURATION_EXCESS: f64 = 0.5;
 /// Initial gyro bias standard deviation per axis, rad/s: 0.5 deg/s (a MEMS gyro's turn-on
 /// bias).
 pub const INITIAL_BIAS_STD: f64 = 0.5f64.to_radians();
+/// The AH100B's residual gyro bias per axis at the start, rad/s
+/// ([`Sensor::Ah100b`](crate::Sensor::Ah100b)): 0.1 deg/s, what the module's gyro-zero
+/// calibration leaves (its "resolution <0.1 °/s"; the `triaid-sensors` model draws the
+/// turn-on residual with this standard deviation).
+pub const AH100B_GYRO_BIAS_STD: f64 = 0.1f64.to_radians();
+/// The AH100B gyro's relative rate error per axis, unitless: the L3G4200D's "sensitivity
+/// drift ±2 %" taken as 3 σ, which the module's calibration does not remove (the
+/// `triaid-sensors` model draws its scale factors with it). As [`GYRO_RATE_ERROR`] for the
+/// BROAD IMU, ten times smaller, the ESKF takes it as rate-proportional white noise of that
+/// size per sample ([`AH100B_GYRO_RATE_NOISE`]).
+pub const AH100B_GYRO_RATE_ERROR: f64 = 0.02 / 3.0;
+/// The AH100B's output period, s: 100 Hz.
+pub const AH100B_SAMPLE_PERIOD: f64 = 0.01;
+/// The AH100B's rate-proportional gyro noise density, 1/√Hz ([`EskfConfig::gyro_rate_noise`]):
+/// [`AH100B_GYRO_RATE_ERROR`] per sample at [`AH100B_SAMPLE_PERIOD`],
+/// `0.0067 * sqrt(0.01 s) = 6.7e-4`, the rule [`GYRO_RATE_NOISE`] follows for the BROAD IMU
+/// (`1e-3 * sqrt(3.5 ms) = 5.9e-5`, chosen there by cross-validation as 6e-5).
+pub const AH100B_GYRO_RATE_NOISE: f64 = AH100B_GYRO_RATE_ERROR * 0.1; // sqrt(0.01 s)
 /// Initial standard deviation of the TRIAD reference heading (the anchor), rad.
 pub const ANCHOR_HEADING_STD: f64 = 0.05;
 /// Accelerometer noise of the TRIAD frames the variants fuse, standard deviation per axis,

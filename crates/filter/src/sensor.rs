@@ -1,0 +1,149 @@
+//! The sensor the ESKF variants are set for ([`Sensor`]).
+
+use core::str::FromStr;
+
+use triaid_measurement::Real;
+
+use crate::eskf::EskfConfig;
+use crate::{presets, FilterError, VariantConfig};
+
+/// The sensor whose gyro errors the ESKF variants are set for.
+///
+/// The defaults are the BROAD IMU's: a calibrated laboratory IMU whose gyro errs by about
+/// 1e-3 of the rate ([`presets::GYRO_RATE_ERROR`]) and whose bias is learnt at rest. The
+/// AH100B's L3G4200D keeps its sensitivity spread, 2/3 % per axis, seven times that, and
+/// its gyro-zero calibration leaves 0.1 deg/s of bias, a fifth of the default prior. A filter
+/// told the wrong one trusts the gyro's rate too much (on a fast AH100B) or its bias prior
+/// too little. [`Sensor::apply`] sets the two figures that differ in kind: the bias prior
+/// ([`EskfConfig::initial_bias_std`]) and the rate-proportional noise
+/// ([`EskfConfig::gyro_rate_noise`]); everything else (noise densities, the magnetometer's
+/// noise relative to the field, the gates) stays at the defaults.
+///
+/// Measured on the simulated AH100B (`triaid simulate --scenario random`, seeds 211-219,
+/// none used to choose anything): `eskf` 6.25 -> 4.33 deg total RMSE, heading 5.31 -> 2.85
+/// (`vqf-rs` 3.99 / 2.39); the demo's flight 1.32 -> 1.31 (crate README).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub enum Sensor {
+    /// The IMU of the BROAD recordings: the defaults.
+    #[default]
+    #[cfg_attr(feature = "serde", serde(rename = "broad"))]
+    Broad,
+    /// The RION AH100B (L3G4200D gyro, after the module's gyro-zero calibration):
+    /// [`presets::AH100B_GYRO_BIAS_STD`], [`presets::AH100B_GYRO_RATE_NOISE`].
+    #[cfg_attr(feature = "serde", serde(rename = "ah100b"))]
+    Ah100b,
+}
+
+impl Sensor {
+    /// Every sensor, in the order of [`Sensor::NAMES`].
+    pub const ALL: [Sensor; 2] = [Sensor::Broad, Sensor::Ah100b];
+    /// Their names.
+    pub const NAMES: [&'static str; 2] = ["broad", "ah100b"];
+
+    /// The sensor's name (as in [`Sensor::NAMES`]).
+    pub fn name(self) -> &'static str {
+        match self {
+            Sensor::Broad => Self::NAMES[0],
+            Sensor::Ah100b => Self::NAMES[1],
+        }
+    }
+
+    /// The sensor's gyro bias prior, rad/s, and rate-proportional noise density, 1/√Hz.
+    pub fn gyro_errors(self) -> (f64, f64) {
+        match self {
+            Sensor::Broad => (presets::INITIAL_BIAS_STD, presets::GYRO_RATE_NOISE),
+            Sensor::Ah100b => (
+                presets::AH100B_GYRO_BIAS_STD,
+                presets::AH100B_GYRO_RATE_NOISE,
+            ),
+        }
+    }
+
+    /// Sets an ESKF configuration's gyro errors to the sensor's (see [`Sensor`]); applying
+    /// [`Sensor::Broad`] restores the defaults'.
+    pub fn apply<T: Real>(self, config: &mut EskfConfig<T>) {
+        let (bias_std, rate_noise) = self.gyro_errors();
+        config.initial_bias_std = T::lit(bias_std);
+        config.gyro_rate_noise = T::lit(rate_noise);
+    }
+}
+
+impl<T: Real> VariantConfig<T> {
+    /// This configuration set for `sensor` ([`Sensor::apply`] on an ESKF variant; the
+    /// baselines are unchanged).
+    pub fn for_sensor(self, sensor: Sensor) -> Self {
+        match self {
+            VariantConfig::Eskf(mut c) => {
+                sensor.apply(&mut c);
+                VariantConfig::Eskf(c)
+            }
+            other => other,
+        }
+    }
+}
+
+impl core::fmt::Display for Sensor {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Sensor {
+    type Err = FilterError;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Self::ALL
+            .into_iter()
+            .find(|v| v.name() == s)
+            .ok_or(FilterError::InvalidConfig {
+                field: "sensor",
+                reason: "unknown sensor (broad, ah100b)",
+            })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_broad_sensor_is_the_defaults_and_restores_them() {
+        let defaults = presets::eskf::<f64>();
+        let mut c = defaults;
+        Sensor::Broad.apply(&mut c);
+        assert_eq!(c, defaults);
+        Sensor::Ah100b.apply(&mut c);
+        assert_ne!(c, defaults);
+        Sensor::Broad.apply(&mut c);
+        assert_eq!(c, defaults);
+    }
+
+    #[test]
+    fn the_ah100b_figures_follow_from_its_datasheet() {
+        let mut c = presets::eskf::<f64>();
+        Sensor::Ah100b.apply(&mut c);
+        assert_eq!(c.initial_bias_std, 0.1f64.to_radians());
+        // The rate error per sample at 100 Hz, as white noise per unit time.
+        let per_sample = presets::AH100B_GYRO_RATE_ERROR * presets::AH100B_SAMPLE_PERIOD.sqrt();
+        assert!((c.gyro_rate_noise - per_sample).abs() < 1e-15 * per_sample);
+    }
+
+    #[test]
+    fn sensors_are_named_both_ways() {
+        for s in Sensor::ALL {
+            assert_eq!(s.name().parse::<Sensor>().unwrap(), s);
+            assert_eq!(s.to_string(), s.name());
+        }
+        assert!("mpu6050".parse::<Sensor>().is_err());
+    }
+
+    #[test]
+    fn only_the_eskf_variants_change() {
+        for v in crate::Variant::ALL {
+            let d = v.default_config::<f64>();
+            let a = d.for_sensor(Sensor::Ah100b);
+            assert_eq!(a == d, v.eskf_config::<f64>().is_none(), "{v}");
+        }
+    }
+}
