@@ -262,6 +262,67 @@ fn run_writes_estimates_and_a_summary() {
 }
 
 #[test]
+fn run_sets_the_eskf_for_the_ah100b_for_its_stream_and_when_asked() {
+    let dir = tempfile::tempdir().unwrap();
+    let stream = dir.path().join("f.ah100b");
+    ok(&[
+        "simulate",
+        "--scenario",
+        "flight",
+        "--duration",
+        "10",
+        "--format",
+        "ah100b",
+        "--out",
+        p(&stream),
+    ]);
+    let csv = simulate(dir.path(), "flight", "10");
+    let estimates = |input: &Path, extra: &[&str]| {
+        let mut args = vec!["run", "--filter", "eskf", "--input", p(input)];
+        args.extend_from_slice(extra);
+        String::from_utf8(ok(&args).stdout).unwrap()
+    };
+    // The module's own stream: set for it without being told; a CSV: the defaults.
+    let from_stream = estimates(&stream, &[]);
+    assert_eq!(from_stream, estimates(&stream, &["--sensor", "ah100b"]));
+    assert_ne!(from_stream, estimates(&stream, &["--sensor", "broad"]));
+    let from_csv = estimates(&csv, &[]);
+    assert_eq!(from_csv, estimates(&csv, &["--sensor", "broad"]));
+    assert_ne!(from_csv, estimates(&csv, &["--sensor", "ah100b"]));
+    // A `--config` file is laid over the sensor's figures: the AH100B's rate noise set back to
+    // the default's, and its bias prior too, is the default filter.
+    let config = dir.path().join("c.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "gyro_rate_noise = {:e}\ninitial_bias_std = {:e}\n",
+            triaid_filter::presets::GYRO_RATE_NOISE,
+            triaid_filter::presets::INITIAL_BIAS_STD
+        ),
+    )
+    .unwrap();
+    assert_eq!(
+        from_csv,
+        estimates(&csv, &["--sensor", "ah100b", "--config", p(&config)])
+    );
+    let o = triaid(&[
+        "run",
+        "--filter",
+        "eskf",
+        "--input",
+        p(&csv),
+        "--sensor",
+        "mpu6050",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8(o.stderr).unwrap();
+    assert!(
+        err.contains("mpu6050") && err.contains("broad, ah100b"),
+        "{err}"
+    );
+}
+
+#[test]
 fn run_every_n_writes_every_nth_estimate() {
     let dir = tempfile::tempdir().unwrap();
     let file = simulate(dir.path(), "static", "2");

@@ -60,8 +60,11 @@ fn a_live_ah100b_is_estimated_with_bounded_latency_and_its_errors_are_counted() 
     assert!((0..FRAMES).all(|k| !(corrupted(k) && (stray_before(k) || stray_before(k + 1)))));
 
     // The reference: the same filter on the frames that arrive, through the library (the
-    // time stamps of the lost frames skipped, as the live path does).
-    let mut reference = triaid_eval::filters::build_filter("eskf").unwrap();
+    // time stamps of the lost frames skipped, as the live path does), set for the AH100B as
+    // `run --serial` sets it without `--sensor`.
+    let mut reference =
+        triaid_eval::filters::build_filter_for("eskf", triaid_filter::Sensor::Ah100b, None)
+            .unwrap();
     let mut conv = FrameToSample::new(100.0);
     let mut ref_sq = (0.0, 0u64);
     for (k, f) in frames.iter().enumerate() {

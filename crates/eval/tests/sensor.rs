@@ -44,7 +44,10 @@ fn the_ah100b_figures_fit_the_simulated_ah100b() {
     // With the BROAD IMU's rate error (1e-3) the filter trusts the gyro's heading seven times
     // too much for the L3G4200D's 2/3 % sensitivity spread, and its 0.5 deg/s bias prior lets
     // the gravity updates pull the bias to several deg/s in sustained acceleration.
-    assert!(ha < hb, "heading RMSE {ha:.2} deg, {hb:.2} with the defaults");
+    assert!(
+        ha < hb,
+        "heading RMSE {ha:.2} deg, {hb:.2} with the defaults"
+    );
     assert!(ta < tb, "total RMSE {ta:.2} deg, {tb:.2} with the defaults");
 
     // The reported covariance against the errors: the mean over runs of each run's mean of
