@@ -151,16 +151,23 @@ pub fn any_filter_from_toml(
     any_filter_for(name, Sensor::Broad, Some((text, path)))
 }
 
-/// As [`any_filter_from_toml`], from a table already parsed or built in code (the Python
-/// bindings turn a dict into one). `origin` names the table's source in messages; errors name
+/// As [`any_filter_from_toml`], over the defaults set for `sensor`, from a table already
+/// parsed or built in code (the Python bindings turn a dict into one). `origin` names the table's source in messages; errors name
 /// the key but no line.
 pub fn any_filter_from_table(
     name: &str,
+    sensor: Sensor,
     user: toml::Table,
     origin: &std::path::Path,
 ) -> Result<AnyFilter<f64>, EvalError> {
     let variant = configurable_variant(name, origin)?;
-    build(variant.default_config().overlay_table(user), origin)
+    build(
+        variant
+            .default_config()
+            .for_sensor(sensor)
+            .overlay_table(user),
+        origin,
+    )
 }
 
 fn config_error(path: &std::path::Path, message: String) -> EvalError {
@@ -304,16 +311,23 @@ mod tests {
     fn a_table_overlays_like_its_toml_text() {
         let text = "beta = 0.05\n[init]\nuse_magnetometer = false\n";
         let table: toml::Table = toml::from_str(text).unwrap();
-        let from_table = any_filter_from_table("madgwick", table, Path::new("<dict>")).unwrap();
+        let from_table =
+            any_filter_from_table("madgwick", Sensor::Broad, table, Path::new("<dict>")).unwrap();
         let from_text = any_filter_from_toml("madgwick", text, Path::new("m.toml")).unwrap();
         assert_same(&from_table, &from_text, "table and text");
         // Errors name the key and the origin, but no line (a table has none).
         let mut bad = toml::Table::new();
         bad.insert("x".into(), toml::Value::Integer(1));
-        let err = any_filter_from_table("triaid", bad, Path::new("<dict>")).unwrap_err();
+        let err =
+            any_filter_from_table("triaid", Sensor::Broad, bad, Path::new("<dict>")).unwrap_err();
         let msg = err.to_string();
         assert!(msg.starts_with("<dict>: unknown field `x`"), "{msg}");
-        let err = any_filter_from_table("nope", toml::Table::new(), Path::new("<dict>"));
+        let err = any_filter_from_table(
+            "nope",
+            Sensor::Broad,
+            toml::Table::new(),
+            Path::new("<dict>"),
+        );
         assert!(matches!(err, Err(EvalError::UnknownFilter { .. })));
     }
 

@@ -7,15 +7,26 @@ use std::path::Path;
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
-use triaid_eval::filters::{any_filter_from_table, any_filter_from_toml};
-use triaid_filter::{AnyFilter, Variant, VARIANT_NAMES};
+use triaid_eval::filters::{any_filter_for, any_filter_from_table};
+use triaid_filter::{AnyFilter, Sensor, Variant, VARIANT_NAMES};
 
 use crate::errors::{eval_error, value_error};
 
-/// Builds the filter `name`: its defaults, then `config` (a dict or TOML text), then the keys
-/// of `options` (keyword arguments) over both.
+/// The sensor named `name` (`triaid.SENSORS`).
+pub fn sensor(name: &str) -> PyResult<Sensor> {
+    name.parse().map_err(|_| {
+        value_error(format!(
+            "unknown sensor `{name}` (known: {})",
+            Sensor::NAMES.join(", ")
+        ))
+    })
+}
+
+/// Builds the filter `name`: its defaults set for `sensor`, then `config` (a dict or TOML
+/// text), then the keys of `options` (keyword arguments) over both.
 pub fn build(
     name: &str,
+    sensor: Sensor,
     config: Option<&Bound<'_, PyAny>>,
     options: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<AnyFilter<f64>> {
@@ -26,22 +37,23 @@ pub fn build(
     let config = config.filter(|c| !c.is_none());
     let Some(config) = config else {
         return match options {
-            Some(o) => from_table(name, o, "<options>"),
-            None => defaults(name),
+            Some(o) => from_table(name, sensor, o, "<options>"),
+            None => defaults(name, sensor),
         };
     };
     if let Ok(text) = config.cast::<PyString>() {
         let text = text.to_cow()?;
         let text: &str = &text;
         return match options {
-            None => any_filter_from_toml(name, text, Path::new("<config>")).map_err(eval_error),
+            None => any_filter_for(name, sensor, Some((text, Path::new("<config>"))))
+                .map_err(eval_error),
             Some(o) => {
                 let mut base: toml::Table = toml::from_str(text).map_err(|e| {
                     let msg: Vec<&str> = e.message().split_whitespace().collect();
                     value_error(format!("<config>: {}", msg.join(" ")))
                 })?;
                 merge(&mut base, o);
-                from_table(name, base, "<config + options>")
+                from_table(name, sensor, base, "<config + options>")
             }
         };
     }
@@ -54,7 +66,7 @@ pub fn build(
             }
             None => "<config>",
         };
-        return from_table(name, base, origin);
+        return from_table(name, sensor, base, origin);
     }
     Err(PyTypeError::new_err(format!(
         "config: expected a dict or TOML text, got {}",
@@ -62,12 +74,18 @@ pub fn build(
     )))
 }
 
-fn from_table(name: &str, table: toml::Table, origin: &str) -> PyResult<AnyFilter<f64>> {
-    any_filter_from_table(name, table, Path::new(origin)).map_err(eval_error)
+fn from_table(
+    name: &str,
+    sensor: Sensor,
+    table: toml::Table,
+    origin: &str,
+) -> PyResult<AnyFilter<f64>> {
+    any_filter_from_table(name, sensor, table, Path::new(origin)).map_err(eval_error)
 }
 
-/// The variant's defaults, exactly as `triaid run` without `--config` builds it.
-fn defaults(name: &str) -> PyResult<AnyFilter<f64>> {
+/// The variant's defaults set for `sensor`, exactly as `triaid run --sensor` without
+/// `--config` builds it.
+fn defaults(name: &str, sensor: Sensor) -> PyResult<AnyFilter<f64>> {
     let variant: Variant = name.parse().map_err(|_| {
         value_error(format!(
             "unknown filter `{name}` (known: {})",
@@ -75,6 +93,8 @@ fn defaults(name: &str) -> PyResult<AnyFilter<f64>> {
         ))
     })?;
     variant
+        .default_config()
+        .for_sensor(sensor)
         .build()
         .map_err(|e| value_error(format!("filter `{name}`: {e}")))
 }

@@ -422,24 +422,28 @@ impl Filter {
 
 #[pymethods]
 impl Filter {
-    /// Filter(filter, config=None, *, strict=False, **options)
+    /// Filter(filter, config=None, *, strict=False, sensor="broad", **options)
     ///
     /// `filter`: a variant name (`triaid.VARIANTS`: gyro, triad, triaid, madgwick, mahony,
     /// eskf, eskf-gyro-triaid, eskf-gyro-vector, eskf-triaid, eskf-6d). `config`: a dict or
     /// TOML text of the variant's configuration keys (SI units: s, rad, rad/s, m/s², µT; the
     /// ESKF's magnetometer noise as a fraction of the field norm), laid over its
     /// defaults as `triaid run --config` does; `options`: more keys, laid over `config`.
-    /// Unknown keys and out-of-range values raise `ValueError` naming the key.
+    /// Unknown keys and out-of-range values raise `ValueError` naming the key. `sensor`
+    /// (`triaid.SENSORS`): the sensor the ESKF variants are set for, under `config`
+    /// (`"ah100b"`: the AH100B's gyro bias prior and rate error; `"broad"`: the defaults), as
+    /// `triaid run --sensor`.
     #[new]
-    #[pyo3(signature = (filter, config=None, *, strict=false, **options))]
+    #[pyo3(signature = (filter, config=None, *, strict=false, sensor="broad", **options))]
     fn new(
         filter: &str,
         config: Option<&Bound<'_, PyAny>>,
         strict: bool,
+        sensor: &str,
         options: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
         Ok(Self {
-            filter: config::build(filter, config, options)?,
+            filter: config::build(filter, config::sensor(sensor)?, config, options)?,
             name: filter.to_string(),
             strict,
             last_t: None,
@@ -629,7 +633,7 @@ impl Filter {
 /// `triaid.FUSIONS` (int8, codes of `triaid.OUTCOMES`: 0 not tried, 1 fused, else the reason).
 #[pyfunction]
 #[pyo3(signature = (filter, t, gyr, acc, mag=None, config=None, *, strict=false,
-    full_covariance=false, **options))]
+    full_covariance=false, sensor="broad", **options))]
 #[allow(clippy::too_many_arguments)]
 pub fn run<'py>(
     py: Python<'py>,
@@ -641,9 +645,10 @@ pub fn run<'py>(
     config: Option<&Bound<'py, PyAny>>,
     strict: bool,
     full_covariance: bool,
+    sensor: &str,
     options: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let mut f = Filter::new(filter, config, strict, options)?;
+    let mut f = Filter::new(filter, config, strict, sensor, options)?;
     f.batch(py, t, gyr, acc, mag, full_covariance)
 }
 
@@ -656,6 +661,10 @@ pub fn add_names(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add(
         "VARIANTS",
         PyTuple::new(py, triaid_filter::VARIANT_NAMES.iter().copied())?,
+    )?;
+    m.add(
+        "SENSORS",
+        PyTuple::new(py, triaid_filter::Sensor::NAMES.iter().copied())?,
     )?;
     Ok(())
 }

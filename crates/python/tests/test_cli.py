@@ -16,9 +16,11 @@ from conftest import TRIALS
 TOL = 1e-9
 
 
-def cli_run(cli, tmp_path, trial_path, filter, config_text=None):
+def cli_run(cli, tmp_path, trial_path, filter, config_text=None, sensor=None):
     out = tmp_path / f"{filter}.csv"
     args = ["run", "--filter", filter, "--input", trial_path, "--out", out]
+    if sensor is not None:
+        args += ["--sensor", sensor]
     if config_text is not None:
         cfg = tmp_path / "config.toml"
         cfg.write_text(config_text)
@@ -93,6 +95,26 @@ def test_a_config_is_laid_over_the_defaults_as_the_cli_does(cli, tmp_path, trial
         assert_same_as_cli(res, trial, cols)
     default = triaid.run("madgwick", *args)
     assert np.nanmax(np.abs(default["quat"] - from_dict["quat"])) > 1e-3
+
+
+def test_a_sensor_sets_the_eskf_as_the_cli_does(cli, tmp_path, trial_path, trial):
+    assert triaid.SENSORS == ("broad", "ah100b")
+    args = (trial["t"], trial["gyr"], trial["acc"], trial["mag"])
+    text = "[heading]\nmag_noise_relative = 0.03\n"
+    cols, _ = cli_run(cli, tmp_path, trial_path, "eskf", text, sensor="ah100b")
+    from_text = triaid.run("eskf", *args, config=text, sensor="ah100b")
+    from_options = triaid.run(
+        "eskf", *args, sensor="ah100b", heading={"mag_noise_relative": 0.03}
+    )
+    for res in (from_text, from_options):
+        assert_same_as_cli(res, trial, cols)
+    cols, _ = cli_run(cli, tmp_path, trial_path, "eskf", sensor="ah100b")
+    assert_same_as_cli(triaid.Filter("eskf", sensor="ah100b").update_batch(*args), trial, cols)
+    # The AH100B's bias prior and rate noise differ from the defaults'.
+    default = triaid.run("eskf", *args)
+    assert np.nanmax(np.abs(default["quat"] - from_text["quat"])) > 0
+    with pytest.raises(ValueError, match=r"unknown sensor `mpu6050` \(known: broad, ah100b\)"):
+        triaid.Filter("eskf", sensor="mpu6050")
 
 
 def test_evaluate_equals_eval_json(cli):

@@ -16,6 +16,9 @@ __version__: str
 
 #: Every filter variant name accepted by ``Filter`` and ``run``.
 VARIANTS: Tuple[str, ...]
+#: The sensors the ESKF variants can be set for (``sensor=``): "broad" (the defaults, the
+#: BROAD IMU's figures) and "ah100b" (the AH100B's gyro bias prior and rate error).
+SENSORS: Tuple[str, ...]
 #: The fusion kinds, suffixes of the ``outcome_*`` arrays: gyro, triaid, gravity, heading,
 #: attitude, zero_rate, hard_iron (the ESKF's online hard-iron estimate, with ``hard_iron``).
 FUSIONS: Tuple[str, ...]
@@ -36,7 +39,8 @@ class Filter:
     ``config``: a dict or TOML text of the variant's configuration keys (SI units: s, rad,
     rad/s, m/s², µT), laid over its defaults as ``triaid run --config FILE.toml`` does;
     ``**options``: more keys, laid over ``config``. Unknown keys or out-of-range values raise
-    ``ValueError`` naming the key.
+    ``ValueError`` naming the key. ``sensor`` (``SENSORS``): the sensor the ESKF variants are
+    set for, under ``config``, as ``triaid run --sensor`` (other variants are unchanged).
 
     Bad input (non-finite values, a partly NaN ``mag`` row, time not increasing, wrong
     shapes) raises ``ValueError`` naming the array, row and time, and feeds nothing. A
@@ -47,7 +51,13 @@ class Filter:
     """
 
     def __init__(
-        self, filter: str, config: Config = None, *, strict: bool = False, **options: Any
+        self,
+        filter: str,
+        config: Config = None,
+        *,
+        strict: bool = False,
+        sensor: str = "broad",
+        **options: Any,
     ) -> None: ...
     def update(
         self, t: float, gyr: ArrayLike, acc: ArrayLike, mag: Optional[ArrayLike] = None
@@ -108,9 +118,11 @@ def run(
     *,
     strict: bool = False,
     full_covariance: bool = False,
+    sensor: str = "broad",
     **options: Any,
 ) -> Dict[str, np.ndarray]:
-    """Runs a fresh ``Filter(filter, config, strict=strict, **options)`` over N samples.
+    """Runs a fresh ``Filter(filter, config, strict=strict, sensor=sensor, **options)`` over
+    N samples.
 
     ``t`` (N,) s, ``gyr`` (N, 3) rad/s, ``acc`` (N, 3) m/s², ``mag`` (N, 3) µT with rows of
     NaN where not fresh (or None: no magnetometer). Returns, one row per sample:
