@@ -22,6 +22,23 @@ fn simulate(dir: &Path, scenario: &str, duration: &str) -> PathBuf {
     out
 }
 
+/// The first 10 s of the flight as the AH100B's byte stream (`flight.ah100b`).
+fn simulate_stream(dir: &Path) -> PathBuf {
+    let out = dir.join("flight.ah100b");
+    ok(&[
+        "simulate",
+        "--scenario",
+        "flight",
+        "--duration",
+        "10",
+        "--format",
+        "ah100b",
+        "--out",
+        p(&out),
+    ]);
+    out
+}
+
 fn eval_json(args: &[&str]) -> serde_json::Value {
     let mut a = vec!["eval", "--json"];
     a.extend_from_slice(args);
@@ -240,18 +257,7 @@ fn run_writes_estimates_and_a_summary() {
         "{span}"
     );
     // To stdout without --out; AH100B stream input gives the same number of samples.
-    let stream = dir.path().join("flight.ah100b");
-    ok(&[
-        "simulate",
-        "--scenario",
-        "flight",
-        "--duration",
-        "10",
-        "--format",
-        "ah100b",
-        "--out",
-        p(&stream),
-    ]);
+    let stream = simulate_stream(dir.path());
     assert_eq!(std::fs::metadata(&stream).unwrap().len(), 57 * 1001);
     let o = ok(&["run", "--filter", "madgwick", "--input", p(&stream)]);
     let stdout = String::from_utf8(o.stdout).unwrap();
@@ -264,18 +270,7 @@ fn run_writes_estimates_and_a_summary() {
 #[test]
 fn run_sets_the_eskf_for_the_ah100b_for_its_stream_and_when_asked() {
     let dir = tempfile::tempdir().unwrap();
-    let stream = dir.path().join("f.ah100b");
-    ok(&[
-        "simulate",
-        "--scenario",
-        "flight",
-        "--duration",
-        "10",
-        "--format",
-        "ah100b",
-        "--out",
-        p(&stream),
-    ]);
+    let stream = simulate_stream(dir.path());
     let csv = simulate(dir.path(), "flight", "10");
     let estimates = |input: &Path, extra: &[&str]| {
         let mut args = vec!["run", "--filter", "eskf", "--input", p(input)];
