@@ -7,13 +7,13 @@ use std::path::{Path, PathBuf};
 use triaid_eval::evaluate::DynFilter;
 use triaid_eval::faults::{FaultInjector, GyroFault};
 use triaid_eval::{filters, EvalError, Tally};
+use triaid_filter::{Sensor, Variant};
 use triaid_measurement::{ImuCalibration, ImuSample};
 use triaid_sensors::recording::ReaderOptions;
 
 use crate::commands::{check_output_folder, load_calibration, Result};
 use crate::input::{infer_format, open_input};
 use crate::Format;
-use triaid_filter::Sensor;
 
 /// How `run` reads its input and what is done to each sample before the filter sees it
 /// (`--columns`/`--units`/`--strict`, `--inject`, `--calibration`).
@@ -174,14 +174,22 @@ pub fn run(
         })
         .transpose()?;
     let overlay = text.as_deref().zip(config);
-    let mut f = filters::build_filter_for(filter, sensor.unwrap_or(source.sensor()), overlay)?;
+    let sensor = sensor.unwrap_or(source.sensor());
+    let mut f = filters::build_filter_for(filter, sensor, overlay)?;
+    let said = sensor_line(filter, sensor);
     let (path, format) = match source {
         Source::File(path, format) => (path, format),
         Source::Serial(port) => {
-            return crate::live::run_serial(port, filter, &mut f, &mut preparation, every, out)
+            if let Some(line) = said {
+                eprintln!("{line}");
+            }
+            return crate::live::run_serial(port, filter, &mut f, &mut preparation, every, out);
         }
     };
     let mut samples = open_input(path, format, prepare.reader)?;
+    if let Some(line) = said {
+        eprintln!("{line}");
+    }
     let mut tally = Tally::new();
     let mut lowpass = LowpassSpan::default();
     let mut rows = EstimateRows::default();
@@ -227,6 +235,22 @@ pub fn run(
         eprintln!("{line}");
     }
     Ok(())
+}
+
+/// The line that says which sensor's gyro errors an ESKF variant was set for, when not the
+/// defaults' (`NAME: set for the ah100b gyro: bias prior 0.10 deg/s, rate noise 6.7e-4 /√Hz
+/// (--sensor)`); `None` for the baselines, the peers and `broad`.
+pub fn sensor_line(filter: &str, sensor: Sensor) -> Option<String> {
+    let variant: Variant = filter.parse().ok()?;
+    variant.eskf_config::<f64>()?;
+    if sensor == Sensor::Broad {
+        return None;
+    }
+    let (bias_std, rate_noise) = sensor.gyro_errors();
+    Some(format!(
+        "{filter}: set for the {sensor} gyro: bias prior {:.2} deg/s, rate noise {rate_noise:.1e} /√Hz (--sensor)",
+        bias_std.to_degrees()
+    ))
 }
 
 /// The accelerometer low-pass's time constant over a run, where the filter has one (the

@@ -279,6 +279,14 @@ fn run_sets_the_eskf_for_the_ah100b_for_its_stream_and_when_asked() {
     };
     // The module's own stream: set for it without being told; a CSV: the defaults.
     let from_stream = estimates(&stream, &[]);
+    let o = ok(&["run", "--filter", "eskf", "--input", p(&stream)]);
+    let said = String::from_utf8(o.stderr).unwrap();
+    assert!(
+        said.contains("eskf: set for the ah100b gyro: bias prior 0.10 deg/s"),
+        "{said}"
+    );
+    let o = ok(&["run", "--filter", "eskf", "--input", p(&csv)]);
+    assert!(!String::from_utf8(o.stderr).unwrap().contains("set for"));
     assert_eq!(from_stream, estimates(&stream, &["--sensor", "ah100b"]));
     assert_ne!(from_stream, estimates(&stream, &["--sensor", "broad"]));
     let from_csv = estimates(&csv, &[]);
