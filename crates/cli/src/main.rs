@@ -167,6 +167,8 @@ enum Command {
     /// Simulate the AH100B on a built-in 120 s flight (seed 2018), run every filter variant,
     /// print their errors and cost, explain where the errors were made, and write plots.
     ///
+    /// The ESKF variants are set for the AH100B they fly (as `run --sensor ah100b`).
+    ///
     /// Prints a table of total / heading / inclination RMSE (deg), ns per sample and rejected
     /// samples, then the flight's phases from the truth (steady, accelerating, turning) and
     /// each filter's inclination RMSE per phase. Writes `errors.png`, `inclination.png`,
