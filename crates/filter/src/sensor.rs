@@ -20,8 +20,8 @@ use crate::{presets, FilterError, VariantConfig};
 /// noise relative to the field, the gates) stays at the defaults.
 ///
 /// Measured on the simulated AH100B (`triaid simulate --scenario random`, seeds 211-219,
-/// none used to choose anything): `eskf` 6.25 -> 4.33 deg total RMSE, heading 5.31 -> 2.85
-/// (`vqf-rs` 3.99 / 2.39); the demo's flight 1.32 -> 1.31 (crate README).
+/// none used to choose anything): `eskf` 6.20 -> 4.22 deg total RMSE, heading 5.27 -> 2.73
+/// (`vqf-rs` 3.99 / 2.39); the demo's flight 1.32 -> 1.31 (root README, "Told its sensor").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum Sensor {

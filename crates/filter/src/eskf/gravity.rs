@@ -249,6 +249,30 @@ pub(super) fn tangent_basis<T: Real>(up: &Vector3<T>) -> (Vector3<T>, Vector3<T>
 }
 
 impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
+    /// The tilt variance per horizontal axis, rad², that the first sample's linear
+    /// acceleration may hold, beyond the noise its start covariance already has
+    /// (`accel_angular_std`, rad): the start takes that sample's specific force `accel` as the
+    /// vertical, so a body moving then starts tilted by `a_h / g`. Its vertical part shows in
+    /// the norm, `(|f| - g) / g`; taken as isotropic (as the reported acceleration share is,
+    /// [`GravityConfig::report_acceleration`](super::GravityConfig::report_acceleration)), each
+    /// horizontal axis gets its square, less what the noise and the accelerometer's residual
+    /// bias ([`GravityConfig::residual_bias`](super::GravityConfig::residual_bias)) explain:
+    /// nothing at rest, where the norm is the sensor's own error.
+    pub(super) fn start_acceleration_variance(
+        &self,
+        accel: &Vector3<T>,
+        accel_angular_std: T,
+    ) -> T {
+        let g = T::lit(STANDARD_GRAVITY);
+        let dev = (accel.norm() - g) / g;
+        let rb = self
+            .config
+            .gravity
+            .as_ref()
+            .map_or(T::zero(), |gc| gc.residual_bias / g);
+        (dev * dev - accel_angular_std * accel_angular_std - rb * rb).max(T::zero())
+    }
+
     /// The tilt variance per horizontal axis that the filter's covariance leaves out, rad²:
     /// that of the accelerometer's residual bias
     /// ([`GravityConfig::residual_bias`](super::GravityConfig::residual_bias)), of the linear

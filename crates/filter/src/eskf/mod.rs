@@ -281,7 +281,12 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         // about `up = Rᵀ z`.
         let sc2 = self.config.anchor_heading_std * self.config.anchor_heading_std;
         let up: Vector3<T> = r.row(2).transpose();
-        let p0 = init.covariance;
+        // The start's tilt: TRIAD's (white noise) and what a linear acceleration of this
+        // sample adds (see `start_acceleration_variance`).
+        let norm = sample.accel.norm();
+        let moving = self
+            .start_acceleration_variance(&sample.accel, triad_cfg.accel_noise.angular_std(norm));
+        let p0 = init.covariance + (Matrix3::identity() - up * up.transpose()) * moving;
         block_mut(&mut p, ATT, ATT).copy_from(&(p0 + up * up.transpose() * sc2));
         if self.coef.active.anchor() {
             // Without TRIAID frames nothing observes the anchor: it is left out of the state

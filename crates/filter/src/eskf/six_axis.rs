@@ -103,7 +103,8 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         source.push(sample)?;
         let mut p = Cov::zeros();
         let sa = self.config.init.accel_noise.angular_std(norm);
-        let tilt_cov = (Matrix3::identity() - up * up.transpose()) * (sa * sa);
+        let moving = self.start_acceleration_variance(&sample.accel, sa);
+        let tilt_cov = (Matrix3::identity() - up * up.transpose()) * (sa * sa + moving);
         block_mut(&mut p, ATT, ATT).copy_from(&tilt_cov);
         let sb = self.config.initial_bias_std;
         block_mut(&mut p, BIAS, BIAS).copy_from(&Matrix3::from_diagonal_element(sb * sb));
