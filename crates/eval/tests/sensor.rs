@@ -63,11 +63,11 @@ fn the_ah100b_figures_fit_the_simulated_ah100b() {
     let (ch, ci) = consistency(&ah100b);
     eprintln!("consistency heading {ch:.2}, inclination {ci:.2}");
     assert!((0.5..=2.0).contains(&ch), "heading consistency {ch:.2}");
-    // Inclination: not yet within the bound (1.3-2.2 over seeds 201-219 and these). A
-    // sustained horizontal acceleration tilts the low-passed specific force while its norm
-    // barely changes (by 1 / cos - 1: 0.4 % for 0.9 m/s²), so the acceleration share the
-    // reported covariance measures from the norm misses it. This bound only catches a
-    // regression beyond that known gap (one and a half times the most measured, 2.15).
+    // Inclination: not within the bound in general (2.10 on these seeds, 1.3-3.8 over sets of
+    // 9-12 seeds from 201 to 324). A sustained horizontal acceleration tilts the low-passed
+    // specific force while its norm barely changes (by 1 / cos - 1: 0.4 % for 0.9 m/s²), so
+    // the acceleration share the reported covariance measures from the norm misses it. This
+    // bound, one and a half times the figure on these seeds, only catches a regression.
     assert!(ci < 3.2, "inclination consistency {ci:.2}");
 }
 
