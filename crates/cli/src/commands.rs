@@ -145,7 +145,19 @@ pub fn eval(
         }
         report::json(&evaluation) + "\n"
     } else {
-        report::markdown(&evaluation)
+        let mut text = report::markdown(&evaluation);
+        let said: Vec<String> = names
+            .iter()
+            .filter_map(|n| crate::run::sensor_line(n, with.sensor))
+            .collect();
+        if !said.is_empty() {
+            text.push('\n');
+            for line in said {
+                text.push_str(&line);
+                text.push('\n');
+            }
+        }
+        text
     };
     out.write_all(text.as_bytes())
         .and_then(|_| out.flush())

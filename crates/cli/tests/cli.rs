@@ -323,6 +323,20 @@ fn run_sets_the_eskf_for_the_ah100b_for_its_stream_and_when_asked() {
         err.contains("mpu6050") && err.contains("broad, ah100b"),
         "{err}"
     );
+    // `eval` says it under its table, for the ESKF variants only.
+    let o = ok(&[
+        "eval",
+        "--filters",
+        "eskf,madgwick",
+        "--sensor",
+        "ah100b",
+        p(&csv),
+    ]);
+    let table = String::from_utf8(o.stdout).unwrap();
+    assert!(table.contains("\neskf: set for the ah100b gyro"), "{table}");
+    assert!(!table.contains("madgwick: set for"), "{table}");
+    let o = ok(&["eval", "--filters", "eskf", p(&csv)]);
+    assert!(!String::from_utf8(o.stdout).unwrap().contains("set for"));
 }
 
 #[test]
