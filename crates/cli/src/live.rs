@@ -193,7 +193,8 @@ fn counts(st: &DecoderStats, lost: u64) -> String {
     )
 }
 
-/// `triaid run --serial PORT`: rows to `out` (a file, written as they come, or stdout).
+/// `triaid run --serial PORT`: rows to `out` (a file, written as they come, or stdout);
+/// `said`: the line naming the sensor the filter was set for, printed once the port is open.
 #[cfg(feature = "serial")]
 pub fn run_serial(
     port: &str,
@@ -202,6 +203,7 @@ pub fn run_serial(
     preparation: &mut Preparation,
     every: u64,
     out: Option<&Path>,
+    said: Option<String>,
 ) -> Result<()> {
     let mut input = triaid_sensors::protocol::open_serial_port(port, READ_TIMEOUT)
         .map_err(|e| EvalError::Invalid(format!("{port}: cannot open the serial port: {e}")))?;
@@ -219,6 +221,9 @@ pub fn run_serial(
         "{port}: reading AH100B frames at {BAUD} baud 8N1 ({RATE_HZ} Hz, output mode 1); \
          Ctrl-C stops"
     );
+    if let Some(line) = said {
+        eprintln!("{line}");
+    }
     crate::interrupt::stop_gracefully();
     let live = stream(
         &mut input,
@@ -249,6 +254,7 @@ pub fn run_serial(
     _preparation: &mut Preparation,
     _every: u64,
     _out: Option<&Path>,
+    _said: Option<String>,
 ) -> Result<()> {
     Err(EvalError::Invalid(format!(
         "{port}: this build cannot read serial ports (build triaid-cli with `--features serial`)"

@@ -180,10 +180,15 @@ pub fn run(
     let (path, format) = match source {
         Source::File(path, format) => (path, format),
         Source::Serial(port) => {
-            if let Some(line) = said {
-                eprintln!("{line}");
-            }
-            return crate::live::run_serial(port, filter, &mut f, &mut preparation, every, out);
+            return crate::live::run_serial(
+                port,
+                filter,
+                &mut f,
+                &mut preparation,
+                every,
+                out,
+                said,
+            );
         }
     };
     let mut samples = open_input(path, format, prepare.reader)?;
