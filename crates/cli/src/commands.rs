@@ -143,7 +143,8 @@ pub fn eval(
         if report::mentions_broad(&evaluation) {
             eprintln!("{}", report::BROAD_CREDIT);
         }
-        report::json(&evaluation) + "\n"
+        let sensor = (with.sensor != triaid_filter::Sensor::Broad).then(|| with.sensor.name());
+        report::json_for(&evaluation, sensor) + "\n"
     } else {
         let mut text = report::markdown(&evaluation);
         let said: Vec<String> = names

@@ -337,6 +337,11 @@ fn run_sets_the_eskf_for_the_ah100b_for_its_stream_and_when_asked() {
     assert!(!table.contains("madgwick: set for"), "{table}");
     let o = ok(&["eval", "--filters", "eskf", p(&csv)]);
     assert!(!String::from_utf8(o.stdout).unwrap().contains("set for"));
+    // And `--json` under `"sensor"`, only when it is not the defaults'.
+    let v = eval_json(&["--filters", "eskf", "--sensor", "ah100b", p(&csv)]);
+    assert_eq!(v["sensor"], "ah100b");
+    let v = eval_json(&["--filters", "eskf", "--sensor", "broad", p(&csv)]);
+    assert!(v.get("sensor").is_none(), "{v}");
 }
 
 #[test]

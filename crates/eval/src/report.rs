@@ -361,6 +361,8 @@ struct JsonReport<'a> {
     mean: Vec<JsonMean<'a>>,
     #[serde(skip_serializing_if = "Vec::is_empty")]
     reading: Vec<JsonReading<'a>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    sensor: Option<&'a str>,
 }
 
 /// The JSON object of the `eval --json` contract (one line):
@@ -376,8 +378,15 @@ struct JsonReport<'a> {
 /// A value that could not be computed (no scored sample) is `null`. When a file's reading is
 /// worth a note (see [`FileReading::is_notable`]) a third key, `"reading"`, lists those files:
 /// `[{"file","records","skipped_rows","skipped":{REASON:COUNT},"ignored_columns":[...],
-/// "notes":[...],"magnetometer"}...]`.
+/// "notes":[...],"magnetometer"}...]`. `triaid eval --sensor NAME` adds `"sensor":NAME` when
+/// it is not `broad` ([`json_for`]).
 pub fn json(eval: &Evaluation) -> String {
+    json_for(eval, None)
+}
+
+/// [`json`], with `"sensor"`: the name of the sensor the ESKF variants were set for
+/// (`triaid eval --sensor`) when it is not the defaults'.
+pub fn json_for(eval: &Evaluation, sensor: Option<&str>) -> String {
     let report = JsonReport {
         results: eval
             .results
@@ -424,6 +433,7 @@ pub fn json(eval: &Evaluation) -> String {
                 magnetometer: r.magnetometer,
             })
             .collect(),
+        sensor,
     };
     // serde_json writes NaN and infinities as null.
     serde_json::to_string(&report).unwrap_or_else(|_| "{}".into())
