@@ -103,20 +103,24 @@ pub fn read_recording<'py>(
     Ok(d)
 }
 
-/// The JSON text of `triaid eval --json` for these recordings (files or folders) and filters
-/// (None: every variant); `triaid.evaluate` parses it.
+/// The JSON text of `triaid eval --json [--sensor SENSOR]` for these recordings (files or
+/// folders) and filters (None: every variant); `triaid.evaluate` parses it.
 #[pyfunction]
-#[pyo3(signature = (paths, filters=None))]
+#[pyo3(signature = (paths, filters=None, sensor="broad"))]
 pub fn evaluate_json(
     py: Python<'_>,
     paths: Vec<PathBuf>,
     filters: Option<Vec<String>>,
+    sensor: &str,
 ) -> PyResult<String> {
+    let sensor = crate::config::sensor(sensor)?;
     let list = filters.map(|f| f.join(","));
     let names = filters::parse_filter_list(list.as_deref()).map_err(eval_error)?;
     let files = evaluate::find_recordings(&paths).map_err(eval_error)?;
+    let build = |name: &str| filters::build_filter_for(name, sensor, None);
     let evaluation = py
-        .detach(|| evaluate::evaluate_files(&files, &names, filters::build_filter, || ()))
+        .detach(|| evaluate::evaluate_files(&files, &names, build, || ()))
         .map_err(eval_error)?;
-    Ok(report::json(&evaluation))
+    let named = (sensor != triaid_filter::Sensor::Broad).then(|| sensor.name());
+    Ok(report::json_for(&evaluation, named))
 }

@@ -135,3 +135,13 @@ def test_evaluate_equals_eval_json(cli):
     assert one["results"][0] == next(
         r for r in want["results"] if r["filter"] == "gyro" and r["file"] == str(TRIALS[0])
     )
+    # Set for the AH100B, as `eval --sensor ah100b`.
+    done = cli("eval", "--filters", "eskf,gyro", "--sensor", "ah100b", "--json", *TRIALS)
+    want = json.loads(done.stdout)
+    got = triaid.evaluate([str(p) for p in TRIALS], "eskf,gyro", sensor="ah100b")
+    for report in (want, got):
+        for r in report["results"]:
+            assert r.pop("ns_per_sample") > 0
+    assert got == want and got["sensor"] == "ah100b"
+    with pytest.raises(ValueError, match=r"unknown sensor `x`"):
+        triaid.evaluate(TRIALS[0], "eskf", sensor="x")

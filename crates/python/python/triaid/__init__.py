@@ -48,7 +48,7 @@ __all__ = [
 ]
 
 
-def evaluate(paths, filters=None):
+def evaluate(paths, filters=None, *, sensor="broad"):
     """BROAD's metric for filters on recordings: the object ``triaid eval --json`` prints.
 
     ``paths``: a recording (``.csv``, ``.csv.gz``) or a folder of them, or a list of such.
@@ -61,6 +61,8 @@ def evaluate(paths, filters=None):
     equal weight; ``consistency`` the mean of squared error over the reported variance,
     heading and inclination (1 = honest), None for filters without a covariance. Files run in parallel, without the
     GIL. Results on BROAD files must credit the dataset (CC BY 4.0, see the README).
+    ``sensor`` (``SENSORS``): the sensor the ESKF variants are set for, as ``triaid eval
+    --sensor``; when not "broad" the object says it under ``"sensor"``.
     """
     if isinstance(paths, (str, bytes, _os.PathLike)):
         paths = [paths]
@@ -69,4 +71,4 @@ def evaluate(paths, filters=None):
         filters = [f.strip() for f in filters.split(",") if f.strip()]
     elif filters is not None:
         filters = [str(f) for f in filters]
-    return _json.loads(_evaluate_json(paths, filters))
+    return _json.loads(_evaluate_json(paths, filters, sensor))

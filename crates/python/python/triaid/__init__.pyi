@@ -207,6 +207,8 @@ def read_recording(
 def evaluate(
     paths: Union[str, os.PathLike, Sequence[Union[str, os.PathLike]]],
     filters: Union[str, Sequence[str], None] = None,
-) -> Dict[str, List[Dict[str, Any]]]:
-    """The object ``triaid eval --json`` prints: ``{"results": [...], "mean": [...]}``, RMSE
-    in degrees (BROAD's metric)."""
+    *,
+    sensor: str = "broad",
+) -> Dict[str, Any]:
+    """The object ``triaid eval --json [--sensor SENSOR]`` prints: ``{"results": [...],
+    "mean": [...]}`` (and ``"sensor"`` when not "broad"), RMSE in degrees (BROAD's metric)."""
