@@ -143,20 +143,19 @@ pub fn eval(
         if report::mentions_broad(&evaluation) {
             eprintln!("{}", report::BROAD_CREDIT);
         }
-        let sensor = (with.sensor != triaid_filter::Sensor::Broad).then(|| with.sensor.name());
-        report::json_for(&evaluation, sensor) + "\n"
+        report::json_for(&evaluation, with.sensor.unless_default()) + "\n"
     } else {
         let mut text = report::markdown(&evaluation);
-        let said: Vec<String> = names
+        let mut said = names
             .iter()
             .filter_map(|n| crate::run::sensor_line(n, with.sensor))
-            .collect();
-        if !said.is_empty() {
+            .peekable();
+        if said.peek().is_some() {
             text.push('\n');
-            for line in said {
-                text.push_str(&line);
-                text.push('\n');
-            }
+        }
+        for line in said {
+            text.push_str(&line);
+            text.push('\n');
         }
         text
     };

@@ -30,8 +30,8 @@ pub struct Prepare<'a> {
 /// Where `run` reads from.
 #[derive(Debug, Clone, Copy)]
 pub enum Source<'a> {
-    /// A file, in this format (default: from its name).
-    File(&'a Path, Option<Format>),
+    /// A file, in this format (`--format`, or from its name).
+    File(&'a Path, Format),
     /// A serial port with an AH100B.
     Serial(&'a str),
 }
@@ -42,10 +42,8 @@ impl<'a> Source<'a> {
     pub fn sensor(&self) -> Sensor {
         match self {
             Source::Serial(_) => Sensor::Ah100b,
-            Source::File(path, format) => match format.unwrap_or_else(|| infer_format(path)) {
-                Format::Ah100b => Sensor::Ah100b,
-                Format::Csv => Sensor::Broad,
-            },
+            Source::File(_, Format::Ah100b) => Sensor::Ah100b,
+            Source::File(_, Format::Csv) => Sensor::Broad,
         }
     }
 
@@ -57,7 +55,10 @@ impl<'a> Source<'a> {
     ) -> Result<Self> {
         match (serial, input) {
             (Some(port), None) => Ok(Source::Serial(port)),
-            (None, Some(path)) => Ok(Source::File(path, format)),
+            (None, Some(path)) => Ok(Source::File(
+                path,
+                format.unwrap_or_else(|| infer_format(path)),
+            )),
             _ => Err(EvalError::Invalid(
                 "exactly one of --input and --serial is needed".into(),
             )),
@@ -191,7 +192,7 @@ pub fn run(
             );
         }
     };
-    let mut samples = open_input(path, format, prepare.reader)?;
+    let mut samples = open_input(path, Some(format), prepare.reader)?;
     if let Some(line) = said {
         eprintln!("{line}");
     }
@@ -246,14 +247,12 @@ pub fn run(
 /// defaults' (`NAME: set for the ah100b gyro: bias prior 0.10 deg/s, rate noise 6.7e-4 /√Hz
 /// (--sensor)`); `None` for the baselines, the peers and `broad`.
 pub fn sensor_line(filter: &str, sensor: Sensor) -> Option<String> {
+    let name = sensor.unless_default()?;
     let variant: Variant = filter.parse().ok()?;
     variant.eskf_config::<f64>()?;
-    if sensor == Sensor::Broad {
-        return None;
-    }
     let (bias_std, rate_noise) = sensor.gyro_errors();
     Some(format!(
-        "{filter}: set for the {sensor} gyro: bias prior {:.2} deg/s, rate noise {rate_noise:.1e} /√Hz (--sensor)",
+        "{filter}: set for the {name} gyro: bias prior {:.2} deg/s, rate noise {rate_noise:.1e} /√Hz (--sensor)",
         bias_std.to_degrees()
     ))
 }

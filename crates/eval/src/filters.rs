@@ -76,25 +76,14 @@ pub fn any_filter_for(
     sensor: Sensor,
     overlay: Option<(&str, &std::path::Path)>,
 ) -> Result<AnyFilter<f64>, EvalError> {
+    let variant = match overlay {
+        Some((_, path)) => configurable_variant(name, path)?,
+        None => name.parse().map_err(|_| unknown(name))?,
+    };
+    let config = variant.default_config().for_sensor(sensor);
     match overlay {
-        Some((text, path)) => {
-            let variant = configurable_variant(name, path)?;
-            build(
-                variant
-                    .default_config()
-                    .for_sensor(sensor)
-                    .overlay_toml(text),
-                path,
-            )
-        }
-        None => {
-            let variant: Variant = name.parse().map_err(|_| unknown(name))?;
-            variant
-                .default_config()
-                .for_sensor(sensor)
-                .build()
-                .map_err(|e| filter_error(name, e))
-        }
+        Some((text, path)) => build(config.overlay_toml(text), path),
+        None => config.build().map_err(|e| filter_error(name, e)),
     }
 }
 

@@ -49,6 +49,12 @@ impl Sensor {
         }
     }
 
+    /// The sensor's name unless it is the defaults' ([`Sensor::Broad`]): what a report
+    /// names, as nothing needs saying for the defaults.
+    pub fn unless_default(self) -> Option<&'static str> {
+        (self != Sensor::Broad).then(|| self.name())
+    }
+
     /// The sensor's gyro bias prior, rad/s, and rate-proportional noise density, 1/√Hz.
     pub fn gyro_errors(self) -> (f64, f64) {
         match self {
@@ -135,6 +141,8 @@ mod tests {
             assert_eq!(s.name().parse::<Sensor>().unwrap(), s);
             assert_eq!(s.to_string(), s.name());
         }
+        assert_eq!(Sensor::Broad.unless_default(), None);
+        assert_eq!(Sensor::Ah100b.unless_default(), Some("ah100b"));
         assert!("mpu6050".parse::<Sensor>().is_err());
     }
 

@@ -121,6 +121,5 @@ pub fn evaluate_json(
     let evaluation = py
         .detach(|| evaluate::evaluate_files(&files, &names, build, || ()))
         .map_err(eval_error)?;
-    let named = (sensor != triaid_filter::Sensor::Broad).then(|| sensor.name());
-    Ok(report::json_for(&evaluation, named))
+    Ok(report::json_for(&evaluation, sensor.unless_default()))
 }
