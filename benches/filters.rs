@@ -114,7 +114,10 @@ fn eskf_without<T: Real>(
     let data = data::<T>();
     let mut config = triaid::filter::presets::eskf::<T>();
     off(&mut config);
-    let mut warm = triaid::filter::Eskf::new(config).expect("the eskf preset");
+    // Built as `ours` builds `eskf` (the same dispatch), so the two differ by the part only.
+    let mut warm = VariantConfig::Eskf(config)
+        .build()
+        .expect("the eskf preset");
     for s in data.iter().take(200) {
         let _ = warm.update(s);
     }
