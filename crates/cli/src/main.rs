@@ -19,7 +19,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand, ValueEnum};
-use triaid_sensors::recording::{ColumnMap, ReaderOptions, Units};
+use triaid_sensors::recording::{ColumnMap, ReaderOptions, SensorAxes, Units};
 
 /// Attitude and heading estimation with TRIAD-based angular increments (TRIAID).
 ///
@@ -102,6 +102,11 @@ fn parse_units(text: &str) -> Result<Units, String> {
     text.parse::<Units>().map_err(|e| e.to_string())
 }
 
+/// `--axes`: `SENSOR=AXES,...`.
+fn parse_axes(text: &str) -> Result<SensorAxes, String> {
+    text.parse::<SensorAxes>().map_err(|e| e.to_string())
+}
+
 /// `--columns`: `FIELD=COLUMN,...`.
 fn parse_columns(text: &str) -> Result<ColumnMap, String> {
     text.parse::<ColumnMap>().map_err(|e| e.to_string())
@@ -123,6 +128,13 @@ pub struct ReadArgs {
     /// are converted to those as they are read.
     #[arg(long, value_name = "UNITS", value_parser = parse_units)]
     pub units: Option<Units>,
+    /// Axes of a sensor whose columns are not the body's: `SENSOR=AXES,...`, SENSOR one of
+    /// gyro, accel, mag, AXES the sensor's columns that are the body's x, y and z, with
+    /// their signs (e.g. `--axes mag=y,x,-z`: body x = the file's my, body y = mx, body z =
+    /// -mz, a magnetometer chip mounted turned against the accelerometer's). Applied after
+    /// `--units`; the truth columns are taken as the body frame's.
+    #[arg(long, value_name = "AXES", value_parser = parse_axes)]
+    pub axes: Option<SensorAxes>,
     /// Stop at the first bad CSV row (wrong field count, not a number, blank or nan time or
     /// accelerometer, one or two blank or nan gyro cells, time not increasing, bad truth or
     /// `moving`) with its file, line and column, instead of skipping it and counting it by
@@ -139,6 +151,7 @@ impl ReadArgs {
         ReaderOptions {
             columns: self.columns.clone().unwrap_or_default(),
             units: self.units.unwrap_or_default(),
+            axes: self.axes.unwrap_or_default(),
             strict: self.strict,
             ..Default::default()
         }

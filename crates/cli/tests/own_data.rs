@@ -252,6 +252,90 @@ fn a_messy_copy_of_a_trial_gives_the_clean_result() {
     assert!(!notes.contains("gyro"), "{notes}");
 }
 
+/// The column's text negated exactly (a blank or `nan` cell stays as it is).
+fn negated(text: &str) -> String {
+    match text.strip_prefix('-') {
+        Some(rest) => rest.to_string(),
+        None if text.is_empty() || text.eq_ignore_ascii_case("nan") => text.to_string(),
+        None => format!("-{text}"),
+    }
+}
+
+/// A logger whose sensors are turned against the body: the gyro written as (-gy, gx, gz), a
+/// quarter turn about z, and the magnetometer as (my, mx, -mz), a half turn about x = y (the
+/// usual way a magnetometer chip sits against its accelerometer). Read with `--axes
+/// gyro=y,-x,z,mag=y,x,-z` every sample is the trial's, to the bit (each value is the same
+/// text, moved and its sign flipped), so `run` writes the same estimates; read without it,
+/// the samples differ. A map that names an axis twice is refused, naming it.
+#[test]
+fn sensors_turned_against_the_body_read_back_with_their_axes() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = trial_text();
+    let mut lines = text.lines();
+    let mut out = format!("{}\n", lines.next().unwrap());
+    for line in lines {
+        let f: Vec<&str> = line.split(',').collect();
+        let mut g: Vec<String> = f.iter().map(|s| s.to_string()).collect();
+        (g[1], g[2]) = (negated(f[2]), f[1].to_string());
+        (g[7], g[8], g[9]) = (f[8].to_string(), f[7].to_string(), negated(f[9]));
+        out.push_str(&g.join(","));
+        out.push('\n');
+    }
+    let turned = dir.path().join("turned.csv");
+    std::fs::write(&turned, out).unwrap();
+    let axes = "gyro=y,-x,z,mag=y,x,-z";
+
+    let clean = read_recording_with::<f64>(&trial(), ReaderOptions::default()).unwrap();
+    let options = ReaderOptions {
+        axes: axes.parse().unwrap(),
+        ..Default::default()
+    };
+    let read = read_recording_with::<f64>(&turned, options).unwrap();
+    assert_eq!(read.records, clean.records);
+    let unturned = read_recording_with::<f64>(&turned, ReaderOptions::default()).unwrap();
+    assert_eq!(unturned.records.len(), clean.records.len());
+    assert_ne!(unturned.records, clean.records);
+
+    let (a, b) = (dir.path().join("a.csv"), dir.path().join("b.csv"));
+    ok(&[
+        "run",
+        "--filter",
+        "eskf",
+        "--input",
+        p(&trial()),
+        "--out",
+        p(&a),
+    ]);
+    ok(&[
+        "run",
+        "--filter",
+        "eskf",
+        "--input",
+        p(&turned),
+        "--axes",
+        axes,
+        "--out",
+        p(&b),
+    ]);
+    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+
+    let o = triaid(&[
+        "run",
+        "--filter",
+        "eskf",
+        "--input",
+        p(&turned),
+        "--axes",
+        "mag=x,x,z",
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("axis x is named twice"),
+        "{}",
+        stderr(&o)
+    );
+}
+
 /// A small file in the canonical layout with one row changed.
 fn small_file(dir: &Path, name: &str, change: Option<(usize, &str)>) -> PathBuf {
     let mut text = String::from("t,gx,gy,gz,ax,ay,az,mx,my,mz,qw,qx,qy,qz,moving\n");

@@ -46,7 +46,7 @@ mod triad;
 pub use calibration::{ImuCalibration, MagCalibration};
 pub use compass::{tilt_angles, TiltCompass};
 pub use error::{MeasurementError, SampleField};
-pub use frames::EulerZyx;
+pub use frames::{AxisMap, AxisMapError, EulerZyx};
 pub use increment::{
     AngularIncrement, EndpointNoise, GyroConfig, GyroIncrements, GyroIntegration, IncrementSource,
     Triaid, TriaidConfig, TriaidExtraction,

@@ -48,7 +48,7 @@ pub use params::{Adxl345, Ah100b, GyroFullScale, Hmc5883l, L3g4200d};
 pub use protocol::{Ah100bFrame, DecoderStats, FrameDecoder, FrameReader};
 pub use recording::{
     open_recording, read_recording, BadRowReason, ColumnMap, MagFreshness, ReadSummary,
-    ReaderOptions, Record, RecordingError, RecordingReader, RecordingWriter, Units,
+    ReaderOptions, Record, RecordingError, RecordingReader, RecordingWriter, SensorAxes, Units,
 };
 /// The serial port crate (feature `serial`), for callers that open or fake ports themselves
 /// (the CLI's tests make pseudo-terminal pairs with `serialport::TTYPort::pair`).

@@ -53,6 +53,7 @@
 //!
 //! [`ImuSample::mag`]: triaid_measurement::ImuSample::mag
 
+mod axes;
 mod columns;
 mod error;
 mod freshness;
@@ -64,6 +65,7 @@ mod summary;
 mod units;
 mod writer;
 
+pub use axes::SensorAxes;
 pub use columns::{ColumnMap, Columns, Field};
 pub use error::{Location, RecordingError};
 pub use freshness::MagFreshness;

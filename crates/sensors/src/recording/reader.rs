@@ -14,7 +14,7 @@ use super::columns::{ColumnMap, Columns, ResolveError};
 use super::row::{to_record, Row, RowParser};
 use super::{
     convert_record, BadRowReason, Layout, Location, MagFreshness, ReadSummary, Record,
-    RecordingError, Units,
+    RecordingError, SensorAxes, Units,
 };
 
 /// Options of [`RecordingReader`]. The default reads the recording format of [`crate::recording`]
@@ -31,6 +31,9 @@ pub struct ReaderOptions {
     pub columns: ColumnMap,
     /// Units of the columns (default: s, rad/s, m/s², µT); values are converted to those.
     pub units: Units,
+    /// Axes of each sensor as the body's (default: the body's); each sample is turned into
+    /// the body frame after its units are converted and its magnetometer freshness decided.
+    pub axes: SensorAxes,
     /// Stop at the first bad row with its error (file, line, column, field) instead of
     /// skipping it and counting it in [`RecordingReader::summary`]. Default `false`.
     pub strict: bool,
@@ -496,7 +499,11 @@ impl<R: BufRead, T: Real> RecordingReader<R, T> {
         if row.gyro.is_none() {
             self.summary.gyro_missing_at(row.line);
         }
-        to_record(&row, fresh)
+        let mut record = to_record(&row, fresh);
+        if !self.options.axes.is_identity() {
+            record.sample = self.options.axes.apply(&record.sample);
+        }
+        record
     }
 
     fn next_f64(&mut self) -> Option<Result<Record<f64>, RecordingError>> {
