@@ -9,7 +9,8 @@
 
 use nalgebra::{UnitQuaternion, Vector3};
 use triaid::filter::{AnyFilter, AttitudeFilter, FusionOutcome};
-use triaid::measurement::{frames, EulerZyx, ImuSample};
+use triaid::measurement::{earth_acceleration, frames, EulerZyx, ImuSample};
+use triaid::sensors::environment::normal_gravity;
 use triaid::sensors::simulation::Simulation;
 use triaid::sensors::trajectory::Flight;
 use triaid::sensors::{Ah100b, Environment};
@@ -21,6 +22,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let sensor = Simulation::<_, f64>::new(flight, Environment::changchun(), Ah100b::default(), 1)?;
     let mut filter = AnyFilter::<f64>::from_name("eskf")?;
+    // The local gravity, for the acceleration with gravity removed: the normal gravity of
+    // the site's latitude and height (Changchun, where the simulation flies).
+    let g = normal_gravity(43.82, 220.0);
     let mut rejected_gravity = 0;
     for record in sensor {
         let sample: ImuSample<f64> = record.sample;
@@ -40,12 +44,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             if let Some(q) = filter.nav_from_body() {
                 let frd = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
                 let e = EulerZyx::from_rotation(&(frames::ned_from_body(&q) * frd));
+                // The body's own acceleration, east / north / up (m/s², zero in steady
+                // flight): the specific force turned by the attitude, less gravity.
+                let a = earth_acceleration(&q, &sample.accel, g);
                 println!(
-                    "t = {:5.1} s  roll {:7.2}  pitch {:6.2}  yaw {:7.2} deg",
+                    "t = {:5.1} s  roll {:7.2}  pitch {:6.2}  yaw {:7.2} deg  acceleration \
+                     E {:5.2} N {:5.2} U {:5.2} m/s²",
                     sample.t,
                     e.roll.to_degrees(),
                     e.pitch.to_degrees(),
-                    e.yaw.to_degrees()
+                    e.yaw.to_degrees(),
+                    a.x,
+                    a.y,
+                    a.z
                 );
             }
         }

@@ -30,6 +30,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 #![warn(missing_docs)]
 
+pub mod acceleration;
 mod calibration;
 mod compass;
 mod error;
@@ -43,6 +44,10 @@ pub mod so3;
 pub mod switch;
 mod triad;
 
+pub use acceleration::{
+    earth_acceleration, earth_acceleration_covariance, linear_acceleration,
+    linear_acceleration_covariance,
+};
 pub use calibration::{ImuCalibration, MagCalibration};
 pub use compass::{tilt_angles, TiltCompass};
 pub use error::{MeasurementError, SampleField};
