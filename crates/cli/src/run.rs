@@ -244,16 +244,17 @@ pub fn run(
 }
 
 /// The line that says which sensor's gyro errors an ESKF variant was set for, when not the
-/// defaults' (`NAME: set for the ah100b gyro: bias prior 0.10 deg/s, rate noise 6.7e-4 /√Hz
-/// (--sensor)`); `None` for the baselines, the peers and `broad`.
+/// defaults' (`NAME: set for the ah100b gyro: bias prior 0.10 deg/s, rate noise 6.7e-4 /√Hz,
+/// delay 4.0 ms (--sensor)`); `None` for the baselines, the peers and `broad`.
 pub fn sensor_line(filter: &str, sensor: Sensor) -> Option<String> {
     let name = sensor.unless_default()?;
     let variant: Variant = filter.parse().ok()?;
     variant.eskf_config::<f64>()?;
     let (bias_std, rate_noise) = sensor.gyro_errors();
     Some(format!(
-        "{filter}: set for the {name} gyro: bias prior {:.2} deg/s, rate noise {rate_noise:.1e} /√Hz (--sensor)",
-        bias_std.to_degrees()
+        "{filter}: set for the {name} gyro: bias prior {:.2} deg/s, rate noise {rate_noise:.1e} /√Hz, delay {:.1} ms (--sensor)",
+        bias_std.to_degrees(),
+        sensor.gyro_delay() * 1e3
     ))
 }
 

@@ -112,6 +112,16 @@ pub const AH100B_SAMPLE_PERIOD: f64 = 0.01;
 /// `0.0067 * sqrt(0.01 s) = 6.7e-4`, the rule [`GYRO_RATE_NOISE`] follows for the BROAD IMU
 /// (`1e-3 * sqrt(3.5 ms) = 5.9e-5`, chosen there by cross-validation as 6e-5).
 pub const AH100B_GYRO_RATE_NOISE: f64 = AH100B_GYRO_RATE_ERROR * 0.1; // sqrt(0.01 s)
+/// Delay of the gyro's output behind the motion, s ([`EskfConfig::gyro_delay`]): 0, the
+/// BROAD IMU has no figure for it.
+pub const GYRO_DELAY: f64 = 0.0;
+/// The AH100B's gyro bandwidth, Hz: "bandwidth 40 Hz" of its specification
+/// (`shared/research/sensors.md`, the module's table; the `triaid-sensors` model's one-pole
+/// cut-off).
+pub const AH100B_GYRO_BANDWIDTH: f64 = 40.0;
+/// The AH100B's gyro delay, s ([`EskfConfig::gyro_delay`]): the group delay of a one-pole
+/// low-pass at [`AH100B_GYRO_BANDWIDTH`], `1 / (2 pi 40 Hz) = 4.0 ms`.
+pub const AH100B_GYRO_DELAY: f64 = 1.0 / (2.0 * core::f64::consts::PI * AH100B_GYRO_BANDWIDTH);
 /// Initial standard deviation of the TRIAD reference heading (the anchor), rad.
 pub const ANCHOR_HEADING_STD: f64 = 0.05;
 /// Accelerometer noise of the TRIAD frames the variants fuse, standard deviation per axis,
@@ -353,6 +363,7 @@ impl<T: Real> Default for EskfConfig<T> {
             bias_random_walk: T::lit(BIAS_RANDOM_WALK),
             gyro_scale_std: T::zero(),
             gyro_rate_noise: T::lit(GYRO_RATE_NOISE),
+            gyro_delay: GYRO_DELAY,
             gyro_scale: None,
             initial_bias_std: T::lit(INITIAL_BIAS_STD),
             anchor_heading_std: T::lit(ANCHOR_HEADING_STD),

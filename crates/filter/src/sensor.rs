@@ -16,8 +16,9 @@ use crate::{presets, FilterError, VariantConfig};
 /// told the wrong one trusts the gyro's rate too much (on a fast AH100B) or its bias prior
 /// too little. [`Sensor::apply`] sets the two figures that differ in kind: the bias prior
 /// ([`EskfConfig::initial_bias_std`]) and the rate-proportional noise
-/// ([`EskfConfig::gyro_rate_noise`]); everything else (noise densities, the magnetometer's
-/// noise relative to the field, the gates) stays at the defaults.
+/// ([`EskfConfig::gyro_rate_noise`]); and the gyro's delay where the sensor's bandwidth is
+/// specified ([`EskfConfig::gyro_delay`]); everything else (noise densities, the
+/// magnetometer's noise relative to the field, the gates) stays at the defaults.
 ///
 /// Measured on the simulated AH100B (`triaid simulate --scenario random`, seeds 211-219,
 /// none used to choose anything): `eskf` 6.20 -> 4.22 deg total RMSE, heading 5.27 -> 2.73
@@ -30,7 +31,8 @@ pub enum Sensor {
     #[cfg_attr(feature = "serde", serde(rename = "broad"))]
     Broad,
     /// The RION AH100B (L3G4200D gyro, after the module's gyro-zero calibration):
-    /// [`presets::AH100B_GYRO_BIAS_STD`], [`presets::AH100B_GYRO_RATE_NOISE`].
+    /// [`presets::AH100B_GYRO_BIAS_STD`], [`presets::AH100B_GYRO_RATE_NOISE`],
+    /// [`presets::AH100B_GYRO_DELAY`].
     #[cfg_attr(feature = "serde", serde(rename = "ah100b"))]
     Ah100b,
 }
@@ -66,12 +68,23 @@ impl Sensor {
         }
     }
 
-    /// Sets an ESKF configuration's gyro errors to the sensor's (see [`Sensor`]); applying
-    /// [`Sensor::Broad`] restores the defaults'.
+    /// The delay of the sensor's gyro output behind the motion, s
+    /// ([`EskfConfig::gyro_delay`]): its low-pass's group delay where its bandwidth is
+    /// specified ([`presets::AH100B_GYRO_DELAY`]), else 0.
+    pub fn gyro_delay(self) -> f64 {
+        match self {
+            Sensor::Broad => presets::GYRO_DELAY,
+            Sensor::Ah100b => presets::AH100B_GYRO_DELAY,
+        }
+    }
+
+    /// Sets an ESKF configuration's gyro errors and delay to the sensor's (see [`Sensor`]);
+    /// applying [`Sensor::Broad`] restores the defaults'.
     pub fn apply<T: Real>(self, config: &mut EskfConfig<T>) {
         let (bias_std, rate_noise) = self.gyro_errors();
         config.initial_bias_std = T::lit(bias_std);
         config.gyro_rate_noise = T::lit(rate_noise);
+        config.gyro_delay = self.gyro_delay();
     }
 }
 

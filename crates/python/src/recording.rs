@@ -5,16 +5,20 @@ use std::path::PathBuf;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use triaid_eval::{evaluate, filters, report};
-use triaid_sensors::recording::{open_recording_with, MagFreshness, ReaderOptions};
+use triaid_sensors::recording::{
+    open_recording_with, ColumnMap, MagFreshness, ReaderOptions, SensorAxes, Units,
+};
 use triaid_sensors::RecordingError;
 
 use crate::arrays;
 use crate::errors::{eval_error, os_error, value_error};
 
-/// read_recording(path, *, mag_freshness="changed-not-interpolated") -> dict
+/// read_recording(path, *, mag_freshness="changed-not-interpolated", columns=None, units=None,
+/// axes=None) -> dict
 ///
 /// Reads a recording CSV (`t,gx,gy,gz,ax,ay,az,mx,my,mz[,qw,qx,qy,qz][,moving]`, gzipped or
-/// not) into arrays: `t` (N,) s, `gyr` (N, 3) rad/s (rows of NaN where the gyro delivered no
+/// not; columns found by the usual names in any order, as `triaid run` finds them) into
+/// arrays: `t` (N,) s, `gyr` (N, 3) rad/s (rows of NaN where the gyro delivered no
 /// value), `acc` (N, 3) m/s², `mag` (N, 3) µT with
 /// rows of NaN where the value is not fresh, and where the file has them `quat` (N, 4) truth
 /// `nav_from_body` w, x, y, z (ENU; NaN where missing) and `moving` (N,) bool. The arrays can
@@ -23,13 +27,29 @@ use crate::errors::{eval_error, os_error, value_error};
 /// command: new values only, not BROAD's held or interpolated rows), "changed" or
 /// "every-row" (every row's value, as peers such as VQF take it). A file that cannot be
 /// opened raises `OSError`; a malformed one `ValueError` naming the file, line and field.
+/// `columns`, `units`, `axes`: the texts of `triaid run --columns`, `--units` and `--axes`
+/// (e.g. `units="gyro=deg/s,accel=g,mag=gauss"`, `axes="mag=y,x,-z"`); a bad text raises
+/// `ValueError` saying why.
 #[pyfunction]
-#[pyo3(signature = (path, *, mag_freshness="changed-not-interpolated"))]
+#[pyo3(signature = (path, *, mag_freshness="changed-not-interpolated", columns=None, units=None, axes=None))]
 pub fn read_recording<'py>(
     py: Python<'py>,
     path: PathBuf,
     mag_freshness: &str,
+    columns: Option<&str>,
+    units: Option<&str>,
+    axes: Option<&str>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    fn parsed<V: std::str::FromStr>(name: &str, text: Option<&str>) -> PyResult<V>
+    where
+        V: Default,
+        V::Err: std::fmt::Display,
+    {
+        text.map_or_else(
+            || Ok(V::default()),
+            |t| t.parse().map_err(|e| value_error(format!("{name}: {e}"))),
+        )
+    }
     let mag_freshness = match mag_freshness {
         "changed-not-interpolated" => MagFreshness::ChangedNotInterpolated,
         "changed" => MagFreshness::Changed,
@@ -44,8 +64,10 @@ pub fn read_recording<'py>(
     // Strict: a malformed row raises (naming file, line and field), as documented.
     let options = ReaderOptions {
         mag_freshness,
+        columns: parsed::<ColumnMap>("columns", columns)?,
+        units: parsed::<Units>("units", units)?,
+        axes: parsed::<SensorAxes>("axes", axes)?,
         strict: true,
-        ..Default::default()
     };
     let read: Result<_, RecordingError> = py.detach(|| {
         let mut reader = open_recording_with::<f64>(&path, options)?;

@@ -458,6 +458,19 @@ pub struct EskfConfig<T> {
     ///
     /// [`GYRO_RATE_NOISE`]: crate::presets::GYRO_RATE_NOISE
     pub gyro_rate_noise: T,
+    /// Delay of the gyro's output behind the motion, s: the group delay of its low-pass (a
+    /// one-pole filter of cut-off `f_c` delays slow motion by `1 / (2 pi f_c)`). The
+    /// filter's state follows the sensors as they come, so it lags the body by about that
+    /// much (its accelerometer and magnetometer lag alike or less); the reported attitude
+    /// ([`AttitudeFilter::nav_from_body`](crate::AttitudeFilter::nav_from_body)) is the
+    /// estimate carried forward over the delay by the last bias-corrected rate,
+    /// `q Exp((w - b) gyro_delay)`, so that it is the body's at the sample's time. Nothing
+    /// else changes (the state, the covariance, what the updates see); while the gyro is
+    /// faulted nothing is carried. Default [`GYRO_DELAY`]: 0, as for the BROAD IMU, whose
+    /// timing has no figure (its lag against the optical truth is not a sensor figure).
+    ///
+    /// [`GYRO_DELAY`]: crate::presets::GYRO_DELAY
+    pub gyro_delay: f64,
     /// Per-axis gyro scale-factor error states (see [`GyroScaleConfig`]; gyro propagation
     /// only): the increments are corrected by the estimated scale error, which the filter
     /// learns from the attitude it accumulates while the body turns ([`SCALE`] in the error
@@ -550,6 +563,12 @@ impl<T: Real> EskfConfig<T> {
         check_non_negative(self.bias_random_walk, "bias_random_walk")?;
         check_non_negative(self.gyro_scale_std, "gyro_scale_std")?;
         check_non_negative(self.gyro_rate_noise, "gyro_rate_noise")?;
+        if !(0.0..=1.0).contains(&self.gyro_delay) {
+            return Err(crate::common::invalid(
+                "gyro_delay",
+                "must be between 0 and 1 s",
+            ));
+        }
         if let Some(g) = &self.gyro_scale {
             g.validate()?;
             if self.propagation == Propagation::Triaid {

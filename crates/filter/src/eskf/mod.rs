@@ -455,6 +455,13 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         let suspect = self.state.gyro.repeating();
         self.track_carried_field(&body_change.0, dt, carried_input, healthy, suspect);
         self.learn_hard_iron(sample, raw_mag, mag_ok);
+        if self.config.gyro_delay > 0.0 {
+            // With the bias as this step leaves it.
+            self.state.output_rate = match (gyro_propagation && !health.is_faulted(), sample.gyro) {
+                (true, Some(w)) => self.state.x.map_or_else(Vector3::zeros, |x| w - x.bias),
+                _ => Vector3::zeros(),
+            };
+        }
         self.state.last_t = Some(sample.t);
         Ok(())
     }
@@ -521,8 +528,16 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
         Ok(&self.status)
     }
 
+    /// The estimate, carried over the gyro's delay ([`EskfConfig::gyro_delay`]) when there is
+    /// one.
     fn nav_from_body(&self) -> Option<UnitQuaternion<T>> {
-        self.state.x.map(|x| x.nav_from_body)
+        let q = self.state.x?.nav_from_body;
+        let delay = self.config.gyro_delay;
+        Some(if delay > 0.0 {
+            q * triaid_measurement::so3::exp(&(self.state.output_rate * T::lit(delay)))
+        } else {
+            q
+        })
     }
 
     /// The filter's attitude covariance plus what it does not estimate but knows to be there:

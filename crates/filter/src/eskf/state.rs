@@ -262,6 +262,10 @@ pub(crate) struct State<T: Real, S> {
     /// The gyro scale-factor estimate and what depends on it (zero without the scale
     /// states). Kept out of [`Nominal`], which is copied at every step.
     pub scale: ScaleState<T>,
+    /// The last healthy bias-corrected gyro rate, rad/s, body frame (zero while the gyro is
+    /// faulted): what carries the reported attitude over the gyro's delay
+    /// ([`EskfConfig::gyro_delay`]).
+    pub output_rate: Vector3<T>,
 }
 
 impl<T: Real, S> State<T, S> {
@@ -288,6 +292,7 @@ impl<T: Real, S> State<T, S> {
             carried: CarriedFieldState::new(),
             carried_var: T::zero(),
             scale: ScaleState::new(),
+            output_rate: Vector3::zeros(),
         }
     }
 

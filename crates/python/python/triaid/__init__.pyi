@@ -198,11 +198,16 @@ def read_recording(
     path: Union[str, os.PathLike],
     *,
     mag_freshness: Literal["changed-not-interpolated", "changed", "every-row"] = ...,
+    columns: Optional[str] = None,
+    units: Optional[str] = None,
+    axes: Optional[str] = None,
 ) -> Dict[str, np.ndarray]:
     """A recording CSV (gzipped or not) as arrays: ``t``, ``gyr``, ``acc``, ``mag`` (NaN rows
     where not fresh), and where the file has them ``quat`` (truth, NaN where missing) and
-    ``moving`` (bool). ``OSError`` if it cannot be opened; ``ValueError`` naming the line and
-    field if malformed."""
+    ``moving`` (bool). ``columns``, ``units``, ``axes``: the texts of ``triaid run
+    --columns``, ``--units`` and ``--axes`` (e.g. ``units="gyro=deg/s,accel=g,mag=gauss"``,
+    ``axes="mag=y,x,-z"``). ``OSError`` if it cannot be opened; ``ValueError`` naming the
+    line and field if malformed, or saying why an option's text is bad."""
 
 def evaluate(
     paths: Union[str, os.PathLike, Sequence[Union[str, os.PathLike]]],

@@ -1,0 +1,73 @@
+//! The gyro's delay ([`EskfConfig::gyro_delay`]): the reported attitude is the estimate
+//! carried forward over the delay by the last bias-corrected rate, and nothing else changes.
+//! Run beside the same filter without a delay on the same samples, every step's attitude is
+//! the undelayed one times `Exp((w - b) delay)`, with the same bias and covariance; the first
+//! sample and a sample without a gyro value carry nothing.
+
+mod sim;
+
+use nalgebra::Vector3;
+use sim::{eskf_config, Sensors, Sim};
+use triaid_filter::measurement::{so3, ImuSample};
+use triaid_filter::{presets, AttitudeFilter, Eskf, EskfConfig, Variant};
+
+#[test]
+fn the_reported_attitude_is_the_estimate_carried_over_the_delay() {
+    let s = Sensors::default();
+    let plain = eskf_config(Variant::Eskf, &s);
+    let delayed = EskfConfig {
+        gyro_delay: presets::AH100B_GYRO_DELAY,
+        ..plain
+    };
+    let (mut a, mut b) = (Eskf::new(plain).unwrap(), Eskf::new(delayed).unwrap());
+    let mut sim = Sim::new(s, 7);
+    let mut carried = 0;
+    for k in 0..3000 {
+        let mut sample = sim.advance().sample;
+        // Every 500th sample without its gyro value (as a logger's missing row).
+        if k % 500 == 499 {
+            sample = ImuSample {
+                gyro: None,
+                ..sample
+            };
+        }
+        // The first sample starts the filter: there is no rate before it to carry with.
+        let started = b.nav_from_body().is_some();
+        let (ra, rb) = (a.update(&sample).is_ok(), b.update(&sample).is_ok());
+        assert_eq!(ra, rb, "step {k}");
+        let (Some(qa), Some(qb)) = (a.nav_from_body(), b.nav_from_body()) else {
+            continue;
+        };
+        // The state is the same: bias and covariance bit for bit.
+        assert_eq!(a.gyro_bias(), b.gyro_bias(), "step {k}");
+        assert_eq!(a.attitude_covariance(), b.attitude_covariance(), "step {k}");
+        let w = match (sample.gyro, b.status().gyro_health.is_faulted(), started) {
+            (Some(w), false, true) => w - b.gyro_bias().unwrap(),
+            _ => Vector3::zeros(),
+        };
+        let want = qa * so3::exp(&(w * presets::AH100B_GYRO_DELAY));
+        assert!(
+            want.angle_to(&qb) < 1e-12,
+            "step {k}: {}",
+            want.angle_to(&qb)
+        );
+        if w != Vector3::zeros() {
+            carried += 1;
+            assert!(qa.angle_to(&qb) > 0.0, "step {k}");
+        } else {
+            assert_eq!(qa, qb, "step {k}");
+        }
+    }
+    assert!(carried > 2900, "{carried}");
+}
+
+#[test]
+fn a_delay_outside_zero_to_one_second_is_refused() {
+    for d in [-1e-3, 1.5, f64::NAN] {
+        let c = EskfConfig {
+            gyro_delay: d,
+            ..presets::eskf::<f64>()
+        };
+        assert!(Eskf::new(c).is_err(), "{d}");
+    }
+}
