@@ -296,38 +296,20 @@ fn sensors_turned_against_the_body_read_back_with_their_axes() {
     assert_eq!(unturned.records.len(), clean.records.len());
     assert_ne!(unturned.records, clean.records);
 
+    // `run --filter eskf` on `input`, with `extra` arguments.
+    let run = |input: &Path, extra: &[&str]| {
+        let mut args = vec!["run", "--filter", "eskf", "--input", p(input)];
+        args.extend_from_slice(extra);
+        triaid(&args)
+    };
     let (a, b) = (dir.path().join("a.csv"), dir.path().join("b.csv"));
-    ok(&[
-        "run",
-        "--filter",
-        "eskf",
-        "--input",
-        p(&trial()),
-        "--out",
-        p(&a),
-    ]);
-    ok(&[
-        "run",
-        "--filter",
-        "eskf",
-        "--input",
-        p(&turned),
-        "--axes",
-        axes,
-        "--out",
-        p(&b),
-    ]);
+    assert!(run(&trial(), &["--out", p(&a)]).status.success());
+    assert!(run(&turned, &["--axes", axes, "--out", p(&b)])
+        .status
+        .success());
     assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
 
-    let o = triaid(&[
-        "run",
-        "--filter",
-        "eskf",
-        "--input",
-        p(&turned),
-        "--axes",
-        "mag=x,x,z",
-    ]);
+    let o = run(&turned, &["--axes", "mag=x,x,z"]);
     assert!(!o.status.success());
     assert!(
         stderr(&o).contains("axis x is named twice"),
