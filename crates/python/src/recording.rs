@@ -40,9 +40,9 @@ pub fn read_recording<'py>(
     units: Option<&str>,
     axes: Option<&str>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    fn parsed<V: std::str::FromStr>(name: &str, text: Option<&str>) -> PyResult<V>
+    fn parsed<V>(name: &str, text: Option<&str>) -> PyResult<V>
     where
-        V: Default,
+        V: std::str::FromStr + Default,
         V::Err: std::fmt::Display,
     {
         text.map_or_else(
