@@ -247,6 +247,17 @@ mod tests {
         assert_eq!(mirrors, 24, "24 rotations and 24 mirrors");
     }
 
+    proptest::proptest! {
+        /// Any text: parsed without a panic, and a map that parses is written back as a text
+        /// that parses to it.
+        #[test]
+        fn any_text_parses_or_is_refused(text in "[xyzXYZ+, \\-a1=]{0,12}") {
+            if let Ok(m) = text.parse::<AxisMap>() {
+                proptest::prop_assert_eq!(m.to_string().parse::<AxisMap>(), Ok(m));
+            }
+        }
+    }
+
     #[test]
     fn the_written_forms_parse_alike_and_bad_ones_are_named() {
         let m: AxisMap = "y,x,-z".parse().unwrap();
