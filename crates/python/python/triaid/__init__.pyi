@@ -17,7 +17,7 @@ __version__: str
 #: Every filter variant name accepted by ``Filter`` and ``run``.
 VARIANTS: Tuple[str, ...]
 #: The sensors the ESKF variants can be set for (``sensor=``): "broad" (the defaults, the
-#: BROAD IMU's figures) and "ah100b" (the AH100B's gyro bias prior and rate error).
+#: BROAD IMU's figures) and "ah100b" (the AH100B's gyro bias prior, rate error and delay).
 SENSORS: Tuple[str, ...]
 #: The fusion kinds, suffixes of the ``outcome_*`` arrays: gyro, triaid, gravity, heading,
 #: attitude, zero_rate, hard_iron (the ESKF's online hard-iron estimate, with ``hard_iron``).
