@@ -250,11 +250,12 @@ pub fn sensor_line(filter: &str, sensor: Sensor) -> Option<String> {
     let name = sensor.unless_default()?;
     let variant: Variant = filter.parse().ok()?;
     variant.eskf_config::<f64>()?;
-    let (bias_std, rate_noise) = sensor.gyro_errors();
+    let g = sensor.gyro();
     Some(format!(
-        "{filter}: set for the {name} gyro: bias prior {:.2} deg/s, rate noise {rate_noise:.1e} /√Hz, delay {:.1} ms (--sensor)",
-        bias_std.to_degrees(),
-        sensor.gyro_delay() * 1e3
+        "{filter}: set for the {name} gyro: bias prior {:.2} deg/s, rate noise {:.1e} /√Hz, delay {:.1} ms (--sensor)",
+        g.bias_std.to_degrees(),
+        g.rate_noise,
+        g.delay * 1e3
     ))
 }
 

@@ -7,7 +7,18 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 fn simulate(dir: &Path, scenario: &str, duration: &str) -> PathBuf {
-    let out = dir.join(format!("{scenario}.csv"));
+    simulate_as(dir, scenario, duration, "csv")
+}
+
+/// The first 10 s of the flight as the AH100B's byte stream (`flight.ah100b`).
+fn simulate_stream(dir: &Path) -> PathBuf {
+    simulate_as(dir, "flight", "10", "ah100b")
+}
+
+/// `triaid simulate` of `scenario` for `duration` s (seed 7) in `format`, to
+/// `SCENARIO.FORMAT` in `dir`.
+fn simulate_as(dir: &Path, scenario: &str, duration: &str, format: &str) -> PathBuf {
+    let out = dir.join(format!("{scenario}.{format}"));
     ok(&[
         "simulate",
         "--scenario",
@@ -16,23 +27,8 @@ fn simulate(dir: &Path, scenario: &str, duration: &str) -> PathBuf {
         duration,
         "--seed",
         "7",
-        "--out",
-        p(&out),
-    ]);
-    out
-}
-
-/// The first 10 s of the flight as the AH100B's byte stream (`flight.ah100b`).
-fn simulate_stream(dir: &Path) -> PathBuf {
-    let out = dir.join("flight.ah100b");
-    ok(&[
-        "simulate",
-        "--scenario",
-        "flight",
-        "--duration",
-        "10",
         "--format",
-        "ah100b",
+        format,
         "--out",
         p(&out),
     ]);

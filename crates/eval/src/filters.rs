@@ -242,7 +242,7 @@ mod tests {
             panic!("not an ESKF")
         };
         assert_eq!(f.config().gyro_rate_noise, 1e-4);
-        assert_eq!(f.config().initial_bias_std, Sensor::Ah100b.gyro_errors().0);
+        assert_eq!(f.config().initial_bias_std, Sensor::Ah100b.gyro().bias_std);
         // Without either, the default filter.
         let plain = any_filter_for("eskf", Sensor::Broad, None).unwrap();
         assert_same(&plain, &Variant::Eskf.build().unwrap(), "eskf");

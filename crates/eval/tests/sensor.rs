@@ -116,13 +116,12 @@ fn the_ah100b_figures_are_those_the_module_model_simulates() {
     };
     assert_eq!(cutoff_hz, presets::AH100B_GYRO_BANDWIDTH);
     let delay = 1.0 / (2.0 * std::f64::consts::PI * cutoff_hz);
-    assert!((Sensor::Ah100b.gyro_delay() - delay).abs() < 1e-15);
-    assert_eq!(Sensor::Broad.gyro_delay(), 0.0);
+    let g = Sensor::Ah100b.gyro();
+    assert!((g.delay - delay).abs() < 1e-15);
+    assert_eq!(Sensor::Broad.gyro().delay, 0.0);
+    assert_eq!(g.bias_std, presets::AH100B_GYRO_BIAS_STD);
     assert_eq!(
-        Sensor::Ah100b.gyro_errors(),
-        (
-            presets::AH100B_GYRO_BIAS_STD,
-            presets::AH100B_GYRO_RATE_ERROR * presets::AH100B_SAMPLE_PERIOD.sqrt()
-        )
+        g.rate_noise,
+        presets::AH100B_GYRO_RATE_ERROR * presets::AH100B_SAMPLE_PERIOD.sqrt()
     );
 }

@@ -56,7 +56,7 @@ pub use eskf::{
 };
 #[cfg(feature = "toml")]
 pub use overlay::{overlay, OverlayError};
-pub use sensor::Sensor;
+pub use sensor::{GyroFigures, Sensor};
 pub use status::{FilterError, Fusion, FusionOutcome, GyroHealth, RejectReason, StepStatus};
 pub use traits::AttitudeFilter;
 

@@ -57,35 +57,42 @@ impl Sensor {
         (self != Sensor::Broad).then(|| self.name())
     }
 
-    /// The sensor's gyro bias prior, rad/s, and rate-proportional noise density, 1/√Hz.
-    pub fn gyro_errors(self) -> (f64, f64) {
+    /// The sensor's gyro figures (see [`GyroFigures`]).
+    pub fn gyro(self) -> GyroFigures {
         match self {
-            Sensor::Broad => (presets::INITIAL_BIAS_STD, presets::GYRO_RATE_NOISE),
-            Sensor::Ah100b => (
-                presets::AH100B_GYRO_BIAS_STD,
-                presets::AH100B_GYRO_RATE_NOISE,
-            ),
+            Sensor::Broad => GyroFigures {
+                bias_std: presets::INITIAL_BIAS_STD,
+                rate_noise: presets::GYRO_RATE_NOISE,
+                delay: presets::GYRO_DELAY,
+            },
+            Sensor::Ah100b => GyroFigures {
+                bias_std: presets::AH100B_GYRO_BIAS_STD,
+                rate_noise: presets::AH100B_GYRO_RATE_NOISE,
+                delay: presets::AH100B_GYRO_DELAY,
+            },
         }
     }
 
-    /// The delay of the sensor's gyro output behind the motion, s
-    /// ([`EskfConfig::gyro_delay`]): its low-pass's group delay where its bandwidth is
-    /// specified ([`presets::AH100B_GYRO_DELAY`]), else 0.
-    pub fn gyro_delay(self) -> f64 {
-        match self {
-            Sensor::Broad => presets::GYRO_DELAY,
-            Sensor::Ah100b => presets::AH100B_GYRO_DELAY,
-        }
-    }
-
-    /// Sets an ESKF configuration's gyro errors and delay to the sensor's (see [`Sensor`]);
-    /// applying [`Sensor::Broad`] restores the defaults'.
+    /// Sets an ESKF configuration's gyro figures to the sensor's (see [`Sensor`]); applying
+    /// [`Sensor::Broad`] restores the defaults'.
     pub fn apply<T: Real>(self, config: &mut EskfConfig<T>) {
-        let (bias_std, rate_noise) = self.gyro_errors();
-        config.initial_bias_std = T::lit(bias_std);
-        config.gyro_rate_noise = T::lit(rate_noise);
-        config.gyro_delay = self.gyro_delay();
+        let g = self.gyro();
+        config.initial_bias_std = T::lit(g.bias_std);
+        config.gyro_rate_noise = T::lit(g.rate_noise);
+        config.gyro_delay = g.delay;
     }
+}
+
+/// The figures of a sensor's gyro that the ESKF is set with ([`Sensor::gyro`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GyroFigures {
+    /// The bias prior, rad/s ([`EskfConfig::initial_bias_std`]).
+    pub bias_std: f64,
+    /// The rate-proportional noise density, 1/√Hz ([`EskfConfig::gyro_rate_noise`]).
+    pub rate_noise: f64,
+    /// The delay of its output behind the motion, s ([`EskfConfig::gyro_delay`]): its
+    /// low-pass's group delay where its bandwidth is specified, else 0.
+    pub delay: f64,
 }
 
 impl<T: Real> VariantConfig<T> {
@@ -146,6 +153,9 @@ mod tests {
         // The rate error per sample at 100 Hz, as white noise per unit time.
         let per_sample = presets::AH100B_GYRO_RATE_ERROR * presets::AH100B_SAMPLE_PERIOD.sqrt();
         assert!((c.gyro_rate_noise - per_sample).abs() < 1e-15 * per_sample);
+        // The group delay of a one-pole low-pass at its 40 Hz bandwidth.
+        let delay = 1.0 / (2.0 * core::f64::consts::PI * 40.0);
+        assert!((c.gyro_delay - delay).abs() < 1e-15);
     }
 
     #[test]

@@ -110,11 +110,7 @@ impl AxisMap {
 
     /// Whether the map mirrors (determinant -1).
     pub fn is_mirror(&self) -> bool {
-        let flips = self.axes.iter().filter(|(_, f)| *f).count();
-        // The permutation is even when it is a cyclic shift of (x, y, z).
-        let [a, b, c] = self.axes.map(|(a, _)| a);
-        let even = (b + 3 - a) % 3 == 1 && (c + 3 - b) % 3 == 1;
-        (flips % 2 == 1) == even
+        self.matrix::<f64>().determinant() < 0.0
     }
 
     /// The vector `v` in sensor axes, in body axes.
@@ -240,7 +236,6 @@ mod tests {
             assert_eq!(m.apply(&v), mat * v, "{m}");
             // Orthogonal with entries of one sign each: a rotation or a mirror.
             assert_eq!(mat * mat.transpose(), Matrix3::identity(), "{m}");
-            assert_eq!(m.is_mirror(), mat.determinant() < 0.0, "{m}");
             mirrors += usize::from(m.is_mirror());
             assert_eq!(m.to_string().parse::<AxisMap>(), Ok(m));
         }
@@ -269,6 +264,21 @@ mod tests {
             Vector3::new(2.0, 1.0, -3.0)
         );
         assert!(!m.is_mirror(), "a half turn about x = y");
+        // A swap of two axes or one flipped axis mirrors; a cyclic shift or two flips turn.
+        for (text, mirror) in [
+            ("y,x,z", true),
+            ("-x,y,z", true),
+            ("-x,-y,-z", true),
+            ("y,z,x", false),
+            ("-x,-y,z", false),
+            ("z,y,-x", false),
+        ] {
+            assert_eq!(
+                text.parse::<AxisMap>().unwrap().is_mirror(),
+                mirror,
+                "{text}"
+            );
+        }
         assert!("xyz".parse::<AxisMap>().unwrap().is_identity());
         assert_eq!("x,x,z".parse::<AxisMap>(), Err(AxisMapError::Repeated('x')));
         for bad in ["", "xy", "xyzx", "x,y,w", "--x,y,z", "x,y,z-", "1,2,3"] {
