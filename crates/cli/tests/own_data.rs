@@ -222,6 +222,8 @@ fn a_messy_copy_of_a_trial_gives_the_clean_result() {
         e.contains(&format!("eskf: read {} samples", kept.len())),
         "{e}"
     );
+    // The declared units are said back.
+    assert!(e.contains(&format!("read as {MESSY_UNITS}")), "{e}");
     // Strict: the NaN row stops the run, naming file, line, column and field.
     let o = triaid(&[
         "run",
@@ -304,10 +306,16 @@ fn sensors_turned_against_the_body_read_back_with_their_axes() {
     };
     let (a, b) = (dir.path().join("a.csv"), dir.path().join("b.csv"));
     assert!(run(&trial(), &["--out", p(&a)]).status.success());
-    assert!(run(&turned, &["--axes", axes, "--out", p(&b)])
-        .status
-        .success());
+    let o = run(&turned, &["--axes", axes, "--out", p(&b)]);
+    assert!(o.status.success());
     assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+    // The axes applied are said back (the turned sensors only); the clean run says none.
+    assert!(
+        stderr(&o).contains(": axes gyro=y,-x,z,mag=y,x,-z"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!stderr(&run(&trial(), &["--out", p(&a)])).contains("axes"));
 
     let o = run(&turned, &["--axes", "mag=x,x,z"]);
     assert!(!o.status.success());

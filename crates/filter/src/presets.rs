@@ -138,8 +138,10 @@ pub const MAG_WAIT: f64 = 1.0;
 
 // Physics.
 
-/// Standard gravity, m/s²: the gravity magnitude before one is learned at rest.
-pub const STANDARD_GRAVITY: f64 = 9.81;
+/// Standard gravity, m/s² ([`triaid_measurement::STANDARD_GRAVITY`], 9.80665): the gravity
+/// magnitude before the first sample gives one, and the reference of the start's
+/// acceleration test.
+pub use triaid_measurement::STANDARD_GRAVITY;
 
 // Timing.
 

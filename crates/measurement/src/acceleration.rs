@@ -18,6 +18,12 @@ use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
 use crate::{so3, Real};
 
+/// Standard gravity, m/s² per g: the conventional value (3rd CGPM, 1901). The unit of
+/// accelerometers that read in g (the ADXL345, the AH100B), and the gravity an estimator
+/// assumes before it has a local figure; the local gravity differs from it by up to ±0.3 %
+/// (9.78 at the equator to 9.83 at the poles, `triaid::sensors::environment::normal_gravity`).
+pub const STANDARD_GRAVITY: f64 = 9.80665;
+
 /// The body's acceleration in the navigation frame (ENU, m/s², zero at rest), from the
 /// specific force `specific_force` (body frame, m/s², as the accelerometer reads it), the
 /// attitude `nav_from_body` and the local gravity magnitude `gravity` (m/s²).

@@ -46,7 +46,7 @@ mod triad;
 
 pub use acceleration::{
     earth_acceleration, earth_acceleration_covariance, linear_acceleration,
-    linear_acceleration_covariance,
+    linear_acceleration_covariance, STANDARD_GRAVITY,
 };
 pub use calibration::{ImuCalibration, MagCalibration};
 pub use compass::{tilt_angles, TiltCompass};

@@ -17,9 +17,10 @@ use crate::error_model::{
     Bandwidth, BiasInstability, MagneticErrorParams, ParamsError, TriadErrorParams,
 };
 
-/// Standard gravity, m/s² per g (CGPM 1901; the unit `g` of the ADXL345 and the AH100B).
-/// The AH100B's ROS driver multiplies by 9.8; this crate uses the exact standard value.
-pub const STANDARD_GRAVITY: f64 = 9.80665;
+/// Standard gravity, m/s² per g ([`triaid_measurement::STANDARD_GRAVITY`]; the unit `g` of
+/// the ADXL345 and the AH100B). The AH100B's ROS driver multiplies by 9.8; this crate uses the
+/// exact standard value.
+pub use triaid_measurement::STANDARD_GRAVITY;
 /// One gauss in µT.
 pub const GAUSS_IN_UT: f64 = 100.0;
 const DEG: f64 = std::f64::consts::PI / 180.0;

@@ -44,7 +44,10 @@ pub(crate) struct GravityState<T: Real> {
     /// Samples and time since the last gravity update (see
     /// [`GravityConfig::period`](super::GravityConfig::period)).
     pub wait: (u32, f64),
-    /// Gravity magnitude learned at rest, m/s².
+    /// Gravity magnitude, m/s²: the first sample's specific-force norm (the start is taken
+    /// as at rest, as the initial attitude is), [`STANDARD_GRAVITY`] before it. It is not
+    /// learned later: the zero-rate detector's rest (no rotation) includes straight-line
+    /// acceleration, which a learnt magnitude would take for gravity.
     pub magnitude: T,
     /// Start of the current continuous external-acceleration rejection, s.
     pub rejected_since: Option<f64>,

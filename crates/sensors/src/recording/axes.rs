@@ -43,12 +43,23 @@ impl SensorAxes {
 }
 
 impl fmt::Display for SensorAxes {
+    /// The sensors whose axes are not the body's (`mag=y,x,-z`), or all three when none is
+    /// turned (`gyro=x,y,z,accel=x,y,z,mag=x,y,z`); either parses back to the same axes.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "gyro={},accel={},mag={}",
-            self.gyro, self.accel, self.mag
-        )
+        let all = [
+            ("gyro", self.gyro),
+            ("accel", self.accel),
+            ("mag", self.mag),
+        ];
+        let only_turned = !self.is_identity();
+        let shown = all
+            .iter()
+            .filter(|(_, m)| !(only_turned && m.is_identity()));
+        for (i, (name, map)) in shown.enumerate() {
+            let sep = if i == 0 { "" } else { "," };
+            write!(f, "{sep}{name}={map}")?;
+        }
+        Ok(())
     }
 }
 
@@ -104,7 +115,11 @@ mod tests {
     #[test]
     fn text_round_trips_and_each_sensor_is_turned_by_its_own_map() {
         let a: SensorAxes = "mag=y,x,-z, gyro=-y,x,z".parse().unwrap();
+        assert_eq!(a.to_string(), "gyro=-y,x,z,mag=y,x,-z");
         assert_eq!(a.to_string().parse::<SensorAxes>().unwrap(), a);
+        let body = SensorAxes::default();
+        assert_eq!(body.to_string(), "gyro=x,y,z,accel=x,y,z,mag=x,y,z");
+        assert_eq!(body.to_string().parse::<SensorAxes>().unwrap(), body);
         assert_eq!("mag=yx-z,gyro=-yxz".parse::<SensorAxes>().unwrap(), a);
         assert!(a.accel.is_identity() && !a.is_identity());
         assert!("".parse::<SensorAxes>().unwrap().is_identity());

@@ -399,6 +399,17 @@ impl<R: BufRead, T: Real> RecordingReader<R, T> {
             },
         })?;
         self.summary.ignored_columns = columns.ignored().map(str::to_string).collect();
+        // What the user declared is said back with what was read.
+        if !self.options.units.is_si() {
+            self.summary
+                .notes
+                .push(format!("read as {}", self.options.units));
+        }
+        if !self.options.axes.is_identity() {
+            self.summary
+                .notes
+                .push(format!("axes {}", self.options.axes));
+        }
         self.parser = Some(RowParser::new(&columns, self.options.units));
         self.columns = Some(columns);
         self.header_lines = line_no;

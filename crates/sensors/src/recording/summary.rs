@@ -80,8 +80,10 @@ pub struct ReadSummary {
     pub skipped: Vec<SkippedRows>,
     /// Header names of the columns that hold no field, in header order.
     pub ignored_columns: Vec<String>,
-    /// Values that look like undeclared units (an accelerometer norm near 1, a field of
-    /// 0.5 "µT", rows seconds apart), one sentence each; filled when the input ends.
+    /// The declared units and sensor axes when they are not the defaults (`read as
+    /// time=s,gyro=deg/s,accel=g,mag=gauss`, `axes mag=y,x,-z`), from
+    /// the header on; then values that look like undeclared units (an accelerometer norm near
+    /// 1, a field of 0.5 "µT", rows seconds apart), one sentence each, when the input ends.
     pub notes: Vec<String>,
 }
 

@@ -5,8 +5,7 @@
 use std::fmt;
 use std::str::FromStr;
 
-/// Standard gravity, m/s² per g (the conventional value, CGPM 1901).
-pub const STANDARD_GRAVITY: f64 = 9.80665;
+pub use triaid_measurement::STANDARD_GRAVITY;
 
 /// Unit of the time column.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
