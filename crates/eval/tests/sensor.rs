@@ -9,7 +9,7 @@ use triaid_eval::scenario::scenario;
 use triaid_eval::{run_filter, Run, RunOptions};
 use triaid_filter::{presets, Sensor};
 use triaid_sensors::error_model::Bandwidth;
-use triaid_sensors::Ah100b;
+use triaid_sensors::{Ah100b, SmoothRandom, SmoothRandomConfig};
 
 /// Seeds of the `random` scenario (120 s of smooth random rotation and translation at
 /// 100 Hz). The figures of the AH100B were measured on seeds 201-219 while it was built,
@@ -59,23 +59,91 @@ fn the_ah100b_figures_fit_the_simulated_ah100b() {
 
     // The reported covariance against the errors: the mean over runs of each run's mean of
     // heading error² over the reported heading variance, within [0.5, 2] (issue #10's bound
-    // for an honest covariance).
-    let consistency = |runs: &[Run]| {
-        let c: Vec<_> = runs.iter().map(|r| r.scores.consistency.unwrap()).collect();
-        (
-            mean(c.iter().map(|c| c.heading.unwrap())),
-            mean(c.iter().map(|c| c.inclination)),
-        )
-    };
-    let (ch, ci) = consistency(&ah100b);
-    eprintln!("consistency heading {ch:.2}, inclination {ci:.2}");
+    // for an honest covariance). The inclination's is not, with the scenario's sustained
+    // acceleration undeclared: see `the_reported_tilt_covers_what_the_filter_is_told`.
+    let (ch, _) = consistency(&ah100b);
+    eprintln!("consistency heading {ch:.2}");
     assert!((0.5..=2.0).contains(&ch), "heading consistency {ch:.2}");
-    // Inclination: not within the bound in general (2.09 on these seeds, 1.2-3.8 over sets of
-    // 9-12 seeds from 201 to 324). A sustained horizontal acceleration tilts the low-passed
-    // specific force while its norm barely changes (by 1 / cos - 1: 0.4 % for 0.9 m/s²), so
-    // the acceleration share the reported covariance measures from the norm misses it. This
-    // bound, one and a half times the figure on these seeds, only catches a regression.
-    assert!(ci < 3.2, "inclination consistency {ci:.2}");
+}
+
+/// The mean over runs of each run's consistency (mean of error² over the reported
+/// variance), heading and inclination.
+fn consistency(runs: &[Run]) -> (f64, f64) {
+    let c: Vec<_> = runs.iter().map(|r| r.scores.consistency.unwrap()).collect();
+    (
+        mean(c.iter().map(|c| c.heading.unwrap())),
+        mean(c.iter().map(|c| c.inclination)),
+    )
+}
+
+/// `eskf` set for the AH100B on the `random` scenario with `motion` for its trajectory, and
+/// `overlay` over the sensor's figures.
+fn run_motion(motion: SmoothRandomConfig, overlay: Option<&str>, seed: u64) -> Run {
+    let mut s = scenario("random", None, seed).unwrap();
+    s.trajectory = Box::new(SmoothRandom::new(&SmoothRandomConfig { seed, ..motion }));
+    let records: Vec<_> = s.simulation(seed).unwrap().collect();
+    let overlay = overlay.map(|text| (text, std::path::Path::new("overlay.toml")));
+    let mut f = any_filter_for("eskf", Sensor::Ah100b, overlay).unwrap();
+    run_filter(&mut f, &records, RunOptions::default())
+}
+
+/// The reported tilt variance covers what the filter can see and what it is told, on the
+/// `random` scenario (the mean over runs of error² over the reported variance within
+/// [0.5, 2]):
+/// - rotation alone (the scenario without its translation): the gyro's scale and the
+///   accelerometer's timing in the low-pass (the timing's share follows the motion: a
+///   steady rotation about a horizontal axis builds it up, a rotation back and forth does
+///   not), measured 1.04; the heading, which the tilt drags, no more confident than
+///   that bound allows (measured 0.48: cautious);
+/// - with the translation, once the filter is told the scenario's acceleration spectrum
+///   (`gravity.sustained_acceleration`: its own standard deviation and bandwidth, 1 m/s² per
+///   axis up to 1 Hz, of which a 3 s low-pass keeps 8 %). Its tones reach down to a few mHz:
+///   a vehicle's sustained acceleration, which tilts the low-passed specific force while
+///   barely changing its norm, so that the norm's share alone reports a fraction of it (the
+///   mean ratio is several times higher undeclared).
+#[test]
+fn the_reported_tilt_covers_what_the_filter_is_told() {
+    let motion = SmoothRandomConfig {
+        duration: 120.0,
+        ..SmoothRandomConfig::default()
+    };
+    let still = SmoothRandomConfig {
+        accel_std: 0.0,
+        ..motion
+    };
+    let rotation: Vec<Run> = SEEDS.map(|s| run_motion(still, None, s)).collect();
+    let (ch, ci) = consistency(&rotation);
+    eprintln!("rotation only: consistency heading {ch:.2}, inclination {ci:.2}");
+    assert!((0.5..=2.0).contains(&ci), "inclination consistency {ci:.2}");
+    // The heading is reported a little cautiously there (0.48 on these seeds, 0.52 on
+    // 313-324), never too confidently.
+    assert!(ch <= 2.0, "heading consistency {ch:.2}");
+
+    // Twice the seeds: a run's few low tones make its sustained acceleration vary
+    // several-fold from seed to seed, and the declared spectrum is their mean.
+    let seeds = *SEEDS.start()..=SEEDS.end() + 12;
+    let declared = format!(
+        "[gravity]\nsustained_acceleration = {{ std = {}, bandwidth_hz = {} }}\n",
+        motion.accel_std, motion.bandwidth_hz
+    );
+    let told: Vec<Run> = seeds
+        .clone()
+        .map(|s| run_motion(motion, Some(&declared), s))
+        .collect();
+    let untold: Vec<Run> = seeds.map(|s| run_motion(motion, None, s)).collect();
+    let (th, ti) = consistency(&told);
+    let (_, ui) = consistency(&untold);
+    eprintln!("declared: consistency heading {th:.2}, inclination {ti:.2}; undeclared {ui:.2}");
+    assert!((0.5..=2.0).contains(&th), "heading consistency {th:.2}");
+    assert!((0.5..=2.0).contains(&ti), "inclination consistency {ti:.2}");
+    assert!(
+        ui > 2.0 * ti,
+        "inclination consistency {ui:.2} undeclared, {ti:.2} declared"
+    );
+    // The estimate is the same: the declaration only reports.
+    for (a, b) in told.iter().zip(&untold) {
+        assert_eq!(a.scores.total_rmse_deg, b.scores.total_rmse_deg);
+    }
 }
 
 /// The module's gyro lags the motion by its low-pass's group delay (the model's one-pole

@@ -49,10 +49,10 @@ pub use baseline::{
     TriadFilter, TriadFilterConfig, TriaidFilter, TriaidFilterConfig,
 };
 pub use eskf::{
-    CarriedFieldConfig, CarriedFieldEstimate, ConfiguredSource, Eskf, EskfConfig,
-    ExternalAccelerationConfig, FieldReference, FrameComponents, GravityConfig, GyroScaleConfig,
-    HardIronConfig, HardIronEstimate, HeadingConfig, MagDisturbanceConfig, MagnetometerUse,
-    Propagation, RestConfig, TriaidCorrelation, TriaidFusionConfig,
+    AccelerationSpectrum, CarriedFieldConfig, CarriedFieldEstimate, ConfiguredSource, Eskf,
+    EskfConfig, ExternalAccelerationConfig, FieldReference, FrameComponents, GravityConfig,
+    GyroScaleConfig, HardIronConfig, HardIronEstimate, HeadingConfig, MagDisturbanceConfig,
+    MagnetometerUse, Propagation, RestConfig, TriaidCorrelation, TriaidFusionConfig,
 };
 #[cfg(feature = "toml")]
 pub use overlay::{overlay, OverlayError};

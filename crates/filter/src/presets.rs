@@ -420,6 +420,7 @@ impl<T: Real> Default for GravityConfig<T> {
             report_acceleration: true,
             rate_error: T::lit(GYRO_RATE_ERROR),
             timing: ACCEL_TIMING,
+            sustained_acceleration: None,
             adapt_tau: true,
         }
     }

@@ -406,27 +406,37 @@ fn a_gyro_rate_error_in_the_low_pass_is_covered_by_the_reported_tilt_variance() 
     });
 }
 
-/// An accelerometer one row (10 ms) late against the gyro, turning at 2 rad/s per axis (ten
-/// seeds): each of its samples shows gravity where the body was 10 ms before, `|w| d` off,
-/// and a steady rotation keeps that in the low-pass (the low-pass's time constant fixed at
-/// 3 s: the simulated gyro has no rate error to shorten it for, so that this share is alone).
-/// With `timing = d` the reported tilt variance adds `d²` times the squared rate low-passed
-/// over `tau` per axis: within 10 % of `d²` times the mean squared rate, as the rate error's
-/// share (measured within 1 %). It covers the error (mean of `error² / tilt variance` below 1:
-/// measured 0.08, a bound: only the rate across the vertical moves up, and the updates smooth
-/// the low-passed vector further), where without it the covariance claims hundreds of times
-/// less (451). The estimate is the same with and without.
+/// An accelerometer one row (10 ms) late against the gyro, turning at 2 rad/s per axis in
+/// smooth random directions (ten seeds): each of its samples shows gravity where the body was
+/// 10 ms before, `w x f d` off, and the low-pass keeps the part of that its rotation does not
+/// average out: `d` times the low-passed `f x w` turned along with it (a steady rotation about a
+/// horizontal axis keeps all of `|w| d`, a rotation back and forth little of it). With
+/// `timing = d` the reported tilt variance adds that share; per tilt axis at most half of
+/// `d²` times the mean squared rate (the steady rotation's), measured 3-17 % of it. The
+/// estimate is the same with and without.
+/// - With the gyro bias held (known, no walk, no zero-rate update) the tilt error is the
+///   low-pass's, and the share covers it honestly: mean of `error² / tilt variance` within
+///   [0.5, 2] (measured 1.03), hundreds without it (460).
+/// - With the bias learnt the gravity updates take part of the low-pass's rate-correlated
+///   error for bias, which the share does not model: measured 1.98 (40 seeds: 2.1), 451
+///   without it. The squared rate low-passed, which this share replaced, reported 25 times
+///   more and gave 0.08.
 #[test]
 fn an_accelerometer_late_against_the_gyro_is_covered_by_the_reported_tilt_variance() {
+    const RUNS: u64 = 10;
     let s = Sensors {
         rate_amplitude: 2.0,
         ..Sensors::default()
     };
     let late = s.dt;
-    let run = |seed: u64, timing: f64| {
+    let run = |seed: u64, timing: f64, bias_held: bool| {
         let mut config = eskf_config(Variant::Eskf, &s);
-        let gravity = config.gravity.as_mut().unwrap();
-        gravity.timing = timing;
+        if bias_held {
+            config.initial_bias_std = 1e-9;
+            config.bias_random_walk = 0.0;
+            config.zero_rate = None;
+        }
+        config.gravity.as_mut().unwrap().timing = timing;
         let mut previous: Option<Vector3<f64>> = None;
         covered_with(config, s, 900 + seed, move |st| {
             let now = st.sample.accel;
@@ -436,7 +446,36 @@ fn an_accelerometer_late_against_the_gyro_is_covered_by_the_reported_tilt_varian
             previous = Some(now);
         })
     };
-    rate_share_is_covered("timing", late * late, |seed, with| {
-        run(seed, if with { late } else { 0.0 })
-    });
+    for bias_held in [true, false] {
+        let (mut with, mut without) = (0.0, 0.0);
+        for seed in 0..RUNS {
+            let (c_with, e_with) = run(seed, late, bias_held);
+            let (c_without, e_without) = run(seed, 0.0, bias_held);
+            assert_eq!(
+                e_with, e_without,
+                "the estimate must not depend on what is reported"
+            );
+            // Both tilt axes: twice the per-axis share.
+            let added = (c_with.tilt_variance - c_without.tilt_variance) / 2.0;
+            let steady = late * late * c_with.rate2 / 2.0;
+            eprintln!(
+                "seed {seed}: added / steady rotation's {:.3}",
+                added / steady
+            );
+            assert!(
+                added > 0.0 && added <= steady,
+                "seed {seed}: added {added:e}, a steady rotation's {steady:e}"
+            );
+            with += c_with.tilt_ratio / RUNS as f64;
+            without += c_without.tilt_ratio / RUNS as f64;
+        }
+        eprintln!(
+            "bias held {bias_held}: mean error² / tilt variance {with:.3}; without the \
+             timing's share {without:.0}"
+        );
+        if bias_held {
+            assert!((0.5..=2.0).contains(&with), "{with}");
+        }
+        assert!(without > 100.0, "{without}");
+    }
 }

@@ -220,7 +220,10 @@ pub struct GravityConfig<T> {
     /// direction, which the updates take for up, errs by about `e |w| tau`. Each tilt axis
     /// gets `(e tau)²` times the squared rate low-passed over `tau` (and the heading its
     /// `tan²(dip)` share, as with [`residual_bias`](Self::residual_bias)); a steady rotation
-    /// adds up so, a back-and-forth one partly cancels. Not with the scale-factor states
+    /// adds up so, a back-and-forth one partly cancels: the bound is kept for both, since
+    /// the samples' error also reaches the bias the gravity updates learn, and the attitude
+    /// the gyro carries between them (in a test of a 2/3 % scale error at 2 rad/s it covers
+    /// the tilt error with room, mean error² / variance 0.33). Not with the scale-factor states
     /// ([`EskfConfig::gyro_scale`]), whose covariance covers it. The filter's own covariance,
     /// which weighs the updates, is left alone. Default [`GYRO_RATE_ERROR`].
     ///
@@ -229,13 +232,32 @@ pub struct GravityConfig<T> {
     /// Uncertainty of the accelerometer's timing against the gyro's, s, that the reported
     /// attitude covariance covers in the low-passed specific force: the low-pass turns each
     /// sample with the gyro as if it had been taken at its row's time, and one taken `d`
-    /// earlier or later is off by the rotation in between, `|w| d`, which a steady rotation
-    /// keeps in the low-pass whatever its time constant. Each tilt axis gets `d²` times the
-    /// squared rate low-passed over `tau` (with [`rate_error`](Self::rate_error)'s share).
-    /// Default [`ACCEL_TIMING`].
+    /// later has seen gravity turned by `-d w x f` in the body frame. The filter follows the
+    /// low-passed vector's sensitivity to `d`, the low-pass of `f x w` turned along with it,
+    /// and each tilt axis gets half of `d²` times its part across the vector, over the
+    /// vector's squared length (with [`rate_error`](Self::rate_error)'s share): a steady
+    /// rotation about a horizontal axis keeps `|w| d` whatever the time constant, a rotation
+    /// back and forth averages out. The low-pass's error is all it
+    /// covers: the gravity updates take part of it for gyro bias, which on a simulated 10 ms
+    /// late accelerometer doubles the tilt error's variance
+    /// (`tests/reported_covariance.rs`). Default [`ACCEL_TIMING`].
     ///
     /// [`ACCEL_TIMING`]: crate::presets::ACCEL_TIMING
     pub timing: f64,
+    /// The horizontal acceleration the platform sustains, which the reported attitude
+    /// covariance covers as far as the low-pass keeps it; `None` (the default) declares none.
+    /// An acceleration that lasts longer than the low-pass's time constant tilts the
+    /// low-passed specific force by its horizontal part over g, and no observation tells it
+    /// from a tilt: the norm, which the [`report_acceleration`](Self::report_acceleration)
+    /// share measures, moves with its vertical part only (a horizontal 0.5 m/s² changes it by
+    /// 0.1 %). A body whose position stays within reach (a hand, a robot arm, a walker's
+    /// sensor) sustains almost none: its acceleration is `(2 pi f)²` times its displacement,
+    /// small at low frequencies. A vehicle does (a car speeding up, an aircraft's turn), and
+    /// its user declares it here; each tilt axis then gets at least the share of the
+    /// declared spectrum that the low-pass keeps (see [`AccelerationSpectrum`]), and the
+    /// heading its `tan²(dip)` share. The filter's own covariance is left alone.
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::value"))]
+    pub sustained_acceleration: Option<AccelerationSpectrum<T>>,
     /// Whether the low-pass's time constant follows the motion, at most `tau`: shorter where
     /// the gyro's rate error in the turned samples would outweigh the linear acceleration the
     /// low-pass averages. Per tilt axis the low-passed direction errs by the rate error's
@@ -257,6 +279,36 @@ pub struct GravityConfig<T> {
     /// backwards 2.965 -> 2.942, `saturate:500` 5.16 -> 4.64; the simulated AH100B flights,
     /// whose accelerometer noise exceeds the acceleration share, keep 3 s.
     pub adapt_tau: bool,
+}
+
+/// A platform's horizontal acceleration as a flat spectrum
+/// ([`GravityConfig::sustained_acceleration`]): standard deviation `std` per horizontal axis
+/// (m/s²), its power spread evenly over the frequencies up to `bandwidth_hz`. An exponential
+/// low-pass of time constant `t` keeps `1 / (1 + (2 pi f t)²)` of a frequency's power, so of
+/// the whole `atan(2 pi t B) / (2 pi t B)` (8 % for 1 Hz and 3 s): each tilt axis gets
+/// `std²` times that over `g²`, at the time constant in use.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields),
+    serde(bound(deserialize = "T: Real + serde::Deserialize<'de>"))
+)]
+pub struct AccelerationSpectrum<T> {
+    /// Standard deviation of each horizontal component of the acceleration, m/s².
+    pub std: T,
+    /// The highest frequency of the acceleration, Hz.
+    pub bandwidth_hz: f64,
+}
+
+impl<T: Real> AccelerationSpectrum<T> {
+    /// The variance per horizontal axis that an exponential low-pass of time constant `tau`
+    /// (s) keeps, (m/s²)².
+    pub fn kept_variance(&self, tau: f64) -> T {
+        let x = 2.0 * core::f64::consts::PI * tau * self.bandwidth_hz;
+        let kept = if x > 0.0 { x.atan() / x } else { 1.0 };
+        self.std * self.std * T::lit(kept)
+    }
 }
 
 /// Sustained external acceleration (see [`GravityConfig::external_acceleration`]): the
@@ -631,6 +683,13 @@ impl<T: Real> EskfConfig<T> {
             check_non_negative(g.residual_bias, "gravity.residual_bias")?;
             check_non_negative(g.rate_error, "gravity.rate_error")?;
             check_non_negative_f64(g.timing, "gravity.timing")?;
+            if let Some(a) = &g.sustained_acceleration {
+                check_non_negative(a.std, "gravity.sustained_acceleration.std")?;
+                check_positive_f64(
+                    a.bandwidth_hz,
+                    "gravity.sustained_acceleration.bandwidth_hz",
+                )?;
+            }
             check_non_negative(g.acceleration_gain, "gravity.acceleration_gain")?;
             check_positive_f64(g.acceleration_tau, "gravity.acceleration_tau")?;
             if let Some(x) = g.norm_gate {

@@ -34,6 +34,9 @@ pub(crate) struct GravityState<T: Real> {
     /// The squared rate the gyro measured, low-passed over the accelerometer low-pass's time
     /// constant, (rad/s)² (for [`GravityConfig::rate_error`](super::GravityConfig::rate_error)).
     pub rate2_lp: T,
+    /// Sensitivity of `accel_lp` to the accelerometer's timing against the gyro's,
+    /// `d accel_lp / d d`, m/s³ (for the reported timing share).
+    pub lp_timing_sens: Vector3<T>,
     /// The low-pass's time constant in use, s, when it follows the motion
     /// ([`GravityConfig::adapt_tau`](super::GravityConfig::adapt_tau)); `None`: the
     /// configured one.
@@ -91,6 +94,7 @@ impl<T: Real> GravityState<T> {
             accel_lp_start: MeanStart::filled(),
             lin_acc2: T::zero(),
             rate2_lp: T::zero(),
+            lp_timing_sens: Vector3::zeros(),
             tau_now: None,
             norm_deviation: NormDeviation::new(),
             wait: (0, 0.0),
@@ -187,6 +191,44 @@ impl<T: Real> GravityState<T> {
     /// with [`GravityConfig::adapt_tau`](super::GravityConfig::adapt_tau), or that).
     pub fn tau_in_use(&self, configured: f64) -> f64 {
         self.tau_now.unwrap_or(configured)
+    }
+
+    /// Follows the low-pass's sensitivity to the accelerometer's timing through one step of
+    /// `dt` s: the body turned by `step` (`end_from_start` its matrix), the new sample
+    /// `accel` enters with the weight `1 - keep`. A sample taken `d` later than its row has
+    /// seen gravity turned by `-d w x f` in the body frame (`f` the sample, `w` the step's
+    /// rate), so `J = d lp / d d` follows `J <- keep dAᵀ J + (1 - keep) (f x w)`: the
+    /// low-pass of `f x w`, turned along with the low-passed vector. A steady rotation about
+    /// a horizontal axis builds it up to `g |w|`; a rotation back and forth, or about the
+    /// vertical (which leaves gravity where it is), keeps it small.
+    pub fn follow_timing(
+        &mut self,
+        end_from_start: &Matrix3<T>,
+        accel: &Vector3<T>,
+        step: &UnitQuaternion<T>,
+        dt: f64,
+        keep: T,
+    ) {
+        // The step's rotation vector over its duration, to within (w dt)² / 24 relative.
+        let rate = step.imag() * T::lit(2.0 / dt);
+        self.lp_timing_sens =
+            end_from_start * self.lp_timing_sens * keep + accel.cross(&rate) * (T::one() - keep);
+    }
+
+    /// The tilt variance per axis of the accelerometer's timing (standard deviation
+    /// `timing`, s) in the low-passed specific force, rad²: the low-passed vector errs by
+    /// `J d` ([`Self::follow_timing`]), which tilts its direction by the part across it over
+    /// its length; half the tilt variance on each of the two tilt axes.
+    pub fn timing_share(&self, timing: T) -> T {
+        let Some(v) = self.accel_lp else {
+            return T::zero();
+        };
+        let n2 = v.norm_squared();
+        if !(n2 > T::zero()) {
+            return T::zero();
+        }
+        let across = (v / n2.sqrt()).cross(&self.lp_timing_sens);
+        across.norm_squared() * timing * timing / (n2 * T::lit(2.0))
     }
 
     /// The tilt variance per axis of the linear acceleration left in the low-passed specific
@@ -291,13 +333,27 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         };
         let tilt = g.residual_bias / self.state.gravity.magnitude;
         let mut var = tilt * tilt;
+        let declared = match (g.sustained_acceleration, g.tau) {
+            (Some(spectrum), Some(tau)) => {
+                let gs = &self.state.gravity;
+                let m = gs.magnitude;
+                spectrum.kept_variance(gs.tau_in_use(tau)) / (m * m)
+            }
+            _ => T::zero(),
+        };
         if g.report_acceleration {
-            var += self.state.gravity.residual_acceleration_variance(g);
+            var += self
+                .state
+                .gravity
+                .residual_acceleration_variance(g)
+                .max(declared);
+        } else {
+            var += declared;
         }
         if let Some((rate_error, timing, tau)) = self.rate_shares() {
-            let turned = rate_error * T::lit(self.state.gravity.tau_in_use(tau));
-            let late = T::lit(timing);
-            var += self.state.gravity.rate2_lp * (turned * turned + late * late);
+            let gs = &self.state.gravity;
+            let turned = rate_error * T::lit(gs.tau_in_use(tau));
+            var += gs.rate2_lp * turned * turned + gs.timing_share(T::lit(timing));
         }
         var
     }
@@ -388,7 +444,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     ) -> bool {
         self.track_linear_acceleration(sample, dt);
         self.follow_rate(dt, &body_change.0);
-        let lp_white_factor = self.lowpass_accel(sample, dt, &body_change.1);
+        let lp_white_factor = self.lowpass_accel(sample, dt, (&body_change.0, &body_change.1));
         let Some(gc) = self.config.gravity else {
             return false;
         };
@@ -494,7 +550,12 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     /// (the gravity observation and the TRIAID external-acceleration test use it), after a
     /// step `dt` (s) whose body rotation is `end_from_start`. Returns the white-equivalent
     /// variance factor of the noise left in it (see the module documentation of the ESKF).
-    fn lowpass_accel(&mut self, sample: &ImuSample<T>, dt: f64, end_from_start: &Matrix3<T>) -> T {
+    fn lowpass_accel(
+        &mut self,
+        sample: &ImuSample<T>,
+        dt: f64,
+        (step, end_from_start): (&UnitQuaternion<T>, &Matrix3<T>),
+    ) -> T {
         let configured = self.config.gravity.as_ref().and_then(|g| g.tau);
         let tau = self
             .state
@@ -502,6 +563,12 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             .tau_in_use(configured.unwrap_or(ACCEL_LOWPASS_TAU));
         let norm_gate = self.config.gravity.as_ref().and_then(|gc| gc.norm_gate);
         let propagation = self.config.propagation;
+        // The timing share's sensitivity, where it is reported (with gyro propagation).
+        let timing_followed = (self
+            .rate_shares()
+            .is_some_and(|(_, timing, _)| timing > 0.0)
+            && dt > 0.0)
+            .then_some((step, propagation == Propagation::Gyro));
         let scale = self.coef.active.scale().then_some(&mut self.state.scale);
         let gs = &mut self.state.gravity;
         let g = gs.magnitude;
@@ -536,6 +603,9 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         } else if propagation == Propagation::Gyro {
             gs.accel_lp_bias =
                 (end_from_start * gs.accel_lp_bias - so3::skew(&rotated) * T::lit(dt)) * keep;
+        }
+        if let Some((step, true)) = timing_followed {
+            gs.follow_timing(end_from_start, &sample.accel, step, dt, keep);
         }
         gs.accel_lp = Some(rotated * keep + sample.accel * (T::one() - keep));
         let k = if norm_ok { k_nom } else { T::one() };

@@ -663,6 +663,7 @@ impl<T: Real, S: triaid_measurement::IncrementSource<T> + Clone> super::Eskf<T, 
         g.accel_lp_var = T::one();
         g.accel_lp_start = crate::common::MeanStart::started();
         g.accel_lp_bias = Matrix3::zeros();
+        g.lp_timing_sens = Vector3::zeros();
         self.state.scale.accel_lp = Matrix3::zeros();
     }
 

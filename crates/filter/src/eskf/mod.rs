@@ -154,8 +154,8 @@ use triaid_measurement::{ImuSample, IncrementSource, Real};
 
 pub use carried_field::{CarriedFieldConfig, CarriedFieldEstimate};
 pub use config::{
-    EskfConfig, ExternalAccelerationConfig, FrameComponents, GravityConfig, HeadingConfig,
-    MagnetometerUse, Propagation, TriaidCorrelation, TriaidFusionConfig,
+    AccelerationSpectrum, EskfConfig, ExternalAccelerationConfig, FrameComponents, GravityConfig,
+    HeadingConfig, MagnetometerUse, Propagation, TriaidCorrelation, TriaidFusionConfig,
 };
 pub use gyro_fault::GyroFaultConfig;
 pub use gyro_scale::GyroScaleConfig;
