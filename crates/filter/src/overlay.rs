@@ -157,6 +157,35 @@ mod tests {
     }
 
     #[test]
+    fn a_sustained_acceleration_is_declared_as_a_spectrum_and_checked() {
+        let text = "[gravity]\nsustained_acceleration = { std = 0.5, bandwidth_hz = 0.2 }\n";
+        let c = eskf(Variant::Eskf, text).unwrap();
+        let a = c.gravity.unwrap().sustained_acceleration.unwrap();
+        assert_eq!((a.std, a.bandwidth_hz), (0.5, 0.2));
+        c.validate().unwrap();
+        // What a 3 s low-pass keeps of it: atan(x) / x of its variance, x = 2 pi 3 s 0.2 Hz.
+        let x = 2.0 * core::f64::consts::PI * 3.0 * 0.2;
+        assert!((a.kept_variance(3.0) - 0.25 * x.atan() / x).abs() < 1e-15);
+        // Off by default, `false` keeps it off, `true` has no defaults to turn on.
+        assert_eq!(
+            presets::eskf::<f64>()
+                .gravity
+                .unwrap()
+                .sustained_acceleration,
+            None
+        );
+        let off = eskf(Variant::Eskf, "[gravity]\nsustained_acceleration = false\n").unwrap();
+        assert_eq!(off, presets::eskf());
+        assert!(eskf(Variant::Eskf, "[gravity]\nsustained_acceleration = true\n").is_err());
+        // A negative spread or a bandwidth that is not positive is refused, by name.
+        for bad in ["std = -0.1, bandwidth_hz = 1", "std = 1, bandwidth_hz = 0"] {
+            let text = format!("[gravity]\nsustained_acceleration = {{ {bad} }}\n");
+            let err = eskf(Variant::Eskf, &text).unwrap().validate().unwrap_err();
+            assert!(err.to_string().contains("sustained_acceleration"), "{err}");
+        }
+    }
+
+    #[test]
     fn every_optional_block_can_be_switched_off_and_on() {
         let c = eskf(
             Variant::Eskf,

@@ -305,9 +305,13 @@ impl<T: Real> AccelerationSpectrum<T> {
     /// The variance per horizontal axis that an exponential low-pass of time constant `tau`
     /// (s) keeps, (m/s²)².
     pub fn kept_variance(&self, tau: f64) -> T {
-        let x = 2.0 * core::f64::consts::PI * tau * self.bandwidth_hz;
-        let kept = if x > 0.0 { x.atan() / x } else { 1.0 };
-        self.std * self.std * T::lit(kept)
+        let x = T::lit(2.0 * core::f64::consts::PI * tau * self.bandwidth_hz);
+        let kept = if x > T::zero() {
+            x.atan() / x
+        } else {
+            T::one()
+        };
+        self.std * self.std * kept
     }
 }
 
