@@ -433,5 +433,27 @@ fn calibration_report(input: &Path, c: &triaid_sensors::Calibration) -> String {
             );
         }
     }
+    match &c.mag_delay {
+        Some(d) => {
+            let (ms, std) = (d.delay * 1e3, d.std * 1e3);
+            let way = if d.delay >= 0.0 { "behind" } else { "ahead of" };
+            let _ = writeln!(
+                r,
+                "mag timing: {:.1} ms {way} the gyro (± {std:.1} ms, from {} rows; not in the \
+                 file: a filter's magnetometer timing uncertainty, `carried_field.timing` in a \
+                 --config file, is at least {:.3} s)",
+                ms.abs(),
+                d.rows,
+                (d.delay.abs() + 2.0 * d.std)
+            );
+        }
+        None => {
+            let _ = writeln!(
+                r,
+                "mag timing: not measured (the recording turns too little to tell the \
+                 magnetometer's delay against the gyro)"
+            );
+        }
+    }
     r
 }

@@ -76,6 +76,9 @@ fn calibrate_writes_a_file_that_run_and_eval_apply() {
         "coverage:   good",
         // No still period in this motion: said, and no [gyro] section.
         "gyro bias:  not calibrated",
+        // The simulated magnetometer is ahead of the gyro, which lags behind its 40 Hz
+        // one-pole (`crates/sensors/tests/calibration.rs`).
+        "ms ahead of the gyro",
         "wrote",
     ] {
         assert!(text.contains(expected), "missing {expected:?} in\n{text}");

@@ -150,3 +150,69 @@ fn replayed_broad_truth_matches_the_recorded_gyro() {
     eprintln!("replay rate vs gyro: relative rms difference {ratio:.3}");
     assert!(ratio < 0.3, "{ratio}");
 }
+
+/// The magnetometer's delay against the gyro, fitted on each trial that calibrates (the
+/// others turn too little for the ellipsoid fit, or carry a magnet): one sensor, one delay.
+/// Each trial's estimate lies within its error bound of the trials' weighted mean (5.41
+/// jackknife standard deviations, with the mean's own: the Student t's 99.9 % quantile for
+/// seven degrees of freedom), 9-10.5 ms behind the gyro: against the optical truth the gyro
+/// lags by about 1.2 rows (4 ms) and the magnetometer by about 4 (14 ms), measured apart from
+/// this fit (measured 9.56 ± 0.06 over six trials, each 9.1-10.1 within 0.1-0.6 ms). Played
+/// backwards in time (rows reversed on the same clock, rates negated) the magnetometer is as
+/// far ahead.
+#[test]
+#[ignore = "needs ../shared"]
+fn broad_magnetometer_lags_its_gyro_by_one_delay() {
+    use triaid_sensors::calibration::{calibrate, StillOptions};
+    let mut fits = Vec::new();
+    for (name, _) in EXPECTED {
+        let records =
+            triaid_sensors::recording::read_recording::<f64>(&broad_dir().join(name)).unwrap();
+        let samples: Vec<_> = records.iter().map(|r| r.sample).collect();
+        let Ok(c) = calibrate(&samples, &StillOptions::default()) else {
+            continue;
+        };
+        let d = c.mag_delay.expect("a calibrated trial turns enough");
+        let end = samples.last().unwrap().t;
+        let backwards: Vec<_> = samples
+            .iter()
+            .rev()
+            .map(|s| triaid_measurement::ImuSample {
+                t: end - s.t,
+                gyro: s.gyro.map(|w| -w),
+                ..*s
+            })
+            .collect();
+        let b = calibrate(&backwards, &StillOptions::default())
+            .unwrap()
+            .mag_delay
+            .unwrap();
+        eprintln!(
+            "{name}: {:.2} ms (± {:.2}), backwards {:.2} (± {:.2})",
+            d.delay * 1e3,
+            d.std * 1e3,
+            b.delay * 1e3,
+            b.std * 1e3
+        );
+        let bound = 5.41 * (d.std.powi(2) + b.std.powi(2)).sqrt();
+        assert!(
+            (d.delay + b.delay).abs() < bound,
+            "{name}: {d:?} backwards {b:?}"
+        );
+        fits.push(d);
+    }
+    assert!(fits.len() >= 5, "{} trials calibrated", fits.len());
+    let weight: f64 = fits.iter().map(|d| d.std.powi(-2)).sum();
+    let mean = fits.iter().map(|d| d.delay * d.std.powi(-2)).sum::<f64>() / weight;
+    let mean_std = weight.powf(-0.5);
+    eprintln!(
+        "weighted mean {:.2} ms (± {:.2})",
+        mean * 1e3,
+        mean_std * 1e3
+    );
+    assert!((0.009..=0.0105).contains(&mean), "{mean}");
+    for d in &fits {
+        let bound = 5.41 * (d.std.powi(2) + mean_std.powi(2)).sqrt();
+        assert!((d.delay - mean).abs() < bound, "{d:?} against {mean}");
+    }
+}

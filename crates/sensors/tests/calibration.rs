@@ -401,3 +401,57 @@ fn calibration_file_round_trips_and_rejects_bad_values() {
         assert!(matches!(err, CalibrationError::File(_)), "{bad}: {err}");
     }
 }
+
+/// The magnetometer's delay against the gyro ([`calibrate`]'s `mag_delay`, fitted on the
+/// calibrated values): on the simulated AH100B with its iron errors (75 Hz magnetometer
+/// held at the 100 Hz output, gyro behind its 40 Hz one-pole), the same recording with every
+/// magnetometer value moved `k` rows later is fitted `k` rows (10 ms each) later, within the
+/// two fits' error bound (their jackknife standard deviations have seven degrees of freedom:
+/// 5.41 is the Student t's 99.9 % two-sided quantile; measured 10.00 and 30.00 ms for 1 and
+/// 3 rows, within 0.2-0.35 ms). Unmoved, the model's magnetometer is ahead of its gyro
+/// (measured 4.4 ms): the gyro lags behind its 40 Hz one-pole (4.0 ms at low frequencies),
+/// the magnetometer has no filter.
+#[test]
+fn the_magnetometer_delay_against_the_gyro_is_measured() {
+    for seed in [1, 2] {
+        let records = simulate(rich_random_motion(seed), iron_model(), seed);
+        let base = calibrate(&samples(&records), &StillOptions::default()).unwrap();
+        let d0 = base.mag_delay.expect("a delay from rich rotation");
+        eprintln!("seed {seed}: {d0:?}");
+        assert!(d0.std < 1e-3, "{d0:?}");
+        let gyro_lag = 1.0 / (2.0 * std::f64::consts::PI * 40.0);
+        assert!(d0.delay < 0.0 && d0.delay > -2.0 * gyro_lag, "{d0:?}");
+        for k in [1usize, 3] {
+            let mut late = samples(&records);
+            for i in (0..late.len()).rev() {
+                late[i].mag = if i >= k { late[i - k].mag } else { None };
+            }
+            let d = calibrate(&late, &StillOptions::default())
+                .unwrap()
+                .mag_delay
+                .unwrap();
+            let moved = d.delay - d0.delay;
+            let bound = 5.41 * (d.std.powi(2) + d0.std.powi(2)).sqrt();
+            eprintln!(
+                "  {k} rows later: {:.2} ms (± {:.2})",
+                moved * 1e3,
+                bound * 1e3
+            );
+            assert!(
+                (moved - k as f64 * 0.01).abs() < bound,
+                "seed {seed}, {k} rows: moved {moved} s, bound {bound} s"
+            );
+        }
+    }
+    // A still recording says nothing about it.
+    let still = simulate(
+        Static {
+            nav_from_body: UnitQuaternion::identity(),
+            duration: 30.0,
+        },
+        Ah100b::default(),
+        1,
+    );
+    let s = samples(&still);
+    assert_eq!(triaid_sensors::calibration::mag_delay(&s), None);
+}

@@ -12,6 +12,8 @@
 //! - [`fit_magnetometer`]: the ellipsoid fit alone ([`MagFit`], with its residual, field norm
 //!   and [`Coverage`]);
 //! - [`longest_still_period`]: the still period and its mean gyro ([`StillPeriod`]);
+//! - [`mag_delay`]: the magnetometer's delay against the gyro ([`MagDelay`]), from the
+//!   kinematics of a field fixed in the world;
 //! - [`CalibrationFile`]: the TOML file (`triaid calibrate` writes it, `run` and `eval` read
 //!   it with `--calibration`);
 //! - [`apply_calibration`]: a calibration applied to records.
@@ -41,6 +43,7 @@
 pub mod ellipsoid;
 pub mod file;
 pub mod still;
+pub mod timing;
 
 pub use ellipsoid::{
     fit_magnetometer, Coverage, CoverageVerdict, MagFit, COVERAGE_BINS, INSUFFICIENT_CONSTRAINT,
@@ -48,6 +51,7 @@ pub use ellipsoid::{
 };
 pub use file::{CalibrationFile, GyroSection, MagSection};
 pub use still::{longest_still_period, StillOptions, StillPeriod};
+pub use timing::{mag_delay, MagDelay, MAX_MAG_DELAY};
 
 use nalgebra::Vector3;
 use triaid_measurement::{ImuCalibration, ImuSample, Real};
@@ -137,6 +141,10 @@ pub struct Calibration {
     pub still: Option<StillPeriod>,
     /// Samples read (rows), of which [`MagFit::samples`] had a fresh magnetometer value.
     pub samples: usize,
+    /// The magnetometer's delay against the gyro, fitted on the calibrated values
+    /// ([`mag_delay`]); `None` when the recording does not tell (too little rotation). Not
+    /// part of the file: it is reported, for the filter's magnetometer timing uncertainty.
+    pub mag_delay: Option<MagDelay>,
 }
 
 impl Calibration {
@@ -156,18 +164,27 @@ impl Calibration {
 
 /// Calibrates from a batch of samples (in time order, body frame): the ellipsoid fit over the
 /// fresh magnetometer values ([`fit_magnetometer`]) and the gyro bias over the longest still
-/// period ([`longest_still_period`] with `still`). Fails when the magnetometer fit does;
-/// never panics.
+/// period ([`longest_still_period`] with `still`), and the magnetometer's delay against the
+/// gyro on the calibrated values ([`mag_delay`]). Fails when the magnetometer fit does; never
+/// panics.
 pub fn calibrate(
     samples: &[ImuSample<f64>],
     still: &StillOptions,
 ) -> Result<Calibration, CalibrationError> {
     let mags: Vec<Vector3<f64>> = samples.iter().filter_map(|s| s.mag).collect();
     let mag = fit_magnetometer(&mags)?;
+    let calibrated: Vec<ImuSample<f64>> = samples
+        .iter()
+        .map(|s| ImuSample {
+            mag: s.mag.map(|m| mag.calibration.apply(&m)),
+            ..*s
+        })
+        .collect();
     Ok(Calibration {
         mag,
         still: longest_still_period(samples, still),
         samples: samples.len(),
+        mag_delay: mag_delay(&calibrated),
     })
 }
 
