@@ -366,6 +366,7 @@ impl<T: Real> Default for EskfConfig<T> {
             gyro_scale_std: T::zero(),
             gyro_rate_noise: T::lit(GYRO_RATE_NOISE),
             gyro_delay: GYRO_DELAY,
+            mag_delay: 0.0,
             gyro_scale: None,
             initial_bias_std: T::lit(INITIAL_BIAS_STD),
             anchor_heading_std: T::lit(ANCHOR_HEADING_STD),

@@ -71,3 +71,22 @@ fn a_delay_outside_zero_to_one_second_is_refused() {
         assert!(Eskf::new(c).is_err(), "{d}");
     }
 }
+
+#[test]
+fn a_magnetometer_delay_beyond_a_second_either_way_is_refused() {
+    for d in [-1.5, 1.5, f64::NAN, f64::INFINITY] {
+        let c = EskfConfig {
+            mag_delay: d,
+            ..presets::eskf::<f64>()
+        };
+        let err = Eskf::new(c).unwrap_err().to_string();
+        assert!(err.contains("mag_delay"), "{d}: {err}");
+    }
+    for d in [-0.02, 0.0, 0.0096] {
+        let c = EskfConfig {
+            mag_delay: d,
+            ..presets::eskf::<f64>()
+        };
+        assert!(Eskf::new(c).is_ok(), "{d}");
+    }
+}

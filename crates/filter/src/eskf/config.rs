@@ -527,6 +527,17 @@ pub struct EskfConfig<T> {
     ///
     /// [`GYRO_DELAY`]: crate::presets::GYRO_DELAY
     pub gyro_delay: f64,
+    /// Delay of the magnetometer's values behind the gyro's rows, s (negative: ahead), as
+    /// `triaid calibrate` measures it (`triaid_sensors::calibration::mag_delay`): each fresh
+    /// value is turned forward to its row's time by the gyro's bias-corrected rate,
+    /// `Exp(-(w - b) mag_delay) m` (the field fixed in the world turns against the body), before
+    /// the filter uses it. On the simulated AH100B with its magnetometer 30 ms late it
+    /// recovers 84 % of what the delay cost (`crates/eval/tests/mag_delay.rs`). Default 0:
+    /// none. BROAD's magnetometer lags its gyro by 9.6 ms, but turned forward by it the public
+    /// trials' mean grows (1.863 -> 1.989 deg; the fast rotation with breaks gains, 1.48 ->
+    /// 1.20, the stationary magnet and the phone lose, 2.04 -> 3.24 and 5.95 -> 6.88): the
+    /// disturbance tests were set with the lag in place.
+    pub mag_delay: f64,
     /// Per-axis gyro scale-factor error states (see [`GyroScaleConfig`]; gyro propagation
     /// only): the increments are corrected by the estimated scale error, which the filter
     /// learns from the attitude it accumulates while the body turns ([`SCALE`] in the error
@@ -619,6 +630,12 @@ impl<T: Real> EskfConfig<T> {
         check_non_negative(self.bias_random_walk, "bias_random_walk")?;
         check_non_negative(self.gyro_scale_std, "gyro_scale_std")?;
         check_non_negative(self.gyro_rate_noise, "gyro_rate_noise")?;
+        if !(-1.0..=1.0).contains(&self.mag_delay) {
+            return Err(crate::common::invalid(
+                "mag_delay",
+                "must be between -1 and 1 s",
+            ));
+        }
         if !(0.0..=1.0).contains(&self.gyro_delay) {
             return Err(crate::common::invalid(
                 "gyro_delay",

@@ -359,6 +359,19 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     /// the state changes; the observations are fused at one linearisation point and injected
     /// once, at the end.
     fn step(&mut self, sample: &ImuSample<T>, dt: f64) -> Result<(), FilterError> {
+        // A late magnetometer's value turned forward to the row's time (`mag_delay`).
+        let timed;
+        let sample = match (sample.mag, sample.gyro, self.state.x) {
+            (Some(m), Some(w), Some(x)) if self.config.mag_delay != 0.0 => {
+                let turn = (w - x.bias) * T::lit(-self.config.mag_delay);
+                timed = ImuSample {
+                    mag: Some(triaid_measurement::so3::exp(&turn).transform_vector(&m)),
+                    ..*sample
+                };
+                &timed
+            }
+            _ => sample,
+        };
         // Once the online hard-iron estimate is applied, every fresh value is corrected
         // first; the estimate itself learns from the uncorrected value (`raw_mag`).
         let raw_mag = sample.mag;

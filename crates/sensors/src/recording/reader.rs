@@ -673,7 +673,8 @@ pub fn read_recording<T: Real>(path: &Path) -> Result<Vec<Record<T>>, RecordingE
 /// assert_eq!(
 ///     rec.summary.line().unwrap(),
 ///     "skipped 1 of 5 rows (gyro-partly-missing 1 from line 4); \
-///      1 row without a gyro value (from line 6)"
+///      1 row without a gyro value (from line 6); \
+///      read as time=ms,gyro=deg/s,accel=g,mag=gauss"
 /// );
 /// assert_eq!(rec.records.len(), 4);
 /// assert_eq!(rec.records[3].sample.gyro, None); // blank cells: no gyro value
