@@ -361,9 +361,10 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     fn step(&mut self, sample: &ImuSample<T>, dt: f64) -> Result<(), FilterError> {
         // A late magnetometer's value turned forward to the row's time (`mag_delay`).
         let timed;
-        let sample = match (sample.mag, sample.gyro, self.state.x) {
-            (Some(m), Some(w), Some(x)) if self.config.mag_delay != 0.0 => {
-                let turn = (w - x.bias) * T::lit(-self.config.mag_delay);
+        let delay = self.config.mag_delay;
+        let sample = match (delay != 0.0, sample.mag, sample.gyro, self.state.x.as_ref()) {
+            (true, Some(m), Some(w), Some(x)) => {
+                let turn = (w - x.bias) * T::lit(-delay);
                 timed = ImuSample {
                     mag: Some(triaid_measurement::so3::exp(&turn).transform_vector(&m)),
                     ..*sample
