@@ -47,10 +47,10 @@ pub(crate) struct GravityState<T: Real> {
     /// Samples and time since the last gravity update (see
     /// [`GravityConfig::period`](super::GravityConfig::period)).
     pub wait: (u32, f64),
-    /// Gravity magnitude, m/s²: the first sample's specific-force norm (the start is taken
-    /// as at rest, as the initial attitude is), [`STANDARD_GRAVITY`] before it. It is not
-    /// learned later: the zero-rate detector's rest (no rotation) includes straight-line
-    /// acceleration, which a learnt magnitude would take for gravity.
+    /// Gravity magnitude, m/s²: [`STANDARD_GRAVITY`] before the first sample, then that
+    /// sample's specific-force norm (the start is taken as at rest, as the initial attitude
+    /// is), then learnt at the zero-rate detector's rest over [`GRAVITY_LEARNING_TAU`] (see
+    /// `Eskf::update_rest`).
     pub magnitude: T,
     /// Start of the current continuous external-acceleration rejection, s.
     pub rejected_since: Option<f64>,
@@ -564,11 +564,11 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         let norm_gate = self.config.gravity.as_ref().and_then(|gc| gc.norm_gate);
         let propagation = self.config.propagation;
         // The timing share's sensitivity, where it is reported (with gyro propagation).
-        let timing_followed = (self
-            .rate_shares()
-            .is_some_and(|(_, timing, _)| timing > 0.0)
-            && dt > 0.0)
-            .then_some((step, propagation == Propagation::Gyro));
+        let follow_timing = propagation == Propagation::Gyro
+            && dt > 0.0
+            && self
+                .rate_shares()
+                .is_some_and(|(_, timing, _)| timing > 0.0);
         let scale = self.coef.active.scale().then_some(&mut self.state.scale);
         let gs = &mut self.state.gravity;
         let g = gs.magnitude;
@@ -604,7 +604,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             gs.accel_lp_bias =
                 (end_from_start * gs.accel_lp_bias - so3::skew(&rotated) * T::lit(dt)) * keep;
         }
-        if let Some((step, true)) = timing_followed {
+        if follow_timing {
             gs.follow_timing(end_from_start, &sample.accel, step, dt, keep);
         }
         gs.accel_lp = Some(rotated * keep + sample.accel * (T::one() - keep));

@@ -173,13 +173,11 @@ pub fn calibrate(
 ) -> Result<Calibration, CalibrationError> {
     let mags: Vec<Vector3<f64>> = samples.iter().filter_map(|s| s.mag).collect();
     let mag = fit_magnetometer(&mags)?;
-    let calibrated: Vec<ImuSample<f64>> = samples
-        .iter()
-        .map(|s| ImuSample {
-            mag: s.mag.map(|m| mag.calibration.apply(&m)),
-            ..*s
-        })
-        .collect();
+    let magnetometer = ImuCalibration {
+        mag: Some(mag.calibration),
+        gyro_bias: None,
+    };
+    let calibrated: Vec<ImuSample<f64>> = samples.iter().map(|s| magnetometer.apply(s)).collect();
     Ok(Calibration {
         mag,
         still: longest_still_period(samples, still),

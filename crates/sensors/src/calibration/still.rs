@@ -67,13 +67,13 @@ impl StillPeriod {
 
 /// Prefix sums of a vector signal and its squares, relative to a reference value (for
 /// accuracy when the mean is large, as the accelerometer's is).
-struct Prefix {
+pub(super) struct Prefix {
     sum: Vec<Vector3<f64>>,
     sum_sq: Vec<Vector3<f64>>,
 }
 
 impl Prefix {
-    fn new(values: impl Iterator<Item = Vector3<f64>>, reference: Vector3<f64>) -> Self {
+    pub(super) fn new(values: impl Iterator<Item = Vector3<f64>>, reference: Vector3<f64>) -> Self {
         let mut sum = vec![Vector3::zeros()];
         let mut sum_sq = vec![Vector3::zeros()];
         for v in values {
@@ -86,13 +86,27 @@ impl Prefix {
     }
 
     /// Mean (relative to the reference) and per-axis standard deviation over `i..j`.
-    fn stats(&self, i: usize, j: usize) -> (Vector3<f64>, Vector3<f64>) {
+    pub(super) fn stats(&self, i: usize, j: usize) -> (Vector3<f64>, Vector3<f64>) {
         let n = (j - i) as f64;
         let mean = (self.sum[j] - self.sum[i]) / n;
         let sq = (self.sum_sq[j] - self.sum_sq[i]) / n;
         let var = sq - mean.component_mul(&mean);
         (mean, var.map(|v| v.max(0.0).sqrt()))
     }
+}
+
+/// The median of the positive time steps of `samples`, s; `None` without one.
+pub(super) fn median_step(samples: &[ImuSample<f64>]) -> Option<f64> {
+    let mut steps: Vec<f64> = samples
+        .windows(2)
+        .map(|w| w[1].t - w[0].t)
+        .filter(|d| d.is_finite() && *d > 0.0)
+        .collect();
+    if steps.is_empty() {
+        return None;
+    }
+    steps.sort_by(f64::total_cmp);
+    Some(steps[steps.len() / 2])
 }
 
 /// The longest still stretch of `samples` (in time order), `None` if none lasts
@@ -105,16 +119,7 @@ pub fn longest_still_period(
     if n < 2 {
         return None;
     }
-    let mut steps: Vec<f64> = samples
-        .windows(2)
-        .map(|w| w[1].t - w[0].t)
-        .filter(|d| d.is_finite() && *d > 0.0)
-        .collect();
-    if steps.is_empty() {
-        return None;
-    }
-    steps.sort_by(f64::total_cmp);
-    let dt = steps[steps.len() / 2];
+    let dt = median_step(samples)?;
     let w = ((options.window / dt).round() as usize).clamp(2, n);
     let finite = |s: &ImuSample<f64>| {
         s.t.is_finite()

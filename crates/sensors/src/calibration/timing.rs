@@ -17,6 +17,8 @@
 use nalgebra::Vector3;
 use triaid_measurement::ImuSample;
 
+use super::still::{median_step, Prefix};
+
 /// The estimated delay of the magnetometer against the gyro.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MagDelay {
@@ -186,36 +188,13 @@ fn interpolated(rows: &[&ImuSample<f64>]) -> Option<Stretch> {
     Some(st)
 }
 
-/// The centred moving mean of `v` over `2 h + 1` rows (fewer at the ends).
+/// The centred moving mean of `v` over `2 h + 1` rows (fewer at the ends), from the still
+/// test's prefix sums.
 fn smooth(v: &[Vector3<f64>], h: usize) -> Vec<Vector3<f64>> {
-    let mut prefix = Vec::with_capacity(v.len() + 1);
-    prefix.push(Vector3::zeros());
-    for x in v {
-        let last = prefix[prefix.len() - 1];
-        prefix.push(last + x);
-    }
+    let sums = Prefix::new(v.iter().copied(), Vector3::zeros());
     (0..v.len())
-        .map(|k| {
-            let (a, b) = (k.saturating_sub(h), (k + h + 1).min(v.len()));
-            (prefix[b] - prefix[a]) / (b - a) as f64
-        })
+        .map(|k| sums.stats(k.saturating_sub(h), (k + h + 1).min(v.len())).0)
         .collect()
-}
-
-/// The median time step of `samples`, s; `None` with fewer than two or a step that is not
-/// positive.
-fn median_step(samples: &[ImuSample<f64>]) -> Option<f64> {
-    let mut steps: Vec<f64> = samples
-        .windows(2)
-        .map(|p| p[1].t - p[0].t)
-        .filter(|d| d.is_finite())
-        .collect();
-    if steps.is_empty() {
-        return None;
-    }
-    steps.sort_by(f64::total_cmp);
-    let dt = steps[steps.len() / 2];
-    (dt > 0.0).then_some(dt)
 }
 
 #[cfg(test)]
