@@ -101,26 +101,38 @@ fn ours<T: Real>(c: &mut Criterion, ty: &str) {
     group.finish();
 }
 
-/// `eskf` without one of its parts, next to `eskf`: what the part costs when nothing calls
-/// for it. `eskf-without-gyro-monitor` (`gyro_fault` off): detecting and preparing to
-/// bridge a fault; `eskf-without-carried-field` (`carried_field` off): following a field that
-/// rides with the sensor.
-fn eskf_without<T: Real>(
+/// What one part of `eskf` costs per sample when nothing calls for it: `eskf` and `eskf`
+/// with the part switched off run interleaved over the same samples, chunk by chunk, and the
+/// bench reports the time of the first less that of the second (ns per sample). Timed apart,
+/// two runs of about 850 ns differ by up to 5 % with the machine's speed, more than such a
+/// part costs; interleaved, both see the same machine. `gyro-monitor` (`gyro_fault` off):
+/// detecting and preparing to bridge a fault; `carried-field` (`carried_field` off):
+/// following a field that rides with the sensor. (A difference that comes out negative in
+/// one measurement counts as zero there.)
+fn eskf_part_cost<T: Real>(
     c: &mut Criterion,
     ty: &str,
     name: &str,
     off: fn(&mut triaid::filter::EskfConfig<T>),
 ) {
+    /// Samples per chunk: long against the two clock readings around it (tens of ns),
+    /// short against the machine's changes of speed.
+    const CHUNK: usize = 64;
     let data = data::<T>();
-    let mut config = triaid::filter::presets::eskf::<T>();
-    off(&mut config);
+    let full = triaid::filter::presets::eskf::<T>();
+    let mut without = full;
+    off(&mut without);
     // Built as `ours` builds `eskf` (the same dispatch), so the two differ by the part only.
-    let mut warm = VariantConfig::Eskf(config)
-        .build()
-        .expect("the eskf preset");
-    for s in data.iter().take(200) {
-        let _ = warm.update(s);
-    }
+    let warm = |config| {
+        let mut f = VariantConfig::Eskf(config)
+            .build()
+            .expect("the eskf preset");
+        for s in data.iter().take(200) {
+            let _ = f.update(s);
+        }
+        f
+    };
+    let (warm_full, warm_without) = (warm(full), warm(without));
     let offset = data[199].t + 0.01;
     let rest: Vec<_> = data
         .iter()
@@ -129,13 +141,28 @@ fn eskf_without<T: Real>(
             ..*s
         })
         .collect();
-    let mut group = c.benchmark_group("filter_update");
+    let n = rest.len();
+    let span = rest[n - 1].t - rest[0].t + 0.01;
+    let mut group = c.benchmark_group("eskf_part_cost");
     group.bench_function(BenchmarkId::new(name, ty), |b| {
         b.iter_custom(|iters| {
-            let mut f = warm;
-            cycle(&rest, iters, |s| {
-                let _ = black_box(f.update(s));
-            })
+            let (mut a, mut z) = (warm_full, warm_without);
+            let (mut ta, mut tz) = (Duration::ZERO, Duration::ZERO);
+            let mut i = 0usize;
+            while i < iters as usize {
+                let len = CHUNK.min(iters as usize - i);
+                for (f, t) in [(&mut a, &mut ta), (&mut z, &mut tz)] {
+                    let start = Instant::now();
+                    for k in i..i + len {
+                        let mut s = rest[k % n];
+                        s.t += (k / n) as f64 * span;
+                        let _ = black_box(f.update(black_box(&s)));
+                    }
+                    *t += start.elapsed();
+                }
+                i += len;
+            }
+            ta.saturating_sub(tz)
         })
     });
     group.finish();
@@ -205,12 +232,10 @@ fn benches(c: &mut Criterion) {
     peers_ahrs::<f32>(c, "f32");
     ours::<f64>(c, "f64");
     ours::<f32>(c, "f32");
-    let monitor = "eskf-without-gyro-monitor";
-    eskf_without::<f64>(c, "f64", monitor, |c| c.gyro_fault = None);
-    eskf_without::<f32>(c, "f32", monitor, |c| c.gyro_fault = None);
-    let carried = "eskf-without-carried-field";
-    eskf_without::<f64>(c, "f64", carried, |c| c.carried_field = None);
-    eskf_without::<f32>(c, "f32", carried, |c| c.carried_field = None);
+    eskf_part_cost::<f64>(c, "f64", "gyro-monitor", |c| c.gyro_fault = None);
+    eskf_part_cost::<f32>(c, "f32", "gyro-monitor", |c| c.gyro_fault = None);
+    eskf_part_cost::<f64>(c, "f64", "carried-field", |c| c.carried_field = None);
+    eskf_part_cost::<f32>(c, "f32", "carried-field", |c| c.carried_field = None);
 }
 
 criterion_group!(filters, benches);
