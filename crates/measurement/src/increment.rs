@@ -145,8 +145,7 @@ impl<T: Real> AngularIncrement<T> {
     /// Checks that a filter can propagate with the increment: a positive duration and a
     /// finite rotation and covariance. The error names the increment by [`Self::field`].
     pub fn check(&self) -> Result<(), MeasurementError> {
-        let finite = self.dtheta.iter().all(|v| v.is_finite())
-            && self.covariance.iter().all(|v| v.is_finite());
+        let finite = crate::all_finite(self.dtheta.iter().chain(self.covariance.iter()));
         if !(self.dt > T::zero()) || !finite {
             return Err(MeasurementError::NonFinite {
                 field: self.field(),

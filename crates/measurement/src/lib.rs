@@ -57,7 +57,7 @@ pub use increment::{
     Triaid, TriaidConfig, TriaidExtraction,
 };
 pub use noise::VectorNoise;
-pub use real::Real;
+pub use real::{all_finite, Real};
 pub use sample::{AttitudeObservation, AttitudeObserver, ImuSample};
 pub use triad::{
     triad_covariance, Anchor, FrameCovariance, ObservationFrame, References, Triad, TriadConfig,

@@ -27,3 +27,40 @@ pub trait Real: RealField + Copy {
 }
 
 impl<T: RealField + Copy> Real for T {}
+
+/// Whether every value is finite: `0 x` is zero for a finite `x` and NaN for an infinity
+/// or a NaN, so the sum of `0 x` over the values is zero exactly when all are finite (no
+/// sum of finite values can overflow it). Branch-free, unlike a test per value; it runs on
+/// every sample.
+#[inline]
+pub fn all_finite<'a, T: Real + 'a>(values: impl IntoIterator<Item = &'a T>) -> bool {
+    values
+        .into_iter()
+        .fold(T::zero(), |acc, &x| acc + x * T::zero())
+        == T::zero()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::all_finite;
+
+    #[test]
+    fn all_finite_tells_each_kind_of_value() {
+        assert!(all_finite(&[
+            0.0,
+            -1.0,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+            1e-310
+        ]));
+        // Finite values whose sum would overflow are still finite.
+        assert!(all_finite(&[f64::MAX, f64::MAX]));
+        assert!(all_finite::<f64>(&[]));
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            assert!(!all_finite(&[1.0, bad, 2.0]));
+            assert!(!all_finite(&[bad]));
+        }
+        assert!(!all_finite(&[f32::INFINITY, 0.0f32]));
+        assert!(all_finite(&[-0.0f32, 3.0]));
+    }
+}

@@ -27,7 +27,7 @@ fn check_finite<T: Real>(
     field: SampleField,
     t: f64,
 ) -> Result<(), MeasurementError> {
-    if v.iter().all(|x| x.is_finite()) {
+    if crate::all_finite(v.iter()) {
         Ok(())
     } else {
         Err(MeasurementError::NonFinite { field, t })

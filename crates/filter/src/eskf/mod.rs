@@ -504,8 +504,8 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
             self.reset();
         }
         let dt = check_sample(sample, self.state.last_t, self.config.gyro.max_dt)?;
-        match (self.state.x, dt) {
-            (Some(_), Some(dt)) if self.state.six_axis && sample.mag.is_some() => {
+        match (self.state.x.is_some(), dt) {
+            (true, Some(dt)) if self.state.six_axis && sample.mag.is_some() => {
                 // A 6-axis step, then the heading re-anchored on the value when it is used,
                 // the value's norm the field's unit from then on.
                 self.step(
@@ -522,7 +522,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
                     }
                 }
             }
-            (Some(_), Some(dt)) => {
+            (true, Some(dt)) => {
                 // `step` fails only before it changes the state. The magnetometer value in
                 // the field's unit (no copy of a sample without one).
                 match (sample.mag, self.state.mag_scale) {
@@ -545,7 +545,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
     /// The estimate, carried over the gyro's delay ([`EskfConfig::gyro_delay`]) when there is
     /// one.
     fn nav_from_body(&self) -> Option<UnitQuaternion<T>> {
-        let q = self.state.x?.nav_from_body;
+        let q = self.state.x.as_ref()?.nav_from_body;
         let delay = self.config.gyro_delay;
         Some(if delay > 0.0 {
             q * triaid_measurement::so3::exp(&(self.state.output_rate * T::lit(delay)))

@@ -298,17 +298,40 @@ impl<T: Real, S> State<T, S> {
 
     /// The body-frame up direction of the nominal attitude (`z` before initialisation).
     pub fn predicted_up(&self) -> Vector3<T> {
-        self.x.as_ref().map_or(Vector3::z(), |x| {
-            x.nav_from_body.inverse_transform_vector(&Vector3::z())
-        })
+        self.x
+            .as_ref()
+            .map_or(Vector3::z(), |x| up_in_body(&x.nav_from_body))
     }
 
     /// The attitude variance off the body-frame `up` axis (the two tilt axes together),
     /// rad²: the trace of the attitude block minus its up-up part.
     pub fn tilt_variance(&self, up: &Vector3<T>) -> T {
-        let pa = block(&self.p, ATT, ATT);
-        pa.trace() - (up.transpose() * pa * up)[(0, 0)]
+        // trace(P) - uᵀ P u, written out over the symmetric block.
+        let a = ATT.start;
+        let p = |i: usize, j: usize| self.p[(a + i, a + j)];
+        let two = T::lit(2.0);
+        let (u0, u1, u2) = (up.x, up.y, up.z);
+        p(0, 0) * (T::one() - u0 * u0)
+            + p(1, 1) * (T::one() - u1 * u1)
+            + p(2, 2) * (T::one() - u2 * u2)
+            - two * (u0 * u1 * p(0, 1) + u0 * u2 * p(0, 2) + u1 * u2 * p(1, 2))
     }
+}
+
+/// The navigation frame's up axis in the body frame, `Rᵀ e_z` for `nav_from_body = R`: the
+/// third row of `R`, written out from the quaternion `(w, x, y, z)` as
+/// `(2 (xz - wy), 2 (yz + wx), 1 - 2 (x² + y²))` (a third of the general rotation's
+/// arithmetic; it runs several times per sample).
+#[inline]
+pub(crate) fn up_in_body<T: Real>(nav_from_body: &UnitQuaternion<T>) -> Vector3<T> {
+    let q = nav_from_body.as_ref();
+    let (w, x, y, z) = (q.w, q.i, q.j, q.k);
+    let two = T::lit(2.0);
+    Vector3::new(
+        two * (x * z - w * y),
+        two * (y * z + w * x),
+        T::one() - two * (x * x + y * y),
+    )
 }
 
 /// The rotation matrix of a unit quaternion.
