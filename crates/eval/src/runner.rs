@@ -50,6 +50,7 @@ pub fn error_name(error: &FilterError) -> &'static str {
         FilterError::Measurement(m) => match m {
             MeasurementError::NonFinite { .. } => "non-finite",
             MeasurementError::ZeroVector { .. } => "zero-vector",
+            MeasurementError::OutOfRange { .. } => "out-of-range",
             MeasurementError::NearlyParallel { .. } => "nearly-parallel",
             MeasurementError::NonIncreasingTime { .. } => "non-increasing-time",
             MeasurementError::TimeJump { .. } => "time-jump",

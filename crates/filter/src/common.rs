@@ -197,6 +197,12 @@ pub(crate) struct Gap {
 }
 
 impl Gap {
+    /// After a sample at `t` that resumed the data but could not start the filter (which is
+    /// then left as it was before it): the next sample that continues from `t` resumes again.
+    pub fn retry_after(t: f64) -> Self {
+        Self { after: Some(t) }
+    }
+
     /// Whether `sample` resumes the data after a gap (the caller resets the filter before
     /// taking it), given the last accepted time and the longest step.
     pub fn resumes<T: Real>(

@@ -132,6 +132,14 @@ pub const FRAME_ACCEL_NOISE_STD: f64 = 0.1;
 /// Standard deviation of a heading about which nothing is known, rad: `pi / sqrt(3)`, that
 /// of a heading spread evenly over the circle (the start of a 6-axis ESKF).
 pub const UNKNOWN_HEADING_STD: f64 = core::f64::consts::PI / 1.732_050_807_568_877_2;
+/// Largest variance of the ESKF's attitude error per axis, rad²: `pi² / 3`, that of an angle
+/// spread evenly over the circle ([`UNKNOWN_HEADING_STD`] squared). An error the filter
+/// knows less about than that is an unknown angle; the propagation bounds each axis there
+/// (keeping the correlations), and a start whose specific force is far from gravity starts
+/// no more uncertain. (Without the bound a corrupt sample could take the variance to 1e5
+/// rad² and more, and the next update, collapsing it to 1e-4, would lose every digit of an
+/// `f32`.)
+pub const MAX_ATTITUDE_VARIANCE: f64 = UNKNOWN_HEADING_STD * UNKNOWN_HEADING_STD;
 /// Longest wait for a first fresh magnetometer value before the ESKF starts 6-axis, s: ten
 /// periods of a slow (10 Hz) magnetometer.
 pub const MAG_WAIT: f64 = 1.0;

@@ -70,6 +70,9 @@ fn bad_samples(good: &ImuSample<f64>) -> Vec<(&'static str, ImuSample<f64>)> {
     };
     vec![
         ("nan gyro", with(&|s| s.gyro.as_mut().unwrap().x = f64::NAN)),
+        // Finite, but beyond any gyro (MAX_GYRO_RATE).
+        ("huge gyro", with(&|s| s.gyro.as_mut().unwrap().y = -1e30)),
+        ("accel length overflows", with(&|s| s.accel.x = f64::MAX)),
         ("inf accel", with(&|s| s.accel.z = f64::INFINITY)),
         (
             "nan mag",
@@ -350,5 +353,59 @@ fn f32_runs_with_dropped_gyro_values_stay_finite() {
         assert!(dropped > 400, "{dropped}");
         let want = if uses_gyro && !bridges { dropped } else { 0 };
         assert_eq!(refused, want, "{v}");
+    }
+}
+
+/// After a gap, the sample that resumes the data restarts the filter; when the filter cannot
+/// start from it (the accelerometer and magnetometer parallel, so no TRIAD frame), it is
+/// refused with the estimate left exactly as it was before the gap, and the next usable
+/// sample restarts the filter.
+#[test]
+fn a_sample_that_cannot_restart_after_a_gap_leaves_the_estimate_as_it_was() {
+    let s = Sensors::default();
+    for v in Variant::ALL {
+        if v == Variant::Triad {
+            // TRIAD per sample has no longest step: no gap.
+            continue;
+        }
+        let mut sim = Sim::new(s, 6);
+        let mut f = v.build::<f64>().unwrap();
+        f.update(&sim.first().sample).unwrap();
+        for _ in 0..300 {
+            f.update(&sim.advance().sample).unwrap();
+        }
+        let estimate = |f: &AnyFilter<f64>| (f.nav_from_body(), f.attitude_covariance());
+        let before = estimate(&f);
+        let gap = |x: ImuSample<f64>| ImuSample { t: x.t + 5.0, ..x };
+        // The first sample after the gap is refused as a jump.
+        assert!(f.update(&gap(sim.advance().sample)).is_err(), "{v}");
+        assert!(estimate(&f) == before, "{v}: the jump changed the estimate");
+        // The second would restart the filter, but no frame can be made from it.
+        let x = gap(sim.advance().sample);
+        let parallel = ImuSample {
+            mag: Some(x.accel * 4.0),
+            ..x
+        };
+        match f.update(&parallel) {
+            Err(e) => {
+                assert!(
+                    estimate(&f) == before,
+                    "{v}: the refused restart ({e}) changed the estimate"
+                );
+                // The next usable sample restarts the filter.
+                f.update(&gap(sim.advance().sample))
+                    .unwrap_or_else(|e| panic!("{v}: no restart after a refused one: {e}"));
+                assert!(f.status().initialised);
+            }
+            // Only the 6-axis ESKF starts from the accelerometer alone; every other variant
+            // starts from a TRIAD frame.
+            Ok(_) => assert_eq!(v, Variant::Eskf6d, "{v} started without a frame"),
+        }
+        for _ in 0..50 {
+            f.update(&gap(sim.advance().sample))
+                .unwrap_or_else(|e| panic!("{v}: after the restart: {e}"));
+        }
+        let q = f.nav_from_body().unwrap();
+        assert!((q.coords.norm() - 1.0).abs() < 1e-9);
     }
 }

@@ -1,4 +1,4 @@
-//! The error type of this crate, [`MeasurementError`] (non-finite, zero or parallel vectors,
+//! The error type of this crate, [`MeasurementError`] (non-finite, out-of-range, zero or parallel vectors,
 //! time going backwards or jumping, a missing gyroscope or magnetometer, an invalid configuration), and
 //! [`SampleField`], the part of a sample it refers to.
 
@@ -46,6 +46,17 @@ pub enum MeasurementError {
         field: SampleField,
         /// Sample time, s (may itself be non-finite).
         t: f64,
+    },
+    /// A finite value beyond what a sensor delivers or the arithmetic carries: a gyro rate
+    /// above [`MAX_GYRO_RATE`](crate::MAX_GYRO_RATE), a vector whose length overflows.
+    #[error("{field} at t = {t} s is out of range: {reason}")]
+    OutOfRange {
+        /// The offending field.
+        field: SampleField,
+        /// Sample time, s.
+        t: f64,
+        /// What the limit is.
+        reason: &'static str,
     },
     /// A vector whose direction is needed has zero (or subnormal) length.
     #[error("{field} at t = {t} s has zero length")]

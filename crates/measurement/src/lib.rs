@@ -58,7 +58,7 @@ pub use increment::{
 };
 pub use noise::VectorNoise;
 pub use real::{all_finite, Real};
-pub use sample::{AttitudeObservation, AttitudeObserver, ImuSample};
+pub use sample::{AttitudeObservation, AttitudeObserver, ImuSample, MAX_GYRO_RATE};
 pub use triad::{
     triad_covariance, Anchor, FrameCovariance, ObservationFrame, References, Triad, TriadConfig,
     TriadSolution,

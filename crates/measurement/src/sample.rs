@@ -34,6 +34,28 @@ fn check_finite<T: Real>(
     }
 }
 
+/// The largest gyro rate a sample may carry, rad/s, on any axis: 1e4 rad/s (573 000 deg/s),
+/// more than a hundred times the widest full-scale range of attitude gyros (2000-4000 deg/s,
+/// 35-70 rad/s). A larger finite value is a corrupt one (a misread frame, a unit error);
+/// propagated, it would turn the attitude by an arbitrary angle and grow the rate-proportional
+/// noise beyond what the covariance can carry (`f32` overflows from about 1e19 rad/s).
+pub const MAX_GYRO_RATE: f64 = 1e4;
+
+/// Checks that the gyro rate `w` is finite and within [`MAX_GYRO_RATE`] on every axis.
+fn check_rate<T: Real>(w: &Vector3<T>, t: f64) -> Result<(), MeasurementError> {
+    check_finite(w, SampleField::Gyro, t)?;
+    let limit = T::lit(MAX_GYRO_RATE);
+    if w.iter().all(|x| x.abs() <= limit) {
+        Ok(())
+    } else {
+        Err(MeasurementError::OutOfRange {
+            field: SampleField::Gyro,
+            t,
+            reason: "a rate above 1e4 rad/s (MAX_GYRO_RATE)",
+        })
+    }
+}
+
 /// Checks that `v` is finite and has a usable (normal, non-zero) length; returns the length.
 pub(crate) fn check_direction<T: Real>(
     v: &Vector3<T>,
@@ -42,9 +64,16 @@ pub(crate) fn check_direction<T: Real>(
 ) -> Result<T, MeasurementError> {
     check_finite(v, field, t)?;
     let n = v.norm();
+    if !n.is_finite() {
+        return Err(MeasurementError::OutOfRange {
+            field,
+            t,
+            reason: "its length overflows",
+        });
+    }
     // Below sqrt(f32::MIN_POSITIVE) ~ 1.1e-19 the squared norm underflows in f32 and the
     // direction is unreliable; no physical reading is that small in either type.
-    if !(n > T::lit(1.1e-19)) || !n.is_finite() {
+    if !(n > T::lit(1.1e-19)) {
         return Err(MeasurementError::ZeroVector { field, t });
     }
     Ok(n)
@@ -72,14 +101,14 @@ impl<T: Real> ImuSample<T> {
         }
     }
 
-    /// Checks the timestamp and that a finite gyro value is present; returns it (rad/s).
-    /// A missing value is [`MeasurementError::MissingGyro`].
+    /// Checks the timestamp and that a finite gyro value within [`MAX_GYRO_RATE`] is present;
+    /// returns it (rad/s). A missing value is [`MeasurementError::MissingGyro`].
     pub fn check_gyro(&self) -> Result<Vector3<T>, MeasurementError> {
         self.check_time()?;
         let w = self
             .gyro
             .ok_or(MeasurementError::MissingGyro { t: self.t })?;
-        check_finite(&w, SampleField::Gyro, self.t)?;
+        check_rate(&w, self.t)?;
         Ok(w)
     }
 
@@ -115,7 +144,7 @@ impl<T: Real> ImuSample<T> {
     pub fn check_all(&self) -> Result<(), MeasurementError> {
         self.check_time()?;
         if let Some(w) = &self.gyro {
-            check_finite(w, SampleField::Gyro, self.t)?;
+            check_rate(w, self.t)?;
         }
         self.check_accel()?;
         if self.mag.is_some() {

@@ -230,6 +230,18 @@ impl<T: Real> ObservationFrame<T> {
         // Angular variances sigma² = axis variance / |v|², no square roots needed.
         let va = config.accel_noise.axis_variance() * ia * ia;
         let vm = config.mag_noise.axis_variance() * im * im;
+        // A vector no longer than its noise's standard deviation has no direction to speak
+        // of (and its variance, far beyond a radian squared, would swamp every covariance it
+        // enters, in f32 beyond its digits).
+        for (v, field) in [(va, SampleField::Accel), (vm, SampleField::Mag)] {
+            if !(v < T::one()) {
+                return Err(MeasurementError::OutOfRange {
+                    field,
+                    t,
+                    reason: "its length is within its noise (no direction)",
+                });
+            }
+        }
         let (w1, w2, v1, v2) = match config.anchor {
             Anchor::Accelerometer => (a, m, va, vm),
             Anchor::Magnetometer => (m, a, vm, va),

@@ -128,6 +128,41 @@ fn zero_vectors_are_rejected() {
 }
 
 #[test]
+fn out_of_range_values_are_rejected() {
+    use triaid_measurement::MAX_GYRO_RATE;
+    let gyro = GyroIncrements::new(GyroConfig::default()).unwrap();
+    let out_of_range = |field: SampleField| move |e: &MeasurementError| matches!(e, MeasurementError::OutOfRange { field: f, .. } if *f == field);
+    // A rate above MAX_GYRO_RATE on one axis, either sign; at the limit it is taken.
+    for v in [MAX_GYRO_RATE * 1.01, -1e30, f64::MAX] {
+        let mut s = good(0.01);
+        s.gyro = Some(Vector3::new(0.0, v, 0.0));
+        assert_rejected(&gyro, s, out_of_range(SampleField::Gyro));
+        assert!(s.check_all().is_err());
+    }
+    let mut s = good(0.01);
+    s.gyro = Some(Vector3::new(MAX_GYRO_RATE, 0.0, -MAX_GYRO_RATE));
+    assert!(s.check_gyro().is_ok());
+    // A vector whose length overflows (each component finite).
+    let mut s = good(0.01);
+    s.accel = Vector3::new(f64::MAX, f64::MAX, 0.0);
+    assert_rejected(&triaid(), s, out_of_range(SampleField::Accel));
+    // A magnetometer value no longer than its noise's standard deviation (0.2 µT by
+    // default): no direction. Just above it, a frame is made.
+    let std = TriadConfig::<f64>::default()
+        .mag_noise
+        .axis_variance()
+        .sqrt();
+    let mut s = good(0.01);
+    s.mag = Some(Vector3::new(0.0, 0.5, -0.8).normalize() * std * 0.99);
+    assert_rejected(&triaid(), s, out_of_range(SampleField::Mag));
+    let mut s = good(0.01);
+    s.mag = Some(Vector3::new(0.0, 0.5, -0.8).normalize() * std * 1.01);
+    let mut src = triaid();
+    src.push(&good(0.0)).unwrap();
+    assert!(src.push(&s).is_ok());
+}
+
+#[test]
 fn near_parallel_vectors_are_rejected() {
     for anchor in [Anchor::Accelerometer, Anchor::Magnetometer] {
         let cfg = TriaidConfig {

@@ -169,9 +169,9 @@ pub fn sample_message(row: Row, e: &MeasurementError) -> String {
 /// The input array a sample error is about.
 pub fn error_array(e: &MeasurementError) -> &'static str {
     match e {
-        MeasurementError::NonFinite { field, .. } | MeasurementError::ZeroVector { field, .. } => {
-            array_of(*field)
-        }
+        MeasurementError::NonFinite { field, .. }
+        | MeasurementError::ZeroVector { field, .. }
+        | MeasurementError::OutOfRange { field, .. } => array_of(*field),
         MeasurementError::NearlyParallel { .. } => "acc/mag",
         MeasurementError::MissingMagnetometer { .. } => "mag",
         MeasurementError::MissingGyro { .. } => "gyr",

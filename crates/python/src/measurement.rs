@@ -67,11 +67,14 @@ fn skip_degenerate(option: &str) -> PyResult<bool> {
     }
 }
 
-/// A row TRIAD cannot use although it is finite: a zero vector or nearly parallel vectors.
+/// A row TRIAD cannot use although it is finite: a zero vector, one no longer than its noise
+/// or whose length overflows, or nearly parallel vectors.
 fn is_degenerate(e: &MeasurementError) -> bool {
     matches!(
         e,
-        MeasurementError::ZeroVector { .. } | MeasurementError::NearlyParallel { .. }
+        MeasurementError::ZeroVector { .. }
+            | MeasurementError::OutOfRange { .. }
+            | MeasurementError::NearlyParallel { .. }
     )
 }
 

@@ -302,7 +302,8 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     /// [`GravityConfig::report_acceleration`](super::GravityConfig::report_acceleration)), each
     /// horizontal axis gets its square, less what the noise and the accelerometer's residual
     /// bias ([`GravityConfig::residual_bias`](super::GravityConfig::residual_bias)) explain:
-    /// nothing at rest, where the norm is the sensor's own error.
+    /// nothing at rest, where the norm is the sensor's own error; at most
+    /// [`MAX_ATTITUDE_VARIANCE`](crate::presets::MAX_ATTITUDE_VARIANCE) (a shock at the start).
     pub(super) fn start_acceleration_variance(
         &self,
         accel: &Vector3<T>,
@@ -315,7 +316,9 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             .gravity
             .as_ref()
             .map_or(T::zero(), |gc| gc.residual_bias / g);
-        (dev * dev - accel_angular_std * accel_angular_std - rb * rb).max(T::zero())
+        (dev * dev - accel_angular_std * accel_angular_std - rb * rb)
+            .max(T::zero())
+            .min(T::lit(crate::presets::MAX_ATTITUDE_VARIANCE))
     }
 
     /// The tilt variance per horizontal axis that the filter's covariance leaves out, rad²:

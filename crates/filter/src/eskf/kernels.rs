@@ -142,6 +142,30 @@ pub(crate) fn propagate_gyro_scaled<T: Real>(
     }
 }
 
+/// Bounds each attitude axis's variance at
+/// [`MAX_ATTITUDE_VARIANCE`](crate::presets::MAX_ATTITUDE_VARIANCE): an axis beyond it has
+/// its row and column of `P` scaled by `sqrt(max / P_ii)`, so that its variance is the bound
+/// and its correlations with every state are kept (`D P D` with `D` diagonal and positive
+/// stays positive semi-definite). Three comparisons when nothing is beyond it.
+#[inline]
+pub(crate) fn bound_attitude_variance<T: Real>(p: &mut [[T; N]; N]) {
+    let max = T::lit(crate::presets::MAX_ATTITUDE_VARIANCE);
+    for i in ATT.range() {
+        let v = p[i][i];
+        if v > max {
+            let s = (max / v).sqrt();
+            for column in p.iter_mut() {
+                column[i] *= s;
+            }
+            for x in p[i].iter_mut() {
+                *x *= s;
+            }
+            // The diagonal was scaled twice: s² v = max.
+            p[i][i] = max;
+        }
+    }
+}
+
 /// `P <- B P Bᵀ` on the `A` leading states, where `B` is the identity except the 3x3 block
 /// `m` at ([`ATT`], [`ATT`]); the new attitude block is made exactly symmetric.
 pub(crate) fn rotate_attitude<T: Real, const A: usize>(p: &mut Cov<T>, m: &Matrix3<T>) {
@@ -164,6 +188,23 @@ pub(crate) fn rotate_attitude<T: Real, const A: usize>(p: &mut Cov<T>, m: &Matri
         for c in 0..3 {
             p[(i + r, i + c)] = (diag[(r, c)] + diag[(c, r)]) * half;
         }
+    }
+}
+
+/// Whether the symmetric `s` is positive definite: its leading principal minors are positive
+/// (Sylvester's criterion, written out up to 3x3; larger by Cholesky).
+fn positive_definite<T: Real, const M: usize>(s: &SMatrix<T, M, M>) -> bool {
+    let z = T::zero();
+    match M {
+        0 => true,
+        1 => s[(0, 0)] > z,
+        2 => s[(0, 0)] > z && s[(0, 0)] * s[(1, 1)] - s[(0, 1)] * s[(1, 0)] > z,
+        3 => {
+            s[(0, 0)] > z
+                && s[(0, 0)] * s[(1, 1)] - s[(0, 1)] * s[(1, 0)] > z
+                && s.fixed_view::<3, 3>(0, 0).determinant() > z
+        }
+        _ => s.cholesky().is_some(),
     }
 }
 
@@ -261,7 +302,9 @@ pub(crate) fn joseph_update<T: Real, const A: usize, const M: usize>(
         pad[i] = ye[i];
         var[i] = s[(i, i)];
     }
-    let Some(s_inv) = s.try_inverse() else {
+    // S must be positive definite: an indefinite one (a covariance that rounding has taken
+    // apart) would pass any gate with a negative distance and shrink P by a negative gain.
+    let Some(s_inv) = s.try_inverse().filter(|_| positive_definite(&s)) else {
         return FusionOutcome::Rejected {
             reason: RejectReason::Degenerate,
             test_ratio: None,
@@ -803,5 +846,115 @@ mod tests {
             worst = worst.max(joseph_case::<N, 3>(&mut rng, projected));
         }
         assert!(worst > 0.0, "the comparison saw no rounding at all");
+    }
+
+    #[test]
+    fn an_indefinite_innovation_covariance_is_refused_and_changes_nothing() {
+        let mut rng = StdRng::seed_from_u64(3);
+        let p0 = random_cov(&mut rng, N);
+        let pending0 = StateVec::<f64>::zeros();
+        let h = Jacobian::<f64, 3> {
+            att: Some(SMatrix::<f64, 3, 3>::identity()),
+            bias: None,
+            anchor: None,
+            scale: None,
+        };
+        let y = SVector::<f64, 3>::new(0.01, -0.02, 0.005);
+        // R taken apart by rounding: S = P_att + R is indefinite (and P_att's largest
+        // eigenvalue is below 10), so it must not be inverted and fused.
+        for r in [
+            SMatrix::<f64, 3, 3>::from_diagonal(&Vector3::new(-20.0, 1.0, 1.0)),
+            SMatrix::<f64, 3, 3>::from_diagonal(&Vector3::new(1.0, 1.0, -20.0)),
+        ] {
+            let (mut p, mut pending) = (p0, pending0);
+            let outcome = joseph_update::<f64, N, 3>(
+                &mut p.data.0,
+                &mut pending,
+                &y,
+                &h,
+                &r,
+                None,
+                GainProjection::None,
+                false,
+                false,
+            );
+            assert!(
+                matches!(
+                    outcome,
+                    FusionOutcome::Rejected {
+                        reason: RejectReason::Degenerate,
+                        ..
+                    }
+                ),
+                "{outcome:?}"
+            );
+            assert_eq!((p, pending), (p0, pending0));
+        }
+        // One dimension: a negative variance likewise.
+        let h1 = Jacobian::<f64, 1> {
+            att: Some(SMatrix::<f64, 1, 3>::new(0.0, 0.0, 1.0)),
+            bias: None,
+            anchor: None,
+            scale: None,
+        };
+        let (mut p, mut pending) = (p0, pending0);
+        let outcome = joseph_update::<f64, N, 1>(
+            &mut p.data.0,
+            &mut pending,
+            &SVector::<f64, 1>::new(0.1),
+            &h1,
+            &SMatrix::<f64, 1, 1>::new(-100.0),
+            Some(10.0),
+            GainProjection::None,
+            false,
+            false,
+        );
+        assert!(matches!(outcome, FusionOutcome::Rejected { .. }));
+        assert_eq!((p, pending), (p0, pending0));
+    }
+
+    #[test]
+    fn the_attitude_variance_is_bounded_keeping_correlations() {
+        let mut rng = StdRng::seed_from_u64(4);
+        let max = crate::presets::MAX_ATTITUDE_VARIANCE;
+        for _ in 0..20 {
+            let mut p0 = random_cov(&mut rng, N);
+            // Inflate the attitude rows and columns far beyond the bound.
+            let k: f64 = rng.gen_range(1e2..1e8);
+            for i in ATT.range() {
+                for j in 0..N {
+                    p0[(i, j)] *= k.sqrt();
+                    p0[(j, i)] *= k.sqrt();
+                }
+            }
+            let mut p = p0;
+            bound_attitude_variance(&mut p.data.0);
+            let corr = |m: &P, i: usize, j: usize| m[(i, j)] / (m[(i, i)] * m[(j, j)]).sqrt();
+            for i in 0..N {
+                if ATT.contains(i) {
+                    let want = p0[(i, i)].min(max);
+                    assert!((p[(i, i)] - want).abs() <= 1e-12 * want, "{}", p[(i, i)]);
+                } else {
+                    assert_eq!(p[(i, i)], p0[(i, i)]);
+                }
+                for j in 0..N {
+                    // (`random_cov` is symmetric to rounding.)
+                    assert!((p[(i, j)] - p[(j, i)]).abs() <= 1e-14 * p[(i, j)].abs());
+                    if p0[(i, i)] > 0.0 && p0[(j, j)] > 0.0 && i != j {
+                        assert!((corr(&p, i, j) - corr(&p0, i, j)).abs() < 1e-9);
+                    }
+                }
+            }
+            let eig = DMatrix::from_fn(N, N, |i, j| p[(i, j)]).symmetric_eigenvalues();
+            assert!(
+                eig.min() > -1e-12 * max,
+                "not positive semi-definite: {eig}"
+            );
+        }
+        // Within the bound nothing changes.
+        let p0 = random_cov(&mut rng, N);
+        let mut p = p0;
+        bound_attitude_variance(&mut p.data.0);
+        assert_eq!(p, p0);
     }
 }

@@ -165,7 +165,7 @@ pub use propagate::ConfiguredSource;
 pub use state::{block, Slice, ANCHOR, ATT, BIAS, FRAME, N, SCALE};
 pub use zero_rate::RestConfig;
 
-use crate::common::{check_sample, initial_triad};
+use crate::common::{check_sample, initial_triad, Gap};
 use crate::{AttitudeFilter, FilterError, FusionOutcome, GyroHealth, RejectReason, StepStatus};
 use heading::MagGate;
 use state::{block_mut, rot, Coefficients, Cov, Nominal, State};
@@ -481,28 +481,11 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     }
 }
 
-impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
-    fn update(&mut self, sample: &ImuSample<T>) -> Result<&StepStatus<T>, FilterError> {
-        // Without the magnetometer, the filter never sees it (a bad value is still refused).
-        let without_mag;
-        let sample = match (self.config.magnetometer, sample.mag) {
-            (MagnetometerUse::Off, Some(_)) => {
-                sample.check_all()?;
-                without_mag = ImuSample {
-                    mag: None,
-                    ..*sample
-                };
-                &without_mag
-            }
-            _ => sample,
-        };
-        if self
-            .state
-            .gap
-            .resumes(sample, self.state.last_t, self.config.gyro.max_dt)
-        {
-            self.reset();
-        }
+impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
+    /// [`AttitudeFilter::update`] after the gap test: checks `sample` (its magnetometer
+    /// value already dropped when the filter does not use one) and takes it, as a step or as
+    /// the start. Fails only before it changes the state.
+    fn take(&mut self, sample: &ImuSample<T>) -> Result<(), FilterError> {
         let dt = check_sample(sample, self.state.last_t, self.config.gyro.max_dt)?;
         match (self.state.x.is_some(), dt) {
             (true, Some(dt)) if self.state.six_axis && sample.mag.is_some() => {
@@ -539,6 +522,40 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
                 };
             }
         }
+        Ok(())
+    }
+}
+
+impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
+    fn update(&mut self, sample: &ImuSample<T>) -> Result<&StepStatus<T>, FilterError> {
+        // Without the magnetometer, the filter never sees it (a bad value is still refused).
+        let without_mag;
+        let sample = match (self.config.magnetometer, sample.mag) {
+            (MagnetometerUse::Off, Some(_)) => {
+                sample.check_all()?;
+                without_mag = ImuSample {
+                    mag: None,
+                    ..*sample
+                };
+                &without_mag
+            }
+            _ => sample,
+        };
+        let mut gap = self.state.gap;
+        if gap.resumes(sample, self.state.last_t, self.config.gyro.max_dt) {
+            // The data resume after a gap: the filter restarts from this sample, or, when it
+            // cannot start from it, is left as it was before it, to restart at the next.
+            let before = self.clone();
+            self.reset();
+            if let Err(e) = self.take(sample) {
+                *self = before;
+                self.state.gap = Gap::retry_after(sample.t);
+                return Err(e);
+            }
+        } else {
+            self.state.gap = gap;
+            self.take(sample)?;
+        }
         Ok(&self.status)
     }
 
@@ -568,11 +585,15 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
             let mut p = block(&self.state.p, ATT, ATT).into_owned();
             let up = self.state.predicted_up();
             let vertical = up * up.transpose();
+            // Each share taken from the samples at most that of an unknown angle
+            // (`MAX_ATTITUDE_VARIANCE`): beyond it, a figure from a corrupt sample would only
+            // carry rounding into the other axes.
+            let max = T::lit(crate::presets::MAX_ATTITUDE_VARIANCE);
             if self.state.six_axis {
                 // The heading variance kept apart (see `six_axis.rs`).
                 p += vertical * self.state.heading_var;
             }
-            p += vertical * self.field_spread_variance();
+            p += vertical * self.field_spread_variance().min(max);
             if let (Some(cfg), Some(x), false) = (
                 self.config.carried_field.as_ref(),
                 self.state.x.as_ref(),
@@ -582,9 +603,10 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
                     * self
                         .state
                         .carried
-                        .unsubtracted_heading_variance(cfg, &x.nav_from_body);
+                        .unsubtracted_heading_variance(cfg, &x.nav_from_body)
+                        .min(max);
             }
-            let var = self.unestimated_tilt_variance();
+            let var = self.unestimated_tilt_variance().min(max);
             p += (Matrix3::identity() - vertical) * var;
             if let Some(coupling) = self.tilt_heading_coupling(&up) {
                 p += coupling * var;
