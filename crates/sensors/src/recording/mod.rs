@@ -23,7 +23,8 @@
 //!   m/s² and µT as the values are read;
 //! - 6-axis files (no magnetometer columns): `mag` is `None` on every row;
 //! - blank or `nan` magnetometer cells: no fresh value on that row;
-//! - a UTF-8 byte-order mark, CRLF line ends, quoted fields, blank lines, `#` comment lines
+//! - a UTF-8 byte-order mark, CRLF line ends, quoted fields (a data row's cells one line each:
+//!   a stray quote spoils its own row only), blank lines, `#` comment lines
 //!   before the header, a tab or `;` delimiter when the header has no comma, `moving` written `0.0`/`1.0`/`true`/`false`;
 //! - bad rows skipped and counted by reason ([`BadRowReason`], [`ReadSummary`]), or, with
 //!   [`ReaderOptions::strict`], the first one an error naming its file, line, column and field.

@@ -43,7 +43,8 @@ pub struct ReaderOptions {
 ///
 /// The header is read first: a UTF-8 byte-order mark is dropped, blank lines and lines
 /// starting with `#` before it are skipped (after it, a `#` line is a bad row), the delimiter is `,` (or, when the header has none, a tab or `;`),
-/// fields may be quoted, and the columns are found by name (see [`Columns`]). An input that
+/// fields may be quoted (a data row is one line: a quote does not join lines, and a pair of
+/// quotes around a cell is taken off), and the columns are found by name (see [`Columns`]). An input that
 /// is not a recording (empty, binary, no time, gyro or accelerometer column) yields one
 /// [`RecordingError::Header`]; inconsistent columns one [`RecordingError::Columns`].
 ///
@@ -422,6 +423,9 @@ impl<R: BufRead, T: Real> RecordingReader<R, T> {
                 // with the spaces (the csv crate's CRLF handling reports the line of the
                 // previous row for every row after the first).
                 .terminator(csv::Terminator::Any(b'\n'))
+                // One data row per line: a quote is part of its cell (`unquoted` takes a pair
+                // off), so that a stray one cannot join every line after it into one field.
+                .quoting(false)
                 .buffer_capacity(1 << 16)
                 .from_reader(input),
         );

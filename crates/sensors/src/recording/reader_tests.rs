@@ -239,3 +239,20 @@ fn blank_or_nan_gyro_rows_have_no_gyro_value_and_partly_blank_ones_are_bad() {
     let e = all[3].as_ref().unwrap_err().to_string();
     assert!(e.contains("line 5, column 3 (gy): missing"), "{e}");
 }
+
+#[test]
+fn a_stray_quote_spoils_its_own_row_only() {
+    // Read as CSV, the quote would open a field that runs to the end of the file, and the
+    // rows after it would be lost in one skipped row.
+    let s = format!(
+        "{HEAD}0,1,2,3,4,5,6,7,8,9,1,0,0,0,0\n0.1,1,\"2,3,4,5,6,7,8,9,1,0,0,0,0\n\
+         0.2,1,2,3,4,5,6,7,8,9,1,0,0,0,0\n0.3,1,\"2\",3,4,5,6,7,8,9,1,0,0,0,0\n"
+    );
+    let mut reader = RecordingReader::<_, f64>::new(s.as_bytes(), None);
+    let r: Vec<Record<f64>> = reader.by_ref().map(Result::unwrap).collect();
+    assert_eq!(r.iter().map(|r| r.line).collect::<Vec<_>>(), [2, 4, 5]);
+    assert_eq!(r[2].sample.gyro.unwrap().y, 2.0);
+    assert_eq!(reader.summary().skipped_rows(), 1);
+    let e = read_strict(&s)[1].as_ref().unwrap_err().to_string();
+    assert!(e.contains("line 3"), "{e}");
+}

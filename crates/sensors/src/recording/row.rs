@@ -55,8 +55,18 @@ enum Cell {
 }
 
 #[inline]
-fn cell(text: &str) -> Option<Cell> {
+/// A cell's text without its surrounding spaces and one pair of double quotes around it.
+/// (Data rows are read with the csv crate's quoting off, so that a stray quote cannot join
+/// the lines after it into one field: a recording has one data row per line.)
+fn unquoted(text: &str) -> &str {
     let s = text.trim_ascii();
+    s.strip_prefix('"')
+        .and_then(|x| x.strip_suffix('"'))
+        .map_or(s, str::trim_ascii)
+}
+
+fn cell(text: &str) -> Option<Cell> {
+    let s = unquoted(text);
     if s.is_empty() {
         return Some(Cell::Missing);
     }
@@ -131,7 +141,7 @@ impl RowParser {
         let read = |f: Field| -> Result<Cell, BadRow> {
             let text = fields.field(col(f));
             cell(text).ok_or_else(|| {
-                let text = text.trim_ascii();
+                let text = unquoted(text);
                 (
                     BadRowReason::NotANumber,
                     RecordingError::Number {
@@ -192,7 +202,7 @@ impl RowParser {
                 match read(f)? {
                     Cell::Value(x) if x.is_finite() => {
                         m[k] = self.units.mag.to_microtesla(x);
-                        let text = fields.field(col(f)).trim_ascii();
+                        let text = unquoted(fields.field(col(f)));
                         mag_res[k] = self.units.mag.to_microtesla(text_resolution(text));
                     }
                     Cell::Value(_) => {
@@ -250,7 +260,7 @@ impl RowParser {
             None
         };
         let moving = if self.index[Field::Moving as usize].is_some() {
-            let text = fields.field(col(Field::Moving)).trim_ascii();
+            let text = unquoted(fields.field(col(Field::Moving)));
             let flag = match text {
                 "0" => Some(false),
                 "1" => Some(true),
