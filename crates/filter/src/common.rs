@@ -12,19 +12,33 @@ pub(crate) fn invalid(field: &'static str, reason: &'static str) -> FilterError 
     FilterError::InvalidConfig { field, reason }
 }
 
+/// A setting is finite and so is its square (in its type: below about 1e154 in `f64`, 1e19
+/// in `f32`): the filters square standard deviations, gains and times, and a square that
+/// overflows would carry infinities, then NaN, into the state. No setting of a sensor's
+/// figures comes near the bound.
+fn square_finite<T: Real>(x: T) -> bool {
+    (x * x).is_finite()
+}
+
 pub(crate) fn check_positive<T: Real>(x: T, field: &'static str) -> Result<(), FilterError> {
-    if x.is_finite() && x > T::zero() {
+    if square_finite(x) && x > T::zero() {
         Ok(())
     } else {
-        Err(invalid(field, "must be finite and positive"))
+        Err(invalid(
+            field,
+            "must be finite and positive (its square too)",
+        ))
     }
 }
 
 pub(crate) fn check_non_negative<T: Real>(x: T, field: &'static str) -> Result<(), FilterError> {
-    if x.is_finite() && x >= T::zero() {
+    if square_finite(x) && x >= T::zero() {
         Ok(())
     } else {
-        Err(invalid(field, "must be finite and non-negative"))
+        Err(invalid(
+            field,
+            "must be finite and non-negative (its square too)",
+        ))
     }
 }
 

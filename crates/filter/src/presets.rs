@@ -135,11 +135,18 @@ pub const UNKNOWN_HEADING_STD: f64 = core::f64::consts::PI / 1.732_050_807_568_8
 /// Largest variance of the ESKF's attitude error per axis, rad²: `pi² / 3`, that of an angle
 /// spread evenly over the circle ([`UNKNOWN_HEADING_STD`] squared). An error the filter
 /// knows less about than that is an unknown angle; the propagation bounds each axis there
-/// (keeping the correlations), and a start whose specific force is far from gravity starts
-/// no more uncertain. (Without the bound a corrupt sample could take the variance to 1e5
+/// (keeping the correlations; the heading anchor's likewise), and a start whose specific
+/// force is far from gravity starts no more uncertain. (Without the bound a corrupt sample could take the variance to 1e5
 /// rad² and more, and the next update, collapsing it to 1e-4, would lose every digit of an
 /// `f32`.)
 pub const MAX_ATTITUDE_VARIANCE: f64 = UNKNOWN_HEADING_STD * UNKNOWN_HEADING_STD;
+/// Largest variance of the ESKF's gyro-bias error per axis, (rad/s)²: `pi²`, a bias of half a
+/// turn per second (the L3G4200D's zero-rate level is at most 75 deg/s, 1.3 rad/s). Bounded
+/// like the attitude's, so that no setting makes the covariance overflow.
+pub const MAX_BIAS_VARIANCE: f64 = core::f64::consts::PI * core::f64::consts::PI;
+/// Largest variance of the ESKF's other error states (the TRIAD frame's error, rad², and the
+/// gyro scale-factor error, unitless): 1.
+pub const MAX_OTHER_VARIANCE: f64 = 1.0;
 /// Longest wait for a first fresh magnetometer value before the ESKF starts 6-axis, s: ten
 /// periods of a slow (10 Hz) magnetometer.
 pub const MAG_WAIT: f64 = 1.0;

@@ -142,27 +142,46 @@ pub(crate) fn propagate_gyro_scaled<T: Real>(
     }
 }
 
-/// Bounds each attitude axis's variance at
-/// [`MAX_ATTITUDE_VARIANCE`](crate::presets::MAX_ATTITUDE_VARIANCE): an axis beyond it has
+/// Bounds each error state's variance: the attitude's and the heading anchor's at
+/// [`MAX_ATTITUDE_VARIANCE`](crate::presets::MAX_ATTITUDE_VARIANCE), the bias's at
+/// [`MAX_BIAS_VARIANCE`](crate::presets::MAX_BIAS_VARIANCE), the others' at
+/// [`MAX_OTHER_VARIANCE`](crate::presets::MAX_OTHER_VARIANCE). A state beyond its bound has
 /// its row and column of `P` scaled by `sqrt(max / P_ii)`, so that its variance is the bound
 /// and its correlations with every state are kept (`D P D` with `D` diagonal and positive
-/// stays positive semi-definite). Three comparisons when nothing is beyond it.
+/// stays positive semi-definite); one whose variance is not finite (a setting whose noise
+/// overflows) starts again uncorrelated at the bound. One comparison per state when nothing
+/// is beyond.
 #[inline]
-pub(crate) fn bound_attitude_variance<T: Real>(p: &mut [[T; N]; N]) {
-    let max = T::lit(crate::presets::MAX_ATTITUDE_VARIANCE);
-    for i in ATT.range() {
+pub(crate) fn bound_variances<T: Real>(p: &mut [[T; N]; N]) {
+    use crate::presets::{MAX_ATTITUDE_VARIANCE, MAX_BIAS_VARIANCE, MAX_OTHER_VARIANCE};
+    for i in 0..N {
+        let max = T::lit(if ATT.contains(i) || ANCHOR.contains(i) {
+            MAX_ATTITUDE_VARIANCE
+        } else if BIAS.contains(i) {
+            MAX_BIAS_VARIANCE
+        } else {
+            MAX_OTHER_VARIANCE
+        });
         let v = p[i][i];
-        if v > max {
-            let s = (max / v).sqrt();
-            for column in p.iter_mut() {
-                column[i] *= s;
-            }
-            for x in p[i].iter_mut() {
-                *x *= s;
-            }
-            // The diagonal was scaled twice: s² v = max.
-            p[i][i] = max;
+        if v <= max {
+            continue;
         }
+        // (Set, not scaled, when it overflowed: its covariances may be NaN.)
+        let scale = |x: &mut T| {
+            *x = if v.is_finite() {
+                *x * (max / v).sqrt()
+            } else {
+                T::zero()
+            }
+        };
+        for column in p.iter_mut() {
+            scale(&mut column[i]);
+        }
+        for x in p[i].iter_mut() {
+            scale(x);
+        }
+        // The diagonal was scaled twice: s² v = max.
+        p[i][i] = max;
     }
 }
 
@@ -191,10 +210,15 @@ pub(crate) fn rotate_attitude<T: Real, const A: usize>(p: &mut Cov<T>, m: &Matri
     }
 }
 
-/// Whether the symmetric `s` is positive definite: its leading principal minors are positive
-/// (Sylvester's criterion, written out up to 3x3; larger by Cholesky).
+/// Whether the symmetric `s` is finite and positive definite: its leading principal minors
+/// are positive (Sylvester's criterion, written out up to 3x3; larger by Cholesky).
 fn positive_definite<T: Real, const M: usize>(s: &SMatrix<T, M, M>) -> bool {
     let z = T::zero();
+    if !triaid_measurement::all_finite(s.iter()) {
+        // An infinite noise (a setting beyond what the arithmetic carries) would fuse with a
+        // zero gain and add `0 x inf`, NaN, to the covariance.
+        return false;
+    }
     match M {
         0 => true,
         1 => s[(0, 0)] > z,
@@ -302,8 +326,9 @@ pub(crate) fn joseph_update<T: Real, const A: usize, const M: usize>(
         pad[i] = ye[i];
         var[i] = s[(i, i)];
     }
-    // S must be positive definite: an indefinite one (a covariance that rounding has taken
-    // apart) would pass any gate with a negative distance and shrink P by a negative gain.
+    // S must be finite and positive definite: an indefinite one (a covariance that rounding
+    // has taken apart) would pass any gate with a negative distance and shrink P by a
+    // negative gain.
     let Some(s_inv) = s.try_inverse().filter(|_| positive_definite(&s)) else {
         return FusionOutcome::Rejected {
             reason: RejectReason::Degenerate,
@@ -409,6 +434,17 @@ pub(crate) fn joseph_update<T: Real, const A: usize, const M: usize>(
                 p[j][i] = e;
                 p[i][j] = e;
             }
+        }
+    }
+    // The rounding of an ill-conditioned P (variances over many decades, in f32 above all)
+    // can take a variance just below zero: it is set to the rounding of the largest one.
+    let mut largest = T::zero();
+    for i in 0..A {
+        largest = largest.max(p[i][i]);
+    }
+    for i in 0..A {
+        if p[i][i] < T::zero() {
+            p[i][i] = largest * T::default_epsilon();
         }
     }
     FusionOutcome::Fused {
@@ -914,47 +950,69 @@ mod tests {
     }
 
     #[test]
-    fn the_attitude_variance_is_bounded_keeping_correlations() {
+    fn the_variances_are_bounded_keeping_correlations() {
+        use crate::presets::{MAX_ATTITUDE_VARIANCE, MAX_BIAS_VARIANCE, MAX_OTHER_VARIANCE};
+        let bound = |i: usize| {
+            if ATT.contains(i) || ANCHOR.contains(i) {
+                MAX_ATTITUDE_VARIANCE
+            } else if BIAS.contains(i) {
+                MAX_BIAS_VARIANCE
+            } else {
+                MAX_OTHER_VARIANCE
+            }
+        };
         let mut rng = StdRng::seed_from_u64(4);
-        let max = crate::presets::MAX_ATTITUDE_VARIANCE;
-        for _ in 0..20 {
+        for case in 0..40 {
             let mut p0 = random_cov(&mut rng, N);
-            // Inflate the attitude rows and columns far beyond the bound.
-            let k: f64 = rng.gen_range(1e2..1e8);
-            for i in ATT.range() {
+            // Inflate some states' rows and columns far beyond their bounds.
+            let inflated: Vec<usize> = (0..N).filter(|i| (case + i) % 3 == 0).collect();
+            for &i in &inflated {
+                let k: f64 = rng.gen_range(1e2..1e8);
                 for j in 0..N {
                     p0[(i, j)] *= k.sqrt();
                     p0[(j, i)] *= k.sqrt();
                 }
             }
             let mut p = p0;
-            bound_attitude_variance(&mut p.data.0);
+            bound_variances(&mut p.data.0);
             let corr = |m: &P, i: usize, j: usize| m[(i, j)] / (m[(i, i)] * m[(j, j)]).sqrt();
             for i in 0..N {
-                if ATT.contains(i) {
-                    let want = p0[(i, i)].min(max);
-                    assert!((p[(i, i)] - want).abs() <= 1e-12 * want, "{}", p[(i, i)]);
-                } else {
-                    assert_eq!(p[(i, i)], p0[(i, i)]);
-                }
+                let want = p0[(i, i)].min(bound(i));
+                assert!(
+                    (p[(i, i)] - want).abs() <= 1e-12 * want,
+                    "{i}: {}",
+                    p[(i, i)]
+                );
                 for j in 0..N {
                     // (`random_cov` is symmetric to rounding.)
                     assert!((p[(i, j)] - p[(j, i)]).abs() <= 1e-14 * p[(i, j)].abs());
-                    if p0[(i, i)] > 0.0 && p0[(j, j)] > 0.0 && i != j {
+                    if i != j {
                         assert!((corr(&p, i, j) - corr(&p0, i, j)).abs() < 1e-9);
                     }
                 }
             }
             let eig = DMatrix::from_fn(N, N, |i, j| p[(i, j)]).symmetric_eigenvalues();
             assert!(
-                eig.min() > -1e-12 * max,
+                eig.min() > -1e-12 * MAX_BIAS_VARIANCE,
                 "not positive semi-definite: {eig}"
             );
         }
+        // A variance that overflowed: that state starts again at its bound, uncorrelated.
+        let mut p = random_cov(&mut rng, N);
+        let a = ANCHOR.start;
+        p[(a, a)] = f64::INFINITY;
+        p[(a, 0)] = f64::NAN;
+        p[(0, a)] = f64::NAN;
+        bound_variances(&mut p.data.0);
+        assert!(p.iter().all(|x| x.is_finite()));
+        assert_eq!(p[(a, a)], MAX_ATTITUDE_VARIANCE);
+        assert!((0..N)
+            .filter(|&j| j != a)
+            .all(|j| p[(a, j)] == 0.0 && p[(j, a)] == 0.0));
         // Within the bound nothing changes.
         let p0 = random_cov(&mut rng, N);
         let mut p = p0;
-        bound_attitude_variance(&mut p.data.0);
+        bound_variances(&mut p.data.0);
         assert_eq!(p, p0);
     }
 }

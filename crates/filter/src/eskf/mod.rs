@@ -306,6 +306,8 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             block_mut(&mut p, ATT, FRAME).copy_from(&p0);
             block_mut(&mut p, FRAME, ATT).copy_from(&p0);
         }
+        // (A prior beyond a state's bound, `initial_bias_std` of 1e9 rad/s say, starts there.)
+        kernels::bound_variances(&mut p.data.0);
         let mag = sample.mag.expect("initial_triad checked the magnetometer");
         let gate = MagGate::seeded(&self.config.mag_disturbance, sample.t, &mag, &sample.accel);
         let mut state = State::new(source);

@@ -301,7 +301,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             let c = ANCHOR.start;
             p[(c, c)] += rw * rw * dt;
         }
-        kernels::bound_attitude_variance(&mut p.data.0);
+        kernels::bound_variances(&mut p.data.0);
         x.nav_from_body = UnitQuaternion::new_normalize(x.nav_from_body.into_inner());
         self.state.x = Some(x);
         turn
@@ -332,7 +332,7 @@ fn scaled_increment<T: Real>(
         let c = ANCHOR.start;
         p[(c, c)] += rw * rw * inc.dt;
     }
-    kernels::bound_attitude_variance(&mut p.data.0);
+    kernels::bound_variances(&mut p.data.0);
     x.nav_from_body = UnitQuaternion::new_normalize(x.nav_from_body.into_inner());
     (step, phi)
 }

@@ -111,6 +111,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         if let Some(g) = &self.config.gyro_scale {
             g.set_prior(&mut p);
         }
+        super::kernels::bound_variances(&mut p.data.0);
         let mut state = State::new(source);
         state.x = Some(Nominal {
             nav_from_body: q,
