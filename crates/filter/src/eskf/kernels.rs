@@ -153,15 +153,37 @@ pub(crate) fn propagate_gyro_scaled<T: Real>(
 /// is beyond.
 #[inline]
 pub(crate) fn bound_variances<T: Real>(p: &mut [[T; N]; N]) {
+    let mut within = true;
+    for (i, column) in p.iter().enumerate() {
+        within &= column[i] <= T::lit(VARIANCE_BOUNDS[i]);
+    }
+    if !within {
+        bound_variances_beyond(p);
+    }
+}
+
+/// Each state's variance bound (see [`bound_variances`]).
+const VARIANCE_BOUNDS: [f64; N] = {
     use crate::presets::{MAX_ATTITUDE_VARIANCE, MAX_BIAS_VARIANCE, MAX_OTHER_VARIANCE};
-    for i in 0..N {
-        let max = T::lit(if ATT.contains(i) || ANCHOR.contains(i) {
-            MAX_ATTITUDE_VARIANCE
+    let mut b = [MAX_OTHER_VARIANCE; N];
+    let mut i = 0;
+    while i < N {
+        if ATT.contains(i) || ANCHOR.contains(i) {
+            b[i] = MAX_ATTITUDE_VARIANCE;
         } else if BIAS.contains(i) {
-            MAX_BIAS_VARIANCE
-        } else {
-            MAX_OTHER_VARIANCE
-        });
+            b[i] = MAX_BIAS_VARIANCE;
+        }
+        i += 1;
+    }
+    b
+};
+
+/// [`bound_variances`] where a variance is beyond its bound (or not finite).
+#[cold]
+#[inline(never)]
+fn bound_variances_beyond<T: Real>(p: &mut [[T; N]; N]) {
+    for (i, &bound) in VARIANCE_BOUNDS.iter().enumerate() {
+        let max = T::lit(bound);
         let v = p[i][i];
         if v <= max {
             continue;
@@ -210,23 +232,26 @@ pub(crate) fn rotate_attitude<T: Real, const A: usize>(p: &mut Cov<T>, m: &Matri
     }
 }
 
-/// Whether the symmetric `s` is finite and positive definite: its leading principal minors
-/// are positive (Sylvester's criterion, written out up to 3x3; larger by Cholesky).
-fn positive_definite<T: Real, const M: usize>(s: &SMatrix<T, M, M>) -> bool {
+/// Whether the symmetric `s`, whose inverse is `s_inv`, is finite and positive definite. Up
+/// to 3x3 by its leading principal minors (Sylvester's criterion) from what the inverse
+/// already holds: `s_00 > 0`; for 3x3 the 2x2 minor; and the last diagonal entry of the
+/// inverse, the minor before it over the determinant, positive. A finite diagonal bounds a
+/// positive definite matrix's other entries. Larger by Cholesky.
+fn positive_definite<T: Real, const M: usize>(
+    s: &SMatrix<T, M, M>,
+    s_inv: &SMatrix<T, M, M>,
+) -> bool {
     let z = T::zero();
-    if !triaid_measurement::all_finite(s.iter()) {
+    if !(0..M).all(|i| s[(i, i)].is_finite()) {
         // An infinite noise (a setting beyond what the arithmetic carries) would fuse with a
         // zero gain and add `0 x inf`, NaN, to the covariance.
         return false;
     }
     match M {
         0 => true,
-        1 => s[(0, 0)] > z,
-        2 => s[(0, 0)] > z && s[(0, 0)] * s[(1, 1)] - s[(0, 1)] * s[(1, 0)] > z,
+        1 | 2 => s[(0, 0)] > z && s_inv[(M - 1, M - 1)] > z,
         3 => {
-            s[(0, 0)] > z
-                && s[(0, 0)] * s[(1, 1)] - s[(0, 1)] * s[(1, 0)] > z
-                && s.fixed_view::<3, 3>(0, 0).determinant() > z
+            s[(0, 0)] > z && s[(0, 0)] * s[(1, 1)] - s[(0, 1)] * s[(1, 0)] > z && s_inv[(2, 2)] > z
         }
         _ => s.cholesky().is_some(),
     }
@@ -329,7 +354,7 @@ pub(crate) fn joseph_update<T: Real, const A: usize, const M: usize>(
     // S must be finite and positive definite: an indefinite one (a covariance that rounding
     // has taken apart) would pass any gate with a negative distance and shrink P by a
     // negative gain.
-    let Some(s_inv) = s.try_inverse().filter(|_| positive_definite(&s)) else {
+    let Some(s_inv) = s.try_inverse().filter(|i| positive_definite(&s, i)) else {
         return FusionOutcome::Rejected {
             reason: RejectReason::Degenerate,
             test_ratio: None,
@@ -436,15 +461,14 @@ pub(crate) fn joseph_update<T: Real, const A: usize, const M: usize>(
             }
         }
     }
-    // The rounding of an ill-conditioned P (variances over many decades, in f32 above all)
-    // can take a variance just below zero: it is set to the rounding of the largest one.
-    let mut largest = T::zero();
-    for i in 0..A {
-        largest = largest.max(p[i][i]);
-    }
-    for i in 0..A {
-        if p[i][i] < T::zero() {
-            p[i][i] = largest * T::default_epsilon();
+    if (0..A).any(|i| p[i][i] < T::zero()) {
+        // The rounding of an ill-conditioned P (variances over many decades, in f32 above
+        // all) took a variance just below zero: it is set to the rounding of the largest.
+        let largest = (0..A).fold(T::zero(), |m, i| m.max(p[i][i]));
+        for i in 0..A {
+            if p[i][i] < T::zero() {
+                p[i][i] = largest * T::default_epsilon();
+            }
         }
     }
     FusionOutcome::Fused {
