@@ -6,7 +6,7 @@ use triaid_measurement::{
     ImuSample, MeasurementError, ObservationFrame, Real, References, Triad, TriadConfig,
 };
 
-use crate::FilterError;
+use crate::{AttitudeFilter, FilterError};
 
 pub(crate) fn invalid(field: &'static str, reason: &'static str) -> FilterError {
     FilterError::InvalidConfig { field, reason }
@@ -208,6 +208,38 @@ pub(crate) fn initial_triad<T: Real>(
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub(crate) struct Gap {
     after: Option<f64>,
+}
+
+/// The gap test of a filter that is `Copy` (the baselines), before it takes `sample`: when
+/// the sample resumes the data after a gap, a reset copy of the filter takes it and replaces
+/// the filter, or, when the copy refuses it, the filter is left as it was and the next sample
+/// that continues from it restarts it. `Some` with the outcome when the sample resumed the
+/// data (the caller returns it), `None` when it did not (the caller takes it as usual).
+/// `gap` is the filter's gap state; `last_t` and `max_dt` its last time and longest step.
+pub(crate) fn restart_after_gap<T: Real, F: AttitudeFilter<T> + Copy>(
+    filter: &mut F,
+    gap: fn(&mut F) -> &mut Gap,
+    last_t: Option<f64>,
+    max_dt: Option<f64>,
+    sample: &ImuSample<T>,
+) -> Option<Result<(), FilterError>> {
+    let mut g = *gap(filter);
+    if !g.resumes(sample, last_t, max_dt) {
+        *gap(filter) = g;
+        return None;
+    }
+    let mut fresh = *filter;
+    fresh.reset();
+    Some(match fresh.update(sample) {
+        Ok(_) => {
+            *filter = fresh;
+            Ok(())
+        }
+        Err(e) => {
+            *gap(filter) = Gap::retry_after(sample.t);
+            Err(e)
+        }
+    })
 }
 
 impl Gap {

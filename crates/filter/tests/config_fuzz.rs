@@ -80,17 +80,6 @@ fn overlay_of(path: &[String], value: toml::Value) -> toml::Table {
     }
 }
 
-fn merge(base: &mut toml::Table, add: toml::Table) {
-    for (k, v) in add {
-        match (base.get_mut(&k), v) {
-            (Some(toml::Value::Table(b)), toml::Value::Table(a)) => merge(b, a),
-            (_, v) => {
-                base.insert(k, v);
-            }
-        }
-    }
-}
-
 fn defaults_table(v: Variant) -> toml::Table {
     let config = v.default_config::<f64>();
     let value = match config {
@@ -116,7 +105,6 @@ fn run<T: Real>(v: Variant, f: &mut AnyFilter<T>, seed: u64) -> Result<(), TestC
             accel: s.accel.cast::<T>(),
             mag: s.mag.map(|m| m.cast::<T>()),
         };
-    let finite = |x: &T| x.is_finite();
     for k in 0..6000 {
         let s = if k == 0 {
             sim.first().sample
@@ -131,21 +119,7 @@ fn run<T: Real>(v: Variant, f: &mut AnyFilter<T>, seed: u64) -> Result<(), TestC
                 "{v}: a refused sample changed the estimate at {k}"
             );
         }
-        if let Some(q) = f.nav_from_body() {
-            prop_assert!(q.coords.iter().all(finite), "{v}: quaternion at {k}");
-            let n = q.coords.norm().to_f64();
-            prop_assert!((n - 1.0).abs() < 1e-4, "{v}: |q| = {n} at {k}");
-        }
-        if let Some(p) = f.attitude_covariance() {
-            prop_assert!(p.iter().all(finite), "{v}: covariance at {k}: {p:?}");
-            prop_assert!(
-                p.diagonal().iter().all(|&x| x > T::zero()),
-                "{v}: covariance diagonal at {k}: {p:?}"
-            );
-        }
-        if let Some(b) = f.gyro_bias() {
-            prop_assert!(b.iter().all(finite), "{v}: bias at {k}: {b:?}");
-        }
+        sim::check_estimate(f, v, k).map_err(TestCaseError::fail)?;
     }
     Ok(())
 }
@@ -169,16 +143,19 @@ proptest! {
         let mut leaves = Vec::new();
         paths(&defaults, &mut Vec::new(), &mut leaves);
         prop_assume!(!leaves.is_empty());
-        let mut user = toml::Table::new();
+        // Each setting laid over the last (as two files would be).
+        let mut config = v.default_config::<f64>();
+        let mut text = String::new();
         for (index, pick) in &picks {
             let (path, kind) = index.get(&leaves);
-            merge(&mut user, overlay_of(path, odd(*kind, *pick, lookup(&defaults, path))));
+            let one = overlay_of(path, odd(*kind, *pick, lookup(&defaults, path)));
+            text += &toml::to_string(&one).expect("a table");
+            let Ok(c) = config.overlay_table(one) else {
+                // Refused, with its reason: fine.
+                return Ok(());
+            };
+            config = c;
         }
-        let text = toml::to_string(&user).expect("a table");
-        let Ok(config) = v.default_config::<f64>().overlay_table(user) else {
-            // Refused, with its reason: fine.
-            return Ok(());
-        };
         if let Ok(mut f) = config.build() {
             run::<f64>(v, &mut f, seed).map_err(|e| TestCaseError::fail(format!("{e}\n{text}")))?;
         }

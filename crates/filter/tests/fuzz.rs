@@ -152,26 +152,6 @@ fn estimate<T: Real>(f: &AnyFilter<T>) -> Estimate<T> {
     (f.nav_from_body(), f.attitude_covariance(), f.gyro_bias())
 }
 
-fn check<T: Real>(f: &AnyFilter<T>, v: Variant, k: usize) -> Result<(), TestCaseError> {
-    let finite = |x: &T| x.is_finite();
-    if let Some(q) = f.nav_from_body() {
-        prop_assert!(q.coords.iter().all(finite), "{v}: quaternion at {k}: {q:?}");
-        let n = q.coords.norm().to_f64();
-        prop_assert!((n - 1.0).abs() < 1e-4, "{v}: |q| = {n} at {k}");
-    }
-    if let Some(p) = f.attitude_covariance() {
-        prop_assert!(p.iter().all(finite), "{v}: covariance at {k}: {p:?}");
-        prop_assert!(
-            p.diagonal().iter().all(|&x| x > T::zero()),
-            "{v}: covariance diagonal at {k}: {p:?}"
-        );
-    }
-    if let Some(b) = f.gyro_bias() {
-        prop_assert!(b.iter().all(finite), "{v}: bias at {k}: {b:?}");
-    }
-    Ok(())
-}
-
 fn feed<T: Real>(
     v: Variant,
     seed: u64,
@@ -206,7 +186,7 @@ fn feed<T: Real>(
                 );
             }
         }
-        check(&f, v, k)?;
+        sim::check_estimate(&f, v, k).map_err(TestCaseError::fail)?;
     }
     Ok(())
 }

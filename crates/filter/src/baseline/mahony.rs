@@ -78,20 +78,15 @@ impl<T: Real> AttitudeFilter<T> for Mahony<T> {
     fn update(&mut self, sample: &ImuSample<T>) -> Result<&StepStatus<T>, FilterError> {
         // Before the gap test: a sample this filter cannot use does not reset it.
         let gyro = crate::common::require_gyro(sample)?;
-        let mut gap = self.gap;
-        if gap.resumes(sample, self.last_t, self.config.max_dt) {
-            // The data resume after a gap: the filter restarts from this sample, or, when it
-            // cannot start from it, is left as it was before it, to restart at the next.
-            let mut fresh = *self;
-            fresh.reset();
-            if let Err(e) = fresh.update(sample) {
-                self.gap = crate::common::Gap::retry_after(sample.t);
-                return Err(e);
-            }
-            *self = fresh;
+        // The data resume after a gap: the filter restarts from this sample, or, when it
+        // cannot start from it, is left as it was, to restart at the next.
+        let (last_t, max_dt) = (self.last_t, self.config.max_dt);
+        if let Some(r) =
+            crate::common::restart_after_gap(self, |f| &mut f.gap, last_t, max_dt, sample)
+        {
+            r?;
             return Ok(&self.status);
         }
-        self.gap = gap;
         let dt = check_sample(sample, self.last_t, self.config.max_dt)?;
         let (Some(q), Some(dt)) = (self.q, dt) else {
             self.q = Some(self.config.init.initial(sample)?);

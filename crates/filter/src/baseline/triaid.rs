@@ -66,20 +66,15 @@ impl<T: Real> TriaidFilter<T> {
 impl<T: Real> AttitudeFilter<T> for TriaidFilter<T> {
     fn update(&mut self, sample: &ImuSample<T>) -> Result<&StepStatus<T>, FilterError> {
         // The TRIAID source refuses steps beyond its longest one: a gap restarts the filter.
-        let mut gap = self.gap;
-        if gap.resumes(sample, self.last_t, self.config.triaid.max_dt) {
-            // The data resume after a gap: the filter restarts from this sample, or, when it
-            // cannot start from it, is left as it was before it, to restart at the next.
-            let mut fresh = *self;
-            fresh.reset();
-            if let Err(e) = fresh.update(sample) {
-                self.gap = crate::common::Gap::retry_after(sample.t);
-                return Err(e);
-            }
-            *self = fresh;
+        // The data resume after a gap: the filter restarts from this sample, or, when it
+        // cannot start from it, is left as it was, to restart at the next.
+        let (last_t, max_dt) = (self.last_t, self.config.triaid.max_dt);
+        if let Some(r) =
+            crate::common::restart_after_gap(self, |f| &mut f.gap, last_t, max_dt, sample)
+        {
+            r?;
             return Ok(&self.status);
         }
-        self.gap = gap;
         check_sample(sample, self.last_t, None)?;
         let Some(q) = self.q else {
             let Initial {

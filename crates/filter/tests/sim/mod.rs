@@ -271,3 +271,35 @@ pub fn inclination_error(est: &UnitQuaternion<f64>, truth: &UnitQuaternion<f64>)
 pub fn attitude_error(est: &UnitQuaternion<f64>, truth: &UnitQuaternion<f64>) -> Vector3<f64> {
     (est.inverse() * truth).scaled_axis()
 }
+
+/// What a filter reports after any sample, taken or refused: a finite unit attitude, a finite
+/// covariance with a positive diagonal and a finite gyro bias (each where it has one). The
+/// failure names the variant `v`, the sample `k` and the value.
+pub fn check_estimate<T: triaid_filter::measurement::Real>(
+    f: &triaid_filter::AnyFilter<T>,
+    v: Variant,
+    k: usize,
+) -> Result<(), String> {
+    use triaid_filter::AttitudeFilter;
+    let finite = |x: &T| x.is_finite();
+    if let Some(q) = f.nav_from_body() {
+        if !q.coords.iter().all(finite) {
+            return Err(format!("{v}: quaternion at {k}: {q:?}"));
+        }
+        let n = q.coords.norm().to_f64();
+        if (n - 1.0).abs() >= 1e-4 {
+            return Err(format!("{v}: |q| = {n} at {k}"));
+        }
+    }
+    if let Some(p) = f.attitude_covariance() {
+        if !p.iter().all(finite) || !p.diagonal().iter().all(|&x| x > T::zero()) {
+            return Err(format!("{v}: covariance at {k}: {p:?}"));
+        }
+    }
+    if let Some(b) = f.gyro_bias() {
+        if !b.iter().all(finite) {
+            return Err(format!("{v}: bias at {k}: {b:?}"));
+        }
+    }
+    Ok(())
+}
