@@ -14,14 +14,16 @@ pub(crate) fn invalid(field: &'static str, reason: &'static str) -> FilterError 
 
 /// A setting is finite and so is its square (in its type: below about 1e154 in `f64`, 1e19
 /// in `f32`): the filters square standard deviations, gains and times, and a square that
-/// overflows would carry infinities, then NaN, into the state. No setting of a sensor's
-/// figures comes near the bound.
+/// overflows would carry infinities, then NaN, into the state. A positive setting's square
+/// must be positive too. No setting of a sensor's figures comes near either bound.
 fn square_finite<T: Real>(x: T) -> bool {
     (x * x).is_finite()
 }
 
 pub(crate) fn check_positive<T: Real>(x: T, field: &'static str) -> Result<(), FilterError> {
-    if square_finite(x) && x > T::zero() {
+    // (A positive setting whose square underflows to zero is a zero noise in the filters'
+    // arithmetic: below about 1e-154 in `f64`, 1e-19 in `f32`.)
+    if square_finite(x) && x > T::zero() && x * x > T::zero() {
         Ok(())
     } else {
         Err(invalid(

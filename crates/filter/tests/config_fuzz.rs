@@ -124,8 +124,11 @@ fn run<T: Real>(v: Variant, f: &mut AnyFilter<T>, seed: u64) -> Result<(), TestC
     Ok(())
 }
 
+/// The seed of this file's cases.
+const SEED: u64 = 26002;
+
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 1000, ..ProptestConfig::default() })]
+    #![proptest_config(sim::seeded(SEED, 1000))]
 
     /// In `f64`. (In `f32` the covariance form runs out of digits before odd settings do:
     /// `eskf-gyro-triaid` with `anchor_heading_std` of 0.3 rad or more, six times its

@@ -191,8 +191,11 @@ fn feed<T: Real>(
     Ok(())
 }
 
+/// The seed of this file's cases.
+const SEED: u64 = 26001;
+
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 1000, ..ProptestConfig::default() })]
+    #![proptest_config(sim::seeded(SEED, 1000))]
 
     #[test]
     fn faulted_runs_never_panic_nor_report_nan_f64((seed, faults) in run()) {

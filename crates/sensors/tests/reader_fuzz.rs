@@ -131,8 +131,31 @@ fn read(bytes: &[u8], strict: bool) -> Result<(Vec<Record<f64>>, u64), Recording
     Ok((records, reader.summary().skipped_rows()))
 }
 
+/// The seed of this file's cases.
+const SEED: u64 = 26003;
+
+/// 2000 cases (or `PROPTEST_CASES`) from `SEED` (or `PROPTEST_RNG_SEED`): the same verdict
+/// on every run.
+fn seeded(cases: u32) -> ProptestConfig {
+    use proptest::test_runner::RngSeed;
+    let env = |name| std::env::var_os(name).is_none();
+    ProptestConfig {
+        cases: if env("PROPTEST_CASES") {
+            cases
+        } else {
+            ProptestConfig::default().cases
+        },
+        rng_seed: if env("PROPTEST_RNG_SEED") {
+            RngSeed::Fixed(SEED)
+        } else {
+            ProptestConfig::default().rng_seed
+        },
+        ..ProptestConfig::default()
+    }
+}
+
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 2000, ..ProptestConfig::default() })]
+    #![proptest_config(seeded(2000))]
 
     #[test]
     fn damaged_rows_are_yielded_or_counted_never_lost(

@@ -743,7 +743,9 @@ impl<T: Real> EskfConfig<T> {
         if let Some(h) = &self.heading {
             check_non_negative(h.mag_noise_relative, "heading.mag_noise_relative")?;
             check_non_negative(h.noise_floor, "heading.noise_floor")?;
-            if !(h.mag_noise_relative > T::zero() || h.noise_floor > T::zero()) {
+            // (A positive noise whose square underflows is a zero one in the arithmetic.)
+            let (r, f) = (h.mag_noise_relative, h.noise_floor);
+            if !(r * r > T::zero() || f * f > T::zero()) {
                 return Err(invalid("heading", "needs a positive noise"));
             }
             if let Some(x) = h.gate {

@@ -303,3 +303,17 @@ pub fn check_estimate<T: triaid_filter::measurement::Real>(
     }
     Ok(())
 }
+
+/// A property test's configuration: `cases` cases (or `PROPTEST_CASES`), drawn from `seed`
+/// unless `PROPTEST_RNG_SEED` names another, so that the suite gives the same verdict on every
+/// run (a longer hunt: `PROPTEST_CASES=20000 PROPTEST_RNG_SEED=...`).
+pub fn seeded(seed: u64, cases: u32) -> proptest::test_runner::Config {
+    let mut config = proptest::test_runner::Config::default();
+    if std::env::var_os("PROPTEST_CASES").is_none() {
+        config.cases = cases;
+    }
+    if std::env::var_os("PROPTEST_RNG_SEED").is_none() {
+        config.rng_seed = proptest::test_runner::RngSeed::Fixed(seed);
+    }
+    config
+}
