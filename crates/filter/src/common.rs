@@ -212,13 +212,13 @@ pub(crate) struct Gap {
     after: Option<f64>,
 }
 
-/// The gap test of a filter that is `Copy` (the baselines), before it takes `sample`: when
-/// the sample resumes the data after a gap, a reset copy of the filter takes it and replaces
-/// the filter, or, when the copy refuses it, the filter is left as it was and the next sample
-/// that continues from it restarts it. `Some` with the outcome when the sample resumed the
-/// data (the caller returns it), `None` when it did not (the caller takes it as usual).
+/// The gap test of every filter, before it takes `sample`: when the sample resumes the data
+/// after a gap, a reset copy of the filter takes it and replaces the filter, or, when the
+/// copy refuses it, the filter is left as it was and the next sample that continues from it
+/// restarts it (the copy is made only then). `Some` with the outcome when the sample resumed
+/// the data (the caller returns it), `None` when it did not (the caller takes it as usual).
 /// `gap` is the filter's gap state; `last_t` and `max_dt` its last time and longest step.
-pub(crate) fn restart_after_gap<T: Real, F: AttitudeFilter<T> + Copy>(
+pub(crate) fn restart_after_gap<T: Real, F: AttitudeFilter<T> + Clone>(
     filter: &mut F,
     gap: fn(&mut F) -> &mut Gap,
     last_t: Option<f64>,
@@ -230,7 +230,7 @@ pub(crate) fn restart_after_gap<T: Real, F: AttitudeFilter<T> + Copy>(
         *gap(filter) = g;
         return None;
     }
-    let mut fresh = *filter;
+    let mut fresh = filter.clone();
     fresh.reset();
     Some(match fresh.update(sample) {
         Ok(_) => {

@@ -314,7 +314,7 @@ impl<T: Real> CarriedFieldState<T> {
 
     /// A fresh value `m` (filter units, before the carried field is subtracted).
     pub fn observe(&mut self, cfg: &CarriedFieldConfig<T>, m: &Vector3<T>) {
-        if !m.iter().all(|v| v.is_finite()) {
+        if !triaid_measurement::all_finite(m.iter()) {
             return;
         }
         let Some((e, d)) = self.x else {

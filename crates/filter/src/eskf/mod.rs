@@ -165,7 +165,7 @@ pub use propagate::ConfiguredSource;
 pub use state::{block, Slice, ANCHOR, ATT, BIAS, FRAME, N, SCALE};
 pub use zero_rate::RestConfig;
 
-use crate::common::{check_sample, initial_triad, Gap};
+use crate::common::{check_sample, initial_triad, restart_after_gap};
 use crate::{AttitudeFilter, FilterError, FusionOutcome, GyroHealth, RejectReason, StepStatus};
 use heading::MagGate;
 use state::{block_mut, rot, Coefficients, Cov, Nominal, State};
@@ -483,11 +483,28 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     }
 }
 
-impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
-    /// [`AttitudeFilter::update`] after the gap test: checks `sample` (its magnetometer
-    /// value already dropped when the filter does not use one) and takes it, as a step or as
-    /// the start. Fails only before it changes the state.
-    fn take(&mut self, sample: &ImuSample<T>) -> Result<(), FilterError> {
+impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
+    fn update(&mut self, sample: &ImuSample<T>) -> Result<&StepStatus<T>, FilterError> {
+        // Without the magnetometer, the filter never sees it (a bad value is still refused).
+        let without_mag;
+        let sample = match (self.config.magnetometer, sample.mag) {
+            (MagnetometerUse::Off, Some(_)) => {
+                sample.check_all()?;
+                without_mag = ImuSample {
+                    mag: None,
+                    ..*sample
+                };
+                &without_mag
+            }
+            _ => sample,
+        };
+        // The data resume after a gap: the filter restarts from this sample, or, when it
+        // cannot start from it, is left as it was, to restart at the next.
+        let (last_t, max_dt) = (self.state.last_t, self.config.gyro.max_dt);
+        if let Some(r) = restart_after_gap(self, |f| &mut f.state.gap, last_t, max_dt, sample) {
+            r?;
+            return Ok(&self.status);
+        }
         let dt = check_sample(sample, self.state.last_t, self.config.gyro.max_dt)?;
         match (self.state.x.is_some(), dt) {
             (true, Some(dt)) if self.state.six_axis && sample.mag.is_some() => {
@@ -523,40 +540,6 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
                     ..StepStatus::default()
                 };
             }
-        }
-        Ok(())
-    }
-}
-
-impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
-    fn update(&mut self, sample: &ImuSample<T>) -> Result<&StepStatus<T>, FilterError> {
-        // Without the magnetometer, the filter never sees it (a bad value is still refused).
-        let without_mag;
-        let sample = match (self.config.magnetometer, sample.mag) {
-            (MagnetometerUse::Off, Some(_)) => {
-                sample.check_all()?;
-                without_mag = ImuSample {
-                    mag: None,
-                    ..*sample
-                };
-                &without_mag
-            }
-            _ => sample,
-        };
-        let mut gap = self.state.gap;
-        if gap.resumes(sample, self.state.last_t, self.config.gyro.max_dt) {
-            // The data resume after a gap: the filter restarts from this sample, or, when it
-            // cannot start from it, is left as it was before it, to restart at the next.
-            let before = self.clone();
-            self.reset();
-            if let Err(e) = self.take(sample) {
-                *self = before;
-                self.state.gap = Gap::retry_after(sample.t);
-                return Err(e);
-            }
-        } else {
-            self.state.gap = gap;
-            self.take(sample)?;
         }
         Ok(&self.status)
     }
