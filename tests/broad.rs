@@ -41,7 +41,7 @@ const TRIAL_05: &[Row] = &[
     ("mahony", 1.21, 0.53),
     ("eskf", 0.76, 0.34),
     ("eskf-gyro-triaid", 2.81, 0.41),
-    ("eskf-gyro-vector", 0.79, 0.34),
+    ("eskf-gyro-vector", 0.78, 0.34),
     ("eskf-triaid", 10.07, 4.27),
 ];
 
@@ -52,9 +52,9 @@ const TRIAL_28: &[Row] = &[
     ("triaid", 76.22, 37.27),
     ("madgwick", 4.57, 2.26),
     ("mahony", 46.23, 15.72),
-    ("eskf", 2.04, 1.24),
+    ("eskf", 1.96, 1.24),
     ("eskf-gyro-triaid", 9.85, 7.39),
-    ("eskf-gyro-vector", 1.87, 1.24),
+    ("eskf-gyro-vector", 1.85, 1.24),
     ("eskf-triaid", 76.20, 37.19),
 ];
 
@@ -65,9 +65,9 @@ const ALL_TRIALS: &[Row] = &[
     ("triaid", 42.26, 19.08),
     ("madgwick", 7.31, 1.88),
     ("mahony", 30.56, 6.74),
-    ("eskf", 1.86, 0.64),
+    ("eskf", 1.84, 0.64),
     ("eskf-gyro-triaid", 4.89, 1.79),
-    ("eskf-gyro-vector", 1.93, 0.64),
+    ("eskf-gyro-vector", 1.92, 0.64),
     ("eskf-triaid", 42.28, 18.82),
 ];
 
@@ -275,4 +275,64 @@ fn time_reversed_trials_keep_eskf_ahead_of_vqf() {
         eskf < vqf && eskf <= REVERSED_ESKF_TOTAL * HEADROOM,
         "reversed: eskf {eskf:.3} deg (reported {REVERSED_ESKF_TOTAL}), VQF {vqf:.3}"
     );
+}
+
+/// With no observation of the heading (the heading observation off, no TRIAD frames) the
+/// ESKF's heading is the start's TRIAD heading carried by the bias-corrected gyro: on the
+/// vendored trials it errs no more than gyro dead reckoning's (whose start is the mean over
+/// the initial rest) plus three standard deviations of the single-sample start the ESKF
+/// reports. Before the heading was kept apart from the tilt there (as in 6-axis) and the
+/// gravity update corrected the tilt only (`GravityConfig::tilt_only`), the gravity updates
+/// turned it about the vertical through the covariance's correlations: 112.9 deg on trial
+/// 28 (bound 18.2), 84 deg on trial 15 against the gyro's 3.2.
+#[test]
+fn without_a_heading_observation_the_heading_is_the_gyros() {
+    use triaid::filter::{AttitudeFilter, Eskf, Variant};
+    use triaid_eval::{run_filter, RunOptions};
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
+    let files = find_recordings(&[data]).expect("recordings");
+    assert_eq!(files.len(), 2);
+    let mut failures = Vec::new();
+    for file in &files {
+        let records = triaid_eval::evaluate::load_recording(file).expect("recording");
+        let mut gyro = build_filter("gyro").expect("gyro");
+        let gyro_heading = run_filter(gyro.as_mut(), &records, RunOptions::default())
+            .scores
+            .heading_rmse_deg
+            .expect("a heading score");
+        let config = triaid::filter::EskfConfig {
+            heading: None,
+            ..Variant::EskfGyroVector
+                .eskf_config::<f64>()
+                .expect("an ESKF")
+        };
+        let mut eskf = Eskf::new(config).expect("config");
+        // The start's heading standard deviation, as the filter reports it.
+        let first = records
+            .iter()
+            .find(|r| r.sample.mag.is_some())
+            .expect("mag");
+        let mut start = Eskf::new(config).expect("config");
+        start.update(&first.sample).expect("a TRIAD start");
+        let up = start
+            .nav_from_body()
+            .expect("started")
+            .inverse_transform_vector(&nalgebra::Vector3::z());
+        let p = start.attitude_covariance().expect("a covariance");
+        let start_std = up.dot(&(p * up)).sqrt().to_degrees();
+        let run = run_filter(&mut eskf, &records, RunOptions::default());
+        let heading = run.scores.heading_rmse_deg.expect("a heading score");
+        let bound = gyro_heading + 3.0 * start_std;
+        println!(
+            "{}: heading {heading:.2} deg, gyro {gyro_heading:.2}, start std {start_std:.2}",
+            file.display()
+        );
+        if !(heading <= bound) {
+            failures.push(format!(
+                "{}: heading {heading:.2} deg > gyro's {gyro_heading:.2} + 3 x {start_std:.2}",
+                file.display()
+            ));
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
 }

@@ -438,6 +438,7 @@ impl<T: Real> Default for GravityConfig<T> {
             timing: ACCEL_TIMING,
             sustained_acceleration: None,
             adapt_tau: true,
+            tilt_only: true,
         }
     }
 }

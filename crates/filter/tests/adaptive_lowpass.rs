@@ -125,10 +125,11 @@ fn without_acceleration_the_time_constant_shortens_below_every_fixed_one() {
 /// the acceleration the low-pass leaves outweighs the rate error's share: the time constant
 /// stays within 10 % of the configured 3 s on average, and so the inclination error within
 /// 11 % of the fixed 3 s's (the share of each sinusoid the low-pass keeps goes as `1 / t` at
-/// these periods; measured 0.538 against 0.540 deg). Shortened regardless, the low-pass lets
-/// through enough of the acceleration that the gravity updates learn it as a bias and the
-/// estimate locks out (fixed 1.5 s: 16 deg, which is checked, so that the case tests
-/// something).
+/// these periods; measured 0.571 against 0.575 deg). Shortened regardless, the low-pass lets
+/// through twice the acceleration (that `1 / t`): a fixed 1.5 s must err at least 1.5 times
+/// as much, which is checked, so that the case tests something (measured 1.39 deg; with the
+/// gravity update's optimal gain, before `GravityConfig::tilt_only`, the estimate locked out
+/// at 16 deg).
 #[test]
 fn under_a_back_and_forth_acceleration_the_configured_time_constant_is_kept() {
     let (adaptive, config) = case(0.5, 1.0, None);
@@ -154,7 +155,7 @@ fn under_a_back_and_forth_acceleration_the_configured_time_constant_is_kept() {
         fixed.inclination.to_degrees()
     );
     assert!(
-        short.inclination > 5.0 * fixed.inclination,
+        short.inclination > 1.5 * fixed.inclination,
         "a shorter fixed time constant must lose here: {:.3} deg",
         short.inclination.to_degrees()
     );

@@ -279,6 +279,22 @@ pub struct GravityConfig<T> {
     /// backwards 2.965 -> 2.942, `saturate:500` 5.16 -> 4.64; the simulated AH100B flights,
     /// whose accelerometer noise exceeds the acceleration share, keep 3 s.
     pub adapt_tau: bool,
+    /// Whether the gravity update corrects the tilt only: its gain loses its attitude part
+    /// along the body-frame up direction, so that it never turns the estimate about the
+    /// vertical, as the heading observation never tilts it (the bias and other parts of the
+    /// gain are kept; the Joseph form keeps the covariance right for that gain). The
+    /// accelerometer carries no heading: the optimal gain corrects the heading only through
+    /// the covariance's tilt-heading correlation, and in motion the innovations it would carry
+    /// over are mostly linear acceleration, far beyond the modelled noise (BROAD's fast
+    /// translation: 0.04 rad against a modelled 0.002), which the magnetometer would have to
+    /// take out of the heading again. While the gyro is faulted, and while the tilt recovers
+    /// after a fault, the optimal gain is used: the bridged increments' error then lies in all
+    /// three axes and its modelled correlation is what corrects the heading part of a
+    /// clipped or held rotation. Default true: on the 15 public BROAD trials `eskf` 1.863 ->
+    /// 1.84 deg (leave-one-kind-out 1.928 -> 1.800), `saturate:500` 4.64 -> 4.62; with the
+    /// heading observation off (`heading = false`, frames still fused) the heading no longer
+    /// runs away (41.2 -> 17.4 deg).
+    pub tilt_only: bool,
 }
 
 /// A platform's horizontal acceleration as a flat spectrum

@@ -12,6 +12,7 @@ use super::gravity::tangent_basis;
 use super::heading::HeadingMean;
 use super::kernels::Jacobian;
 use super::state::rot;
+use super::update::Projection;
 use super::{period_elapsed, Eskf};
 use crate::{FilterError, FusionOutcome, RejectReason};
 
@@ -203,6 +204,6 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         };
         // B P Bᵀ, with P in its frame's axes: the frame seen in the basis B is B M.
         let r = frame.frame_covariance.in_body(&(b * frame.matrix)) * noise_scale;
-        self.fuse(&y, &h, &r, gate, Some(&up))
+        self.fuse(&y, &h, &r, gate, Projection::Heading(&up))
     }
 }

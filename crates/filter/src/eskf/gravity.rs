@@ -9,6 +9,7 @@ use triaid_measurement::{so3, ImuSample, IncrementSource, Real};
 use super::config::{ExternalAccelerationConfig, Propagation};
 use super::kernels::Jacobian;
 use super::state::{block, block_mut, ATT, BIAS};
+use super::update::Projection;
 use super::{period_elapsed, Eskf};
 use crate::common::{chord2, lowpass_alpha, MeanStart};
 use crate::presets::{
@@ -802,7 +803,17 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             scale: scale_sensitivity.map(|e| basis * e * (-T::one() / n)),
         };
         let r = Matrix2::from_diagonal_element(noise_std * noise_std);
-        self.fuse(&y, &h, &r, gate, None)
+        // The tilt only (`GravityConfig::tilt_only`), except while a fault's bridged error
+        // lies in all three axes.
+        let tilt_only = self.config.gravity.as_ref().is_some_and(|g| g.tilt_only)
+            && !self.status.gyro_health.is_faulted()
+            && !self.state.gravity.recovering;
+        let projection = if tilt_only {
+            Projection::Tilt
+        } else {
+            Projection::Optimal
+        };
+        self.fuse(&y, &h, &r, gate, projection)
     }
 
     /// The gravity observation around a gyro fault of all axes (frozen or missing), `faulted`

@@ -8,6 +8,7 @@ use triaid_measurement::{ImuSample, IncrementSource, Real};
 
 use super::kernels::Jacobian;
 use super::state::{block, ANCHOR, ATT};
+use super::update::Projection;
 use super::{period_elapsed, Eskf};
 use crate::common::{check_positive, check_positive_f64, lowpass_alpha};
 use crate::presets::FIELD_SPREAD_SMOOTHING_TAU;
@@ -619,7 +620,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         };
         let y = SVector::<T, 1>::new(y);
         let r = SMatrix::<T, 1, 1>::new(var);
-        self.fuse(&y, &h, &r, gate, Some(up))
+        self.fuse(&y, &h, &r, gate, Projection::Heading(up))
     }
 
     /// Gathers a heading innovation (see [`Self::fuse_heading`] for `frame`) for the next

@@ -122,6 +122,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         state.gravity = gravity::GravityState::started(&sample.accel);
         state.last_t = Some(sample.t);
         state.six_axis = true;
+        state.heading_apart = true;
         let sh = self.config.initial_heading_std;
         state.heading_var = sh * sh;
         self.state = state;
@@ -184,6 +185,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         s.frame.mean = super::heading::HeadingMean::new();
         s.x = Some(x);
         s.six_axis = false;
+        s.heading_apart = false;
         s.heading_var = T::zero();
         self.status.heading = Some(FusionOutcome::Fused {
             innovation: Vector3::new(y, T::zero(), T::zero()),

@@ -11,10 +11,22 @@ use super::state::{with_active, StateVec, ANCHOR, ATT, BIAS, SCALE};
 use super::Eskf;
 use crate::FusionOutcome;
 
+/// The part of the attitude an update may correct (see [`Eskf::fuse`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) enum Projection<'a, T> {
+    /// All of it (the optimal gain).
+    Optimal,
+    /// The heading only, about the body-frame up direction given.
+    Heading(&'a Vector3<T>),
+    /// The tilt only, about the predicted up direction.
+    Tilt,
+}
+
 impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     /// The Kalman update with innovation `y` (taken at the nominal state), Jacobian `h` and
-    /// noise `r`, on the active states (see [`kernels::joseph_update`]): with `heading_up`
-    /// its gain is restricted to heading; without it, and six-axis, to tilt. While the gyro
+    /// noise `r`, on the active states (see [`kernels::joseph_update`]), its gain restricted
+    /// as `projection` asks; while the heading is kept apart (six-axis, or nothing observes
+    /// it), every gain but a heading one is restricted to the tilt. While the gyro
     /// is faulted at this sample (clipped, frozen, missing), and while the gravity
     /// observation recovers from a fault or a timed-out rejection (see
     /// [`Eskf::gravity_after_gyro_fault`]), observations of the attitude leave the bias
@@ -30,16 +42,16 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         h: &Jacobian<T, M>,
         r: &SMatrix<T, M, M>,
         gate: Option<T>,
-        heading_up: Option<&Vector3<T>>,
+        projection: Projection<'_, T>,
     ) -> FusionOutcome<T> {
         // The rows of P beyond the active states are zero, so are those of U, K and V: the
         // arithmetic is done on the active states only, with sizes known at compile time.
         let s = &mut self.state;
-        let tilt_up = s.six_axis.then(|| s.predicted_up());
-        let projection = match (heading_up, tilt_up.as_ref()) {
-            (Some(up), _) => GainProjection::Heading(up),
-            (None, Some(up)) => GainProjection::Tilt(up),
-            (None, None) => GainProjection::None,
+        let tilt_up = (s.heading_apart || projection == Projection::Tilt).then(|| s.predicted_up());
+        let projection = match (projection, tilt_up.as_ref()) {
+            (Projection::Heading(up), _) => GainProjection::Heading(up),
+            (_, Some(up)) => GainProjection::Tilt(up),
+            (_, None) => GainProjection::None,
         };
         // While the gyro is faulted the scale-factor states are held (see `ScaleState::held`).
         let hold_scale = s.scale.held;
@@ -114,7 +126,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             }
             x.nav_from_triad = Rotation3::from_matrix_unchecked(c);
         }
-        if s.six_axis {
+        if s.heading_apart {
             // The heading part of the covariance joins the heading variance kept apart,
             // about the up direction it was taken about (see `six_axis.rs`).
             let up = s.predicted_up();

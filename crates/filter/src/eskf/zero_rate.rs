@@ -7,6 +7,7 @@ use triaid_measurement::{so3, EndpointNoise, ImuSample, IncrementSource, Observa
 
 use super::kernels::Jacobian;
 use super::state::{block, BIAS};
+use super::update::Projection;
 use super::{period_elapsed, Eskf};
 use crate::common::{
     check_non_negative, check_non_negative_f64, check_positive, check_positive_f64, lowpass_alpha,
@@ -347,6 +348,6 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         };
         let nd = self.config.gyro.noise_density;
         let r = Matrix3::from_diagonal_element(nd * nd / dt);
-        self.fuse(&y, &h, &r, None, None)
+        self.fuse(&y, &h, &r, None, Projection::Optimal)
     }
 }
