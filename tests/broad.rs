@@ -40,7 +40,7 @@ const TRIAL_05: &[Row] = &[
     ("madgwick", 2.66, 0.57),
     ("mahony", 1.21, 0.53),
     ("eskf", 0.76, 0.34),
-    ("eskf-gyro-triaid", 2.81, 0.41),
+    ("eskf-gyro-triaid", 0.62, 0.41),
     ("eskf-gyro-vector", 0.78, 0.34),
     ("eskf-triaid", 10.07, 4.27),
 ];
@@ -53,7 +53,7 @@ const TRIAL_28: &[Row] = &[
     ("madgwick", 4.57, 2.26),
     ("mahony", 46.23, 15.72),
     ("eskf", 1.96, 1.24),
-    ("eskf-gyro-triaid", 9.85, 7.39),
+    ("eskf-gyro-triaid", 9.90, 7.39),
     ("eskf-gyro-vector", 1.85, 1.24),
     ("eskf-triaid", 76.20, 37.19),
 ];
@@ -66,7 +66,7 @@ const ALL_TRIALS: &[Row] = &[
     ("madgwick", 7.31, 1.88),
     ("mahony", 30.56, 6.74),
     ("eskf", 1.84, 0.64),
-    ("eskf-gyro-triaid", 4.89, 1.79),
+    ("eskf-gyro-triaid", 4.38, 1.79),
     ("eskf-gyro-vector", 1.92, 0.64),
     ("eskf-triaid", 42.28, 18.82),
 ];

@@ -570,17 +570,20 @@ pub struct EskfConfig<T> {
     /// Initial standard deviation of the TRIAD reference heading (the anchor), rad.
     /// Default [`ANCHOR_HEADING_STD`].
     ///
-    /// With the anchor uncertain, the TRIAD frames are fused as increments (they say where
-    /// the body is relative to the anchor, not where north is), and the heading observation
-    /// gives the absolute heading. Without a heading observation ([`Self::heading`] `None`)
-    /// nothing then observes the absolute heading: every frame update moves the body heading
-    /// and the anchor together by a share of its innovation, and frames whose errors keep one
-    /// sign for seconds (fast translation) take both away (BROAD, `eskf` with `heading =
-    /// false`: mean total 35.8 deg over the 15 public trials; trial 15 runs off by 125 deg in
-    /// 6 s). Set to 0, the anchor is the TRIAD reference itself and the frames carry its
-    /// absolute heading: 3.41 deg there, and `eskf-gyro-triaid` 4.89 -> 4.38. With the
-    /// heading observation on, 0 moves BROAD from 1.874 to 1.843 but the simulated flight from
-    /// 1.84 to 1.91 (the frames' tilt is the raw accelerometer's), so the default stays.
+    /// With the heading observation on ([`Self::heading`]), the anchor is uncertain in the
+    /// state: the TRIAD frames are then fused as increments (they say where the body is
+    /// relative to the anchor, not where north is), and the heading observation gives the
+    /// absolute heading. (Set to 0 there, BROAD's `eskf` moved from 1.874 to 1.843 but the
+    /// simulated flight from 1.84 to 1.91: the frames' tilt is the raw accelerometer's; so
+    /// the default stays.) Without a heading observation nothing else observes the absolute
+    /// heading: an uncertain anchor would let every frame update turn the body and the anchor
+    /// together, a direction no frame sees (BROAD's trial 01, `eskf-gyro-triaid`: 35 deg in
+    /// 20 s at rest; `eskf` with `heading = false`: 41 deg mean total). So the anchor is then
+    /// exact in the state, the frames carry the reference's absolute heading, and this
+    /// standard deviation, a constant offset of every frame's heading, is added to the
+    /// reported heading variance instead (`eskf-gyro-triaid` 4.89 -> 4.38 deg on the 15
+    /// public trials, heading consistency 2.58 -> 1.72; the simulated flight 5.12 -> 1.19;
+    /// `eskf` with `heading = false` 17.4 -> 3.41).
     ///
     /// [`ANCHOR_HEADING_STD`]: crate::presets::ANCHOR_HEADING_STD
     pub anchor_heading_std: T,

@@ -279,7 +279,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         // C = R M̃_0: the anchor's error is the frame's (already in the attitude's, `p0`) and
         // the reference heading's, `sc` about the nav vertical; in the body frame that turn is
         // about `up = Rᵀ z`.
-        let sc2 = self.config.anchor_heading_std * self.config.anchor_heading_std;
+        let sc2 = self.anchor_variance_in_state();
         let up: Vector3<T> = r.row(2).transpose();
         // The start's tilt: TRIAD's (white noise) and what a linear acceleration of this
         // sample adds (see `start_acceleration_variance`).
@@ -326,6 +326,35 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         state.heading_apart = !self.mag_wanted();
         self.state = state;
         Ok(())
+    }
+
+    /// The variance of the TRIAD reference heading (the anchor) carried in the state, rad²:
+    /// [`EskfConfig::anchor_heading_std`] squared while the heading observation gives the
+    /// absolute heading, 0 without it. Without a heading observation nothing observes the
+    /// absolute heading: an uncertain anchor then lets every frame update turn the body and
+    /// the anchor together by a share of its innovation, a direction no frame sees, and
+    /// frames whose errors keep one sign for seconds take both away (BROAD, `eskf-gyro-triaid`:
+    /// 35 deg in 20 s at rest on trial 01, 4.89 deg mean total; the simulated flight 5.12).
+    /// With the anchor exact in the state the frames carry the reference's absolute heading
+    /// (4.38; the flight 1.20), and its uncertainty, a constant offset of every frame,
+    /// is added to the reported heading variance instead ([`Self::anchor_variance_apart`]).
+    pub(super) fn anchor_variance_in_state(&self) -> T {
+        if self.config.heading.is_some() {
+            self.config.anchor_heading_std * self.config.anchor_heading_std
+        } else {
+            T::zero()
+        }
+    }
+
+    /// The reference heading's variance kept out of the state (see
+    /// [`Self::anchor_variance_in_state`]), rad²: what the reported heading variance adds for
+    /// it after a TRIAD start (not while 6-axis, whose heading variance is its own).
+    fn anchor_variance_apart(&self) -> T {
+        if self.config.heading.is_none() && !self.state.six_axis {
+            self.config.anchor_heading_std * self.config.anchor_heading_std
+        } else {
+            T::zero()
+        }
     }
 
     /// `sample` with its magnetometer value multiplied by `scale` (when both are there).
@@ -581,6 +610,9 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
                 // The heading variance kept apart (see `six_axis.rs`).
                 p += vertical * self.state.heading_var;
             }
+            // The reference heading's, kept out of the state where nothing observes the
+            // absolute heading (see `anchor_variance_in_state`).
+            p += vertical * self.anchor_variance_apart();
             p += vertical * self.field_spread_variance().min(max);
             if let (Some(cfg), Some(x), false) = (
                 self.config.carried_field.as_ref(),

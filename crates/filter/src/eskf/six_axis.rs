@@ -159,11 +159,11 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         x.nav_from_body = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), y) * x.nav_from_body;
         let r = rot(&x.nav_from_body);
         let up: Vector3<T> = r.row(2).transpose();
-        let s = &mut self.state;
-        drop_heading(&mut s.p, &up);
         // As at a TRIAD start: the frame's heading variance and the reference heading's,
         // shared with the anchor.
-        let sc2 = self.config.anchor_heading_std * self.config.anchor_heading_std;
+        let sc2 = self.anchor_variance_in_state();
+        let s = &mut self.state;
+        drop_heading(&mut s.p, &up);
         let var = up.dot(&(init.covariance * up)) + sc2;
         let pa = block(&s.p, ATT, ATT) + up * up.transpose() * var;
         block_mut(&mut s.p, ATT, ATT).copy_from(&pa);
