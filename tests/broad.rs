@@ -336,3 +336,93 @@ fn without_a_heading_observation_the_heading_is_the_gyros() {
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
+
+/// A filter started next to the stationary magnet of trial 28 (vendored), half a second
+/// before the motion instead of after the initial rest: its first value, 71 µT where the
+/// field is 44, is the disturbance test's reference, so every undisturbed value fails the
+/// norm test. That reference, not confirmed by values passing against it for
+/// `relearn_first_after` (5 s), is replaced once a new field has held for 5 s (tested with the
+/// norm and dip low-passed over `current_tau`, so that single values in motion do not restart
+/// it), and the heading converges. From 20 s after the start on (the field is steady from about
+/// 10 s, 5 s to re-learn it, 5 s to converge) the heading error must be within twice the
+/// whole trial's. Before, the reference was never replaced: 41 deg of heading error to the end.
+#[test]
+fn a_start_in_a_disturbed_field_relearns_the_field() {
+    use triaid::filter::{Eskf, Variant};
+    use triaid_eval::{run_filter, RunOptions};
+    let file = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/28_disturbed_stationary_magnet_A.csv.gz");
+    let records = triaid_eval::evaluate::load_recording(&file).expect("recording");
+    let config = Variant::Eskf.eskf_config::<f64>().expect("an ESKF");
+    let whole = run_filter(
+        &mut Eskf::new(config).expect("config"),
+        &records,
+        RunOptions::default(),
+    )
+    .scores
+    .heading_rmse_deg
+    .expect("a heading score");
+    let first_moving = records
+        .iter()
+        .position(|r| r.moving == Some(true))
+        .expect("motion");
+    let t_start = records[first_moving].sample.t - 0.5;
+    let late: Vec<_> = records
+        .iter()
+        .filter(|r| r.sample.t >= t_start)
+        .cloned()
+        .collect();
+    let run = run_filter(
+        &mut Eskf::new(config).expect("config"),
+        &late,
+        RunOptions {
+            keep_series: true,
+            ..RunOptions::default()
+        },
+    );
+    let series = run.series.expect("series");
+    let (mut sum, mut n) = (0.0, 0u32);
+    for ((t, e), moving) in series.t.iter().zip(&series.error_deg).zip(&series.moving) {
+        if *moving && *t >= t_start + 20.0 {
+            sum += e.heading * e.heading;
+            n += 1;
+        }
+    }
+    assert!(n > 10_000, "{n} scored samples");
+    let settled = (sum / f64::from(n)).sqrt();
+    println!("heading {settled:.2} deg from 20 s after a start next to the magnet; whole trial {whole:.2}");
+    assert!(
+        settled <= 2.0 * whole,
+        "heading {settled:.2} deg from 20 s after the start, whole trial {whole:.2}"
+    );
+}
+
+/// The 15 public trials started 0.5 s before their motion (`eval --start-before-motion 0.5`):
+/// without the initial rest, `eskf`'s mean total within the headroom of the README's figure
+/// (4.99 deg; 7.38 before the disturbance test re-learnt a field it had seeded from one
+/// sample; VQF 4.14).
+#[test]
+#[ignore = "needs ../shared/data/broad; run by .ci/run"]
+fn trials_started_before_the_motion_stay_within_the_reported_figure() {
+    const STARTED_BEFORE_MOTION_ESKF_TOTAL: f64 = 4.99;
+    let files = public_trials();
+    let options = triaid_eval::evaluate::EvalOptions {
+        start_before_motion: Some(0.5),
+        ..Default::default()
+    };
+    let eval = triaid_eval::evaluate::evaluate_files_with(
+        &files,
+        &["eskf".to_string()],
+        build_filter,
+        &options,
+        || {},
+    )
+    .expect("evaluation");
+    let eskf = eval.mean_of("eskf").unwrap().scores.total_rmse_deg.unwrap();
+    println!("started 0.5 s before the motion: eskf {eskf:.3} deg");
+    assert!(
+        eskf <= STARTED_BEFORE_MOTION_ESKF_TOTAL * HEADROOM,
+        "eskf {eskf:.3} deg, bound {:.3}",
+        STARTED_BEFORE_MOTION_ESKF_TOTAL * HEADROOM
+    );
+}

@@ -44,12 +44,22 @@ pub struct EvalPrepare<'a> {
     pub sensor: triaid_filter::Sensor,
     /// A gyro fault model.
     pub inject: Option<&'a str>,
-    /// Whether the recordings are played backwards in time (before the fault model).
-    pub reverse: bool,
+    /// How the recordings are replayed (before the fault model).
+    pub replay: Replay,
     /// A calibration file.
     pub calibration: Option<&'a Path>,
     /// A plot of the one recording.
     pub plot: Option<&'a Path>,
+}
+
+/// How `eval` replays each recording before the fault model: `--reverse`,
+/// `--start-before-motion`.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Replay {
+    /// Whether the recordings are played backwards in time.
+    pub reverse: bool,
+    /// Whether they start this long (s) before their first `moving` row.
+    pub start_before_motion: Option<f64>,
 }
 
 /// The filters `eval --plot` scores and plots without `--filters`: `eskf` and, where built,
@@ -111,7 +121,8 @@ pub fn eval(
     let bar = progress_bar((files.len() * names.len()) as u64, "eval");
     let options = EvalOptions {
         reader: reader.clone(),
-        reverse: with.reverse,
+        reverse: with.replay.reverse,
+        start_before_motion: with.replay.start_before_motion,
         fault,
     };
     let prepare = |records: &mut [triaid_eval::Record<f64>]| {
@@ -172,7 +183,7 @@ pub fn cross_validate(
     filter_list: Option<&str>,
     candidates: &Path,
     inject: Option<&str>,
-    reverse: bool,
+    replay: Replay,
     paths: &[PathBuf],
     reader: &ReaderOptions,
 ) -> Result<()> {
@@ -189,7 +200,8 @@ pub fn cross_validate(
     let candidates = crossval::parse_candidates(&text, candidates)?;
     let options = EvalOptions {
         reader: reader.clone(),
-        reverse,
+        reverse: replay.reverse,
+        start_before_motion: replay.start_before_motion,
         fault: inject.map(str::parse::<GyroFault>).transpose()?,
     };
     let files = evaluate::find_recordings_with(paths, reader)?;

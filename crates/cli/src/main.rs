@@ -77,6 +77,14 @@ fn parse_duration(text: &str) -> Result<f64, String> {
     }
 }
 
+/// `--start-before-motion`: a finite number of seconds, zero or more.
+fn non_negative_seconds(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(s) if s.is_finite() && s >= 0.0 => Ok(s),
+        _ => Err("must be a finite number of seconds, 0 or more".into()),
+    }
+}
+
 /// `--gyro-range`: 250, 500 or 2000 (deg/s).
 fn parse_gyro_range(text: &str) -> Result<triaid_sensors::GyroFullScale, String> {
     text.trim()
@@ -337,6 +345,13 @@ enum Command {
         /// accelerometer, a row ahead of the gyro, falls a row behind).
         #[arg(long)]
         reverse: bool,
+        /// Start every recording this many seconds before its first `moving` row instead of
+        /// at its first row (after `--reverse`, before `--inject`): the filters then start at
+        /// the end of the initial rest (0: in motion), without what the rest would teach them
+        /// (the gyro bias, the field at rest), more test data for what the defaults were not
+        /// tuned on. A recording without `moving` rows is kept whole
+        #[arg(long, value_name = "SECONDS", value_parser = non_negative_seconds)]
+        start_before_motion: Option<f64>,
         /// Calibration file from `triaid calibrate` (TOML), applied to every sample of every
         /// recording (after `--inject`) before the filters: one sensor's calibration.
         #[arg(long, value_name = "FILE.toml", conflicts_with = "cross_validate")]
@@ -464,6 +479,7 @@ fn main() -> ExitCode {
             sensor,
             inject,
             reverse,
+            start_before_motion,
             calibration,
             plot,
             paths,
@@ -473,7 +489,10 @@ fn main() -> ExitCode {
                 filters.as_deref(),
                 &c,
                 inject.as_deref(),
-                reverse,
+                commands::Replay {
+                    reverse,
+                    start_before_motion,
+                },
                 &paths,
                 &read.options(),
             ),
@@ -484,7 +503,10 @@ fn main() -> ExitCode {
                     config: config.as_deref(),
                     sensor: sensor.unwrap_or_default(),
                     inject: inject.as_deref(),
-                    reverse,
+                    replay: commands::Replay {
+                        reverse,
+                        start_before_motion,
+                    },
                     calibration: calibration.as_deref(),
                     plot: plot.as_deref(),
                 },

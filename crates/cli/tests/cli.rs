@@ -1035,3 +1035,27 @@ fn eval_reverse_scores_the_recording_played_backwards() {
         assert!(total(json, "eskf") < total(json, "gyro"), "{json}");
     }
 }
+
+/// `eval --start-before-motion` drops the rows before the motion less the given time: on the
+/// vendored trial 05 (286 Hz, about 35 s at rest first) 0.5 s before the motion drops about
+/// 35 s of rows and still scores the motion; a negative time is refused.
+#[test]
+fn eval_start_before_motion_drops_the_initial_rest() {
+    let trial = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../tests/data/05_undisturbed_slow_rotation_with_breaks_B.csv.gz");
+    let whole = eval_json(&["--filters", "eskf", p(&trial)]);
+    let cut = eval_json(&[
+        "--filters",
+        "eskf",
+        "--start-before-motion",
+        "0.5",
+        p(&trial),
+    ]);
+    let field = |json: &serde_json::Value, k: &str| result(json, "eskf")[k].as_u64().unwrap();
+    let total = |json: &serde_json::Value| result(json, "eskf")["total_rmse_deg"].as_f64();
+    assert!(total(&whole).is_some_and(f64::is_finite) && total(&cut).is_some_and(f64::is_finite));
+    let dropped = field(&whole, "samples") - field(&cut, "samples");
+    assert!((5_000..15_000).contains(&dropped), "{dropped} rows dropped");
+    let refused = triaid(&["eval", "--start-before-motion", "-1", p(&trial)]);
+    assert!(!refused.status.success());
+}

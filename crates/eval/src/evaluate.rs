@@ -160,16 +160,32 @@ pub struct EvalOptions {
     pub reverse: bool,
     /// Gyro fault model applied to every recording after it is read (see [`crate::faults`]).
     pub fault: Option<GyroFault>,
+    /// Every recording starts this long (s) before its first `moving` row instead of at its
+    /// own first row (after `reverse`, before the fault model): the filters start at the end
+    /// of the initial rest, or in motion with 0, without what the rest would teach them (the
+    /// gyro bias, the field's norm and dip at rest). A recording without `moving` rows is
+    /// kept whole. `None` keeps every row.
+    pub start_before_motion: Option<f64>,
 }
 
 impl EvalOptions {
-    /// Prepares the freshly read `records` as these options ask: played backwards, then the
-    /// fault model applied (in that order: a fault's windows count from the first row of the
-    /// recording the filters see). Returns the spans the fault acts on, s, when `spans` asks
+    /// Prepares the freshly read `records` as these options ask: played backwards, cut to
+    /// start before the motion, then the fault model applied (in that order: a fault's
+    /// windows count from the first row of the recording the filters see). Returns the spans the fault acts on, s, when `spans` asks
     /// for them (empty otherwise).
-    pub fn prepare(&self, records: &mut [Record<f64>], spans: bool) -> Vec<(f64, f64)> {
+    pub fn prepare(&self, records: &mut Vec<Record<f64>>, spans: bool) -> Vec<(f64, f64)> {
         if self.reverse {
             crate::reversal::reverse_in_time(records);
+        }
+        if let Some(before) = self.start_before_motion {
+            if let Some(first) = records.iter().position(|r| r.moving == Some(true)) {
+                let start = records[first].sample.t - before;
+                let keep = records
+                    .iter()
+                    .position(|r| r.sample.t >= start)
+                    .unwrap_or(first);
+                records.drain(..keep);
+            }
         }
         let mut fault_spans = Vec::new();
         if let Some(f) = self.fault {

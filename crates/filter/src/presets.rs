@@ -257,6 +257,14 @@ pub const FIELD_REFERENCE_TAU: f64 = 20.0;
 pub const FIELD_RELEARN_AFTER: f64 = 20.0;
 /// Time constant of the candidate reference while disturbed, s.
 pub const FIELD_CANDIDATE_TAU: f64 = 1.0;
+/// Time constant of the norm and dip a candidate reference is tested with, s: 0.05 s, the
+/// value VQF gives its own (D. Laidig, T. Seel, "VQF: Highly Accurate IMU Orientation
+/// Estimation with Bias Estimation and Magnetic Disturbance Rejection", Information Fusion
+/// 91, 2023, `magCurrentTau`); at BROAD's 286 Hz about 14 values, at 100 Hz 5.
+pub const FIELD_CURRENT_TAU: f64 = 0.05;
+/// Time a new, stable field takes to replace a reference not yet confirmed, s: 5 s (VQF's
+/// `magNewFirstTime`, same source).
+pub const FIELD_RELEARN_FIRST_AFTER: f64 = 5.0;
 /// Time constant of the low-pass on the dip's deviation from its reference before its mean
 /// square is taken ([`HeadingConfig::report_field_spread`]), s: it leaves a tenth of the
 /// sensor noise of values at 30-100 Hz (its variance times `dt / 2 tau`) and keeps the
@@ -491,6 +499,8 @@ impl<T: Real> Default for MagDisturbanceConfig<T> {
             reference_tau: FIELD_REFERENCE_TAU,
             relearn_after: Some(FIELD_RELEARN_AFTER),
             candidate_tau: FIELD_CANDIDATE_TAU,
+            current_tau: FIELD_CURRENT_TAU,
+            relearn_first_after: FIELD_RELEARN_FIRST_AFTER,
         }
     }
 }

@@ -54,6 +54,23 @@ pub struct MagDisturbanceConfig<T> {
     ///
     /// [`FIELD_CANDIDATE_TAU`]: crate::presets::FIELD_CANDIDATE_TAU
     pub candidate_tau: f64,
+    /// Time constant of the value the candidate is tested with, s: the norm and dip
+    /// low-passed over it, so that single values do not restart a candidate that the field
+    /// holds (in motion the norm varies by 1-2 µT from sample to sample with the
+    /// orientation, and every value outside the tolerances restarted it: a filter started
+    /// next to BROAD's stationary magnet, trial 28, never re-learnt the field). Default
+    /// [`FIELD_CURRENT_TAU`].
+    ///
+    /// [`FIELD_CURRENT_TAU`]: crate::presets::FIELD_CURRENT_TAU
+    pub current_tau: f64,
+    /// [`relearn_after`](Self::relearn_after) for a reference not yet confirmed, s: the
+    /// first value of a (re)started filter is its reference, a single sample that may have
+    /// been taken in a disturbed field; the reference is confirmed once values have passed
+    /// against it for this long, and until then a new, stable field replaces it after this
+    /// long instead. Default [`FIELD_RELEARN_FIRST_AFTER`].
+    ///
+    /// [`FIELD_RELEARN_FIRST_AFTER`]: crate::presets::FIELD_RELEARN_FIRST_AFTER
+    pub relearn_first_after: f64,
 }
 
 impl<T: Real> MagDisturbanceConfig<T> {
@@ -62,6 +79,11 @@ impl<T: Real> MagDisturbanceConfig<T> {
         check_positive(self.dip_tolerance, "mag_disturbance.dip_tolerance")?;
         check_positive_f64(self.reference_tau, "mag_disturbance.reference_tau")?;
         check_positive_f64(self.candidate_tau, "mag_disturbance.candidate_tau")?;
+        check_positive_f64(self.current_tau, "mag_disturbance.current_tau")?;
+        check_positive_f64(
+            self.relearn_first_after,
+            "mag_disturbance.relearn_first_after",
+        )?;
         if let Some(r) = self.relearn_after {
             check_positive_f64(r, "mag_disturbance.relearn_after")?;
         }
@@ -82,6 +104,10 @@ pub struct FieldReference<T> {
 pub(crate) struct MagGate<T: Real> {
     pub reference: Option<FieldReference<T>>,
     candidate: Option<(FieldReference<T>, f64)>,
+    /// The norm and dip low-passed over [`MagDisturbanceConfig::current_tau`].
+    current: Option<FieldReference<T>>,
+    /// Time over which values have passed against the reference since it was set, s.
+    confirmed_for: f64,
     last_t: Option<f64>,
 }
 
@@ -90,6 +116,8 @@ impl<T: Real> MagGate<T> {
         Self {
             reference: None,
             candidate: None,
+            current: None,
+            confirmed_for: 0.0,
             last_t: None,
         }
     }
@@ -161,6 +189,17 @@ impl<T: Real> MagGate<T> {
     ) -> Result<(), RejectReason> {
         let dt = self.last_t.map_or(0.0, |p| (t - p).max(0.0));
         self.last_t = Some(t);
+        let cur = match self.current {
+            Some(c) => {
+                let a = lowpass_alpha::<T>(dt, cfg.current_tau);
+                FieldReference {
+                    norm: c.norm + (norm - c.norm) * a,
+                    dip: c.dip + (dip - c.dip) * a,
+                }
+            }
+            None => FieldReference { norm, dip },
+        };
+        self.current = Some(cur);
         let Some(r) = self.reference else {
             self.reference = Some(FieldReference { norm, dip });
             return Ok(());
@@ -168,6 +207,7 @@ impl<T: Real> MagGate<T> {
         match Self::within(cfg, &r, norm, dip, dip_uncertainty) {
             Ok(()) => {
                 self.candidate = None;
+                self.confirmed_for += dt;
                 let a = lowpass_alpha::<T>(dt, cfg.reference_tau);
                 self.reference = Some(FieldReference {
                     norm: r.norm + (norm - r.norm) * a,
@@ -178,20 +218,28 @@ impl<T: Real> MagGate<T> {
             Err(reason) => {
                 if let Some(relearn) = cfg.relearn_after {
                     match self.candidate {
-                        Some((c, since)) if Self::within(cfg, &c, norm, dip, T::zero()).is_ok() => {
+                        Some((c, since))
+                            if Self::within(cfg, &c, cur.norm, cur.dip, T::zero()).is_ok() =>
+                        {
                             let a = lowpass_alpha::<T>(dt, cfg.candidate_tau);
                             let c = FieldReference {
-                                norm: c.norm + (norm - c.norm) * a,
-                                dip: c.dip + (dip - c.dip) * a,
+                                norm: c.norm + (cur.norm - c.norm) * a,
+                                dip: c.dip + (cur.dip - c.dip) * a,
+                            };
+                            let relearn = if self.confirmed_for >= cfg.relearn_first_after {
+                                relearn
+                            } else {
+                                relearn.min(cfg.relearn_first_after)
                             };
                             if t - since >= relearn {
                                 self.reference = Some(c);
                                 self.candidate = None;
+                                self.confirmed_for = 0.0;
                                 return Ok(());
                             }
                             self.candidate = Some((c, since));
                         }
-                        _ => self.candidate = Some((FieldReference { norm, dip }, t)),
+                        _ => self.candidate = Some((cur, t)),
                     }
                 }
                 Err(reason)
