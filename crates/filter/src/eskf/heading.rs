@@ -712,3 +712,77 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         None
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const RATE: f64 = 286.0;
+
+    /// Feeds norms (µT, dip 60 deg) at `RATE` from `t0` for `duration` s, `norm_at(k)` for the
+    /// k-th value; returns the time of the first value accepted, if any.
+    fn feed(
+        gate: &mut MagGate<f64>,
+        cfg: &MagDisturbanceConfig<f64>,
+        t0: f64,
+        duration: f64,
+        norm_at: impl Fn(usize) -> f64,
+    ) -> Option<f64> {
+        let dip = 60f64.to_radians();
+        let n = (duration * RATE) as usize;
+        (0..n).find_map(|k| {
+            let t = t0 + k as f64 / RATE;
+            gate.test(cfg, t, norm_at(k), dip, 0.0).is_ok().then_some(t)
+        })
+    }
+
+    /// A field of 44 µT varying by +-1.5 µT from value to value, with one value 3 µT off
+    /// (beyond 5 % of 44) every 0.5 s: what the norm does in motion.
+    fn moving_field(k: usize) -> f64 {
+        let wobble = if k % 2 == 0 { 1.5 } else { -1.5 };
+        44.0 + if k % 143 == 0 { 3.0 } else { wobble }
+    }
+
+    /// Seeded from one value of 70 µT (next to a magnet), the gate takes the real field after
+    /// `relearn_first_after` (5 s) of it, not `relearn_after` (20 s), and the occasional
+    /// value beyond the tolerances does not restart the candidate; tested value by value (a
+    /// `current_tau` far below the sample interval, the gate as it was) it never does.
+    #[test]
+    fn a_seeded_reference_gives_way_to_the_field_after_five_seconds() {
+        let cfg = MagDisturbanceConfig::<f64>::default();
+        let mut gate = MagGate::new();
+        assert!(gate.test(&cfg, 0.0, 70.0, 60f64.to_radians(), 0.0).is_ok());
+        let accepted = feed(&mut gate, &cfg, 0.01, 30.0, moving_field).expect("re-learnt");
+        assert!(
+            (cfg.relearn_first_after..cfg.relearn_first_after + 0.5).contains(&accepted),
+            "accepted at {accepted} s"
+        );
+        let raw = MagDisturbanceConfig {
+            current_tau: 1e-9,
+            ..cfg
+        };
+        let mut gate = MagGate::new();
+        assert!(gate.test(&raw, 0.0, 70.0, 60f64.to_radians(), 0.0).is_ok());
+        assert_eq!(feed(&mut gate, &raw, 0.01, 30.0, moving_field), None);
+    }
+
+    /// A reference that values have passed against for longer than `relearn_first_after` is
+    /// confirmed: a new stable field replaces it only after `relearn_after` (20 s).
+    #[test]
+    fn a_confirmed_reference_gives_way_only_after_twenty_seconds() {
+        let cfg = MagDisturbanceConfig::<f64>::default();
+        let mut gate = MagGate::new();
+        let dip = 60f64.to_radians();
+        for k in 0..(10.0 * RATE) as usize {
+            let t = k as f64 / RATE;
+            assert!(gate.test(&cfg, t, 44.0, dip, 0.0).is_ok());
+        }
+        let start = 10.0;
+        let accepted = feed(&mut gate, &cfg, start, 40.0, |_| 50.0).expect("re-learnt");
+        let relearn = cfg.relearn_after.expect("on by default");
+        assert!(
+            (start + relearn..start + relearn + 0.5).contains(&accepted),
+            "accepted at {accepted} s"
+        );
+    }
+}
