@@ -805,9 +805,8 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         let r = Matrix2::from_diagonal_element(noise_std * noise_std);
         // The tilt only (`GravityConfig::tilt_only`), except while a fault's bridged error
         // lies in all three axes.
-        let tilt_only = self.config.gravity.as_ref().is_some_and(|g| g.tilt_only)
-            && !self.status.gyro_health.is_faulted()
-            && !self.state.gravity.recovering;
+        let tilt_only =
+            self.config.gravity.as_ref().is_some_and(|g| g.tilt_only) && !self.bridged_error();
         let projection = if tilt_only {
             Projection::Tilt
         } else {

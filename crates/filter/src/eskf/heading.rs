@@ -100,6 +100,16 @@ pub struct FieldReference<T> {
     pub dip: T,
 }
 
+impl<T: Real> FieldReference<T> {
+    /// This reference moved towards `norm` and `dip` by the low-pass fraction `a`.
+    fn toward(&self, norm: T, dip: T, a: T) -> Self {
+        Self {
+            norm: self.norm + (norm - self.norm) * a,
+            dip: self.dip + (dip - self.dip) * a,
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct MagGate<T: Real> {
     pub reference: Option<FieldReference<T>>,
@@ -190,13 +200,7 @@ impl<T: Real> MagGate<T> {
         let dt = self.last_t.map_or(0.0, |p| (t - p).max(0.0));
         self.last_t = Some(t);
         let cur = match self.current {
-            Some(c) => {
-                let a = lowpass_alpha::<T>(dt, cfg.current_tau);
-                FieldReference {
-                    norm: c.norm + (norm - c.norm) * a,
-                    dip: c.dip + (dip - c.dip) * a,
-                }
-            }
+            Some(c) => c.toward(norm, dip, lowpass_alpha::<T>(dt, cfg.current_tau)),
             None => FieldReference { norm, dip },
         };
         self.current = Some(cur);
@@ -208,11 +212,7 @@ impl<T: Real> MagGate<T> {
             Ok(()) => {
                 self.candidate = None;
                 self.confirmed_for += dt;
-                let a = lowpass_alpha::<T>(dt, cfg.reference_tau);
-                self.reference = Some(FieldReference {
-                    norm: r.norm + (norm - r.norm) * a,
-                    dip: r.dip + (dip - r.dip) * a,
-                });
+                self.reference = Some(r.toward(norm, dip, lowpass_alpha(dt, cfg.reference_tau)));
                 Ok(())
             }
             Err(reason) => {
@@ -221,11 +221,8 @@ impl<T: Real> MagGate<T> {
                         Some((c, since))
                             if Self::within(cfg, &c, cur.norm, cur.dip, T::zero()).is_ok() =>
                         {
-                            let a = lowpass_alpha::<T>(dt, cfg.candidate_tau);
-                            let c = FieldReference {
-                                norm: c.norm + (cur.norm - c.norm) * a,
-                                dip: c.dip + (cur.dip - c.dip) * a,
-                            };
+                            let c =
+                                c.toward(cur.norm, cur.dip, lowpass_alpha(dt, cfg.candidate_tau));
                             let relearn = if self.confirmed_for >= cfg.relearn_first_after {
                                 relearn
                             } else {

@@ -321,9 +321,6 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         state.heading.gate = gate;
         state.last_t = Some(sample.t);
         state.mag_scale = scale;
-        // Nothing observes the heading after this start: it is carried as in 6-axis, apart
-        // from the covariance (see `six_axis.rs`), so that no tilt information turns it.
-        state.heading_apart = !self.mag_wanted();
         self.state = state;
         Ok(())
     }
@@ -606,7 +603,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
             // (`MAX_ATTITUDE_VARIANCE`): beyond it, a figure from a corrupt sample would only
             // carry rounding into the other axes.
             let max = T::lit(crate::presets::MAX_ATTITUDE_VARIANCE);
-            if self.state.heading_apart {
+            if self.heading_apart() {
                 // The heading variance kept apart (see `six_axis.rs`).
                 p += vertical * self.state.heading_var;
             }

@@ -83,6 +83,22 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         self.state.x.is_some() && self.state.six_axis
     }
 
+    /// Whether the heading variance is kept out of the covariance and every gain but a
+    /// heading one restricted to the tilt: while 6-axis, and whenever nothing observes the
+    /// heading (neither the heading observation nor the TRIAD frames are configured, so that
+    /// after a TRIAD start no tilt information turns it).
+    pub(super) fn heading_apart(&self) -> bool {
+        self.state.six_axis || !self.mag_wanted()
+    }
+
+    /// Whether a gyro fault's bridged error is in the attitude: while the gyro is faulted at
+    /// this sample, and while the gravity observation recovers after a fault (see
+    /// [`Eskf::gravity_after_gyro_fault`]). Attitude observations then leave the bias alone,
+    /// and the gravity observation keeps its optimal gain.
+    pub(super) fn bridged_error(&self) -> bool {
+        self.status.gyro_health.is_faulted() || self.state.gravity.recovering
+    }
+
     /// Initialises 6-axis from one sample: tilt from the accelerometer (its direction noise
     /// per tilt axis), heading [`initial_heading`](super::EskfConfig::initial_heading) with
     /// [`initial_heading_std`](super::EskfConfig::initial_heading_std); any magnetometer
@@ -122,7 +138,6 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         state.gravity = gravity::GravityState::started(&sample.accel);
         state.last_t = Some(sample.t);
         state.six_axis = true;
-        state.heading_apart = true;
         let sh = self.config.initial_heading_std;
         state.heading_var = sh * sh;
         self.state = state;
@@ -185,7 +200,6 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         s.frame.mean = super::heading::HeadingMean::new();
         s.x = Some(x);
         s.six_axis = false;
-        s.heading_apart = false;
         s.heading_var = T::zero();
         self.status.heading = Some(FusionOutcome::Fused {
             innovation: Vector3::new(y, T::zero(), T::zero()),

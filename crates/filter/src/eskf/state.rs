@@ -242,12 +242,8 @@ pub(crate) struct State<T: Real, S> {
     /// Whether the heading is unanchored (6-axis: started without a magnetometer, none
     /// since).
     pub six_axis: bool,
-    /// Whether the heading variance is kept out of `p` and every gain projected on the tilt
-    /// (see `six_axis.rs`): while 6-axis, and from a TRIAD start when no observation sees
-    /// the heading (neither the heading observation nor the TRIAD frames are configured).
-    pub heading_apart: bool,
-    /// While [`heading_apart`](Self::heading_apart): the heading variance kept out of `p`,
-    /// rad².
+    /// While the heading is kept apart (`Eskf::heading_apart`): the heading variance kept
+    /// out of `p`, rad².
     pub heading_var: T,
     /// Time of the first sample refused for want of a magnetometer value, s (see
     /// [`EskfConfig::mag_wait`]).
@@ -290,7 +286,6 @@ impl<T: Real, S> State<T, S> {
             last_t: None,
             gap: Gap::default(),
             six_axis: false,
-            heading_apart: false,
             heading_var: T::zero(),
             waiting_since: None,
             mag_scale: None,

@@ -46,8 +46,10 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     ) -> FusionOutcome<T> {
         // The rows of P beyond the active states are zero, so are those of U, K and V: the
         // arithmetic is done on the active states only, with sizes known at compile time.
+        let tilt = self.heading_apart() || projection == Projection::Tilt;
+        let keep_bias = h.att.is_some() && self.bridged_error();
         let s = &mut self.state;
-        let tilt_up = (s.heading_apart || projection == Projection::Tilt).then(|| s.predicted_up());
+        let tilt_up = tilt.then(|| s.predicted_up());
         let projection = match (projection, tilt_up.as_ref()) {
             (Projection::Heading(up), _) => GainProjection::Heading(up),
             (_, Some(up)) => GainProjection::Tilt(up),
@@ -55,8 +57,6 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         };
         // While the gyro is faulted the scale-factor states are held (see `ScaleState::held`).
         let hold_scale = s.scale.held;
-        let keep_bias =
-            h.att.is_some() && (self.status.gyro_health.is_faulted() || s.gravity.recovering);
         with_active!(self.coef.active, A => kernels::joseph_update::<T, A, M>(
             &mut s.p.data.0,
             &mut s.pending,
@@ -72,6 +72,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
 
     /// Injects the pending error estimate into the nominal state and resets the covariance.
     pub(super) fn inject(&mut self) {
+        let apart = self.heading_apart();
         let s = &mut self.state;
         let dx = s.pending;
         s.pending = StateVec::zeros();
@@ -126,7 +127,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             }
             x.nav_from_triad = Rotation3::from_matrix_unchecked(c);
         }
-        if s.heading_apart {
+        if apart {
             // The heading part of the covariance joins the heading variance kept apart,
             // about the up direction it was taken about (see `six_axis.rs`).
             let up = s.predicted_up();
