@@ -277,6 +277,34 @@ fn time_reversed_trials_keep_eskf_ahead_of_vqf() {
     );
 }
 
+/// `eskf`'s mean total on the 15 public trials at a third of their rate (95 Hz), as the README
+/// reports it.
+const DECIMATED_ESKF_TOTAL: f64 = 2.02;
+
+/// The 15 public trials at a third of their rate (`triaid_eval::decimation`: 95 Hz, about the
+/// AH100B's 100 Hz), a sample rate no default was chosen at: `eskf` must stay below VQF
+/// measured on the same rows, and within the headroom of the figure the README reports.
+#[test]
+#[ignore = "needs ../shared/data/broad; run by .ci/run"]
+fn trials_at_a_third_of_the_rate_keep_eskf_ahead_of_vqf() {
+    let files = public_trials();
+    let filters = ["eskf".to_string(), "peer-vqf".to_string()];
+    let options = triaid_eval::evaluate::EvalOptions {
+        decimate: Some(3),
+        ..Default::default()
+    };
+    let eval =
+        triaid_eval::evaluate::evaluate_files_with(&files, &filters, build_filter, &options, || {})
+            .expect("evaluation");
+    let total = |f: &str| eval.mean_of(f).unwrap().scores.total_rmse_deg.unwrap();
+    let (eskf, vqf) = (total("eskf"), total("peer-vqf"));
+    println!("15 trials at a third of the rate: eskf {eskf:.3} deg, VQF (vqf-rs) {vqf:.3} deg");
+    assert!(
+        eskf < vqf && eskf <= DECIMATED_ESKF_TOTAL * HEADROOM,
+        "at a third of the rate: eskf {eskf:.3} deg (reported {DECIMATED_ESKF_TOTAL}), VQF {vqf:.3}"
+    );
+}
+
 /// With no observation of the heading (the heading observation off, no TRIAD frames) the
 /// ESKF's heading is the start's TRIAD heading carried by the bias-corrected gyro: on the
 /// vendored trials it errs no more than gyro dead reckoning's (whose start is the mean over

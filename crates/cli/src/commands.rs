@@ -52,7 +52,7 @@ pub struct EvalPrepare<'a> {
     pub plot: Option<&'a Path>,
 }
 
-/// How `eval` replays each recording before the fault model: `--reverse`,
+/// How `eval` replays each recording before the fault model: `--reverse`, `--decimate`,
 /// `--start-before-motion`.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Replay {
@@ -60,6 +60,8 @@ pub struct Replay {
     pub reverse: bool,
     /// Whether they start this long (s) before their first `moving` row.
     pub start_before_motion: Option<f64>,
+    /// Whether every this many rows become one (a lower sample rate).
+    pub decimate: Option<usize>,
 }
 
 /// The filters `eval --plot` scores and plots without `--filters`: `eskf` and, where built,
@@ -123,6 +125,7 @@ pub fn eval(
         reader: reader.clone(),
         reverse: with.replay.reverse,
         start_before_motion: with.replay.start_before_motion,
+        decimate: with.replay.decimate,
         fault,
     };
     let prepare = |records: &mut [triaid_eval::Record<f64>]| {
@@ -202,6 +205,7 @@ pub fn cross_validate(
         reader: reader.clone(),
         reverse: replay.reverse,
         start_before_motion: replay.start_before_motion,
+        decimate: replay.decimate,
         fault: inject.map(str::parse::<GyroFault>).transpose()?,
     };
     let files = evaluate::find_recordings_with(paths, reader)?;

@@ -352,6 +352,13 @@ enum Command {
         /// tuned on. A recording without `moving` rows is kept whole
         #[arg(long, value_name = "SECONDS", value_parser = non_negative_seconds)]
         start_before_motion: Option<f64>,
+        /// Make one row of every N (after `--reverse`, before `--start-before-motion`): the
+        /// recording at 1/N of its sample rate, as a slower sensor would have recorded it
+        /// (each row at the time of the last of its N, the gyro and accelerometer their means,
+        /// the magnetometer the newest fresh value among them), more test data for what the
+        /// defaults were not tuned on (BROAD's 286 Hz with 3: 95 Hz, the AH100B's rate)
+        #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..))]
+        decimate: Option<u16>,
         /// Calibration file from `triaid calibrate` (TOML), applied to every sample of every
         /// recording (after `--inject`) before the filters: one sensor's calibration.
         #[arg(long, value_name = "FILE.toml", conflicts_with = "cross_validate")]
@@ -480,6 +487,7 @@ fn main() -> ExitCode {
             inject,
             reverse,
             start_before_motion,
+            decimate,
             calibration,
             plot,
             paths,
@@ -492,6 +500,7 @@ fn main() -> ExitCode {
                 commands::Replay {
                     reverse,
                     start_before_motion,
+                    decimate: decimate.map(usize::from),
                 },
                 &paths,
                 &read.options(),
@@ -506,6 +515,7 @@ fn main() -> ExitCode {
                     replay: commands::Replay {
                         reverse,
                         start_before_motion,
+                        decimate: decimate.map(usize::from),
                     },
                     calibration: calibration.as_deref(),
                     plot: plot.as_deref(),

@@ -1059,3 +1059,25 @@ fn eval_start_before_motion_drops_the_initial_rest() {
     let refused = triaid(&["eval", "--start-before-motion", "-1", p(&trial)]);
     assert!(!refused.status.success());
 }
+
+/// `eval --decimate 3` scores the recording at a third of its rate: a third of the rows, and
+/// gyro dead reckoning, whose rates are averaged over each three rows so that they integrate
+/// to the same rotation, within 0.1 deg of its full-rate error on the vendored trial 05
+/// (measured 0.01: what differs is the order in which three rows' rotations compose, about
+/// `|dθ_i x dθ_j| / 2` per group with rows of under 0.5 deg, and the dropped last rows).
+#[test]
+fn eval_decimate_scores_the_recording_at_a_lower_rate() {
+    let trial = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../tests/data/05_undisturbed_slow_rotation_with_breaks_B.csv.gz");
+    let whole = eval_json(&["--filters", "gyro,eskf", p(&trial)]);
+    let third = eval_json(&["--filters", "gyro,eskf", "--decimate", "3", p(&trial)]);
+    let samples = |json: &serde_json::Value| result(json, "gyro")["samples"].as_u64().unwrap();
+    assert_eq!(samples(&third), samples(&whole) / 3);
+    let total =
+        |json: &serde_json::Value, f: &str| result(json, f)["total_rmse_deg"].as_f64().unwrap();
+    let (full, low) = (total(&whole, "gyro"), total(&third, "gyro"));
+    assert!((full - low).abs() < 0.1, "gyro {full:.3} vs {low:.3} deg");
+    assert!(total(&third, "eskf").is_finite());
+    let refused = triaid(&["eval", "--decimate", "0", p(&trial)]);
+    assert!(!refused.status.success());
+}

@@ -166,16 +166,24 @@ pub struct EvalOptions {
     /// gyro bias, the field's norm and dip at rest). A recording without `moving` rows is
     /// kept whole. `None` keeps every row.
     pub start_before_motion: Option<f64>,
+    /// Every this many rows become one (after `reverse`, before `start_before_motion`): the
+    /// recording at a lower sample rate (see [`crate::decimation`]). `None` (or 1) keeps the
+    /// rate.
+    pub decimate: Option<usize>,
 }
 
 impl EvalOptions {
-    /// Prepares the freshly read `records` as these options ask: played backwards, cut to
-    /// start before the motion, then the fault model applied (in that order: a fault's
+    /// Prepares the freshly read `records` as these options ask: played backwards, at the
+    /// lower rate, cut to start before the motion, then the fault model applied (in that
+    /// order: a fault's
     /// windows count from the first row of the recording the filters see). Returns the spans
     /// the fault acts on, s, when `spans` asks for them (empty otherwise).
     pub fn prepare(&self, records: &mut Vec<Record<f64>>, spans: bool) -> Vec<(f64, f64)> {
         if self.reverse {
             crate::reversal::reverse_in_time(records);
+        }
+        if let Some(n) = self.decimate {
+            crate::decimation::decimate(records, n);
         }
         if let Some(before) = self.start_before_motion {
             if let Some(first) = records.iter().position(|r| r.moving == Some(true)) {

@@ -16,6 +16,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod crossval;
+pub mod decimation;
 pub mod demo;
 pub mod evaluate;
 pub mod faults;
