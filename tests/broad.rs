@@ -250,6 +250,18 @@ fn gyro_faults_are_bridged_on_the_public_trials() {
 /// deg, as the README reports it.
 const REVERSED_ESKF_TOTAL: f64 = 2.94;
 
+/// `eskf`'s and VQF's mean total RMSE, deg, over the 15 public trials prepared as `options`
+/// asks.
+fn eskf_and_vqf_with(options: &triaid_eval::evaluate::EvalOptions) -> (f64, f64) {
+    let files = public_trials();
+    let filters = ["eskf".to_string(), "peer-vqf".to_string()];
+    let eval =
+        triaid_eval::evaluate::evaluate_files_with(&files, &filters, build_filter, options, || {})
+            .expect("evaluation");
+    let total = |f: &str| eval.mean_of(f).unwrap().scores.total_rmse_deg.unwrap();
+    (total("eskf"), total("peer-vqf"))
+}
+
 /// The 15 public trials played backwards in time (`triaid_eval::reversal`): recordings of
 /// motions the defaults were not tuned on, with the sensors' lags turned into leads. `eskf`
 /// must stay below VQF measured on the same reversed files, and within the headroom of the
@@ -257,17 +269,10 @@ const REVERSED_ESKF_TOTAL: f64 = 2.94;
 #[test]
 #[ignore = "needs ../shared/data/broad; run by .ci/run"]
 fn time_reversed_trials_keep_eskf_ahead_of_vqf() {
-    let files = public_trials();
-    let filters = ["eskf".to_string(), "peer-vqf".to_string()];
-    let options = triaid_eval::evaluate::EvalOptions {
+    let (eskf, vqf) = eskf_and_vqf_with(&triaid_eval::evaluate::EvalOptions {
         reverse: true,
         ..Default::default()
-    };
-    let eval =
-        triaid_eval::evaluate::evaluate_files_with(&files, &filters, build_filter, &options, || {})
-            .expect("evaluation");
-    let total = |f: &str| eval.mean_of(f).unwrap().scores.total_rmse_deg.unwrap();
-    let (eskf, vqf) = (total("eskf"), total("peer-vqf"));
+    });
     println!(
         "15 trials played backwards: eskf {eskf:.3} deg, VQF (vqf-rs) {vqf:.3} deg mean total"
     );
@@ -287,17 +292,10 @@ const DECIMATED_ESKF_TOTAL: f64 = 2.02;
 #[test]
 #[ignore = "needs ../shared/data/broad; run by .ci/run"]
 fn trials_at_a_third_of_the_rate_keep_eskf_ahead_of_vqf() {
-    let files = public_trials();
-    let filters = ["eskf".to_string(), "peer-vqf".to_string()];
-    let options = triaid_eval::evaluate::EvalOptions {
+    let (eskf, vqf) = eskf_and_vqf_with(&triaid_eval::evaluate::EvalOptions {
         decimate: Some(3),
         ..Default::default()
-    };
-    let eval =
-        triaid_eval::evaluate::evaluate_files_with(&files, &filters, build_filter, &options, || {})
-            .expect("evaluation");
-    let total = |f: &str| eval.mean_of(f).unwrap().scores.total_rmse_deg.unwrap();
-    let (eskf, vqf) = (total("eskf"), total("peer-vqf"));
+    });
     println!("15 trials at a third of the rate: eskf {eskf:.3} deg, VQF (vqf-rs) {vqf:.3} deg");
     assert!(
         eskf < vqf && eskf <= DECIMATED_ESKF_TOTAL * HEADROOM,
