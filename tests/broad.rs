@@ -284,7 +284,7 @@ fn time_reversed_trials_keep_eskf_ahead_of_vqf() {
 
 /// `eskf`'s mean total on the 15 public trials at a third of their rate (95 Hz), as the README
 /// reports it.
-const DECIMATED_ESKF_TOTAL: f64 = 2.02;
+const DECIMATED_ESKF_TOTAL: f64 = 2.03;
 
 /// The 15 public trials at a third of their rate (`triaid_eval::decimation`: 95 Hz, about the
 /// AH100B's 100 Hz), a sample rate no default was chosen at: `eskf` must stay below VQF

@@ -219,12 +219,27 @@ fn validate_max_dt(max_dt: Option<f64>) -> Result<(), MeasurementError> {
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
 pub enum GyroIntegration {
-    /// `dtheta = omega_k dt`, the rate of the sample that ends the interval (the default,
-    /// as most AHRS filters do).
-    #[default]
+    /// `dtheta = omega_k dt`, the rate of the sample that ends the interval (as most AHRS
+    /// filters do).
     Rectangular,
     /// `dtheta = (omega_{k-1} + omega_k) / 2 dt`.
     Trapezoidal,
+    /// The rectangular rule with the two-sample coning term (the default):
+    /// `dtheta_k = omega_k dt_k + (omega_{k-1} dt_{k-1}) x (omega_k dt_k) / 12`.
+    ///
+    /// The rotation vector of a sequence of small rotations is not their sum when the axis
+    /// turns: a body whose rotation axis cones at `W` rad/s with half-angle `a` drifts by
+    /// `W sin²(a) (1 - sin(W dt) / (W dt)) / 2` rad/s about the cone's axis when each
+    /// interval's increment is taken as `omega dt` (the classic coning error of strapdown
+    /// integration, e.g. Savage, "Strapdown inertial navigation integration algorithm
+    /// design part 1", J. Guidance, Control, and Dynamics 21(1), 1998), although each
+    /// increment is right. The cross product of consecutive increments takes the leading
+    /// `(W dt)²` part of it out. The term is second order in the increments and nothing for
+    /// a rate about a fixed axis; it matters at low sample rates in fast rotation (BROAD at a
+    /// sixth of its rate, 48 Hz: `eskf-6d` inclination 0.83 -> 0.74 deg; at its own 286 Hz
+    /// 0.6427 -> 0.6415).
+    #[default]
+    Coning,
 }
 
 /// Configuration of [`GyroIncrements`].
@@ -232,7 +247,7 @@ pub enum GyroIntegration {
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
 pub struct GyroConfig<T> {
-    /// Integration rule. Default rectangular.
+    /// Integration rule. Default [`GyroIntegration::Coning`].
     pub integration: GyroIntegration,
     /// Angle random walk: white rate noise density, rad/s/√Hz (the increment's variance per
     /// axis is `density² dt`). Default 0.03 deg/s/√Hz (L3G4200D datasheet).
@@ -245,18 +260,22 @@ pub struct GyroConfig<T> {
 impl<T: Real> Default for GyroConfig<T> {
     fn default() -> Self {
         Self {
-            integration: GyroIntegration::Rectangular,
+            integration: GyroIntegration::Coning,
             noise_density: T::lit(0.03f64.to_radians()),
             max_dt: Some(1.0),
         }
     }
 }
 
-/// Angular increments from the gyroscope: `dtheta = omega dt`.
+/// Angular increments from the gyroscope: `dtheta = omega dt` (with the coning term of
+/// [`GyroIntegration::Coning`], the default).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GyroIncrements<T: Real> {
     config: GyroConfig<T>,
+    /// The last sample's time and rate.
     previous: Option<(f64, Vector3<T>)>,
+    /// The last increment's step, s (for the coning term).
+    previous_dt: Option<T>,
 }
 
 impl<T: Real> GyroIncrements<T> {
@@ -272,6 +291,7 @@ impl<T: Real> GyroIncrements<T> {
         Ok(Self {
             config,
             previous: None,
+            previous_dt: None,
         })
     }
 
@@ -291,18 +311,27 @@ impl<T: Real> IncrementSource<T> for GyroIncrements<T> {
         let prev_rate = self.previous.map(|p| p.1);
         self.previous = Some((sample.t, gyro));
         let (Some(dt), Some(prev_rate)) = (step, prev_rate) else {
+            self.previous_dt = None;
             return Ok(None);
         };
         let dt = T::lit(dt);
         let rate = match self.config.integration {
-            GyroIntegration::Rectangular => gyro,
+            GyroIntegration::Rectangular | GyroIntegration::Coning => gyro,
             GyroIntegration::Trapezoidal => (prev_rate + gyro) * T::lit(0.5),
         };
+        // The coning term needs the previous increment, so not at the first step.
+        let coning = match (self.config.integration, self.previous_dt) {
+            (GyroIntegration::Coning, Some(pdt)) => {
+                (prev_rate * pdt).cross(&(gyro * dt)) / T::lit(12.0)
+            }
+            _ => Vector3::zeros(),
+        };
+        self.previous_dt = Some(dt);
         let n2 = self.config.noise_density * self.config.noise_density;
         Ok(Some(AngularIncrement {
             t: sample.t,
             dt,
-            dtheta: rate * dt,
+            dtheta: rate * dt + coning,
             covariance: Matrix3::from_diagonal_element(n2 * dt),
             endpoints: None,
             carries_gyro_bias: true,
@@ -311,6 +340,7 @@ impl<T: Real> IncrementSource<T> for GyroIncrements<T> {
 
     fn reset(&mut self) {
         self.previous = None;
+        self.previous_dt = None;
     }
 }
 

@@ -115,11 +115,16 @@ fn endpoint_terms_are_the_frames_f32() {
 
 fn same_sign_as_gyro<T: Real>() {
     // Constant body rate about a fixed body axis: q(t) = q0 Exp(omega t), so the true
-    // increment is exactly omega dt, which the rectangular and trapezoidal gyro rules give.
+    // increment is exactly omega dt, which every gyro rule gives (the coning term of
+    // parallel increments is zero).
     let refs = References::<f64>::from_inclination_declination(0.9, 0.2);
     let q0 = random_rotation(&mut StdRng::seed_from_u64(2));
     let omega = Vector3::new(0.4, -1.1, 0.7);
-    for rule in [GyroIntegration::Rectangular, GyroIntegration::Trapezoidal] {
+    for rule in [
+        GyroIntegration::Rectangular,
+        GyroIntegration::Trapezoidal,
+        GyroIntegration::Coning,
+    ] {
         let mut gyro = GyroIncrements::<T>::new(GyroConfig {
             integration: rule,
             ..GyroConfig::default()
@@ -207,4 +212,90 @@ fn paper_extraction_error_grows_with_increment_and_exact_has_none() {
     }
     // Monotonic over the whole ramp.
     assert!(ramp.windows(2).all(|w| w[1].2 > w[0].2));
+}
+
+/// Classic coning: the body's rotation vector has a constant angle `alpha` about an axis that
+/// turns in the body's x-y plane at `rate` rad/s: `q(t) = Exp(alpha (cos rate t, sin rate t, 0))`.
+fn coning_attitude(t: f64, alpha: f64, rate: f64) -> UnitQuaternion<f64> {
+    so3::exp(&(Vector3::new((rate * t).cos(), (rate * t).sin(), 0.0) * alpha))
+}
+
+/// The body rate of [`coning_attitude`] at `t`, rad/s: `2 Im(q⁻¹ dq/dt)`, the derivative by
+/// central differences (step 1e-5 s: relative error about 1e-10).
+fn coning_rate(t: f64, alpha: f64, rate: f64) -> Vector3<f64> {
+    let h = 1e-5;
+    let q = coning_attitude(t, alpha, rate).into_inner();
+    let dq = (coning_attitude(t + h, alpha, rate).into_inner()
+        - coning_attitude(t - h, alpha, rate).into_inner())
+        / (2.0 * h);
+    (q.conjugate() * dq).imag() * 2.0
+}
+
+/// Attitude error, rad, after integrating `seconds` of coning at 100 Hz from the true start
+/// with `rule`; `integrated`: each sample is the rate's mean over its interval (an
+/// integrating gyro, or one whose output is averaged to its rate), else the rate at the
+/// interval's end.
+fn coning_drift(rule: GyroIntegration, integrated: bool, seconds: f64) -> f64 {
+    let (alpha, rate) = (0.1, 2.0 * std::f64::consts::PI * 2.0);
+    let mut gyro = GyroIncrements::<f64>::new(GyroConfig {
+        integration: rule,
+        ..GyroConfig::default()
+    })
+    .unwrap();
+    let refs = References::<f64>::from_inclination_declination(0.9, 0.2);
+    let mut q = coning_attitude(0.0, alpha, rate);
+    let n = (seconds / DT).round() as usize;
+    for k in 0..=n {
+        let t = k as f64 * DT;
+        let w = if integrated && k > 0 {
+            // Simpson's rule over the interval, 64 panels.
+            let m = 64;
+            let h = DT / m as f64;
+            (0..=m)
+                .map(|i| {
+                    let c = if i == 0 || i == m {
+                        1.0
+                    } else if i % 2 == 1 {
+                        4.0
+                    } else {
+                        2.0
+                    };
+                    coning_rate(t - DT + i as f64 * h, alpha, rate) * c
+                })
+                .sum::<Vector3<f64>>()
+                * (h / 3.0)
+                / DT
+        } else {
+            coning_rate(t, alpha, rate)
+        };
+        let s = sample::<f64>(k, &coning_attitude(t, alpha, rate), &w, &refs);
+        if let Some(inc) = gyro.push(&s).unwrap() {
+            q *= so3::exp(&inc.dtheta);
+        }
+    }
+    q.angle_to(&coning_attitude(n as f64 * DT, alpha, rate))
+}
+
+/// The coning drift: without the term, integrating the mean rates of each interval (an
+/// integrating gyro, or one whose output is averaged to its rate) drifts as the closed form
+/// `W sin²(a) (1 - sin(W dt) / (W dt)) / 2` rad/s says (to 2 %: the rest is of higher order
+/// in `W dt` and the non-drifting part of the error); the two-sample term cancels its leading
+/// `(W dt)²` part, so what is left is smaller by at least that factor (`W dt` = 0.126 here).
+/// With the rate sampled at the interval's end instead, the term costs nothing.
+#[test]
+fn the_coning_term_takes_out_the_coning_drift() {
+    let (alpha, rate, seconds) = (0.1f64, 2.0 * std::f64::consts::PI * 2.0, 10.0);
+    let x = rate * DT;
+    let closed_form = rate * alpha.sin().powi(2) * (1.0 - x.sin() / x) / 2.0 * seconds;
+    let rect = coning_drift(GyroIntegration::Rectangular, true, seconds);
+    let con = coning_drift(GyroIntegration::Coning, true, seconds);
+    println!("coning drift over {seconds} s: closed form {closed_form:e}, rectangular {rect:e}, with the term {con:e} rad");
+    assert!(
+        (rect - closed_form).abs() < 0.02 * closed_form,
+        "{rect:e} vs {closed_form:e}"
+    );
+    assert!(con < rect * x * x, "{con:e} vs {rect:e}");
+    let rect_end = coning_drift(GyroIntegration::Rectangular, false, seconds);
+    let con_end = coning_drift(GyroIntegration::Coning, false, seconds);
+    assert!(con_end <= rect_end, "{con_end:e} vs {rect_end:e}");
 }
