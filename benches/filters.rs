@@ -107,8 +107,10 @@ fn ours<T: Real>(c: &mut Criterion, ty: &str) {
 /// two runs of about 850 ns differ by up to 5 % with the machine's speed, more than such a
 /// part costs; interleaved, both see the same machine. `gyro-monitor` (`gyro_fault` off):
 /// detecting and preparing to bridge a fault; `carried-field` (`carried_field` off):
-/// following a field that rides with the sensor. (A difference that comes out negative in
-/// one measurement counts as zero there.)
+/// following a field that rides with the sensor. (A difference that comes out zero or
+/// negative in one measurement, where the part's cost is below the timer's noise over that
+/// measurement's few chunks, counts as 1 ns there: criterion refuses a measurement of no time,
+/// and the slope it fits is led by the long measurements.)
 fn eskf_part_cost<T: Real>(
     c: &mut Criterion,
     ty: &str,
@@ -162,7 +164,7 @@ fn eskf_part_cost<T: Real>(
                 }
                 i += len;
             }
-            ta.saturating_sub(tz)
+            ta.saturating_sub(tz).max(Duration::from_nanos(1))
         })
     });
     group.finish();
