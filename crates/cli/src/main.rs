@@ -354,8 +354,9 @@ enum Command {
         start_before_motion: Option<f64>,
         /// Make one row of every N (after `--reverse`, before `--start-before-motion`): the
         /// recording at 1/N of its sample rate, as a slower sensor would have recorded it
-        /// (each row at the time of the last of its N, the gyro and accelerometer their means,
-        /// the magnetometer the newest fresh value among them), more test data for what the
+        /// (each row at the time of the last of its N with its accelerometer value, the gyro
+        /// their mean rate, the magnetometer the newest fresh value among them), more test
+        /// data for what the
         /// defaults were not tuned on (BROAD's 286 Hz with 3: 95 Hz, the AH100B's rate)
         #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..))]
         decimate: Option<u16>,

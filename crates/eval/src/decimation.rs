@@ -28,10 +28,10 @@ pub fn decimate(records: &mut Vec<Record<f64>>, n: usize) {
         return;
     }
     let groups = records.len() / n;
+    let scale = 1.0 / n as f64;
     for g in 0..groups {
         let rows = &records[g * n..(g + 1) * n];
         let mut merged = rows[n - 1];
-        let scale = 1.0 / n as f64;
         merged.sample.gyro = rows
             .iter()
             .map(|r| r.sample.gyro)

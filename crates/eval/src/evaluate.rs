@@ -175,9 +175,8 @@ pub struct EvalOptions {
 impl EvalOptions {
     /// Prepares the freshly read `records` as these options ask: played backwards, at the
     /// lower rate, cut to start before the motion, then the fault model applied (in that
-    /// order: a fault's
-    /// windows count from the first row of the recording the filters see). Returns the spans
-    /// the fault acts on, s, when `spans` asks for them (empty otherwise).
+    /// order: a fault's windows count from the first row of the recording the filters see).
+    /// Returns the spans the fault acts on, s, when `spans` asks for them (empty otherwise).
     pub fn prepare(&self, records: &mut Vec<Record<f64>>, spans: bool) -> Vec<(f64, f64)> {
         if self.reverse {
             crate::reversal::reverse_in_time(records);
