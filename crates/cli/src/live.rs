@@ -27,7 +27,8 @@ use triaid_sensors::protocol::{DecoderStats, FrameDecoder, FrameToSample, BAUD};
 
 use crate::commands::Result;
 use crate::run::{
-    carried_field_line, hard_iron_line, summary_line, EstimateRows, LowpassSpan, Preparation,
+    carried_field_line, gyro_drift_line, hard_iron_line, summary_line, EstimateRows, LowpassSpan,
+    Preparation,
 };
 
 /// The AH100B's output rate in output mode 1, Hz (research/sensors.md §1.3).
@@ -277,6 +278,9 @@ fn report(port: &str, filter_name: &str, filter: &DynFilter, live: &Live) -> Res
         eprintln!("{line}");
     }
     if let Some(line) = carried_field_line(filter_name, filter) {
+        eprintln!("{line}");
+    }
+    if let Some(line) = gyro_drift_line(filter_name, filter) {
         eprintln!("{line}");
     }
     if let Some(line) = live.lowpass.line(filter_name) {

@@ -237,6 +237,9 @@ pub fn run(
     if let Some(line) = carried_field_line(filter, &f) {
         eprintln!("{line}");
     }
+    if let Some(line) = gyro_drift_line(filter, &f) {
+        eprintln!("{line}");
+    }
     if let Some(line) = lowpass.line(filter) {
         eprintln!("{line}");
     }
@@ -334,6 +337,16 @@ pub fn carried_field_line(filter: &str, f: &DynFilter) -> Option<String> {
         "{filter}: carried field [{:.2}, {:.2}, {:.2}] µT (std [{:.2}, {:.2}, {:.2}]), {state}, \
          opened {} times",
         c.field.x, c.field.y, c.field.z, c.std.x, c.std.y, c.std.z, c.openings
+    ))
+}
+
+/// The gyro drift test's detections over a run, where the filter has the test (the ESKF's
+/// gyro-propagated variants with a magnetometer): each is a bias about the vertical learnt
+/// again in motion.
+pub fn gyro_drift_line(filter: &str, f: &DynFilter) -> Option<String> {
+    let n = f.gyro_drift_detections()?;
+    Some(format!(
+        "{filter}: gyro drift test found the bias about the vertical changed {n} times"
     ))
 }
 

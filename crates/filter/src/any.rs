@@ -234,6 +234,10 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for AnyFilter<T, 
         self.inner().lowpass_tau()
     }
 
+    fn gyro_drift_detections(&self) -> Option<u32> {
+        self.inner().gyro_drift_detections()
+    }
+
     fn status(&self) -> &StepStatus<T> {
         self.inner().status()
     }

@@ -17,9 +17,10 @@ use core::f64::consts::SQRT_2;
 use triaid_measurement::{GyroConfig, Real, TriadConfig, VectorNoise};
 
 use crate::eskf::{
-    CarriedFieldConfig, EskfConfig, ExternalAccelerationConfig, FrameComponents, GravityConfig,
-    GyroFaultConfig, GyroScaleConfig, HardIronConfig, HeadingConfig, MagDisturbanceConfig,
-    MagnetometerUse, Propagation, RestConfig, TriaidCorrelation, TriaidFusionConfig,
+    CarriedFieldConfig, DriftTestConfig, EskfConfig, ExternalAccelerationConfig, FrameComponents,
+    GravityConfig, GyroFaultConfig, GyroScaleConfig, HardIronConfig, HeadingConfig,
+    MagDisturbanceConfig, MagnetometerUse, Propagation, RestConfig, TriaidCorrelation,
+    TriaidFusionConfig,
 };
 use crate::TriaidFilterConfig;
 
@@ -91,6 +92,23 @@ pub const BRIDGE_RATE_NOISE: f64 = 0.1;
 /// Standard deviation of the rate beyond the range on a clipped gyro axis, as a fraction of
 /// the range: 0.5 (a clipped fast rotation is typically up to one and a half times the range).
 pub const SATURATION_EXCESS: f64 = 0.5;
+/// Length of a block of heading innovations in the gyro drift test, s
+/// ([`DriftTestConfig::block`]): 1 s, long enough to average tens of values at a
+/// magnetometer's 10-100 Hz (their noise falls with the square root of their number), short
+/// against the span.
+pub const DRIFT_BLOCK: f64 = 1.0;
+/// Blocks between the two the drift test compares ([`DriftTestConfig::span`]): 4, so 4 s
+/// apart: a bias error of 1 deg/s shows as 4 deg, about ten times two block means' noise at
+/// rest; the magnetometer does not care how long the span is, the gyro's own noise grows
+/// only as its square root, and a longer span delays the detection.
+pub const DRIFT_SPAN: usize = 4;
+/// Fewest accepted magnetometer values in a drift-test block ([`DriftTestConfig::min_values`]):
+/// 5, so that the scatter says something of what the block's mean is worth.
+pub const DRIFT_MIN_VALUES: u32 = 5;
+/// The drift test's chi-square threshold, one degree of freedom
+/// ([`DriftTestConfig::threshold`]): 15.1, a false alarm once in 1e4 tests (at one test a
+/// second, once in three hours) when the covariances are honest.
+pub const DRIFT_THRESHOLD: f64 = 15.137;
 /// Initial gyro bias standard deviation per axis, rad/s: 0.5 deg/s (a MEMS gyro's turn-on
 /// bias).
 pub const INITIAL_BIAS_STD: f64 = 0.5f64.to_radians();
@@ -360,6 +378,18 @@ impl<T: Real> Default for GyroScaleConfig<T> {
     }
 }
 
+impl<T: Real> Default for DriftTestConfig<T> {
+    fn default() -> Self {
+        Self {
+            block: DRIFT_BLOCK,
+            span: DRIFT_SPAN,
+            min_values: DRIFT_MIN_VALUES,
+            threshold: T::lit(DRIFT_THRESHOLD),
+            rate_error: T::lit(GYRO_RATE_ERROR),
+        }
+    }
+}
+
 impl<T: Real> Default for GyroFaultConfig<T> {
     fn default() -> Self {
         Self {
@@ -372,6 +402,7 @@ impl<T: Real> Default for GyroFaultConfig<T> {
             clip_frames: false,
             clip_slopes: true,
             hold_rate: true,
+            drift: Some(DriftTestConfig::default()),
         }
     }
 }

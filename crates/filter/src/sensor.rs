@@ -16,13 +16,19 @@ use crate::{presets, FilterError, VariantConfig};
 /// told the wrong one trusts the gyro's rate too much (on a fast AH100B) or its bias prior
 /// too little. [`Sensor::apply`] sets the two figures that differ in kind: the bias prior
 /// ([`EskfConfig::initial_bias_std`]) and the rate-proportional noise
-/// ([`EskfConfig::gyro_rate_noise`]); and the gyro's delay where the sensor's bandwidth is
-/// specified ([`EskfConfig::gyro_delay`]); everything else (noise densities, the
+/// ([`EskfConfig::gyro_rate_noise`]), with the relative rate error the gyro drift test allows
+/// for ([`DriftTestConfig::rate_error`]); and the gyro's delay where the sensor's bandwidth
+/// is specified ([`EskfConfig::gyro_delay`]); everything else (noise densities, the
 /// magnetometer's noise relative to the field, the gates) stays at the defaults.
 ///
 /// Measured on the simulated AH100B (`triaid simulate --scenario random`, seeds 211-219,
 /// none used to choose anything): `eskf` 6.20 -> 4.22 deg total RMSE, heading 5.27 -> 2.73
 /// (`vqf-rs` 3.99 / 2.39); the demo's flight 1.32 -> 1.31 (root README, "Told its sensor").
+/// The drift test with BROAD's 1e-3 on 42 such runs (seeds 201-324) took the scale
+/// error's heading drift in turns for a bias change twice (their mean 4.052 -> 4.069 deg);
+/// with the AH100B's 2/3 % it finds nothing there.
+///
+/// [`DriftTestConfig::rate_error`]: crate::eskf::DriftTestConfig::rate_error
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum Sensor {
@@ -32,7 +38,7 @@ pub enum Sensor {
     Broad,
     /// The RION AH100B (L3G4200D gyro, after the module's gyro-zero calibration):
     /// [`presets::AH100B_GYRO_BIAS_STD`], [`presets::AH100B_GYRO_RATE_NOISE`],
-    /// [`presets::AH100B_GYRO_DELAY`].
+    /// [`presets::AH100B_GYRO_RATE_ERROR`], [`presets::AH100B_GYRO_DELAY`].
     #[cfg_attr(feature = "serde", serde(rename = "ah100b"))]
     Ah100b,
 }
@@ -63,11 +69,13 @@ impl Sensor {
             Sensor::Broad => GyroFigures {
                 bias_std: presets::INITIAL_BIAS_STD,
                 rate_noise: presets::GYRO_RATE_NOISE,
+                rate_error: presets::GYRO_RATE_ERROR,
                 delay: presets::GYRO_DELAY,
             },
             Sensor::Ah100b => GyroFigures {
                 bias_std: presets::AH100B_GYRO_BIAS_STD,
                 rate_noise: presets::AH100B_GYRO_RATE_NOISE,
+                rate_error: presets::AH100B_GYRO_RATE_ERROR,
                 delay: presets::AH100B_GYRO_DELAY,
             },
         }
@@ -80,6 +88,9 @@ impl Sensor {
         config.initial_bias_std = T::lit(g.bias_std);
         config.gyro_rate_noise = T::lit(g.rate_noise);
         config.gyro_delay = g.delay;
+        if let Some(d) = config.gyro_fault.as_mut().and_then(|f| f.drift.as_mut()) {
+            d.rate_error = T::lit(g.rate_error);
+        }
     }
 }
 
@@ -90,6 +101,10 @@ pub struct GyroFigures {
     pub bias_std: f64,
     /// The rate-proportional noise density, 1/√Hz ([`EskfConfig::gyro_rate_noise`]).
     pub rate_noise: f64,
+    /// The relative rate error the gyro drift test allows for, unitless
+    /// ([`DriftTestConfig::rate_error`](crate::eskf::DriftTestConfig::rate_error)): the
+    /// sensitivity error of an uncalibrated chip, or what a recording's IMU shows.
+    pub rate_error: f64,
     /// The delay of its output behind the motion, s ([`EskfConfig::gyro_delay`]): its
     /// low-pass's group delay where its bandwidth is specified, else 0.
     pub delay: f64,
@@ -156,6 +171,9 @@ mod tests {
         // The group delay of a one-pole low-pass at its 40 Hz bandwidth.
         let delay = 1.0 / (2.0 * core::f64::consts::PI * 40.0);
         assert!((c.gyro_delay - delay).abs() < 1e-15);
+        // The drift test allows for the L3G4200D's sensitivity spread.
+        let drift = c.gyro_fault.unwrap().drift.unwrap();
+        assert_eq!(drift.rate_error, presets::AH100B_GYRO_RATE_ERROR);
     }
 
     #[test]

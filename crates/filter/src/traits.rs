@@ -45,6 +45,14 @@ pub trait AttitudeFilter<T: Real> {
         None
     }
 
+    /// How many times the gyro drift test found the gyro drifting about the vertical beyond
+    /// the bias covariance (and the bias was learnt again), where the filter has the test:
+    /// the ESKF with [`GyroFaultConfig::drift`](crate::eskf::GyroFaultConfig::drift) on (its
+    /// gyro-propagated variants with a magnetometer).
+    fn gyro_drift_detections(&self) -> Option<u32> {
+        None
+    }
+
     /// The accelerometer low-pass's time constant in use, s, where the filter has one: the
     /// ESKF's gravity observation (the configured one, or what it follows with
     /// [`GravityConfig::adapt_tau`](crate::GravityConfig::adapt_tau)).

@@ -463,7 +463,11 @@ fn after_clipping_the_tilt_is_corrected_at_rest() {
 /// the dropout's start, plus that of integrating the held rate from the true attitude over
 /// the window (computed here), plus the vibration's tilt of the estimate at a healthy gyro
 /// (the largest error over the 2 s before the dropout). With the frames instead (`hold_rate`
-/// off) the error is larger.
+/// off) the error is larger. The gyro drift test is off: here, with no rest to start from
+/// (bias prior 1 deg/s), the gravity observation learns a bias from the vibration that turns
+/// the heading by degrees per second, which the drift test finds at 20 s and fuses; the
+/// estimate before the dropout is then better (the bound's two measured terms 2.03 -> 1.09
+/// deg) and the held rate's worst error 1.04 -> 1.24 deg. This bounds the bridge alone.
 #[test]
 fn a_dropout_in_vibration_holds_the_rate() {
     let s = Sensors {
@@ -475,6 +479,7 @@ fn a_dropout_in_vibration_holds_the_rate() {
     let run = |hold: bool| {
         let mut config = eskf_config(Variant::Eskf, &s);
         config.gyro_fault.as_mut().unwrap().hold_rate = hold;
+        config.gyro_fault.as_mut().unwrap().drift = None;
         let mut sim = Sim::new(s, 12);
         let mut shake = Sim::new(s, 99);
         let mut f = Eskf::new(config).unwrap();

@@ -580,6 +580,14 @@ impl Filter {
         Ok(Some(d))
     }
 
+    /// How many times the ESKF's gyro drift test found the bias about the vertical changed
+    /// in motion (and learnt it again), or None where the filter has no such test (a
+    /// baseline, the drift test off, TRIAID propagation, no magnetometer in use).
+    #[getter]
+    fn gyro_drift_detections(&self) -> Option<u32> {
+        self.filter.gyro_drift_detections()
+    }
+
     /// Status of the last `update` (or of the last row of `update_batch`): `t` (s),
     /// `accepted`, `error` (a `triaid.SAMPLE_ERRORS` name or None), `message`,
     /// `initialised`, `at_rest`, `fused` and `rejected` counts, and `outcomes`: per fusion

@@ -165,6 +165,19 @@ def test_the_carried_field_estimate_on_the_undisturbed_trial(trial):
     assert triaid.Filter("madgwick").carried_field is None
 
 
+def test_the_gyro_drift_test_finds_nothing_on_the_undisturbed_trial(trial):
+    # On in every gyro-propagated ESKF variant with a magnetometer; the unfaulted trial's gyro
+    # keeps its bias, so the test never fires (as on all 15 public BROAD trials).
+    f = triaid.Filter("eskf")
+    for k in range(len(trial["t"])):
+        m = trial["mag"][k]
+        f.update(trial["t"][k], trial["gyr"][k], trial["acc"][k], None if np.isnan(m[0]) else m)
+    assert f.gyro_drift_detections == 0
+    # Not without gyro propagation, nor in the baselines.
+    assert triaid.Filter("eskf-triaid").gyro_drift_detections is None
+    assert triaid.Filter("madgwick").gyro_drift_detections is None
+
+
 def test_magnetometer_nan_rows_are_not_fresh(part):
     # Rows of NaN mean "no fresh value": the same as passing None for that sample.
     f = triaid.Filter("eskf")

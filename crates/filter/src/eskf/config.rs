@@ -805,6 +805,14 @@ impl<T: Real> EskfConfig<T> {
             }
             check_non_negative(g.bridge_rate_noise, "gyro_fault.bridge_rate_noise")?;
             check_non_negative(g.saturation_excess, "gyro_fault.saturation_excess")?;
+            if let Some(d) = &g.drift {
+                check_positive_f64(d.block, "gyro_fault.drift.block")?;
+                if !(1..=super::gyro_drift::MAX_SPAN).contains(&d.span) {
+                    return Err(invalid("gyro_fault.drift.span", "must be 1 to 16"));
+                }
+                check_positive(d.threshold, "gyro_fault.drift.threshold")?;
+                check_non_negative(d.rate_error, "gyro_fault.drift.rate_error")?;
+            }
         }
         if let Some(r) = &self.zero_rate {
             r.validate()?;

@@ -35,6 +35,7 @@ use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use triaid_measurement::{so3, AngularIncrement, EndpointNoise, ImuSample, ObservationFrame, Real};
 
 use super::bridge_choice::{BridgeHistory, Curve};
+use super::gyro_drift::DriftTestConfig;
 use crate::GyroHealth;
 
 /// Gyro fault detection and bridging settings (the ESKF with gyro propagation).
@@ -102,6 +103,16 @@ pub struct GyroFaultConfig<T> {
     /// rather than the frames, for as long as the errors measured before the fault say it is
     /// the better guess (see `BridgeHistory`). Default true.
     pub hold_rate: bool,
+    /// The drift test of the gyro against the magnetometer's heading over seconds (see
+    /// [`DriftTestConfig`]): a bias about the vertical that changed in motion, which neither
+    /// the heading observation (no bias part in its gain) nor the gravity observation (while
+    /// the body stays level) learns, found and fused as a measurement of the bias. `None`
+    /// disables it. Default on: on the 15 public BROAD trials it finds nothing (every figure
+    /// unchanged), with `bias-step:z:1:60` the mean goes 4.38 -> 3.96 deg (the slow
+    /// translation 7.26 -> 1.73), with `bias-step:z:2:60` 9.29 -> 7.33; the other fault models
+    /// are unchanged.
+    #[cfg_attr(feature = "serde", serde(with = "crate::switch::block"))]
+    pub drift: Option<DriftTestConfig<T>>,
 }
 
 /// Consecutive repeats of an exact value that count as evidence (a clipped axis, a frozen

@@ -541,7 +541,10 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         if let Some(m) = sample.mag {
             self.status.heading = match mag_ok {
                 Ok(()) if gathered => match self.heading_innovation(&m) {
-                    Ok((y, var, up)) => self.gather(y, var, &up, false, gate),
+                    Ok((y, var, up)) => {
+                        self.observe_drift(sample.t, &m, &sample.accel, (y, var, &up));
+                        self.gather(y, var, &up, false, gate)
+                    }
                     Err(rejected) => Some(rejected),
                 },
                 Ok(()) => Some(self.observe_heading(&m)),

@@ -138,6 +138,7 @@ mod carried_field;
 mod config;
 mod frame;
 mod gravity;
+mod gyro_drift;
 mod gyro_fault;
 mod gyro_scale;
 mod hard_iron;
@@ -157,6 +158,7 @@ pub use config::{
     AccelerationSpectrum, EskfConfig, ExternalAccelerationConfig, FrameComponents, GravityConfig,
     HeadingConfig, MagnetometerUse, Propagation, TriaidCorrelation, TriaidFusionConfig,
 };
+pub use gyro_drift::{DriftTestConfig, MAX_SPAN as DRIFT_MAX_SPAN};
 pub use gyro_fault::GyroFaultConfig;
 pub use gyro_scale::GyroScaleConfig;
 pub use hard_iron::{HardIronConfig, HardIronEstimate};
@@ -489,6 +491,11 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         self.gravity_after_gyro_fault(sample, health, holding);
         let external_acceleration = self.update_gravity(sample, dt, &body_change);
         let mag_ok = self.test_mag(sample);
+        // The gyro drift test, before this sample's updates (which its detection informs).
+        let drift_healthy =
+            gyro_propagation && !health.is_faulted() && !self.state.gyro.bridged && !holding;
+        let turned = body_change.0.as_ref().vector().norm() * T::lit(2.0);
+        self.follow_drift(sample, dt, turned, drift_healthy);
         self.follow_field(sample, mag_ok.is_ok());
         if gyro_propagation && !self.state.gyro.bridged && !holding {
             self.update_frame(sample, dt, frame.as_ref(), mag_ok, external_acceleration);
@@ -650,6 +657,17 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
         self.state
             .carried
             .estimate(&cfg, self.state.mag_scale.unwrap_or_else(T::one))
+    }
+
+    /// The gyro drift test's detections since the start or the last reset; `None` when
+    /// [`GyroFaultConfig::drift`] is off, with TRIAID propagation, or without a
+    /// magnetometer in use (the test needs the heading).
+    fn gyro_drift_detections(&self) -> Option<u32> {
+        let on = self.config.propagation == Propagation::Gyro
+            && self.config.gyro_fault.is_some_and(|g| g.drift.is_some())
+            && self.config.heading.is_some()
+            && !self.state.six_axis;
+        on.then_some(self.state.drift.detections)
     }
 
     /// The accelerometer low-pass's time constant in use, s: the configured one, or what

@@ -14,6 +14,7 @@ use super::carried_field::CarriedFieldState;
 use super::config::{EskfConfig, Propagation};
 use super::frame::FrameState;
 use super::gravity::GravityState;
+use super::gyro_drift::DriftTest;
 use super::gyro_fault::GyroMonitor;
 use super::gyro_scale::ScaleState;
 use super::hard_iron::HardIronState;
@@ -235,6 +236,8 @@ pub(crate) struct State<T: Real, S> {
     pub rest: RestState<T>,
     /// The gyro fault monitor and the TRIAID rate that bridges a faulted gyro.
     pub gyro: GyroMonitor<T>,
+    /// The gyro drift test.
+    pub drift: DriftTest<T>,
     /// Time of the last accepted sample, s.
     pub last_t: Option<f64>,
     /// A time jump not yet resolved (see [`Gap`]).
@@ -283,6 +286,7 @@ impl<T: Real, S> State<T, S> {
             frame: FrameState::new(),
             rest: RestState::new(),
             gyro: GyroMonitor::new(),
+            drift: DriftTest::new(),
             last_t: None,
             gap: Gap::default(),
             six_axis: false,

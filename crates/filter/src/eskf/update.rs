@@ -85,12 +85,18 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         // Heading innovations gathered for a later update are relative to the prediction:
         // this correction moves it by `H dx` (`up . dth` for the magnetometer, `-up . dth +
         // dc` for the frames).
-        if s.heading.mean.information > T::zero() || s.frame.mean.information > T::zero() {
+        let gathering =
+            s.heading.mean.information > T::zero() || s.frame.mean.information > T::zero();
+        if gathering || s.drift.open() {
             let up = s.predicted_up();
+            // The drift test follows the heading the updates take out (see `gyro_drift`).
+            s.drift.corrections += up.dot(&dth);
             let dc = if anchor { dx[ANCHOR.start] } else { T::zero() };
-            for (mean, frame) in [(&mut s.heading.mean, false), (&mut s.frame.mean, true)] {
-                let (att, anchor) = heading_row(&up, frame);
-                mean.shift(att.dot(&dth) + anchor * dc);
+            if gathering {
+                for (mean, frame) in [(&mut s.heading.mean, false), (&mut s.frame.mean, true)] {
+                    let (att, anchor) = heading_row(&up, frame);
+                    mean.shift(att.dot(&dth) + anchor * dc);
+                }
             }
         }
         if let Some(v) = s.gyro.injected.as_mut() {
