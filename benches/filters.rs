@@ -107,10 +107,18 @@ fn ours<T: Real>(c: &mut Criterion, ty: &str) {
 /// two runs of about 850 ns differ by up to 5 % with the machine's speed, more than such a
 /// part costs; interleaved, both see the same machine. `gyro-monitor` (`gyro_fault` off):
 /// detecting and preparing to bridge a fault; `carried-field` (`carried_field` off):
-/// following a field that rides with the sensor. (A difference that comes out zero or
+/// following a field that rides with the sensor; `gyro-drift` (`gyro_fault.drift` off): the
+/// gyro drift test (inside `gyro-monitor`'s figure too). (A difference that comes out zero or
 /// negative in one measurement, where the part's cost is below the timer's noise over that
 /// measurement's few chunks, counts as 1 ns there: criterion refuses a measurement of no time,
 /// and the slope it fits is led by the long measurements.)
+/// The `eskf` configuration without the gyro drift test (the rest of the monitor kept).
+fn no_drift_test<T: Real>(c: &mut triaid::filter::EskfConfig<T>) {
+    if let Some(g) = c.gyro_fault.as_mut() {
+        g.drift = None;
+    }
+}
+
 fn eskf_part_cost<T: Real>(
     c: &mut Criterion,
     ty: &str,
@@ -238,6 +246,8 @@ fn benches(c: &mut Criterion) {
     eskf_part_cost::<f32>(c, "f32", "gyro-monitor", |c| c.gyro_fault = None);
     eskf_part_cost::<f64>(c, "f64", "carried-field", |c| c.carried_field = None);
     eskf_part_cost::<f32>(c, "f32", "carried-field", |c| c.carried_field = None);
+    eskf_part_cost::<f64>(c, "f64", "gyro-drift", no_drift_test);
+    eskf_part_cost::<f32>(c, "f32", "gyro-drift", no_drift_test);
 }
 
 criterion_group!(filters, benches);

@@ -95,6 +95,11 @@ class Filter:
         body frame, ``applied``, ``rescue_only``, ``openings``; None when off or before a
         value entered it."""
     @property
+    def gyro_drift_detections(self) -> Optional[int]:
+        """How many times the ESKF's gyro drift test found the bias about the vertical changed
+        in motion (and learnt it again); None where the filter has no such test (a baseline,
+        the test off, TRIAID propagation, no magnetometer in use)."""
+    @property
     def status(self) -> Dict[str, Any]:
         """The last update: ``t`` (s), ``accepted``, ``error`` (a ``SAMPLE_ERRORS`` name or
         None), ``message``, ``initialised``, ``at_rest``, ``fused``, ``rejected`` (counts;
