@@ -808,7 +808,7 @@ impl<T: Real> EskfConfig<T> {
             if let Some(d) = &g.drift {
                 check_positive_f64(d.block, "gyro_fault.drift.block")?;
                 if !(1..=super::gyro_drift::MAX_SPAN).contains(&d.span) {
-                    return Err(invalid("gyro_fault.drift.span", "must be 1 to 16"));
+                    return Err(invalid("gyro_fault.drift.span", "must be 1 to 8"));
                 }
                 check_positive(d.threshold, "gyro_fault.drift.threshold")?;
                 check_non_negative(d.rate_error, "gyro_fault.drift.rate_error")?;

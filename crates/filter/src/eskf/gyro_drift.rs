@@ -61,8 +61,10 @@ use super::state::{block, block_mut, BIAS};
 use super::update::Projection;
 use super::Eskf;
 
-/// Most blocks between the two compared ([`DriftTestConfig::span`]).
-pub const MAX_SPAN: usize = 16;
+/// Most blocks between the two compared ([`DriftTestConfig::span`]): 8, twice the default
+/// (the state keeps two spans of blocks and windows: about 1.9 KB in `f64`, 1.1 KB in `f32`;
+/// the whole `Eskf` is 10.8 KB / 6.2 KB).
+pub const MAX_SPAN: usize = 8;
 /// Blocks kept: two spans back from the newest.
 const RING: usize = 2 * MAX_SPAN + 1;
 /// Time constant of the measured block noise, s: long against the span, so that a drift
