@@ -101,6 +101,13 @@ fn ours<T: Real>(c: &mut Criterion, ty: &str) {
     group.finish();
 }
 
+/// The `eskf` configuration without the gyro drift test (the rest of the monitor kept).
+fn no_drift_test<T: Real>(c: &mut triaid::filter::EskfConfig<T>) {
+    if let Some(g) = c.gyro_fault.as_mut() {
+        g.drift = None;
+    }
+}
+
 /// What one part of `eskf` costs per sample when nothing calls for it: `eskf` and `eskf`
 /// with the part switched off run interleaved over the same samples, chunk by chunk, and the
 /// bench reports the time of the first less that of the second (ns per sample). Timed apart,
@@ -112,13 +119,6 @@ fn ours<T: Real>(c: &mut Criterion, ty: &str) {
 /// negative in one measurement, where the part's cost is below the timer's noise over that
 /// measurement's few chunks, counts as 1 ns there: criterion refuses a measurement of no time,
 /// and the slope it fits is led by the long measurements.)
-/// The `eskf` configuration without the gyro drift test (the rest of the monitor kept).
-fn no_drift_test<T: Real>(c: &mut triaid::filter::EskfConfig<T>) {
-    if let Some(g) = c.gyro_fault.as_mut() {
-        g.drift = None;
-    }
-}
-
 fn eskf_part_cost<T: Real>(
     c: &mut Criterion,
     ty: &str,

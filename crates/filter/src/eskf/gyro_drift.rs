@@ -60,6 +60,7 @@ use super::kernels::Jacobian;
 use super::state::{block, block_mut, BIAS};
 use super::update::Projection;
 use super::Eskf;
+use crate::common::lowpass_alpha;
 
 /// Most blocks between the two compared ([`DriftTestConfig::span`]): 8, twice the default
 /// (the state keeps two spans of blocks and windows: about 1.9 KB in `f64`, 1.1 KB in `f32`;
@@ -98,6 +99,36 @@ pub struct DriftTestConfig<T> {
     /// `(rate_error x rotation angle measured)²`. Default
     /// [`GYRO_RATE_ERROR`](crate::presets::GYRO_RATE_ERROR).
     pub rate_error: T,
+}
+
+/// A low-passed mean of a series and its mean square about it, with how many values came
+/// (the first sets the mean).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Spread<T: Real> {
+    mean: T,
+    var: T,
+    count: u32,
+}
+
+impl<T: Real> Spread<T> {
+    fn new() -> Self {
+        Self {
+            mean: T::zero(),
+            var: T::zero(),
+            count: 0,
+        }
+    }
+
+    fn add(&mut self, x: T, alpha: T) {
+        if self.count == 0 {
+            self.mean = x;
+        } else {
+            let e = x - self.mean;
+            self.mean += e * alpha;
+            self.var += (e * e - self.var) * alpha;
+        }
+        self.count = self.count.saturating_add(1);
+    }
 }
 
 /// One block, in the terms of the current stretch.
@@ -154,19 +185,13 @@ pub(crate) struct DriftTest<T: Real> {
     last_value: Option<f64>,
     /// Blocks left without a test after a detection.
     quiet: usize,
-    /// Consecutive blocks' differences: their low-passed mean and half mean square about it,
-    /// and how many were measured.
-    step_mean: T,
-    step_var: T,
-    steps: u32,
-    /// The windows' differences of the last two spans (per block, newest at `head`), and
-    /// the low-passed mean and mean square about it of those two spans old, with how many
-    /// were measured: the difference's spread as the motion makes it, measured before the
-    /// windows a drift that has just begun would be in.
+    /// The spread of consecutive blocks' differences (half of it is one block's noise).
+    steps: Spread<T>,
+    /// The windows' differences of the last two spans (per block, newest at `head`), and the
+    /// spread of those two spans old: the difference's spread as the motion makes it,
+    /// measured before the windows a drift that has just begun would be in.
     windows: [Option<T>; RING],
-    window_mean: T,
-    window_var: T,
-    measured_windows: u32,
+    window_spread: Spread<T>,
     /// Detections so far.
     pub detections: u32,
 }
@@ -189,13 +214,9 @@ impl<T: Real> DriftTest<T> {
             longest_gap: 0.0,
             last_value: None,
             quiet: 0,
-            step_mean: T::zero(),
-            step_var: T::zero(),
-            steps: 0,
+            steps: Spread::new(),
             windows: [None; RING],
-            window_mean: T::zero(),
-            window_var: T::zero(),
-            measured_windows: 0,
+            window_spread: Spread::new(),
             detections: 0,
         }
     }
@@ -207,12 +228,8 @@ impl<T: Real> DriftTest<T> {
             return;
         }
         *self = Self {
-            step_mean: self.step_mean,
-            step_var: self.step_var,
             steps: self.steps,
-            window_mean: self.window_mean,
-            window_var: self.window_var,
-            measured_windows: self.measured_windows,
+            window_spread: self.window_spread,
             detections: self.detections,
             ..Self::new()
         };
@@ -272,17 +289,9 @@ impl<T: Real> DriftTest<T> {
         sec2_dip: T,
     ) -> Option<Drift<T>> {
         let block = self.take_block(config, t);
+        let alpha = lowpass_alpha::<T>(config.block, NOISE_TAU);
         if let (Some(b), Some(p)) = (block, self.ring[self.head]) {
-            let d = b.mean - p.mean;
-            let alpha = T::lit((config.block / NOISE_TAU).min(1.0));
-            if self.steps == 0 {
-                self.step_mean = d;
-            } else {
-                let e = d - self.step_mean;
-                self.step_mean += e * alpha;
-                self.step_var += (e * e * T::lit(0.5) - self.step_var) * alpha;
-            }
-            self.steps = self.steps.saturating_add(1);
+            self.steps.add(b.mean - p.mean, alpha);
         }
         if let Some(b) = block {
             self.corrections -= b.mean;
@@ -296,59 +305,51 @@ impl<T: Real> DriftTest<T> {
             ..b
         });
         let span = config.span.clamp(1, MAX_SPAN);
-        let window_now = match (
+        let (newest, back) = (
             self.ring[self.head],
             self.ring[(self.head + RING - span) % RING],
-        ) {
-            (Some(k), Some(j)) => Some(k.mean - j.mean),
-            _ => None,
-        };
-        self.windows[self.head] = window_now;
+        );
+        self.windows[self.head] = newest.zip(back).map(|(k, j)| k.mean - j.mean);
         if let Some(r) = self.windows[(self.head + RING - 2 * span) % RING] {
-            let alpha = T::lit((config.block / NOISE_TAU).min(1.0));
-            if self.measured_windows == 0 {
-                self.window_mean = r;
-            } else {
-                let e = r - self.window_mean;
-                self.window_mean += e * alpha;
-                self.window_var += (e * e - self.window_var) * alpha;
-            }
-            self.measured_windows = self.measured_windows.saturating_add(1);
+            self.window_spread.add(r, alpha);
         }
-        let (Some(k), Some(j)) = (
-            self.ring[self.head],
-            self.ring[(self.head + RING - span) % RING],
-        ) else {
+        let (Some(k), Some(j)) = (newest, back) else {
             return None;
         };
         if self.quiet > 0 {
             self.quiet -= 1;
             return None;
         }
-        if self.steps < MIN_STEPS || self.measured_windows < MIN_STEPS {
+        if self.steps.count < MIN_STEPS || self.window_spread.count < MIN_STEPS {
             return None;
         }
-        // The difference over a window and its variance without the bias share.
+        // The difference over a window, its variance without the bias share, and with it.
+        let block_noise = self.steps.var * T::lit(0.5);
         let window = |k: &Block<T>, j: &Block<T>| {
             let time = T::lit(k.t - j.t);
             let rot = (k.angle - j.angle) * config.rate_error;
             let late = (k.rate - j.rate) * k.gap.max(j.gap);
-            let var = k.var.max(self.step_var)
-                + j.var.max(self.step_var)
+            let var = (k.var.max(block_noise)
+                + j.var.max(block_noise)
                 + arw * arw * time
                 + rot * rot
-                + late * late * sec2_dip;
-            (k.mean - j.mean, k.up - j.up, var.max(self.window_var))
+                + late * late * sec2_dip)
+                .max(self.window_spread.var);
+            let u = k.up - j.up;
+            (
+                k.mean - j.mean,
+                u,
+                var,
+                var + (u.transpose() * pb * u)[(0, 0)],
+            )
         };
-        let (residual, u, var) = window(&k, &j);
-        let s = var + (u.transpose() * pb * u)[(0, 0)];
+        let (residual, u, var, s) = window(&k, &j);
         let failed = residual * residual > config.threshold * s
             && (k.coupling - j.coupling).abs() * T::lit(2.0) <= residual.abs();
         // A bias that changed stays: the window before this one (not overlapping it) drifts
         // the same way, beyond twice its standard deviation (a step within it shows in part).
         let earlier = self.ring[(self.head + RING - 2 * span) % RING].map(|i| {
-            let (r, u, v) = window(&j, &i);
-            let s = v + (u.transpose() * pb * u)[(0, 0)];
+            let (r, _, _, s) = window(&j, &i);
             (r, s)
         });
         let confirmed = failed

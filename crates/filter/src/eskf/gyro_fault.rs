@@ -109,7 +109,7 @@ pub struct GyroFaultConfig<T> {
     /// the body stays level) learns, found and fused as a measurement of the bias. `None`
     /// disables it. Default on: on the 15 public BROAD trials it finds nothing (every figure
     /// unchanged), with `bias-step:z:1:60` the mean goes 4.38 -> 3.96 deg (the slow
-    /// translation 7.26 -> 1.73), with `bias-step:z:2:60` 9.29 -> 7.33; the other fault models
+    /// translation 7.26 -> 1.52), with `bias-step:z:2:60` 9.29 -> 7.28; the other fault models
     /// are unchanged.
     #[cfg_attr(feature = "serde", serde(with = "crate::switch::block"))]
     pub drift: Option<DriftTestConfig<T>>,

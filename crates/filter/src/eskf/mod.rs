@@ -491,19 +491,19 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         self.gravity_after_gyro_fault(sample, health, holding);
         let external_acceleration = self.update_gravity(sample, dt, &body_change);
         let mag_ok = self.test_mag(sample);
-        // The gyro drift test, before this sample's updates (which its detection informs).
-        let drift_healthy =
+        // Whether the gyro propagated this sample unfaulted (the drift test and the
+        // carried-field tracker follow only such samples).
+        let healthy =
             gyro_propagation && !health.is_faulted() && !self.state.gyro.bridged && !holding;
+        // The gyro drift test, before this sample's updates (which its detection informs).
         let turned = body_change.0.as_ref().vector().norm() * T::lit(2.0);
-        self.follow_drift(sample, dt, turned, drift_healthy);
+        self.follow_drift(sample, dt, turned, healthy);
         self.follow_field(sample, mag_ok.is_ok());
         if gyro_propagation && !self.state.gyro.bridged && !holding {
             self.update_frame(sample, dt, frame.as_ref(), mag_ok, external_acceleration);
         }
         self.update_heading(sample, dt, mag_ok);
         self.inject();
-        let healthy =
-            gyro_propagation && !health.is_faulted() && !self.state.gyro.bridged && !holding;
         let suspect = self.state.gyro.repeating();
         self.track_carried_field(&body_change.0, dt, carried_input, healthy, suspect);
         self.learn_hard_iron(sample, raw_mag, mag_ok);
