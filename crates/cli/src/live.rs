@@ -27,8 +27,8 @@ use triaid_sensors::protocol::{DecoderStats, FrameDecoder, FrameToSample, BAUD};
 
 use crate::commands::Result;
 use crate::run::{
-    carried_field_line, gyro_drift_line, hard_iron_line, summary_line, EstimateRows, LowpassSpan,
-    Preparation,
+    carried_field_line, gyro_drift_line, gyro_fault_line, hard_iron_line, summary_line,
+    EstimateRows, LowpassSpan, Preparation,
 };
 
 /// The AH100B's output rate in output mode 1, Hz (research/sensors.md §1.3).
@@ -274,6 +274,9 @@ fn report(port: &str, filter_name: &str, filter: &DynFilter, live: &Live) -> Res
         counts(st, live.lost_frames)
     );
     eprintln!("{}", summary_line(filter_name, &live.tally));
+    if let Some(line) = gyro_fault_line(filter_name, &live.tally) {
+        eprintln!("{line}");
+    }
     if let Some(line) = hard_iron_line(filter_name, filter) {
         eprintln!("{line}");
     }

@@ -231,6 +231,9 @@ pub fn run(
         eprintln!("{note}");
     }
     eprintln!("{}", summary_line(filter, &tally));
+    if let Some(line) = gyro_fault_line(filter, &tally) {
+        eprintln!("{line}");
+    }
     if let Some(line) = hard_iron_line(filter, &f) {
         eprintln!("{line}");
     }
@@ -320,6 +323,20 @@ pub fn summary_line(filter: &str, tally: &Tally) -> String {
         s.push_str(&format!("; fusions: {}", parts.join(", ")));
     }
     s
+}
+
+/// The gyro faults the filter's monitor found over a run, when it found any: runs of faulted
+/// samples, the time they lasted, and the samples by kind (each bridged instead of
+/// propagated by the gyro's value).
+pub fn gyro_fault_line(filter: &str, tally: &Tally) -> Option<String> {
+    let g = &tally.gyro;
+    (g.faulted() > 0).then(|| {
+        format!(
+            "{filter}: gyro faulted {} times, {:.2} s in all (longest {:.2} s); samples bridged: \
+             frozen {}, saturated {}, missing {}",
+            g.episodes, g.faulted_s, g.longest_s, g.frozen, g.saturated, g.missing
+        )
+    })
 }
 
 /// The carried-field estimate at the end of a run, where the filter tracks one (the ESKF's

@@ -66,6 +66,7 @@ fn eval_json_scores_eskf_better_than_gyro_on_a_simulation() {
         "consistency",
         "file",
         "filter",
+        "gyro",
         "heading_rmse_deg",
         "inclination_rmse_deg",
         "ns_per_sample",

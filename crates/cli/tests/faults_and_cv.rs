@@ -189,3 +189,70 @@ fn dropped_gyro_values_are_refused_or_bridged() {
     assert!(eskf < total(&d, "gyro"), "{d}");
     assert!(eskf < total(&d, "eskf-gyro-vector"), "{d}");
 }
+
+/// `eval --json` reports the gyro faults the ESKF's monitor found, per file and in the mean:
+/// every dropped row as missing, every window as one episode lasting the window, and a frozen
+/// window found within the monitor's evidence of five repeats (`REPEATS` in the filter's
+/// `gyro_fault.rs`) of its start. Dead reckoning has no monitor and no drift test.
+#[test]
+fn the_json_counts_the_gyro_faults_found() {
+    let t = trial();
+    let clean = triaid_sensors::recording::read_recording::<f64>(&t).unwrap();
+    let duration = clean.last().unwrap().sample.t - clean[0].sample.t;
+    let windows = ((duration - 5.0) / 10.0).floor() as u64 + 1;
+    let dt_max = clean
+        .windows(2)
+        .map(|w| w[1].sample.t - w[0].sample.t)
+        .fold(0.0, f64::max);
+    for (model, kind) in [("drop:10:1", "missing"), ("freeze:10:1", "frozen")] {
+        let mut records = clean.clone();
+        let fault: triaid_eval::faults::GyroFault = model.parse().unwrap();
+        let n = fault.apply(&mut records) as u64;
+        let o = triaid(&[
+            "eval",
+            "--json",
+            "--filters",
+            "gyro,eskf",
+            "--inject",
+            model,
+            t.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        let find = |list: &str, filter: &str| {
+            v[list]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|r| r["filter"] == filter)
+                .unwrap()["gyro"]
+                .clone()
+        };
+        let g = find("results", "eskf");
+        assert_eq!(g, find("mean", "eskf"), "one file: the mean is the file's");
+        let found = g[kind].as_u64().unwrap();
+        let lo = if kind == "missing" {
+            n
+        } else {
+            n - 5 * windows
+        };
+        assert!(
+            lo <= found && found <= n,
+            "{model}: {found} of {n} found: {g}"
+        );
+        assert_eq!(g["episodes"].as_u64(), Some(windows), "{model}: {g}");
+        let (faulted, longest) = (
+            g["faulted_s"].as_f64().unwrap(),
+            g["longest_s"].as_f64().unwrap(),
+        );
+        let slack = (n - lo) as f64 / windows as f64 * dt_max + 2.0 * dt_max;
+        assert!(
+            (faulted / windows as f64 - 1.0).abs() <= slack && (longest - 1.0).abs() <= slack,
+            "{model}: {faulted} s in {windows} windows of 1 s, longest {longest}: {g}"
+        );
+        assert!(g["drift_detections"].is_u64(), "{g}");
+        let d = find("results", "gyro");
+        assert_eq!(d["episodes"].as_u64(), Some(0), "{d}");
+        assert!(d["drift_detections"].is_null(), "{d}");
+    }
+}

@@ -12,7 +12,7 @@ use triaid_sensors::recording::{
 
 use crate::faults::GyroFault;
 use crate::metric::{mean_scores, MeanScores, Scores};
-use crate::runner::{run_filter, ErrorSeries, Run, RunOptions, Tally};
+use crate::runner::{run_filter, ErrorSeries, GyroFaultTally, Run, RunOptions, Tally};
 use crate::{EvalError, Record};
 
 /// A filter behind a box, as the evaluation builds them by name.
@@ -227,6 +227,9 @@ pub struct FileResult {
     /// Scored samples before the filter had an estimate.
     #[serde(skip)]
     pub unestimated: u64,
+    /// How often the gyro drift test fired, where the filter has one ([`Run`]).
+    #[serde(skip)]
+    pub gyro_drift_detections: Option<u32>,
 }
 
 /// The mean over files of one filter (equal weight per file).
@@ -246,6 +249,13 @@ pub struct FilterMean {
     /// Samples over all files.
     #[serde(skip)]
     pub samples: u64,
+    /// The gyro faults the filter reported, over all files.
+    #[serde(skip)]
+    pub gyro: GyroFaultTally,
+    /// The gyro drift test's detections over all files, where the filter has the test (on
+    /// any file).
+    #[serde(skip)]
+    pub gyro_drift_detections: Option<u64>,
 }
 
 /// Results of filters × files.
@@ -276,6 +286,15 @@ impl Evaluation {
                     ns_per_sample: ns,
                     rejected: rows.iter().map(|r| r.rejected).sum(),
                     samples: rows.iter().map(|r| r.samples).sum(),
+                    gyro: rows.iter().fold(GyroFaultTally::default(), |mut sum, r| {
+                        sum.add(&r.tally.gyro);
+                        sum
+                    }),
+                    gyro_drift_detections: rows
+                        .iter()
+                        .filter_map(|r| r.gyro_drift_detections)
+                        .map(u64::from)
+                        .reduce(|a, b| a + b),
                 })
             })
             .collect();
@@ -327,6 +346,7 @@ fn evaluate_records_with(
         ns_per_sample: run.ns_per_sample,
         tally: run.tally.clone(),
         unestimated: run.unestimated,
+        gyro_drift_detections: run.gyro_drift_detections,
     };
     (result, run)
 }

@@ -42,7 +42,7 @@ pub use metric::{
     AttitudeError, Consistency, ConsistencyAccumulator, ErrorAccumulator, MeanConsistency,
     MeanScores, Scores,
 };
-pub use runner::{run_filter, ErrorSeries, Run, RunOptions, Tally};
+pub use runner::{run_filter, ErrorSeries, GyroFaultTally, Run, RunOptions, Tally};
 
 pub use triaid_filter::AttitudeFilter;
 pub use triaid_sensors::recording::Record;

@@ -233,6 +233,7 @@ pub fn markdown(eval: &Evaluation) -> String {
             num(pct)
         );
     }
+    gyro_fault_table(&mut s, eval);
     consistency_table(&mut s, eval, &files);
     let notable: Vec<&FileReading> = eval.reading.iter().filter(|r| r.is_notable()).collect();
     if !notable.is_empty() {
@@ -249,6 +250,42 @@ pub fn markdown(eval: &Evaluation) -> String {
         let _ = writeln!(s, "\n{BROAD_CREDIT}");
     }
     s
+}
+
+/// The gyro fault table of [`markdown`]: per filter, over all files, the samples its monitor
+/// found faulted by kind, their episodes and duration, and the drift test's detections
+/// ([`crate::GyroFaultTally`]); nothing when no filter reported a fault or a detection.
+fn gyro_fault_table(s: &mut String, eval: &Evaluation) {
+    let any = eval
+        .mean
+        .iter()
+        .any(|m| m.gyro.faulted() > 0 || m.gyro_drift_detections.is_some_and(|n| n > 0));
+    if !any {
+        return;
+    }
+    let _ = writeln!(
+        s,
+        "\ngyro faults found, over all files: samples bridged by kind, runs of them, time \
+         faulted and the longest run, s; the drift test's detections (`-`: no such test)\n\n\
+         | filter | frozen | saturated | missing | episodes | faulted s | longest s | \
+         drift detections |\n|---|---:|---:|---:|---:|---:|---:|---:|"
+    );
+    for m in &eval.mean {
+        let g = &m.gyro;
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {:.1} | {:.2} | {} |",
+            m.filter,
+            g.frozen,
+            g.saturated,
+            g.missing,
+            g.episodes,
+            g.faulted_s,
+            g.longest_s,
+            m.gyro_drift_detections
+                .map_or_else(|| "-".into(), |n| n.to_string())
+        );
+    }
 }
 
 /// `heading / inclination` of a consistency (`-` for no heading ratio).
@@ -333,6 +370,7 @@ struct JsonResult<'a> {
     rejected: u64,
     ns_per_sample: f64,
     consistency: Option<Consistency>,
+    gyro: JsonGyro,
 }
 
 #[derive(Serialize)]
@@ -342,6 +380,32 @@ struct JsonMean<'a> {
     heading_rmse_deg: Option<f64>,
     inclination_rmse_deg: f64,
     consistency: Option<MeanConsistency>,
+    gyro: JsonGyro,
+}
+
+#[derive(Serialize)]
+struct JsonGyro {
+    frozen: u64,
+    saturated: u64,
+    missing: u64,
+    episodes: u64,
+    faulted_s: f64,
+    longest_s: f64,
+    drift_detections: Option<u64>,
+}
+
+impl JsonGyro {
+    fn new(g: &crate::GyroFaultTally, drift_detections: Option<u64>) -> Self {
+        Self {
+            frozen: g.frozen,
+            saturated: g.saturated,
+            missing: g.missing,
+            episodes: g.episodes,
+            faulted_s: g.faulted_s,
+            longest_s: g.longest_s,
+            drift_detections,
+        }
+    }
 }
 
 #[derive(Serialize)]
@@ -367,9 +431,14 @@ struct JsonReport<'a> {
 
 /// The JSON object of the `eval --json` contract (one line):
 /// `{"results":[{"file","filter","total_rmse_deg","heading_rmse_deg"|null,
-/// "inclination_rmse_deg","samples","rejected","ns_per_sample","consistency"}...],
+/// "inclination_rmse_deg","samples","rejected","ns_per_sample","consistency","gyro"}...],
 /// "mean":[{"filter","total_rmse_deg"|null,"heading_rmse_deg"|null,"inclination_rmse_deg",
-/// "consistency"}...]}`.
+/// "consistency","gyro"}...]}`.
+/// `"gyro"` is what the filter's gyro monitor reported ([`crate::GyroFaultTally`]; in a
+/// mean, summed over the files, the longest of their episodes):
+/// `{"frozen","saturated","missing","episodes","faulted_s","longest_s","drift_detections"|null}`
+/// (samples found faulted by kind, runs of them, time faulted and the longest run in s, and
+/// the gyro drift test's detections, `null` for a filter without the test).
 /// `"consistency"` is `null` for a filter that reports no covariance; else, in a result,
 /// `{"heading"|null,"inclination","samples","skipped"}` (mean squared error over reported
 /// variance, see [`Consistency`]; heading `null` for a filter without a magnetometer) and, in
@@ -401,6 +470,7 @@ pub fn json_for(eval: &Evaluation, sensor: Option<&str>) -> String {
                 rejected: r.rejected,
                 ns_per_sample: r.ns_per_sample,
                 consistency: r.scores.consistency,
+                gyro: JsonGyro::new(&r.tally.gyro, r.gyro_drift_detections.map(u64::from)),
             })
             .collect(),
         mean: eval
@@ -412,6 +482,7 @@ pub fn json_for(eval: &Evaluation, sensor: Option<&str>) -> String {
                 heading_rmse_deg: m.scores.heading_rmse_deg,
                 inclination_rmse_deg: m.scores.inclination_rmse_deg,
                 consistency: m.scores.consistency,
+                gyro: JsonGyro::new(&m.gyro, m.gyro_drift_detections),
             })
             .collect(),
         reading: eval
@@ -462,6 +533,7 @@ mod tests {
             ns_per_sample: 50.0,
             tally: Tally::new(),
             unestimated: 0,
+            gyro_drift_detections: None,
         }
     }
 
@@ -478,6 +550,43 @@ mod tests {
             results.push(result(f, "gyro", 4.0 * x, None, x));
         }
         Evaluation::from_results(results, &["eskf".into(), "gyro".into()])
+    }
+
+    /// The gyro fault table appears when a filter found a fault, with the sums over files
+    /// and the longest episode of any; a filter without the drift test shows `-`.
+    #[test]
+    fn found_gyro_faults_get_a_table() {
+        use triaid_filter::GyroHealth;
+        assert!(!markdown(&broad_evaluation()).contains("gyro faults found"));
+        let mut results = Vec::new();
+        for (k, f) in ["a.csv", "b.csv"].iter().enumerate() {
+            let mut r = result(f, "eskf", 1.0, Some(1.0), 1.0);
+            // File k: k + 1 episodes of two samples 0.01 s apart, 0.01 s each.
+            for i in 0..=k {
+                let t0 = i as f64;
+                r.tally.gyro.record(GyroHealth::Healthy, t0);
+                r.tally.gyro.record(GyroHealth::Frozen, t0 + 0.01);
+                r.tally.gyro.record(GyroHealth::Missing, t0 + 0.02);
+            }
+            r.gyro_drift_detections = Some(k as u32);
+            results.push(r);
+            results.push(result(f, "gyro", 1.0, None, 1.0));
+        }
+        let eval = Evaluation::from_results(results, &["eskf".into(), "gyro".into()]);
+        let md = markdown(&eval);
+        assert!(
+            md.contains("| eskf | 3 | 0 | 3 | 3 | 0.1 | 0.02 | 1 |"),
+            "{md}"
+        );
+        assert!(
+            md.contains("| gyro | 0 | 0 | 0 | 0 | 0.0 | 0.00 | - |"),
+            "{md}"
+        );
+        let v: serde_json::Value = serde_json::from_str(&json(&eval)).unwrap();
+        assert_eq!(v["mean"][0]["gyro"]["episodes"], 3);
+        assert_eq!(v["results"][0]["gyro"]["frozen"], 1);
+        assert_eq!(v["results"][0]["gyro"]["drift_detections"], 0);
+        assert!(v["mean"][1]["gyro"]["drift_detections"].is_null());
     }
 
     #[test]
@@ -562,6 +671,7 @@ mod tests {
                     "consistency",
                     "file",
                     "filter",
+                    "gyro",
                     "heading_rmse_deg",
                     "inclination_rmse_deg",
                     "ns_per_sample",
@@ -579,6 +689,7 @@ mod tests {
                 [
                     "consistency",
                     "filter",
+                    "gyro",
                     "heading_rmse_deg",
                     "inclination_rmse_deg",
                     "total_rmse_deg"

@@ -5,7 +5,9 @@ use std::time::Instant;
 
 use nalgebra::{Matrix3, UnitQuaternion};
 use serde::Serialize;
-use triaid_filter::{AttitudeFilter, FilterError, Fusion, FusionOutcome, RejectReason, StepStatus};
+use triaid_filter::{
+    AttitudeFilter, FilterError, Fusion, FusionOutcome, GyroHealth, RejectReason, StepStatus,
+};
 use triaid_measurement::{ImuSample, MeasurementError, Real};
 
 use crate::metric::{
@@ -65,12 +67,81 @@ pub fn error_name(error: &FilterError) -> &'static str {
     }
 }
 
+/// The gyro faults a filter's monitor reported over a run ([`StepStatus::gyro_health`]): the
+/// samples it found faulted by kind (each such sample was propagated by the bridge, not by
+/// the gyro's value as read: TRIAID frames or the held rate for all axes when frozen or
+/// missing, the unsaturated axes and the bridge for the rest when saturated), how many
+/// separate episodes they formed and how long those lasted. A sample's duration is the time
+/// since the sample before it that the filter accepted; samples refused as a whole are not
+/// counted here (they are in [`Tally::errors`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct GyroFaultTally {
+    /// Samples with a frozen gyro (bit-identical values while the accelerometer changes).
+    pub frozen: u64,
+    /// Samples with at least one gyro axis at its full-scale range.
+    pub saturated: u64,
+    /// Samples without a gyro value.
+    pub missing: u64,
+    /// Runs of consecutive faulted samples (of any kind).
+    pub episodes: u64,
+    /// Time spent faulted, s.
+    pub faulted_s: f64,
+    /// The longest episode, s.
+    pub longest_s: f64,
+    /// The current episode's length so far, s (0 when the last sample was healthy).
+    current_s: f64,
+    /// Whether the last accepted sample was faulted.
+    in_fault: bool,
+    /// Time of the last accepted sample, s.
+    last_t: Option<f64>,
+}
+
+impl GyroFaultTally {
+    /// Records the gyro health of an accepted sample at time `t`, s.
+    pub fn record(&mut self, health: GyroHealth, t: f64) {
+        let dt = self.last_t.map_or(0.0, |last| (t - last).max(0.0));
+        self.last_t = Some(t);
+        match health {
+            GyroHealth::Healthy => {
+                self.in_fault = false;
+                return;
+            }
+            GyroHealth::Frozen => self.frozen += 1,
+            GyroHealth::Saturated(_) => self.saturated += 1,
+            GyroHealth::Missing => self.missing += 1,
+        }
+        if !self.in_fault {
+            self.episodes += 1;
+            self.current_s = 0.0;
+            self.in_fault = true;
+        }
+        self.faulted_s += dt;
+        self.current_s += dt;
+        self.longest_s = self.longest_s.max(self.current_s);
+    }
+
+    /// Faulted samples of any kind.
+    pub fn faulted(&self) -> u64 {
+        self.frozen + self.saturated + self.missing
+    }
+
+    /// The counts of several runs added (episodes as separate ones; the longest of them).
+    pub fn add(&mut self, other: &GyroFaultTally) {
+        self.frozen += other.frozen;
+        self.saturated += other.saturated;
+        self.missing += other.missing;
+        self.episodes += other.episodes;
+        self.faulted_s += other.faulted_s;
+        self.longest_s = self.longest_s.max(other.longest_s);
+    }
+}
+
 /// Counts of what a filter did with the samples it was fed.
 ///
 /// A sample counts as *rejected* when the filter refused it as a whole (`update` returned an
 /// error) or when at least one of its observations was rejected for a reason other than
 /// [`RejectReason::Stale`] (no fresh value is not a rejection).
-#[derive(Debug, Clone, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct Tally {
     /// Samples fed.
     pub samples: u64,
@@ -84,6 +155,8 @@ pub struct Tally {
     pub rejected: Vec<(Fusion, RejectReason, u64)>,
     /// Samples refused as a whole, by the error's name ([`error_name`]): (name, count).
     pub errors: Vec<(&'static str, u64)>,
+    /// The gyro faults the filter's monitor reported.
+    pub gyro: GyroFaultTally,
 }
 
 fn bump<K: PartialEq>(list: &mut Vec<(K, u64)>, key: K) {
@@ -108,6 +181,7 @@ impl Tally {
                 bump(&mut self.errors, error_name(&e));
             }
             Ok(status) => {
+                self.gyro.record(status.gyro_health, status.t);
                 let (mut any_fused, mut any_rejected) = (false, false);
                 for (kind, outcome) in status.outcomes() {
                     match outcome {
@@ -198,6 +272,10 @@ pub struct Run {
     pub ns_per_sample: f64,
     /// Whether the filter uses the magnetometer (so heading is scored).
     pub uses_magnetometer: bool,
+    /// How often the filter's gyro drift test fired over the run, where it has one
+    /// ([`AttitudeFilter::gyro_drift_detections`], read at the end: the run's when the filter
+    /// started it fresh).
+    pub gyro_drift_detections: Option<u32>,
     /// The error time series, if asked for.
     pub series: Option<ErrorSeries>,
     /// The estimate after each record, if asked for.
@@ -252,6 +330,7 @@ pub fn run_filter<T: Real, F: AttitudeFilter<T> + ?Sized>(
     };
 
     let uses_magnetometer = filter.uses_magnetometer();
+    let gyro_drift_detections = filter.gyro_drift_detections();
     let mut acc = ErrorAccumulator::new();
     let mut consistency = ConsistencyAccumulator::new();
     let has_covariance = covariances.iter().any(Option::is_some);
@@ -293,6 +372,7 @@ pub fn run_filter<T: Real, F: AttitudeFilter<T> + ?Sized>(
         unestimated,
         ns_per_sample,
         uses_magnetometer,
+        gyro_drift_detections,
         series,
         estimates: options.keep_estimates.then(|| {
             estimates

@@ -54,13 +54,15 @@ def evaluate(paths, filters=None, *, sensor="broad"):
     ``paths``: a recording (``.csv``, ``.csv.gz``) or a folder of them, or a list of such.
     ``filters``: variant names (a list, or a comma-separated string); None for every variant.
     Returns ``{"results": [{"file", "filter", "total_rmse_deg", "heading_rmse_deg",
-    "inclination_rmse_deg", "consistency", "samples", "rejected", "ns_per_sample"}, ...],
-    "mean": [{"filter", "total_rmse_deg", "heading_rmse_deg", "inclination_rmse_deg",
-    "consistency"}, ...]}``: RMSE in degrees over the ``moving`` rows with finite truth
+    "inclination_rmse_deg", "consistency", "samples", "rejected", "ns_per_sample", "gyro"},
+    ...], "mean": [{"filter", "total_rmse_deg", "heading_rmse_deg", "inclination_rmse_deg",
+    "consistency", "gyro"}, ...]}``: RMSE in degrees over the ``moving`` rows with finite truth
     (heading and total None for filters without a magnetometer), the mean over files with
     equal weight; ``consistency`` the mean of squared error over the reported variance,
-    heading and inclination (1 = honest), None for filters without a covariance. Files run in parallel, without the
-    GIL. Results on BROAD files must credit the dataset (CC BY 4.0, see the README).
+    heading and inclination (1 = honest), None for filters without a covariance; ``gyro`` the
+    gyro faults the filter found (``frozen``, ``saturated``, ``missing`` samples,
+    ``episodes``, ``faulted_s``, ``longest_s``, ``drift_detections``: None without the drift
+    test), summed over files in a mean. Files run in parallel, without the GIL. Results on BROAD files must credit the dataset (CC BY 4.0, see the README).
     ``sensor`` (``SENSORS``): the sensor the ESKF variants are set for, as ``triaid eval
     --sensor``; when not "broad" the object says it under ``"sensor"``.
     """
