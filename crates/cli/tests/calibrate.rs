@@ -96,13 +96,16 @@ fn calibrate_writes_a_file_that_run_and_eval_apply() {
         "{h:?}"
     );
 
-    // The iron errors ruin the heading; the calibration brings the result back to that of
-    // the same motion and noise without iron, within 0.2 deg (the tolerance).
+    // The iron errors ruin the heading (at least three times the error without them, so that
+    // the calibration has something to mend: 9.9 deg against 2.8 since the carried-field
+    // tracker learns a field present from the start, 27.5 before); the calibration brings
+    // the result back to that of the same motion and noise without iron, within 0.2 deg (the
+    // issue's tolerance).
     let clean = eskf_total(&[p(&recording(dir.path(), false))]);
     let raw = eskf_total(&[p(&rec)]);
     let fixed = eskf_total(&["--calibration", p(&cal), p(&rec)]);
     eprintln!("eskf total: no iron {clean:.3}, iron {raw:.3}, calibrated {fixed:.3} deg");
-    assert!(raw > 10.0, "{raw}");
+    assert!(raw > 3.0 * clean, "{raw} vs {clean}");
     assert!((fixed - clean).abs() < 0.2, "{fixed} vs {clean}");
 
     // `run` applies it too (same estimates as eval's, so just that it runs and says so).

@@ -167,6 +167,90 @@ fn a_magnet_riding_with_the_sensor_is_learnt_and_subtracted() {
     }
 }
 
+/// A magnet riding with the sensor from the first value on (a start in motion with it
+/// attached): 1.3 field norms (BROAD's at 1 cm), half the field (as `magnet_attached`) or a
+/// seventh of it (BROAD's at 5 cm). The filter's start takes the first value for the ambient
+/// field and for its disturbance test's reference, so nothing steps. By 40 s the rotation
+/// has shown the tracker the field that stays in the body, and the bounds of a magnet
+/// attached later hold over 40-90 s: learnt within 3 sigma per axis and subtracted at 89 s,
+/// the heading error within 3 sigma of what the field's and the heading's uncertainty
+/// explain, at least 90 % of the values fused (but the close magnet's, below). Five seeds
+/// each. Without the disturbance test's reference learnt again at the first subtraction, the
+/// half-field magnet's seed 2 fuses 64 %; without the split made uncertain at an opening
+/// before the first settling, the close magnet's seed 1 opens 344 times and errs 29 deg.
+#[test]
+fn a_magnet_riding_with_the_sensor_from_the_start_is_learnt_and_subtracted() {
+    fn large(_: f64) -> Vector3<f64> {
+        Vector3::new(12.0, -14.0, 10.0)
+    }
+    fn small(_: f64) -> Vector3<f64> {
+        Vector3::new(2.4, -0.2, -5.9)
+    }
+    fn close(_: f64) -> Vector3<f64> {
+        Vector3::new(-24.0, 35.0, 40.0)
+    }
+    let s = Sensors::default();
+    let horizontal = s.field.xy().norm();
+    for (name, magnet) in [
+        ("close", close as fn(f64) -> Vector3<f64>),
+        ("large", large),
+        ("small", small),
+    ] {
+        for seed in 0..5 {
+            let mut sim = Sim::new(Sensors::default(), 700 + seed);
+            sim.carried = magnet;
+            let with = run(&mut sim, true, 90.5);
+            let f = with.at_89.expect("ran past 89 s");
+            let c = f.carried_field().expect("tracker on");
+            let truth = magnet(89.0);
+            let q = f.nav_from_body().expect("initialised");
+            let up = q.inverse_transform_vector(&Vector3::z());
+            let p = f.attitude_covariance().expect("initialised");
+            let heading_var = (up.transpose() * p * up)[(0, 0)];
+            let field_var: f64 = c.std.iter().map(|s| s * s).sum();
+            let bound = 3.0 * (heading_var + field_var / (horizontal * horizontal)).sqrt();
+            let e = rms(&with.heading_errors);
+            println!(
+                "{name} seed {seed}: heading rms {:.3} deg (bound {:.3}), fused {:.1} %, field error {:.3} µT, applied {}, openings {}",
+                e.to_degrees(),
+                bound.to_degrees(),
+                100.0 * with.heading_fused,
+                (c.field - truth).norm(),
+                c.applied,
+                c.openings
+            );
+            for i in 0..3 {
+                assert!(
+                    (c.field[i] - truth[i]).abs() <= 3.0 * c.std[i],
+                    "{name} seed {seed} axis {i}: carried field {:.3} µT vs {:.3} (std {:.3})",
+                    c.field[i],
+                    truth[i],
+                    c.std[i]
+                );
+            }
+            assert!(
+                c.applied && !c.rescue_only,
+                "{name} seed {seed}: not subtracted at 89 s"
+            );
+            // The close magnet is re-opened every 10 s or so in some runs (its 1.3 field norms
+            // make the gyro's angle noise on the ambient field fail the gate now and then), so
+            // that a fifth of its values wait for the settling again: only the heading is
+            // bounded there.
+            assert!(
+                name == "close" || with.heading_fused >= 0.9,
+                "{name} seed {seed}: {:.1} % of the values fused",
+                100.0 * with.heading_fused
+            );
+            assert!(
+                e <= bound,
+                "{name} seed {seed}: heading rms {:.3} deg over 40-90 s, bound {:.3} deg",
+                e.to_degrees(),
+                bound.to_degrees()
+            );
+        }
+    }
+}
+
 /// The same field fixed in the world: it is a change of the ambient field, which turns with
 /// the world, and the tracker's ambient field takes it; what the carried field keeps of it
 /// while the tracker re-attributes it (subtracted where it is larger than the disturbance

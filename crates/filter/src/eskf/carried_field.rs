@@ -42,6 +42,21 @@ use crate::FilterError;
 /// and opens `d` again; a carried one does, and is then subtracted. Until then the filter
 /// sees the values as they are (its disturbance test rejects them as before).
 ///
+/// ## At the start
+/// The filter starts with its first value as the ambient field (`d = 0` within the small
+/// prior) and as its magnetic disturbance test's reference. A magnet already riding with the
+/// sensor then steps nowhere: the rotation shows it as the ambient field failing to turn with
+/// the world, and the values open `d` again and again. So until a carried field has once
+/// settled, an opening makes the split of the value between `e` and `d` uncertain as well
+/// (`e += a`, `d += s - a`, `a` and the step `s` each of variance [`Self::open_std`]²), which
+/// the rotation then resolves; and whenever `d` starts being subtracted before any has
+/// settled and the value less `d` fails the disturbance test, the test's reference (learnt
+/// from values that carried `d`) is learnt again from the values less `d`: that value seeds
+/// it, and one that does not hold is replaced as any unconfirmed reference is. On BROAD
+/// started 0.5 s before the motion: the attached magnet at 1 cm 20.3 -> 13.6 deg, at 5 cm
+/// 7.1 -> 5.1, the mean 4.99 -> 4.36 (`crates/filter/tests/carried_field.rs` has the
+/// simulated cases).
+///
 /// While the gyro is faulted, the tracker neither learns nor opens (the increments are the
 /// bridge's); its `d` is still subtracted, and at the next healthy value `e` restarts from
 /// that value less `d`.
@@ -189,6 +204,9 @@ pub(crate) struct CarriedFieldState<T: Real> {
     openings: u32,
     /// Consecutive values that failed the gate.
     failing: u8,
+    /// Whether a carried field has turned with the body once since the start (settled):
+    /// until then the start's split of the values into ambient and carried is unverified.
+    settled_once: bool,
 }
 
 /// Consecutive values failing the gate that open the carried field: 3 (a single value
@@ -215,6 +233,7 @@ impl<T: Real> CarriedFieldState<T> {
             trusted: true,
             openings: 0,
             failing: 0,
+            settled_once: false,
         }
     }
 
@@ -264,6 +283,12 @@ impl<T: Real> CarriedFieldState<T> {
         let d_across = across.dot(&d);
         let var_across = (across.transpose() * self.p.dd * across)[(0, 0)].max(T::zero());
         (d_across * d_across + var_across) / h2
+    }
+
+    /// Whether no carried field has turned with the body since the start (see
+    /// [`CarriedFieldConfig`], "At the start").
+    pub fn never_settled(&self) -> bool {
+        !self.settled_once
     }
 
     /// The carried field's variance per axis (a third of its covariance's trace).
@@ -376,11 +401,21 @@ impl<T: Real> CarriedFieldState<T> {
         }
         if self.failing >= OPEN_AFTER {
             self.failing = 0;
-            // Open: the step goes into d.
-            p.ed = Matrix3::zeros();
-            p.dd = Matrix3::identity() * (cfg.open_std * cfg.open_std);
-            u = p.ee;
-            v = p.dd;
+            // Open: the step goes into d; before the first settling the split of what was
+            // there already between e and d is open too (see "At the start" on the config):
+            // e += a, d += s - a with a and s of variance open_std² each, so that the value's
+            // sum is uncertain by one open_std and the split by another.
+            let s2 = cfg.open_std * cfg.open_std;
+            if !self.settled_once {
+                p.ee += Matrix3::identity() * s2;
+                p.ed = -Matrix3::identity() * s2;
+                p.dd = Matrix3::identity() * (s2 * T::lit(2.0));
+            } else {
+                p.ed = Matrix3::zeros();
+                p.dd = Matrix3::identity() * s2;
+            }
+            u = p.ee + p.ed;
+            v = p.ed.transpose() + p.dd;
             let Some(inv) = (u + v + r).try_inverse() else {
                 return;
             };
@@ -436,6 +471,7 @@ impl<T: Real> CarriedFieldState<T> {
             self.applied = true;
             self.trusted = true;
             self.anchor = None;
+            self.settled_once = true;
         }
     }
 
@@ -467,6 +503,27 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             return None;
         }
         self.state.carried.correction(&self.config.carried_field?)
+    }
+
+    /// Before the fresh value `m` (filter units, before the carried field is subtracted):
+    /// whenever the carried field `d` starts being subtracted in full before any has settled
+    /// (see [`CarriedFieldConfig`], "At the start") and `m - d` fails the disturbance test,
+    /// the test's reference, learnt from values that carried `d`, is dropped, and `m - d`
+    /// seeds it again. (Dropped at every such start, a reference seeded by one value erred in
+    /// dip enough to move the reported heading of a clean simulation by 18 %.)
+    pub(super) fn relearn_reference_at_first_subtraction(&mut self, m: &Vector3<T>) {
+        let correction = self.carried_correction();
+        let full = matches!(correction, Some((_, false)));
+        if let (Some((d, false)), false, true) = (
+            correction,
+            self.state.carried_subtracted,
+            self.state.carried.never_settled(),
+        ) {
+            if self.disturbed_as_is(&(m - d)) {
+                self.state.heading.gate = super::heading::MagGate::new();
+            }
+        }
+        self.state.carried_subtracted = full;
     }
 
     /// Whether the value `m` (filter units) would fail the magnetic disturbance test as it

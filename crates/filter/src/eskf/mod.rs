@@ -421,6 +421,9 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         let carried_input = sample.mag;
         let without_carried;
         self.state.carried_var = T::zero();
+        if let Some(m) = sample.mag {
+            self.relearn_reference_at_first_subtraction(&m);
+        }
         let sample = match (self.carried_correction(), sample.mag) {
             (Some((d, rescue_only)), Some(m)) if !rescue_only || self.disturbed_as_is(&m) => {
                 // The heading observation carries the subtracted field's uncertainty too.
