@@ -90,6 +90,58 @@ fn rms(v: &[f64]) -> f64 {
     (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt()
 }
 
+/// What a run with a magnet of `truth` (µT, body frame) on at 89 s must show: the carried
+/// field learnt within 3 sigma of its reported std per axis and subtracted (in full), at
+/// least `min_fused` of the fresh values fused for heading over 40-90 s (where given), and
+/// the heading error over 40-90 s within 3 sigma of what the carried field's remaining
+/// uncertainty and the filter's own heading std explain (the field's horizontal error over
+/// the horizontal field). Returns the heading rms and its bound, rad, and the field's error,
+/// µT.
+fn assert_learnt(
+    label: &str,
+    run: &Run,
+    truth: &Vector3<f64>,
+    min_fused: Option<f64>,
+) -> (f64, f64, f64) {
+    let f = run.at_89.as_ref().expect("ran past 89 s");
+    let c = f.carried_field().expect("tracker on");
+    for i in 0..3 {
+        assert!(
+            (c.field[i] - truth[i]).abs() <= 3.0 * c.std[i],
+            "{label} axis {i}: carried field {:.3} µT vs {:.3} (std {:.3})",
+            c.field[i],
+            truth[i],
+            c.std[i]
+        );
+    }
+    assert!(
+        c.applied && !c.rescue_only,
+        "{label}: not subtracted at 89 s"
+    );
+    if let Some(min) = min_fused {
+        assert!(
+            run.heading_fused >= min,
+            "{label}: {:.1} % of the values fused with the tracker",
+            100.0 * run.heading_fused
+        );
+    }
+    let horizontal = Sensors::default().field.xy().norm();
+    let q = f.nav_from_body().expect("initialised");
+    let up = q.inverse_transform_vector(&Vector3::z());
+    let p = f.attitude_covariance().expect("initialised");
+    let heading_var = (up.transpose() * p * up)[(0, 0)];
+    let field_var: f64 = c.std.iter().map(|s| s * s).sum();
+    let bound = 3.0 * (heading_var + field_var / (horizontal * horizontal)).sqrt();
+    let e = rms(&run.heading_errors);
+    assert!(
+        e <= bound,
+        "{label}: heading rms {:.3} deg over 40-90 s, bound {:.3} deg",
+        e.to_degrees(),
+        bound.to_degrees()
+    );
+    (e, bound, (c.field - truth).norm())
+}
+
 /// A magnet attached from 30 to 90 s: the tracker learns it within its reported standard
 /// deviation (3 sigma per axis), subtracts it, and the heading stays observed (at least 90 %
 /// of the values fused after 10 s, where without the tracker the disturbance test rejects
@@ -107,46 +159,13 @@ fn a_magnet_riding_with_the_sensor_is_learnt_and_subtracted() {
         sim.carried = magnet_attached;
         let without = run(&mut sim, false, 120.0);
 
-        let f = with.at_89.expect("ran past 89 s");
-        let c = f.carried_field().expect("tracker on");
         let truth = magnet_attached(89.0);
-        for i in 0..3 {
-            assert!(
-                (c.field[i] - truth[i]).abs() <= 3.0 * c.std[i],
-                "seed {seed} axis {i}: carried field {:.3} µT vs {:.3} (std {:.3})",
-                c.field[i],
-                truth[i],
-                c.std[i]
-            );
-        }
-        assert!(
-            c.applied && !c.rescue_only,
-            "seed {seed}: not subtracted at 89 s"
-        );
-        assert!(
-            with.heading_fused >= 0.9,
-            "seed {seed}: {:.1} % of the values fused with the tracker",
-            100.0 * with.heading_fused
-        );
+        let label = format!("seed {seed}");
+        let (e, bound, field_error) = assert_learnt(&label, &with, &truth, Some(0.9));
         assert!(
             without.heading_fused < 0.05,
             "seed {seed}: {:.1} % fused without the tracker: the disturbance test should reject them",
             100.0 * without.heading_fused
-        );
-        let s = Sensors::default();
-        let horizontal = s.field.xy().norm();
-        let q = f.nav_from_body().expect("initialised");
-        let up = q.inverse_transform_vector(&Vector3::z());
-        let p = f.attitude_covariance().expect("initialised");
-        let heading_var = (up.transpose() * p * up)[(0, 0)];
-        let field_var: f64 = c.std.iter().map(|s| s * s).sum();
-        let bound = 3.0 * (heading_var + field_var / (horizontal * horizontal)).sqrt();
-        let e = rms(&with.heading_errors);
-        assert!(
-            e <= bound,
-            "seed {seed}: heading rms {:.3} deg over 40-90 s, bound {:.3} deg",
-            e.to_degrees(),
-            bound.to_degrees()
         );
         let end = with.end.carried_field().expect("tracker on");
         for i in 0..3 {
@@ -162,7 +181,7 @@ fn a_magnet_riding_with_the_sensor_is_learnt_and_subtracted() {
             bound.to_degrees(),
             100.0 * with.heading_fused,
             100.0 * without.heading_fused,
-            (c.field - truth).norm()
+            field_error
         );
     }
 }
@@ -189,8 +208,6 @@ fn a_magnet_riding_with_the_sensor_from_the_start_is_learnt_and_subtracted() {
     fn close(_: f64) -> Vector3<f64> {
         Vector3::new(-24.0, 35.0, 40.0)
     }
-    let s = Sensors::default();
-    let horizontal = s.field.xy().norm();
     for (name, magnet) in [
         ("close", close as fn(f64) -> Vector3<f64>),
         ("large", large),
@@ -200,52 +217,21 @@ fn a_magnet_riding_with_the_sensor_from_the_start_is_learnt_and_subtracted() {
             let mut sim = Sim::new(Sensors::default(), 700 + seed);
             sim.carried = magnet;
             let with = run(&mut sim, true, 90.5);
-            let f = with.at_89.expect("ran past 89 s");
-            let c = f.carried_field().expect("tracker on");
-            let truth = magnet(89.0);
-            let q = f.nav_from_body().expect("initialised");
-            let up = q.inverse_transform_vector(&Vector3::z());
-            let p = f.attitude_covariance().expect("initialised");
-            let heading_var = (up.transpose() * p * up)[(0, 0)];
-            let field_var: f64 = c.std.iter().map(|s| s * s).sum();
-            let bound = 3.0 * (heading_var + field_var / (horizontal * horizontal)).sqrt();
-            let e = rms(&with.heading_errors);
-            println!(
-                "{name} seed {seed}: heading rms {:.3} deg (bound {:.3}), fused {:.1} %, field error {:.3} µT, applied {}, openings {}",
-                e.to_degrees(),
-                bound.to_degrees(),
-                100.0 * with.heading_fused,
-                (c.field - truth).norm(),
-                c.applied,
-                c.openings
-            );
-            for i in 0..3 {
-                assert!(
-                    (c.field[i] - truth[i]).abs() <= 3.0 * c.std[i],
-                    "{name} seed {seed} axis {i}: carried field {:.3} µT vs {:.3} (std {:.3})",
-                    c.field[i],
-                    truth[i],
-                    c.std[i]
-                );
-            }
-            assert!(
-                c.applied && !c.rescue_only,
-                "{name} seed {seed}: not subtracted at 89 s"
-            );
+            let openings = with.end.carried_field().map_or(0, |c| c.openings);
             // The close magnet is re-opened every 10 s or so in some runs (its 1.3 field norms
             // make the gyro's angle noise on the ambient field fail the gate now and then), so
             // that a fifth of its values wait for the settling again: only the heading is
             // bounded there.
-            assert!(
-                name == "close" || with.heading_fused >= 0.9,
-                "{name} seed {seed}: {:.1} % of the values fused",
-                100.0 * with.heading_fused
-            );
-            assert!(
-                e <= bound,
-                "{name} seed {seed}: heading rms {:.3} deg over 40-90 s, bound {:.3} deg",
+            let min_fused = (name != "close").then_some(0.9);
+            let label = format!("{name} seed {seed}");
+            let (e, bound, field_error) = assert_learnt(&label, &with, &magnet(89.0), min_fused);
+            println!(
+                "{label}: heading rms {:.3} deg (bound {:.3}), fused {:.1} %, field error {:.3} µT, \
+                 {openings} openings",
                 e.to_degrees(),
-                bound.to_degrees()
+                bound.to_degrees(),
+                100.0 * with.heading_fused,
+                field_error
             );
         }
     }
