@@ -218,10 +218,10 @@ fn a_magnet_riding_with_the_sensor_from_the_start_is_learnt_and_subtracted() {
             sim.carried = magnet;
             let with = run(&mut sim, true, 90.5);
             let openings = with.end.carried_field().map_or(0, |c| c.openings);
-            // The close magnet is re-opened every 10 s or so in some runs (its 1.3 field norms
-            // make the gyro's angle noise on the ambient field fail the gate now and then), so
-            // that a fifth of its values wait for the settling again: only the heading is
-            // bounded there.
+            // The close magnet is opened again about every 10 s in one seed (seed 1, five
+            // openings, each followed by a settling), so that an eighth of its values over
+            // 40-90 s wait for it: only the heading is bounded there. Why the 1.3-norm field
+            // fails the gate there is not known yet.
             let min_fused = (name != "close").then_some(0.9);
             let label = format!("{name} seed {seed}");
             let (e, bound, field_error) = assert_learnt(&label, &with, &magnet(89.0), min_fused);
