@@ -49,13 +49,13 @@ use crate::FilterError;
 /// the world, and the values open `d` again and again. So until a carried field has once
 /// settled, an opening makes the split of the value between `e` and `d` uncertain as well
 /// (`e += a`, `d += s - a`, `a` and the step `s` each of variance [`Self::open_std`]²), which
-/// the rotation then resolves; and whenever `d` starts being subtracted before any has
-/// settled and the value less `d` fails the disturbance test, the test's reference (learnt
-/// from values that carried `d`) is learnt again from the values less `d`: that value seeds
-/// it, and one that does not hold is replaced as any unconfirmed reference is. On BROAD
-/// started 0.5 s before the motion: the attached magnet at 1 cm 20.3 -> 13.6 deg, at 5 cm
-/// 7.1 -> 5.1, the mean 4.99 -> 4.36 (`crates/filter/tests/carried_field.rs` has the
-/// simulated cases).
+/// the rotation then resolves; and the first time `d` is subtracted, if the value less `d`
+/// fails the disturbance test, the test's reference (learnt from values that carried `d`)
+/// is learnt again from the values less `d`: that value seeds it, and one that does not
+/// hold is replaced as any unconfirmed reference is. On BROAD started 0.5 s before the
+/// motion: the attached magnet at 1 cm 20.3 -> 8.8 deg, at 3 cm 4.8 -> 3.6, at 5 cm 7.1 ->
+/// 5.1, the mean 4.99 -> 3.97 (`crates/filter/tests/carried_field.rs` has the simulated
+/// cases).
 ///
 /// While the gyro is faulted, the tracker neither learns nor opens (the increments are the
 /// bridge's); its `d` is still subtracted, and at the next healthy value `e` restarts from
@@ -285,12 +285,6 @@ impl<T: Real> CarriedFieldState<T> {
         (d_across * d_across + var_across) / h2
     }
 
-    /// Whether no carried field has turned with the body since the start (see
-    /// [`CarriedFieldConfig`], "At the start").
-    pub fn never_settled(&self) -> bool {
-        !self.settled_once
-    }
-
     /// The carried field's variance per axis (a third of its covariance's trace).
     pub fn variance_per_axis(&self) -> T {
         self.p.dd.trace() / T::lit(3.0)
@@ -505,25 +499,27 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         self.state.carried.correction(&self.config.carried_field?)
     }
 
-    /// Before the fresh value `m` (filter units, before the carried field is subtracted):
-    /// whenever the carried field `d` starts being subtracted in full before any has settled
-    /// (see [`CarriedFieldConfig`], "At the start") and `m - d` fails the disturbance test,
-    /// the test's reference, learnt from values that carried `d`, is dropped, and `m - d`
-    /// seeds it again. (Dropped at every such start, a reference seeded by one value erred in
+    /// Before the fresh value `m` (filter units, before the carried field is subtracted): the
+    /// first time since the start that the carried field `d` is subtracted in full (see
+    /// [`CarriedFieldConfig`], "At the start"), when `m - d` fails the disturbance test, the
+    /// test's reference, learnt from values that carried `d`, is dropped, and `m - d` seeds it
+    /// again; not after the online hard-iron estimate has re-anchored it. (Dropped whether `m - d` failed or not, a reference seeded by one value erred in
     /// dip enough to move the reported heading of a clean simulation by 18 %.)
     pub(super) fn relearn_reference_at_first_subtraction(&mut self, m: &Vector3<T>) {
-        let correction = self.carried_correction();
-        let full = matches!(correction, Some((_, false)));
-        if let (Some((d, false)), false, true) = (
-            correction,
-            self.state.carried_subtracted,
-            self.state.carried.never_settled(),
-        ) {
-            if self.disturbed_as_is(&(m - d)) {
-                self.state.heading.gate = super::heading::MagGate::new();
-            }
+        // Not while the attitude recovers from a gyro fault: the dip the test takes from it
+        // is the bridge's (the next value after the recovery decides).
+        let recovering =
+            self.state.heading.recover_until.is_some() || self.state.gravity.recovering;
+        if self.state.reference_relearnt || recovering {
+            return;
         }
-        self.state.carried_subtracted = full;
+        let Some((d, false)) = self.carried_correction() else {
+            return;
+        };
+        self.state.reference_relearnt = true;
+        if self.disturbed_as_is(&(m - d)) {
+            self.state.heading.gate = super::heading::MagGate::new();
+        }
     }
 
     /// Whether the value `m` (filter units) would fail the magnetic disturbance test as it

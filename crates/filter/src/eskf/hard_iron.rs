@@ -507,6 +507,9 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         if self.reanchor(&corrected) {
             self.state.hard_iron = h;
             self.state.mag_scale = Some(scale * k);
+            // The disturbance test's reference is learnt again from the corrected value:
+            // the carried field's first subtraction leaves it alone.
+            self.state.reference_relearnt = true;
         } else {
             self.status.heading = heading;
         }

@@ -263,8 +263,11 @@ pub(crate) struct State<T: Real, S> {
     /// The variance per axis of the carried field subtracted from this sample's value, in the
     /// filter's magnetometer unit squared (zero when none is).
     pub carried_var: T,
-    /// Whether the carried field was subtracted in full from the last fresh value.
-    pub carried_subtracted: bool,
+    /// Whether the disturbance test's reference has been learnt again since the start, from
+    /// values less what the start's values carried: at the carried field's first subtraction
+    /// (`Eskf::relearn_reference_at_first_subtraction`) or at the online hard-iron
+    /// estimate's re-anchoring.
+    pub reference_relearnt: bool,
     /// The gyro scale-factor estimate and what depends on it (zero without the scale
     /// states). Kept out of [`Nominal`], which is copied at every step.
     pub scale: ScaleState<T>,
@@ -298,7 +301,7 @@ impl<T: Real, S> State<T, S> {
             hard_iron: HardIronState::new(),
             carried: CarriedFieldState::new(),
             carried_var: T::zero(),
-            carried_subtracted: false,
+            reference_relearnt: false,
             scale: ScaleState::new(),
             output_rate: Vector3::zeros(),
         }
