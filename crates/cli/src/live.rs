@@ -26,10 +26,7 @@ use triaid_eval::{EvalError, Tally};
 use triaid_sensors::protocol::{DecoderStats, FrameDecoder, FrameToSample, BAUD};
 
 use crate::commands::Result;
-use crate::run::{
-    carried_field_line, gyro_drift_line, gyro_fault_line, hard_iron_line, summary_line,
-    EstimateRows, LowpassSpan, Preparation,
-};
+use crate::run::{end_of_run_lines, EstimateRows, LowpassSpan, Preparation};
 
 /// The AH100B's output rate in output mode 1, Hz (research/sensors.md §1.3).
 const RATE_HZ: f64 = 100.0;
@@ -273,20 +270,7 @@ fn report(port: &str, filter_name: &str, filter: &DynFilter, live: &Live) -> Res
         live.rows,
         counts(st, live.lost_frames)
     );
-    eprintln!("{}", summary_line(filter_name, &live.tally));
-    if let Some(line) = gyro_fault_line(filter_name, &live.tally) {
-        eprintln!("{line}");
-    }
-    if let Some(line) = hard_iron_line(filter_name, filter) {
-        eprintln!("{line}");
-    }
-    if let Some(line) = carried_field_line(filter_name, filter) {
-        eprintln!("{line}");
-    }
-    if let Some(line) = gyro_drift_line(filter_name, filter) {
-        eprintln!("{line}");
-    }
-    if let Some(line) = live.lowpass.line(filter_name) {
+    for line in end_of_run_lines(filter_name, &live.tally, filter, &live.lowpass) {
         eprintln!("{line}");
     }
     match &live.end {

@@ -230,23 +230,34 @@ pub fn run(
     if let Some(note) = note {
         eprintln!("{note}");
     }
-    eprintln!("{}", summary_line(filter, &tally));
-    if let Some(line) = gyro_fault_line(filter, &tally) {
-        eprintln!("{line}");
-    }
-    if let Some(line) = hard_iron_line(filter, &f) {
-        eprintln!("{line}");
-    }
-    if let Some(line) = carried_field_line(filter, &f) {
-        eprintln!("{line}");
-    }
-    if let Some(line) = gyro_drift_line(filter, &f) {
-        eprintln!("{line}");
-    }
-    if let Some(line) = lowpass.line(filter) {
+    for line in end_of_run_lines(filter, &tally, &f, &lowpass) {
         eprintln!("{line}");
     }
     Ok(())
+}
+
+/// What a run (of a file or a live port) ends with on stderr: the summary of samples fused
+/// and rejected, then, where the filter has them, its gyro faults, online hard iron, carried
+/// field, gyro drift detections and the low-pass's time constant.
+pub fn end_of_run_lines(
+    filter: &str,
+    tally: &Tally,
+    f: &DynFilter,
+    lowpass: &LowpassSpan,
+) -> Vec<String> {
+    let mut lines = vec![summary_line(filter, tally)];
+    lines.extend(
+        [
+            gyro_fault_line(filter, tally),
+            hard_iron_line(filter, f),
+            carried_field_line(filter, f),
+            gyro_drift_line(filter, f),
+            lowpass.line(filter),
+        ]
+        .into_iter()
+        .flatten(),
+    );
+    lines
 }
 
 /// The line that says which sensor's gyro errors an ESKF variant was set for, when not the

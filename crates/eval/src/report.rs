@@ -370,7 +370,7 @@ struct JsonResult<'a> {
     rejected: u64,
     ns_per_sample: f64,
     consistency: Option<Consistency>,
-    gyro: JsonGyro,
+    gyro: JsonGyro<'a>,
 }
 
 #[derive(Serialize)]
@@ -380,32 +380,14 @@ struct JsonMean<'a> {
     heading_rmse_deg: Option<f64>,
     inclination_rmse_deg: f64,
     consistency: Option<MeanConsistency>,
-    gyro: JsonGyro,
+    gyro: JsonGyro<'a>,
 }
 
 #[derive(Serialize)]
-struct JsonGyro {
-    frozen: u64,
-    saturated: u64,
-    missing: u64,
-    episodes: u64,
-    faulted_s: f64,
-    longest_s: f64,
+struct JsonGyro<'a> {
+    #[serde(flatten)]
+    faults: &'a crate::GyroFaultTally,
     drift_detections: Option<u64>,
-}
-
-impl JsonGyro {
-    fn new(g: &crate::GyroFaultTally, drift_detections: Option<u64>) -> Self {
-        Self {
-            frozen: g.frozen,
-            saturated: g.saturated,
-            missing: g.missing,
-            episodes: g.episodes,
-            faulted_s: g.faulted_s,
-            longest_s: g.longest_s,
-            drift_detections,
-        }
-    }
 }
 
 #[derive(Serialize)]
@@ -470,7 +452,10 @@ pub fn json_for(eval: &Evaluation, sensor: Option<&str>) -> String {
                 rejected: r.rejected,
                 ns_per_sample: r.ns_per_sample,
                 consistency: r.scores.consistency,
-                gyro: JsonGyro::new(&r.tally.gyro, r.gyro_drift_detections.map(u64::from)),
+                gyro: JsonGyro {
+                    faults: &r.tally.gyro,
+                    drift_detections: r.gyro_drift_detections.map(u64::from),
+                },
             })
             .collect(),
         mean: eval
@@ -482,7 +467,10 @@ pub fn json_for(eval: &Evaluation, sensor: Option<&str>) -> String {
                 heading_rmse_deg: m.scores.heading_rmse_deg,
                 inclination_rmse_deg: m.scores.inclination_rmse_deg,
                 consistency: m.scores.consistency,
-                gyro: JsonGyro::new(&m.gyro, m.gyro_drift_detections),
+                gyro: JsonGyro {
+                    faults: &m.gyro,
+                    drift_detections: m.gyro_drift_detections,
+                },
             })
             .collect(),
         reading: eval

@@ -74,7 +74,7 @@ pub fn error_name(error: &FilterError) -> &'static str {
 /// separate episodes they formed and how long those lasted. A sample's duration is the time
 /// since the sample before it that the filter accepted; samples refused as a whole are not
 /// counted here (they are in [`Tally::errors`]).
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct GyroFaultTally {
     /// Samples with a frozen gyro (bit-identical values while the accelerometer changes).
     pub frozen: u64,
@@ -89,10 +89,13 @@ pub struct GyroFaultTally {
     /// The longest episode, s.
     pub longest_s: f64,
     /// The current episode's length so far, s (0 when the last sample was healthy).
+    #[serde(skip)]
     current_s: f64,
     /// Whether the last accepted sample was faulted.
+    #[serde(skip)]
     in_fault: bool,
     /// Time of the last accepted sample, s.
+    #[serde(skip)]
     last_t: Option<f64>,
 }
 

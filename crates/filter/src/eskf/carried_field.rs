@@ -499,23 +499,23 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         self.state.carried.correction(&self.config.carried_field?)
     }
 
-    /// Before the fresh value `m` (filter units, before the carried field is subtracted): the
-    /// first time since the start that the carried field `d` is subtracted in full (see
-    /// [`CarriedFieldConfig`], "At the start"), when `m - d` fails the disturbance test, the
-    /// test's reference, learnt from values that carried `d`, is dropped, and `m - d` seeds it
-    /// again; not after the online hard-iron estimate has re-anchored it. (Dropped whether `m - d` failed or not, a reference seeded by one value erred in
-    /// dip enough to move the reported heading of a clean simulation by 18 %.)
-    pub(super) fn relearn_reference_at_first_subtraction(&mut self, m: &Vector3<T>) {
+    /// Before the fresh value `m` (filter units, before the carried field is subtracted), the
+    /// carried field `d` being subtracted from it in full: the first time since the start
+    /// (see [`CarriedFieldConfig`], "At the start"), when `m - d` fails the disturbance test,
+    /// the test's reference, learnt from values that carried `d`, is dropped, and `m - d`
+    /// seeds it again; not after the online hard-iron estimate has re-anchored it. (Dropped
+    /// whether `m - d` failed or not, a reference seeded by one value erred in dip enough to
+    /// move the reported heading of a clean simulation by 18 %.)
+    pub(super) fn relearn_reference_at_first_subtraction(
+        &mut self,
+        m: &Vector3<T>,
+        d: &Vector3<T>,
+    ) {
         // Not while the attitude recovers from a gyro fault: the dip the test takes from it
         // is the bridge's (the next value after the recovery decides).
-        let recovering =
-            self.state.heading.recover_until.is_some() || self.state.gravity.recovering;
-        if self.state.reference_relearnt || recovering {
+        if self.state.reference_relearnt || self.recovering_from_gyro_fault() {
             return;
         }
-        let Some((d, false)) = self.carried_correction() else {
-            return;
-        };
         self.state.reference_relearnt = true;
         if self.disturbed_as_is(&(m - d)) {
             self.state.heading.gate = super::heading::MagGate::new();

@@ -815,6 +815,14 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         self.fuse(&y, &h, &r, gate, projection)
     }
 
+    /// Whether the attitude still recovers from a gyro fault (see
+    /// [`Self::gravity_after_gyro_fault`]): the heading's recovery is on, or the gravity's. Its
+    /// errors are then the bridge's, which the tests over the gyro's healthy samples (the
+    /// drift test, the carried field's first subtraction) leave alone.
+    pub(super) fn recovering_from_gyro_fault(&self) -> bool {
+        self.state.heading.recover_until.is_some() || self.state.gravity.recovering
+    }
+
     /// The gravity observation around a gyro fault of all axes (frozen or missing), `faulted`
     /// whether this sample is one, at time `t`. While no axis can be used the low-pass
     /// restarts at every sample (its past samples were rotated by increments that did not

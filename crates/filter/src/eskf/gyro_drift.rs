@@ -443,9 +443,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             return;
         };
         // Not while the attitude recovers from a gyro fault: its errors are the bridge's.
-        let recovering =
-            self.state.heading.recover_until.is_some() || self.state.gravity.recovering;
-        if !healthy || recovering || dt > config.block {
+        if !healthy || self.recovering_from_gyro_fault() || dt > config.block {
             self.state.drift.interrupt();
             return;
         }

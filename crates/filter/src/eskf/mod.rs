@@ -421,10 +421,11 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         let carried_input = sample.mag;
         let without_carried;
         self.state.carried_var = T::zero();
-        if let Some(m) = sample.mag {
-            self.relearn_reference_at_first_subtraction(&m);
+        let correction = self.carried_correction();
+        if let (Some((d, false)), Some(m)) = (correction, sample.mag) {
+            self.relearn_reference_at_first_subtraction(&m, &d);
         }
-        let sample = match (self.carried_correction(), sample.mag) {
+        let sample = match (correction, sample.mag) {
             (Some((d, rescue_only)), Some(m)) if !rescue_only || self.disturbed_as_is(&m) => {
                 // The heading observation carries the subtracted field's uncertainty too.
                 self.state.carried_var = self.state.carried.variance_per_axis();
