@@ -39,35 +39,35 @@ const TRIAL_05: &[Row] = &[
     ("triaid", 10.06, 4.27),
     ("madgwick", 2.66, 0.57),
     ("mahony", 1.21, 0.53),
-    ("eskf", 0.76, 0.34),
-    ("eskf-gyro-triaid", 0.62, 0.41),
-    ("eskf-gyro-vector", 0.78, 0.34),
+    ("eskf", 0.72, 0.34),
+    ("eskf-gyro-triaid", 0.63, 0.41),
+    ("eskf-gyro-vector", 0.72, 0.34),
     ("eskf-triaid", 10.07, 4.27),
 ];
 
 /// Trial 28 (disturbed: passes near a stationary magnet).
 const TRIAL_28: &[Row] = &[
-    ("gyro", 9.86, 7.32),
+    ("gyro", 9.72, 7.24),
     ("triad", 76.30, 37.21),
     ("triaid", 76.22, 37.27),
     ("madgwick", 4.57, 2.26),
     ("mahony", 46.23, 15.72),
-    ("eskf", 1.96, 1.24),
-    ("eskf-gyro-triaid", 9.90, 7.39),
-    ("eskf-gyro-vector", 1.85, 1.24),
+    ("eskf", 2.74, 1.24),
+    ("eskf-gyro-triaid", 9.72, 7.27),
+    ("eskf-gyro-vector", 2.74, 1.24),
     ("eskf-triaid", 76.20, 37.19),
 ];
 
 /// Means over the 15 public trials.
 const ALL_TRIALS: &[Row] = &[
-    ("gyro", 5.59, 2.98),
+    ("gyro", 5.57, 2.97),
     ("triad", 42.36, 18.98),
     ("triaid", 42.26, 19.08),
     ("madgwick", 7.31, 1.88),
     ("mahony", 30.56, 6.74),
-    ("eskf", 1.84, 0.64),
-    ("eskf-gyro-triaid", 4.38, 1.79),
-    ("eskf-gyro-vector", 1.92, 0.64),
+    ("eskf", 1.83, 0.64),
+    ("eskf-gyro-triaid", 4.32, 1.76),
+    ("eskf-gyro-vector", 1.83, 0.64),
     ("eskf-triaid", 42.28, 18.82),
 ];
 
@@ -103,6 +103,65 @@ fn check(label: &str, total: f64, inclination: f64, row: &Row) -> Vec<String> {
         ));
     }
     failures
+}
+
+/// The trial-to-trial standard deviation of BROAD's magnetometer delay, s: of the 14 public
+/// trials whose fit is sharp (all but 32, whose attached magnet blurs it to +-5 ms), 8.6-10.2
+/// ms about their mean 9.57.
+const MAG_DELAY_SPREAD: f64 = 0.00048;
+
+/// Where `recording`'s magnetometer delay, measured from its samples alone
+/// (`triaid_sensors::calibration::mag_delay`), is not the ESKF's default
+/// (`presets::MAG_DELAY`) to within three standard deviations of the fit and the recordings'
+/// spread: the failure.
+fn mag_delay_mismatch(recording: &Path) -> Option<String> {
+    let samples: Vec<_> = triaid::sensors::recording::open_recording::<f64>(recording)
+        .and_then(|r| r.read_all())
+        .expect("recording")
+        .records
+        .iter()
+        .map(|r| r.sample)
+        .collect();
+    let default = triaid::filter::presets::MAG_DELAY;
+    let Some(d) = triaid::sensors::calibration::mag_delay(&samples) else {
+        return Some(format!("{}: no delay measured", recording.display()));
+    };
+    let bound = 3.0 * (d.std * d.std + MAG_DELAY_SPREAD * MAG_DELAY_SPREAD).sqrt();
+    println!(
+        "{}: magnetometer {:.2} +- {:.2} ms behind the gyro",
+        recording.display(),
+        d.delay * 1e3,
+        d.std * 1e3
+    );
+    ((d.delay - default).abs() > bound).then(|| {
+        format!(
+            "{}: measured {:.2} ms, default {:.2} ms, bound {:.2} ms",
+            recording.display(),
+            d.delay * 1e3,
+            default * 1e3,
+            bound * 1e3
+        )
+    })
+}
+
+/// The ESKF's default magnetometer delay is the vendored trials' own.
+#[test]
+fn the_default_magnetometer_delay_is_the_recordings_own() {
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
+    let files = find_recordings(&[data]).expect("recordings");
+    assert_eq!(files.len(), 2);
+    let failures: Vec<String> = files.iter().filter_map(|f| mag_delay_mismatch(f)).collect();
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// ... and every public trial's.
+#[test]
+#[ignore = "needs ../shared/data/broad; run by .ci/run"]
+fn the_default_magnetometer_delay_is_every_public_trials_own() {
+    let files = public_trials();
+    assert_eq!(files.len(), 15);
+    let failures: Vec<String> = files.iter().filter_map(|f| mag_delay_mismatch(f)).collect();
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
 #[test]
@@ -211,8 +270,8 @@ fn eskf_defaults_hold_under_leave_one_kind_out_cross_validation() {
 }
 
 /// Gyro faults (issue 11) on the 15 public trials: the README's `eskf` figures plus the
-/// headroom as regression bounds (mean total, deg: `drop:10:1` 15.47, `drop:20:2` 13.89,
-/// `freeze:10:1` 15.63, `saturate:500` 4.64); on `drop` the bridge must beat what cannot
+/// headroom as regression bounds (mean total, deg: `drop:10:1` 15.47, `drop:20:2` 13.94,
+/// `freeze:10:1` 15.82, `saturate:500` 4.80); on `drop` the bridge must beat what cannot
 /// bridge: `eskf-gyro-vector`, which refuses the samples and restarts from TRIAD after each
 /// window.
 #[test]
@@ -222,9 +281,9 @@ fn gyro_faults_are_bridged_on_the_public_trials() {
     let filters = ["eskf".to_string(), "eskf-gyro-vector".to_string()];
     for (model, reported) in [
         ("drop:10:1", 15.47),
-        ("drop:20:2", 13.89),
-        ("freeze:10:1", 15.63),
-        ("saturate:500", 4.64),
+        ("drop:20:2", 13.94),
+        ("freeze:10:1", 15.82),
+        ("saturate:500", 4.80),
     ] {
         let fault = model.parse().expect("a fault model");
         let eval = triaid_eval::evaluate::evaluate_files_with_fault(
@@ -246,9 +305,9 @@ fn gyro_faults_are_bridged_on_the_public_trials() {
     }
 }
 
-/// Mean total RMSE of `eskf` over the 15 public trials played backwards (`eval --reverse`),
-/// deg, as the README reports it.
-const REVERSED_ESKF_TOTAL: f64 = 2.94;
+/// Mean total RMSE of `eskf` over the 15 public trials played backwards (`eval --reverse`,
+/// told the reversed timing, `mag_delay = -0.0096`), deg, as the README reports it.
+const REVERSED_ESKF_TOTAL: f64 = 2.58;
 
 /// `eskf`'s and VQF's mean total RMSE, deg, over the 15 public trials prepared as `options`
 /// asks.
@@ -264,15 +323,31 @@ fn eskf_and_vqf_with(options: &triaid_eval::evaluate::EvalOptions) -> (f64, f64)
 
 /// The 15 public trials played backwards in time (`triaid_eval::reversal`): recordings of
 /// motions the defaults were not tuned on, with the sensors' lags turned into leads. `eskf`
-/// must stay below VQF measured on the same reversed files, and within the headroom of the
-/// figure the README reports.
+/// is told the reversed recordings' magnetometer timing (`mag_delay` negated: what `triaid
+/// calibrate` measures on them) and must stay below VQF measured on the same reversed files,
+/// and within the headroom of the figure the README reports.
 #[test]
 #[ignore = "needs ../shared/data/broad; run by .ci/run"]
 fn time_reversed_trials_keep_eskf_ahead_of_vqf() {
-    let (eskf, vqf) = eskf_and_vqf_with(&triaid_eval::evaluate::EvalOptions {
+    let options = triaid_eval::evaluate::EvalOptions {
         reverse: true,
         ..Default::default()
-    });
+    };
+    let reversed_timing = format!("mag_delay = {}\n", -triaid::filter::presets::MAG_DELAY);
+    let build = |name: &str| match name {
+        "eskf" => triaid_eval::filters::build_filter_for(
+            name,
+            triaid::filter::Sensor::Broad,
+            Some((&reversed_timing, Path::new("reversed-timing.toml"))),
+        ),
+        _ => build_filter(name),
+    };
+    let files = public_trials();
+    let filters = ["eskf".to_string(), "peer-vqf".to_string()];
+    let eval = triaid_eval::evaluate::evaluate_files_with(&files, &filters, build, &options, || {})
+        .expect("evaluation");
+    let total = |f: &str| eval.mean_of(f).unwrap().scores.total_rmse_deg.unwrap();
+    let (eskf, vqf) = (total("eskf"), total("peer-vqf"));
     println!(
         "15 trials played backwards: eskf {eskf:.3} deg, VQF (vqf-rs) {vqf:.3} deg mean total"
     );
@@ -284,7 +359,7 @@ fn time_reversed_trials_keep_eskf_ahead_of_vqf() {
 
 /// `eskf`'s mean total on the 15 public trials at a third of their rate (95 Hz), as the README
 /// reports it.
-const DECIMATED_ESKF_TOTAL: f64 = 2.03;
+const DECIMATED_ESKF_TOTAL: f64 = 1.88;
 
 /// The 15 public trials at a third of their rate (`triaid_eval::decimation`: 95 Hz, about the
 /// AH100B's 100 Hz), a sample rate no default was chosen at: `eskf` must stay below VQF
@@ -425,12 +500,13 @@ fn a_start_in_a_disturbed_field_relearns_the_field() {
 
 /// The 15 public trials started 0.5 s before their motion (`eval --start-before-motion 0.5`):
 /// without the initial rest, `eskf`'s mean total within the headroom of the README's figure
-/// (4.99 deg; 7.38 before the disturbance test re-learnt a field it had seeded from one
-/// sample; VQF 4.14).
+/// (3.64 deg; 3.97 before the magnetometer's delay was compensated, 4.99 before the carried
+/// field's start was reworked, 7.38 before the disturbance test re-learnt a field it had
+/// seeded from one sample; VQF 4.14).
 #[test]
 #[ignore = "needs ../shared/data/broad; run by .ci/run"]
 fn trials_started_before_the_motion_stay_within_the_reported_figure() {
-    const STARTED_BEFORE_MOTION_ESKF_TOTAL: f64 = 4.99;
+    const STARTED_BEFORE_MOTION_ESKF_TOTAL: f64 = 3.64;
     let files = public_trials();
     let options = triaid_eval::evaluate::EvalOptions {
         start_before_motion: Some(0.5),

@@ -456,10 +456,13 @@ fn calibration_report(input: &Path, c: &triaid_sensors::Calibration) -> String {
             let _ = writeln!(
                 r,
                 "mag timing: {:.1} ms {way} the gyro (± {std:.1} ms, from {} rows; not in the \
-                 file: a filter's magnetometer timing uncertainty, `carried_field.timing` in a \
-                 --config file, is at least {:.3} s)",
+                 file: `mag_delay = {:.4}` in a --config file turns each value forward by it, \
+                 the defaults' is BROAD's {}; the carried-field tracker, which sees the values \
+                 as they come, wants `carried_field.timing` of at least {:.3} s)",
                 ms.abs(),
                 d.rows,
+                d.delay,
+                triaid_filter::presets::MAG_DELAY,
                 (d.delay.abs() + 2.0 * d.std)
             );
         }

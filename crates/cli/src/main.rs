@@ -255,7 +255,7 @@ enum Command {
         /// The sensor the ESKF variants are set for (their gyro errors; other filters are
         /// unchanged): `broad` (the BROAD IMU's figures, the defaults) or `ah100b` (the
         /// AH100B's gyro: a 0.1 deg/s bias prior, its 2/3 % sensitivity spread as rate
-        /// noise). Default: `ah100b` for an AH100B capture or port, `broad` otherwise. A
+        /// noise; its magnetometer not delayed). Default: `ah100b` for an AH100B capture or port, `broad` otherwise. A
         /// `--config` file is laid over it.
         #[arg(long, value_name = "NAME", value_parser = parse_sensor)]
         sensor: Option<triaid_filter::Sensor>,

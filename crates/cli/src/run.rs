@@ -262,17 +262,19 @@ pub fn end_of_run_lines(
 
 /// The line that says which sensor's gyro errors an ESKF variant was set for, when not the
 /// defaults' (`NAME: set for the ah100b gyro: bias prior 0.10 deg/s, rate noise 6.7e-4 /√Hz,
-/// delay 4.0 ms (--sensor)`); `None` for the baselines, the peers and `broad`.
+/// delay 4.0 ms; magnetometer delay 0.0 ms (--sensor)`); `None` for the baselines, the peers
+/// and `broad`.
 pub fn sensor_line(filter: &str, sensor: Sensor) -> Option<String> {
     let name = sensor.unless_default()?;
     let variant: Variant = filter.parse().ok()?;
     variant.eskf_config::<f64>()?;
     let g = sensor.gyro();
     Some(format!(
-        "{filter}: set for the {name} gyro: bias prior {:.2} deg/s, rate noise {:.1e} /√Hz, delay {:.1} ms (--sensor)",
+        "{filter}: set for the {name} gyro: bias prior {:.2} deg/s, rate noise {:.1e} /√Hz, delay {:.1} ms; magnetometer delay {:.1} ms (--sensor)",
         g.bias_std.to_degrees(),
         g.rate_noise,
-        g.delay * 1e3
+        g.delay * 1e3,
+        sensor.mag_delay() * 1e3
     ))
 }
 

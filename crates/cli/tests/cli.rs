@@ -289,16 +289,17 @@ fn run_sets_the_eskf_for_the_ah100b_for_its_stream_and_when_asked() {
     let from_csv = estimates(&csv, &[]);
     assert_eq!(from_csv, estimates(&csv, &["--sensor", "broad"]));
     assert_ne!(from_csv, estimates(&csv, &["--sensor", "ah100b"]));
-    // A `--config` file is laid over the sensor's figures: the AH100B's rate noise, bias prior
-    // and gyro delay set back to the defaults' is the default filter.
+    // A `--config` file is laid over the sensor's figures: the AH100B's rate noise, bias prior,
+    // gyro delay and magnetometer delay set back to the defaults' is the default filter.
     let config = dir.path().join("c.toml");
     std::fs::write(
         &config,
         format!(
-            "gyro_rate_noise = {:e}\ninitial_bias_std = {:e}\ngyro_delay = {:e}\n",
+            "gyro_rate_noise = {:e}\ninitial_bias_std = {:e}\ngyro_delay = {:e}\nmag_delay = {:e}\n",
             triaid_filter::presets::GYRO_RATE_NOISE,
             triaid_filter::presets::INITIAL_BIAS_STD,
-            triaid_filter::presets::GYRO_DELAY
+            triaid_filter::presets::GYRO_DELAY,
+            triaid_filter::presets::MAG_DELAY
         ),
     )
     .unwrap();

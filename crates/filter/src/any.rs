@@ -67,7 +67,8 @@ variants! {
     Madgwick = "madgwick" => VariantConfig::Madgwick(MadgwickConfig::default());
     /// Mahony's complementary filter.
     Mahony = "mahony" => VariantConfig::Mahony(MahonyConfig::default());
-    /// ESKF with all sources: gyro propagation, TRIAID frames, gravity, heading, zero rate.
+    /// ESKF with all sources: gyro propagation, gravity, heading, zero rate, and TRIAID frames
+    /// that bridge a faulted gyro.
     Eskf = "eskf" => VariantConfig::Eskf(presets::eskf());
     /// ESKF with gyro propagation and TRIAID frames only.
     EskfGyroTriaid = "eskf-gyro-triaid" => VariantConfig::Eskf(presets::eskf_gyro_triaid());

@@ -133,6 +133,19 @@ pub const AH100B_GYRO_RATE_NOISE: f64 = AH100B_GYRO_RATE_ERROR * 0.1; // sqrt(0.
 /// Delay of the gyro's output behind the motion, s ([`EskfConfig::gyro_delay`]): 0, the
 /// BROAD IMU has no figure for it.
 pub const GYRO_DELAY: f64 = 0.0;
+/// Delay of the magnetometer's values behind the gyro's rows, s ([`EskfConfig::mag_delay`]):
+/// 9.6 ms, the BROAD IMU's. `triaid_sensors::calibration::mag_delay` measures it from each
+/// public recording alone (the field's change fitted against the gyro's rate, no truth):
+/// 8.6-10.2 ms on 14 of the 15 (trial 32, its 1 cm magnet riding along, 5.8 +- 5.2), their
+/// mean 9.6 ms. Rotating at 2.4 rad/s about the vertical, a value that late shows a heading
+/// 1.3 deg behind.
+pub const MAG_DELAY: f64 = 0.0096;
+/// The AH100B's magnetometer delay, s: none. The module specifies no timing of its HMC5883L;
+/// in the `triaid-sensors` model the magnetometer's values are on time and the gyro is
+/// behind by its 40 Hz low-pass, so the fit finds the magnetometer 4.4 ms ahead, and told
+/// so (`mag_delay = -0.004`) the filter is no better on the simulated `random` runs
+/// (42 seeds, 4.0524 -> 4.0515 deg mean total).
+pub const AH100B_MAG_DELAY: f64 = 0.0;
 /// The AH100B's gyro bandwidth, Hz: "bandwidth 40 Hz" of its specification
 /// (`shared/research/sensors.md`, the module's table; the `triaid-sensors` model's one-pole
 /// cut-off).
@@ -420,7 +433,7 @@ impl<T: Real> Default for EskfConfig<T> {
             gyro_scale_std: T::zero(),
             gyro_rate_noise: T::lit(GYRO_RATE_NOISE),
             gyro_delay: GYRO_DELAY,
-            mag_delay: 0.0,
+            mag_delay: MAG_DELAY,
             gyro_scale: None,
             initial_bias_std: T::lit(INITIAL_BIAS_STD),
             anchor_heading_std: T::lit(ANCHOR_HEADING_STD),
@@ -553,23 +566,23 @@ pub fn eskf_gyro_vector<T: Real>() -> EskfConfig<T> {
     EskfConfig::default()
 }
 
-/// `eskf`: every source. The same samples feed TRIAD frames and the vector observations: the
-/// accelerometer enters once, as the low-passed gravity observation (the frames' tilt would
-/// be its raw direction again: only their heading is fused, gated at [`CHI2_999_1DOF`]), and
-/// the magnetometer's information is split between the frames' heading and the heading
-/// observation ([`SHARED_SAMPLES_VARIANCE_SCALE`]).
+/// `eskf`: every source, each for what it measures best. On a healthy gyro the accelerometer
+/// and the magnetometer are fused as the gravity and heading observations; the TRIAD frames
+/// of the same samples are kept to bridge a faulted gyro ([`FrameComponents::None`]: TRIAID
+/// measures the rotation where the gyro cannot, `EskfConfig::gyro_fault`). Fusing the
+/// frames' heading on a healthy gyro as well (the magnetometer's information split between
+/// them and the heading observation, [`SHARED_SAMPLES_VARIANCE_SCALE`], gated at
+/// [`CHI2_999_1DOF`]), as this variant did until the magnetometer's delay was compensated
+/// ([`MAG_DELAY`]), took the 15 public BROAD trials from 1.826 to 1.874 deg mean total, at a
+/// third of their rate from 1.878 to 1.903, played backwards from 2.583 to 2.636; without the
+/// delay compensated it had gained (1.911 -> 1.844): the accelerometer's lead in the frames'
+/// tilt had offset part of the magnetometer's lag in their heading.
 pub fn eskf<T: Real>() -> EskfConfig<T> {
     let base = EskfConfig::<T>::default();
     EskfConfig {
         triaid: Some(TriaidFusionConfig {
-            noise_scale: T::lit(SHARED_SAMPLES_VARIANCE_SCALE),
-            components: FrameComponents::Heading,
-            gate: Some(T::lit(CHI2_999_1DOF)),
+            components: FrameComponents::None,
             ..variant_frames(&base)
-        }),
-        heading: base.heading.map(|h| HeadingConfig {
-            mag_noise_relative: h.mag_noise_relative * T::lit(SHARED_SAMPLES_STD_SCALE),
-            ..h
         }),
         ..base
     }

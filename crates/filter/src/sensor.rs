@@ -17,8 +17,9 @@ use crate::{presets, FilterError, VariantConfig};
 /// too little. [`Sensor::apply`] sets the two figures that differ in kind: the bias prior
 /// ([`EskfConfig::initial_bias_std`]) and the rate-proportional noise
 /// ([`EskfConfig::gyro_rate_noise`]), with the relative rate error the gyro drift test allows
-/// for ([`DriftTestConfig::rate_error`]); and the gyro's delay where the sensor's bandwidth
-/// is specified ([`EskfConfig::gyro_delay`]); everything else (noise densities, the
+/// for ([`DriftTestConfig::rate_error`]); the gyro's delay where the sensor's bandwidth
+/// is specified ([`EskfConfig::gyro_delay`]); and the magnetometer's delay behind the gyro
+/// where it was measured ([`EskfConfig::mag_delay`]); everything else (noise densities, the
 /// magnetometer's noise relative to the field, the gates) stays at the defaults.
 ///
 /// Measured on the simulated AH100B (`triaid simulate --scenario random`, seeds 211-219,
@@ -81,13 +82,24 @@ impl Sensor {
         }
     }
 
-    /// Sets an ESKF configuration's gyro figures to the sensor's (see [`Sensor`]); applying
+    /// The delay of the sensor's magnetometer behind its gyro, s ([`EskfConfig::mag_delay`]):
+    /// [`presets::MAG_DELAY`], [`presets::AH100B_MAG_DELAY`].
+    pub fn mag_delay(self) -> f64 {
+        match self {
+            Sensor::Broad => presets::MAG_DELAY,
+            Sensor::Ah100b => presets::AH100B_MAG_DELAY,
+        }
+    }
+
+    /// Sets an ESKF configuration's gyro figures and magnetometer delay to the sensor's (see
+    /// [`Sensor`]); applying
     /// [`Sensor::Broad`] restores the defaults'.
     pub fn apply<T: Real>(self, config: &mut EskfConfig<T>) {
         let g = self.gyro();
         config.initial_bias_std = T::lit(g.bias_std);
         config.gyro_rate_noise = T::lit(g.rate_noise);
         config.gyro_delay = g.delay;
+        config.mag_delay = self.mag_delay();
         if let Some(d) = config.gyro_fault.as_mut().and_then(|f| f.drift.as_mut()) {
             d.rate_error = T::lit(g.rate_error);
         }
@@ -171,6 +183,8 @@ mod tests {
         // The group delay of a one-pole low-pass at its 40 Hz bandwidth.
         let delay = 1.0 / (2.0 * core::f64::consts::PI * 40.0);
         assert!((c.gyro_delay - delay).abs() < 1e-15);
+        // The module specifies no magnetometer timing.
+        assert_eq!(c.mag_delay, 0.0);
         // The drift test allows for the L3G4200D's sensitivity spread.
         let drift = c.gyro_fault.unwrap().drift.unwrap();
         assert_eq!(drift.rate_error, presets::AH100B_GYRO_RATE_ERROR);

@@ -705,8 +705,9 @@ fn swinging(t: f64) -> Vector3<f64> {
 /// from whole samples) plus the largest change over as long at rest before the swinging
 /// (noise). Measured: 1.55 deg against 1.79 (2.77 when what the updates took back during
 /// the clipping was added again). Without the estimate (the excess as white noise, which
-/// lets the frames and the magnetometer take part of the loss back during the clipping) the
-/// change is a large part of the rotation lost (5.3 deg).
+/// lets the magnetometer take part of the loss back during the clipping) the change is a
+/// large part of the rotation lost and beyond the bound (4.75 deg; 5.3 while the `eskf`
+/// variant fused the frames' heading too).
 #[test]
 fn the_rotation_lost_to_clipping_is_estimated_from_the_slopes() {
     let s = Sensors::default();
@@ -766,7 +767,7 @@ fn the_rotation_lost_to_clipping_is_estimated_from_the_slopes() {
     );
     assert!(clips >= 19, "{clips} clippings");
     assert!(with < bound, "{:.2} deg", with.to_degrees());
-    assert!(without > 0.25 * lost, "{:.2} deg", without.to_degrees());
+    assert!(without > bound, "{:.2} deg", without.to_degrees());
 }
 
 /// A dropout (2 s) in shaking that outlasts it by 0.25 s: 3 Hz, 2 g horizontal (nav frame),

@@ -76,6 +76,14 @@ pub enum FrameComponents {
     /// count the accelerometer twice (on BROAD it changes no figure of `eskf` at two
     /// decimals, and costs a 3-D update per sample instead of a 1-D one).
     Heading,
+    /// None: the frames are built and kept only to bridge a faulted gyro (the gyro monitor,
+    /// [`EskfConfig::gyro_fault`]); a healthy sample's accelerometer and magnetometer are
+    /// fused as the gravity and heading observations alone, and the frames' anchor is not
+    /// in the state. A frame's heading is the heading observation's with the raw
+    /// accelerometer's tilt in place of the estimate's, so on a healthy gyro it adds the
+    /// accelerometer's tilt noise (times `tan(dip)`) to what the heading observation of the
+    /// same value already says.
+    None,
 }
 
 /// TRIAID settings of the ESKF.
@@ -496,8 +504,8 @@ pub struct HeadingConfig<T> {
 /// `EskfConfig::default()` is the `eskf-gyro-vector` variant
 /// ([`presets::eskf_gyro_vector`](crate::presets::eskf_gyro_vector)): gyro propagation with
 /// the gravity, heading and zero-rate observations and the gyro fault monitor, and no TRIAD
-/// frames. It is the base every preset starts from; the `eskf` variant (every source, the
-/// frames' heading gated, the magnetometer's information split) is
+/// frames. It is the base every preset starts from; the `eskf` variant (the same, with TRIAD
+/// frames kept to bridge a faulted gyro) is
 /// [`presets::eskf`](crate::presets::eskf), and a configuration file is laid over the
 /// chosen variant's defaults ([`Variant::default_config`](crate::Variant::default_config)),
 /// not over this.
@@ -547,12 +555,18 @@ pub struct EskfConfig<T> {
     /// `triaid calibrate` measures it (`triaid_sensors::calibration::mag_delay`): each fresh
     /// value is turned forward to its row's time by the gyro's bias-corrected rate,
     /// `Exp(-(w - b) mag_delay) m` (the field fixed in the world turns against the body), before
-    /// the filter uses it. On the simulated AH100B with its magnetometer 30 ms late it
-    /// recovers 84 % of what the delay cost (`crates/eval/tests/mag_delay.rs`). Default 0:
-    /// none. BROAD's magnetometer lags its gyro by 9.6 ms, but turned forward by it the public
-    /// trials' mean grows (1.863 -> 1.989 deg; the fast rotation with breaks gains, 1.48 ->
-    /// 1.20, the stationary magnet and the phone lose, 2.04 -> 3.24 and 5.95 -> 6.88): the
-    /// disturbance tests were set with the lag in place.
+    /// the filter uses it (gyro propagation only; the carried-field tracker learns from the
+    /// value as it came, its agreement test allowing for the timing). On the simulated AH100B
+    /// with its magnetometer 30 ms late it recovers 84 % of what the delay cost
+    /// (`crates/eval/tests/mag_delay.rs`). Default [`MAG_DELAY`]: BROAD's 9.6 ms, measured
+    /// from its recordings alone. On the 15 public trials it takes the heading in fast
+    /// rotation off the lag's bias (fast rotation with breaks 1.48 -> 1.19 deg) and the mean
+    /// from 1.844 to 1.874 deg (one trial, 28, 1.93 -> 3.09, where the lag's heading bias had
+    /// offset a tilt error); played backwards (told -9.6 ms: a lag played back leads) 2.96 ->
+    /// 2.64, at a third of the rate 2.00 -> 1.90, started 0.5 s before the motion 3.97 -> 3.63.
+    /// Set it to 0 for a magnetometer on time, or to what `triaid calibrate` measures.
+    ///
+    /// [`MAG_DELAY`]: crate::presets::MAG_DELAY
     pub mag_delay: f64,
     /// Per-axis gyro scale-factor error states (see [`GyroScaleConfig`]; gyro propagation
     /// only): the increments are corrected by the estimated scale error, which the filter

@@ -120,6 +120,9 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             return;
         };
         let (max_accel_deviation, components, noise_scale, gate, period) = c;
+        if components == FrameComponents::None {
+            return;
+        }
         // Heading-only frames are gathered over `period` (see `TriaidFusionConfig`).
         let gathered = components == FrameComponents::Heading && period > 0.0;
         if let Some(f) = frame {

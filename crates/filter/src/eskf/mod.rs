@@ -392,20 +392,6 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     /// the state changes; the observations are fused at one linearisation point and injected
     /// once, at the end.
     fn step(&mut self, sample: &ImuSample<T>, dt: f64) -> Result<(), FilterError> {
-        // A late magnetometer's value turned forward to the row's time (`mag_delay`).
-        let timed;
-        let delay = self.config.mag_delay;
-        let sample = match (delay != 0.0, sample.mag, sample.gyro, self.state.x.as_ref()) {
-            (true, Some(m), Some(w), Some(x)) => {
-                let turn = (w - x.bias) * T::lit(-delay);
-                timed = ImuSample {
-                    mag: Some(triaid_measurement::so3::exp(&turn).transform_vector(&m)),
-                    ..*sample
-                };
-                &timed
-            }
-            _ => sample,
-        };
         // Once the online hard-iron estimate is applied, every fresh value is corrected
         // first; the estimate itself learns from the uncorrected value (`raw_mag`).
         let raw_mag = sample.mag;
@@ -431,6 +417,27 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
                 self.state.carried_var = self.state.carried.variance_per_axis();
                 without_carried = Self::without_carried(sample, &d);
                 &without_carried
+            }
+            _ => sample,
+        };
+        // Last, a late magnetometer's value turned forward to the row's time (`mag_delay`)
+        // by the gyro's rate (so never where the gyro does not propagate): only what is left
+        // is the world's field, which turns against the body; a hard iron and a carried
+        // field ride with it and show no delay, and their estimates learn from the values as
+        // they came.
+        let timed;
+        let delay = match self.config.propagation {
+            Propagation::Gyro => self.config.mag_delay,
+            Propagation::Triaid => 0.0,
+        };
+        let sample = match (delay != 0.0, sample.mag, sample.gyro, self.state.x.as_ref()) {
+            (true, Some(m), Some(w), Some(x)) => {
+                let turn = (w - x.bias) * T::lit(-delay);
+                timed = ImuSample {
+                    mag: Some(triaid_measurement::so3::exp(&turn).transform_vector(&m)),
+                    ..*sample
+                };
+                &timed
             }
             _ => sample,
         };

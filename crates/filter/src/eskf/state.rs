@@ -11,7 +11,7 @@ use nalgebra::{
 use triaid_measurement::Real;
 
 use super::carried_field::CarriedFieldState;
-use super::config::{EskfConfig, Propagation};
+use super::config::{EskfConfig, FrameComponents, Propagation};
 use super::frame::FrameState;
 use super::gravity::GravityState;
 use super::gyro_drift::DriftTest;
@@ -125,7 +125,11 @@ pub(crate) enum Active {
 impl Active {
     /// The states a configuration uses.
     pub fn of<T: Real>(config: &EskfConfig<T>) -> Self {
-        match (config.propagation, config.triaid, config.gyro_scale) {
+        // Frames that only bridge a faulted gyro observe nothing, their anchor included.
+        let fused = config
+            .triaid
+            .filter(|t| t.components != FrameComponents::None);
+        match (config.propagation, fused, config.gyro_scale) {
             (Propagation::Triaid, _, _) => Active::All,
             (Propagation::Gyro, Some(_), None) => Active::Anchor,
             (Propagation::Gyro, None, None) => Active::AttitudeBias,
