@@ -270,8 +270,8 @@ fn eskf_defaults_hold_under_leave_one_kind_out_cross_validation() {
 }
 
 /// Gyro faults (issue 11) on the 15 public trials: the README's `eskf` figures plus the
-/// headroom as regression bounds (mean total, deg: `drop:10:1` 15.47, `drop:20:2` 13.94,
-/// `freeze:10:1` 15.82, `saturate:500` 4.80); on `drop` the bridge must beat what cannot
+/// headroom as regression bounds (mean total, deg: `drop:10:1` 15.57, `drop:20:2` 13.93,
+/// `freeze:10:1` 15.80, `saturate:500` 4.80); on `drop` the bridge must beat what cannot
 /// bridge: `eskf-gyro-vector`, which refuses the samples and restarts from TRIAD after each
 /// window.
 #[test]
@@ -280,9 +280,9 @@ fn gyro_faults_are_bridged_on_the_public_trials() {
     let files = public_trials();
     let filters = ["eskf".to_string(), "eskf-gyro-vector".to_string()];
     for (model, reported) in [
-        ("drop:10:1", 15.47),
-        ("drop:20:2", 13.94),
-        ("freeze:10:1", 15.82),
+        ("drop:10:1", 15.57),
+        ("drop:20:2", 13.93),
+        ("freeze:10:1", 15.80),
         ("saturate:500", 4.80),
     ] {
         let fault = model.parse().expect("a fault model");

@@ -574,9 +574,11 @@ pub fn eskf_gyro_vector<T: Real>() -> EskfConfig<T> {
 /// them and the heading observation, [`SHARED_SAMPLES_VARIANCE_SCALE`], gated at
 /// [`CHI2_999_1DOF`]), as this variant did until the magnetometer's delay was compensated
 /// ([`MAG_DELAY`]), took the 15 public BROAD trials from 1.826 to 1.874 deg mean total, at a
-/// third of their rate from 1.878 to 1.903, played backwards from 2.583 to 2.636; without the
-/// delay compensated it had gained (1.911 -> 1.844): the accelerometer's lead in the frames'
-/// tilt had offset part of the magnetometer's lag in their heading.
+/// third of their rate from 1.878 to 1.903, played backwards from 2.583 to 2.636; with the
+/// delay left in it had gained (1.911 -> 1.844), so what the frames added then was a
+/// correction of the lag's heading bias by other means (their tilt is the raw
+/// accelerometer's, about a row ahead of the gyro on BROAD), not information the heading
+/// observation lacked.
 pub fn eskf<T: Real>() -> EskfConfig<T> {
     let base = EskfConfig::<T>::default();
     EskfConfig {

@@ -554,17 +554,19 @@ pub struct EskfConfig<T> {
     /// Delay of the magnetometer's values behind the gyro's rows, s (negative: ahead), as
     /// `triaid calibrate` measures it (`triaid_sensors::calibration::mag_delay`): each fresh
     /// value is turned forward to its row's time by the gyro's bias-corrected rate,
-    /// `Exp(-(w - b) mag_delay) m` (the field fixed in the world turns against the body), before
-    /// the filter uses it (gyro propagation only; the carried-field tracker learns from the
-    /// value as it came, its agreement test allowing for the timing). On the simulated AH100B
+    /// `Exp(-(w - b) mag_delay) m` (the field fixed in the world turns against the body), once
+    /// the hard iron and the carried field are subtracted (they ride with the body and show no
+    /// delay; their estimates learn from the values as they came), before the heading
+    /// observation and the frames use it (gyro propagation only). On the simulated AH100B
     /// with its magnetometer 30 ms late it recovers 84 % of what the delay cost
     /// (`crates/eval/tests/mag_delay.rs`). Default [`MAG_DELAY`]: BROAD's 9.6 ms, measured
-    /// from its recordings alone. On the 15 public trials it takes the heading in fast
-    /// rotation off the lag's bias (fast rotation with breaks 1.48 -> 1.19 deg) and the mean
-    /// from 1.844 to 1.874 deg (one trial, 28, 1.93 -> 3.09, where the lag's heading bias had
-    /// offset a tilt error); played backwards (told -9.6 ms: a lag played back leads) 2.96 ->
-    /// 2.64, at a third of the rate 2.00 -> 1.90, started 0.5 s before the motion 3.97 -> 3.63.
-    /// Set it to 0 for a magnetometer on time, or to what `triaid calibrate` measures.
+    /// from its recordings alone. On the 15 public trials (`eskf`, its frames bridging only)
+    /// it takes the heading in fast rotation off the lag's bias (fast rotation with breaks
+    /// 1.48 -> 1.21 deg) and the mean from 1.844 to 1.826 deg (one trial loses, 28, 1.93 ->
+    /// 2.74, where the lag's heading bias had offset a tilt error); played backwards (told
+    /// -9.6 ms: a lag played back leads) 2.96 -> 2.58, at a third of the rate 2.00 -> 1.88,
+    /// started 0.5 s before the motion 3.97 -> 3.64. Set it to 0 for a magnetometer on time,
+    /// or to what `triaid calibrate` measures.
     ///
     /// [`MAG_DELAY`]: crate::presets::MAG_DELAY
     pub mag_delay: f64,
