@@ -255,8 +255,8 @@ enum Command {
         /// The sensor the ESKF variants are set for (their gyro errors; other filters are
         /// unchanged): `broad` (the BROAD IMU's figures, the defaults) or `ah100b` (the
         /// AH100B's gyro: a 0.1 deg/s bias prior, its 2/3 % sensitivity spread as rate
-        /// noise; its magnetometer not delayed). Default: `ah100b` for an AH100B capture or port, `broad` otherwise. A
-        /// `--config` file is laid over it.
+        /// noise; its magnetometer not delayed). Default: `ah100b` for an AH100B capture or
+        /// port, `broad` otherwise. A `--config` file is laid over it.
         #[arg(long, value_name = "NAME", value_parser = parse_sensor)]
         sensor: Option<triaid_filter::Sensor>,
         /// Input file: a recording CSV (gzipped or not) or an AH100B capture.
@@ -342,7 +342,9 @@ enum Command {
         /// recording of the reversed motion (rows in reverse order on the same clock, the gyro
         /// rates negated, each fresh magnetometer value at its own row), more test data for
         /// what the defaults were not tuned on. Sensor lags turn into leads (BROAD's
-        /// accelerometer, a row ahead of the gyro, falls a row behind).
+        /// accelerometer, a row ahead of the gyro, falls a row behind, and its magnetometer,
+        /// 9.6 ms behind, is as far ahead: tell the ESKF so with `mag_delay = -0.0096` in a
+        /// `--config` file).
         #[arg(long)]
         reverse: bool,
         /// Start every recording this many seconds before its first `moving` row instead of

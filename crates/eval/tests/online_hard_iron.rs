@@ -51,7 +51,11 @@ fn simulate<Tr: Trajectory>(trajectory: Tr, model: Ah100b, seed: u64) -> Vec<Rec
 }
 
 /// `eskf` with the online estimate, its noise that of the AH100B relative to the field, and
-/// no random walk (the simulated offset is constant, so the model is then exact).
+/// no random walk (the simulated offset is constant, so the model is then exact). Its other
+/// figures are the defaults', BROAD's: each magnetometer value is turned by BROAD's 9.6 ms
+/// delay, which this simulated magnetometer does not have, so the estimate must learn from
+/// the values as they came (fed the turned values, which turn the offset too, seed 1 errs
+/// 0.18 µT against its bound of 0.04).
 fn eskf_for_ah100b(model: &Ah100b) -> Eskf<f64> {
     let field = Environment::changchun().field.norm();
     let mut c = Variant::Eskf.eskf_config::<f64>().unwrap();
