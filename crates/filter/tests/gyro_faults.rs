@@ -706,7 +706,7 @@ fn swinging(t: f64) -> Vector3<f64> {
 /// (noise). Measured: 1.55 deg against 1.79 (2.77 when what the updates took back during
 /// the clipping was added again). Without the estimate (the excess as white noise, which
 /// lets the magnetometer take part of the loss back during the clipping) the change is a
-/// large part of the rotation lost and beyond the bound (4.75 deg; 5.3 while the `eskf`
+/// large part of the rotation lost and beyond the bound (4.18 deg; 5.3 while the `eskf`
 /// variant fused the frames' heading too).
 #[test]
 fn the_rotation_lost_to_clipping_is_estimated_from_the_slopes() {

@@ -52,9 +52,11 @@
 //!   frame `M̃_n` against the prediction `R̂_nᵀ Ĉ`, innovation `Log(M̃_n M̂_nᵀ) ≈ delta_n -
 //!   dtheta + R̂ᵀ dc`. Each frame's error is then white: no correlation is neglected. A small
 //!   random walk on the heading of `C` (`anchor_heading_random_walk`) lets TRIAID follow a field
-//!   whose direction changes for good. With [`FrameComponents::Heading`] (the `eskf` variant,
-//!   which also fuses the accelerometer as gravity) only the innovation's component about the
-//!   predicted vertical is fused, with its marginal variance.
+//!   whose direction changes for good. With [`FrameComponents::Heading`] (for a filter that
+//!   also fuses the accelerometer as gravity) only the innovation's component about the
+//!   predicted vertical is fused, with its marginal variance; with [`FrameComponents::None`]
+//!   (the `eskf` variant) no frame is fused and `C` is not in the state: the frames bridge a
+//!   faulted gyro (`gyro_fault.rs`) and tell rest from a slow rotation (`zero_rate.rs`).
 //! - **TRIAID as the propagation (no gyro).** The last frame's error is kept in the state
 //!   ([`FRAME`]): with `dA` the measured increment,
 //!   `dtheta_n = dA (dtheta_{n-1} - delta_{n-1}) + delta_n`, `delta_{n-1}` the [`FRAME`]
@@ -114,6 +116,11 @@
 //! estimate; the disturbance gates are relative already. Optionally (off by default,
 //! [`EskfConfig::hard_iron`]), the magnetometer's hard iron is learned online and, once
 //! converged, subtracted from every value first ([`HardIronConfig`], [`AttitudeFilter::hard_iron`]).
+//! Each value is then cleared of a field carried with the body ([`CarriedFieldConfig`]) and,
+//! last, turned forward over the magnetometer's delay behind the gyro
+//! ([`EskfConfig::mag_delay`], BROAD's 9.6 ms by default): only the world's field turns
+//! against the body, so the hard iron's and the carried field's estimates learn from the
+//! values as they came.
 //!
 //! # Without a magnetometer
 //! [`EskfConfig::magnetometer`] says whether the filter uses one ([`MagnetometerUse`]):

@@ -207,7 +207,12 @@ impl Sim {
 /// (what a user with a calibrated sensor would do); everything else stays at its default.
 pub fn eskf_config(variant: Variant, s: &Sensors) -> EskfConfig<f64> {
     let mut c = variant.eskf_config::<f64>().expect("an ESKF variant");
-    let split = if c.triaid.is_some() && c.heading.is_some() {
+    // The magnetometer is split between the heading observation and the frames only when the
+    // frames are fused (as the presets split it).
+    let frames_fused = c
+        .triaid
+        .is_some_and(|t| t.components != FrameComponents::None);
+    let split = if frames_fused && c.heading.is_some() {
         2f64.sqrt()
     } else {
         1.0
