@@ -132,6 +132,15 @@ pub struct TriaidFusionConfig<T> {
     pub max_accel_deviation: Option<T>,
 }
 
+impl<T> TriaidFusionConfig<T> {
+    /// Whether the frames are fused as measurements (with gyro propagation): every
+    /// [`FrameComponents`] but [`FrameComponents::None`], whose frames only bridge a faulted
+    /// gyro and tell rest from a slow rotation.
+    pub fn fused(&self) -> bool {
+        self.components != FrameComponents::None
+    }
+}
+
 /// Gravity (accelerometer) observation settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(

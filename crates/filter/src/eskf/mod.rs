@@ -433,13 +433,15 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         // field ride with it and show no delay, and their estimates learn from the values as
         // they came.
         let timed;
-        let delay = match self.config.propagation {
-            Propagation::Gyro => self.config.mag_delay,
-            Propagation::Triaid => 0.0,
-        };
-        let sample = match (delay != 0.0, sample.mag, sample.gyro, self.state.x.as_ref()) {
+        let k = self.coef.mag_turn;
+        let sample = match (
+            k != T::zero(),
+            sample.mag,
+            sample.gyro,
+            self.state.x.as_ref(),
+        ) {
             (true, Some(m), Some(w), Some(x)) => {
-                let turn = (w - x.bias) * T::lit(-delay);
+                let turn = (w - x.bias) * k;
                 timed = ImuSample {
                     mag: Some(triaid_measurement::so3::exp(&turn).transform_vector(&m)),
                     ..*sample

@@ -11,7 +11,7 @@ use nalgebra::{
 use triaid_measurement::Real;
 
 use super::carried_field::CarriedFieldState;
-use super::config::{EskfConfig, FrameComponents, Propagation};
+use super::config::{EskfConfig, Propagation, TriaidFusionConfig};
 use super::frame::FrameState;
 use super::gravity::GravityState;
 use super::gyro_drift::DriftTest;
@@ -126,9 +126,7 @@ impl Active {
     /// The states a configuration uses.
     pub fn of<T: Real>(config: &EskfConfig<T>) -> Self {
         // Frames that only bridge a faulted gyro observe nothing, their anchor included.
-        let fused = config
-            .triaid
-            .filter(|t| t.components != FrameComponents::None);
+        let fused = config.triaid.filter(TriaidFusionConfig::fused);
         match (config.propagation, fused, config.gyro_scale) {
             (Propagation::Triaid, _, _) => Active::All,
             (Propagation::Gyro, Some(_), None) => Active::Anchor,
@@ -206,6 +204,9 @@ pub(crate) struct Coefficients<T: Real> {
     /// Magnetic north in the nav frame, horizontal unit vector `(sin d, cos d)` for the
     /// declination `d`.
     pub north: (T, T),
+    /// The negated magnetometer delay each fresh value is turned by, s
+    /// ([`EskfConfig::mag_delay`]; zero where the gyro does not propagate).
+    pub mag_turn: T,
 }
 
 impl<T: Real> Coefficients<T> {
@@ -214,6 +215,10 @@ impl<T: Real> Coefficients<T> {
             active: Active::of(config),
             frame_min_sin2: config.triaid.map_or(T::zero(), |c| c.triad.min_sin2()),
             north: config.declination.sin_cos(),
+            mag_turn: match config.propagation {
+                Propagation::Gyro => T::lit(-config.mag_delay),
+                Propagation::Triaid => T::zero(),
+            },
         }
     }
 }

@@ -209,9 +209,7 @@ pub fn eskf_config(variant: Variant, s: &Sensors) -> EskfConfig<f64> {
     let mut c = variant.eskf_config::<f64>().expect("an ESKF variant");
     // The magnetometer is split between the heading observation and the frames only when the
     // frames are fused (as the presets split it).
-    let frames_fused = c
-        .triaid
-        .is_some_and(|t| t.components != FrameComponents::None);
+    let frames_fused = c.triaid.is_some_and(|t| t.fused());
     let split = if frames_fused && c.heading.is_some() {
         2f64.sqrt()
     } else {
