@@ -324,7 +324,7 @@ fn eskf_and_vqf_with(options: &triaid_eval::evaluate::EvalOptions) -> (f64, f64)
 /// The 15 public trials played backwards in time (`triaid_eval::reversal`): recordings of
 /// motions the defaults were not tuned on, with the sensors' lags turned into leads. `eskf`
 /// is told the reversed recordings' magnetometer timing (`mag_delay` negated: what `triaid
-/// calibrate` measures on them) and must stay below VQF measured on the same reversed files,
+/// calibrate` measures on them; `eval --reverse` does so itself) and must stay below VQF measured on the same reversed files,
 /// and within the headroom of the figure the README reports.
 #[test]
 #[ignore = "needs ../shared/data/broad; run by .ci/run"]
@@ -333,15 +333,12 @@ fn time_reversed_trials_keep_eskf_ahead_of_vqf() {
         reverse: true,
         ..Default::default()
     };
-    let reversed_timing = format!("mag_delay = {}\n", -triaid::filter::presets::MAG_DELAY);
-    let build = |name: &str| match name {
-        "eskf" => triaid_eval::filters::build_filter_for(
-            name,
-            triaid::filter::Sensor::Broad,
-            Some((&reversed_timing, Path::new("reversed-timing.toml"))),
-        ),
-        _ => build_filter(name),
+    // What `eval --reverse` builds: the ESKF told its sensor's delays are leads.
+    let setup = triaid_eval::filters::Setup {
+        backwards: true,
+        ..Default::default()
     };
+    let build = |name: &str| triaid_eval::filters::build_filter_set(name, setup, None);
     let files = public_trials();
     let filters = ["eskf".to_string(), "peer-vqf".to_string()];
     let eval = triaid_eval::evaluate::evaluate_files_with(&files, &filters, build, &options, || {})

@@ -100,9 +100,13 @@ pub fn eval(
                 })
         })
         .transpose()?;
+    let setup = filters::Setup {
+        sensor: with.sensor,
+        backwards: with.replay.reverse,
+    };
     let build = |name: &str| {
         let overlay = config.as_ref().map(|(text, path)| (text.as_str(), *path));
-        filters::build_filter_for(name, with.sensor, overlay)
+        filters::build_filter_set(name, setup, overlay)
     };
     if let Some(plot) = with.plot {
         triaid_eval::plot::check_name(plot)?;
@@ -163,6 +167,11 @@ pub fn eval(
         let mut said = names
             .iter()
             .filter_map(|n| crate::run::sensor_line(n, with.sensor))
+            .chain(
+                names
+                    .iter()
+                    .filter_map(|n| crate::run::backwards_line(n, setup)),
+            )
             .peekable();
         if said.peek().is_some() {
             text.push('\n');

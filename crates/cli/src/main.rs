@@ -343,8 +343,9 @@ enum Command {
         /// rates negated, each fresh magnetometer value at its own row), more test data for
         /// what the defaults were not tuned on. Sensor lags turn into leads (BROAD's
         /// accelerometer, a row ahead of the gyro, falls a row behind, and its magnetometer,
-        /// 9.6 ms behind, is as far ahead: tell the ESKF so with `mag_delay = -0.0096` in a
-        /// `--config` file).
+        /// 9.6 ms behind, is as far ahead): the ESKF variants are told so, their gyro and
+        /// magnetometer delays negated (`mag_delay = -0.0096` for BROAD), before a `--config`
+        /// file, which can say otherwise.
         #[arg(long)]
         reverse: bool,
         /// Start every recording this many seconds before its first `moving` row instead of

@@ -278,6 +278,23 @@ pub fn sensor_line(filter: &str, sensor: Sensor) -> Option<String> {
     ))
 }
 
+/// What `eval --reverse` tells an ESKF variant (its sensor's delays, negated: leads in the
+/// reversed recordings), or `None` for other filters or recordings played forwards.
+pub fn backwards_line(filter: &str, setup: triaid_eval::filters::Setup) -> Option<String> {
+    if !setup.backwards {
+        return None;
+    }
+    let variant: Variant = filter.parse().ok()?;
+    let triaid_filter::VariantConfig::Eskf(c) = setup.config(variant) else {
+        return None;
+    };
+    Some(format!(
+        "{filter}: played backwards (--reverse), so told the sensor's lags are leads: gyro delay {:.1} ms, magnetometer delay {:.1} ms (a --config file can say otherwise)",
+        c.gyro_delay * 1e3,
+        c.mag_delay * 1e3
+    ))
+}
+
 /// The accelerometer low-pass's time constant over a run, where the filter has one (the
 /// ESKF's, which follows the motion by default): its range and mean over the samples.
 #[derive(Debug, Default, Clone, Copy)]

@@ -1038,6 +1038,46 @@ fn eval_reverse_scores_the_recording_played_backwards() {
     }
 }
 
+/// `eval --reverse` tells the ESKF the reversed recordings' timing itself: BROAD's
+/// magnetometer, 9.6 ms behind the gyro, is as far ahead played backwards. On the vendored
+/// trial 05 (BROAD, CC BY 4.0) `--reverse` alone scores `eskf` exactly as `--reverse` with
+/// `mag_delay = -0.0096` spelt out in a `--config` file, and a file saying otherwise (the
+/// forward timing) wins and scores differently; the markdown output says what it was told.
+#[test]
+fn eval_reverse_tells_the_eskf_the_reversed_timing() {
+    let trial = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../tests/data/05_undisturbed_slow_rotation_with_breaks_B.csv.gz");
+    let dir = tempfile::tempdir().unwrap();
+    let config = |name: &str, delay: f64| {
+        let path = dir.path().join(name);
+        std::fs::write(&path, format!("mag_delay = {delay}\n")).unwrap();
+        path
+    };
+    let delay = triaid_filter::presets::MAG_DELAY;
+    let (reversed, forward) = (config("r.toml", -delay), config("f.toml", delay));
+    let total = |extra: &[&str]| {
+        let mut args = vec!["--filters", "eskf", "--reverse"];
+        args.extend_from_slice(extra);
+        args.push(p(&trial));
+        result(&eval_json(&args), "eskf")["total_rmse_deg"]
+            .as_f64()
+            .unwrap()
+    };
+    let told = total(&[]);
+    assert_eq!(told, total(&["--config", p(&reversed)]));
+    assert_ne!(told, total(&["--config", p(&forward)]));
+    let o = Command::new(env!("CARGO_BIN_EXE_triaid"))
+        .args(["eval", "--filters", "eskf", "--reverse", p(&trial)])
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let stdout = String::from_utf8(o.stdout).unwrap();
+    assert!(
+        stdout.contains("magnetometer delay -9.6 ms") && stdout.contains("gyro delay 0.0 ms"),
+        "{stdout}"
+    );
+}
+
 /// `eval --start-before-motion` drops the rows before the motion less the given time: on the
 /// vendored trial 05 (286 Hz, about 35 s at rest first) 0.5 s before the motion drops about
 /// 35 s of rows and still scores the motion; a negative time is refused.

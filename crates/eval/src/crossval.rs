@@ -15,7 +15,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::evaluate::{evaluate_records, load_recording_with, EvalOptions, FileReading};
-use crate::filters::build_filter_from_toml;
+use crate::filters::{build_filter_set, Setup};
 use crate::{EvalError, Scores};
 
 /// Which score the cross-validation minimises.
@@ -106,9 +106,21 @@ pub fn score_candidates_with(
     options: &EvalOptions,
     progress: impl Fn() + Sync,
 ) -> Result<(ScoreTable, Vec<FileReading>), EvalError> {
-    // Every candidate must build before any file is read.
+    // Candidates are laid over the defaults for the recordings as replayed (backwards:
+    // the sensor's delays are leads). Every candidate must build before any file is read.
+    let setup = Setup {
+        backwards: options.reverse,
+        ..Setup::default()
+    };
+    let build = |c: &Candidate| {
+        build_filter_set(
+            filter,
+            setup,
+            Some((c.overlay.as_str(), Path::new(&c.label))),
+        )
+    };
     for c in candidates {
-        build_filter_from_toml(filter, &c.overlay, Path::new(&c.label))?;
+        build(c)?;
     }
     let loaded = files
         .par_iter()
@@ -138,7 +150,7 @@ pub fn score_candidates_with(
         .par_iter()
         .map(|&(f, c)| {
             let cand = &candidates[c];
-            let mut filt = build_filter_from_toml(filter, &cand.overlay, Path::new(&cand.label))?;
+            let mut filt = build(cand)?;
             let r = evaluate_records("", filter, filt.as_mut(), &records[f]);
             progress();
             Ok((f, c, criterion.of(&r.scores)))

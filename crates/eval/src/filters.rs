@@ -55,6 +55,40 @@ pub fn build_filter(name: &str) -> Result<DynFilter, EvalError> {
     build_filter_for(name, Sensor::Broad, None)
 }
 
+/// What the filters are built for: the sensor (its gyro errors and delays), and whether its
+/// recordings are played backwards (`EvalOptions::reverse`), where the sensor's delays are
+/// leads ([`VariantConfig::played_backwards`]).
+///
+/// [`EvalOptions::reverse`]: crate::evaluate::EvalOptions::reverse
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Setup {
+    /// The sensor ([`VariantConfig::for_sensor`]).
+    pub sensor: Sensor,
+    /// The recordings are played backwards.
+    pub backwards: bool,
+}
+
+impl From<Sensor> for Setup {
+    fn from(sensor: Sensor) -> Self {
+        Setup {
+            sensor,
+            backwards: false,
+        }
+    }
+}
+
+impl Setup {
+    /// A variant's default configuration set up so.
+    pub fn config(self, variant: Variant) -> VariantConfig<f64> {
+        let config = variant.default_config().for_sensor(self.sensor);
+        if self.backwards {
+            config.played_backwards()
+        } else {
+            config
+        }
+    }
+}
+
 /// Builds the filter `name` set for `sensor` ([`VariantConfig::for_sensor`]: the ESKF
 /// variants take its gyro errors), with the TOML `overlay` (its text and the file it came
 /// from) laid over that when given. A peer filter keeps its own defaults and takes no
@@ -64,9 +98,19 @@ pub fn build_filter_for(
     sensor: Sensor,
     overlay: Option<(&str, &std::path::Path)>,
 ) -> Result<DynFilter, EvalError> {
+    build_filter_set(name, sensor.into(), overlay)
+}
+
+/// As [`build_filter_for`], for a [`Setup`] (recordings played backwards: the ESKF variants
+/// told their sensor's delays are leads, before the overlay, which can say otherwise).
+pub fn build_filter_set(
+    name: &str,
+    setup: Setup,
+    overlay: Option<(&str, &std::path::Path)>,
+) -> Result<DynFilter, EvalError> {
     match (name.strip_prefix("peer-"), overlay) {
         (Some(peer), None) => build_peer(name, peer),
-        _ => Ok(Box::new(any_filter_for(name, sensor, overlay)?)),
+        _ => Ok(Box::new(any_filter_set(name, setup, overlay)?)),
     }
 }
 
@@ -76,11 +120,20 @@ pub fn any_filter_for(
     sensor: Sensor,
     overlay: Option<(&str, &std::path::Path)>,
 ) -> Result<AnyFilter<f64>, EvalError> {
+    any_filter_set(name, sensor.into(), overlay)
+}
+
+/// As [`build_filter_set`], returning the concrete [`AnyFilter`] (not a peer).
+pub fn any_filter_set(
+    name: &str,
+    setup: Setup,
+    overlay: Option<(&str, &std::path::Path)>,
+) -> Result<AnyFilter<f64>, EvalError> {
     let variant = match overlay {
         Some((_, path)) => configurable_variant(name, path)?,
         None => name.parse().map_err(|_| unknown(name))?,
     };
-    let config = variant.default_config().for_sensor(sensor);
+    let config = setup.config(variant);
     match overlay {
         Some((text, path)) => build(config.overlay_toml(text), path),
         None => config.build().map_err(|e| filter_error(name, e)),
@@ -192,6 +245,7 @@ fn build(
 mod tests {
     use super::*;
     use std::path::Path;
+    use triaid_filter::presets::MAG_DELAY;
     use triaid_filter::{Madgwick, MadgwickConfig};
 
     /// Same configuration and state. Compared through `Debug` (shortest round-trip floats),
@@ -229,6 +283,36 @@ mod tests {
                 v
             );
         }
+    }
+
+    #[test]
+    fn recordings_played_backwards_negate_the_delays_under_the_overlay() {
+        let eskf = |setup: Setup, overlay: Option<&str>| {
+            let overlay = overlay.map(|t| (t, Path::new("b.toml")));
+            let AnyFilter::Eskf(f) = any_filter_set("eskf", setup, overlay).unwrap() else {
+                panic!("not an ESKF")
+            };
+            (f.config().gyro_delay, f.config().mag_delay)
+        };
+        let backwards = |sensor| Setup {
+            sensor,
+            backwards: true,
+        };
+        let broad = Sensor::Broad.gyro().delay;
+        assert_eq!(eskf(backwards(Sensor::Broad), None), (-broad, -MAG_DELAY));
+        let ah100b = Sensor::Ah100b.gyro().delay;
+        assert!(ah100b > 0.0);
+        assert_eq!(
+            eskf(backwards(Sensor::Ah100b), None),
+            (-ah100b, -Sensor::Ah100b.mag_delay())
+        );
+        // The overlay is laid over the reversed timing, and wins where it speaks.
+        let text = "mag_delay = 0.002\n";
+        assert_eq!(eskf(backwards(Sensor::Broad), Some(text)), (-broad, 0.002));
+        // Forwards, `Setup::from(sensor)` is the sensor's.
+        assert_eq!(eskf(Sensor::Broad.into(), None), (broad, MAG_DELAY));
+        // The peers have no delays to tell and build the same.
+        assert!(build_filter_set("gyro", backwards(Sensor::Broad), None).is_ok());
     }
 
     #[test]

@@ -134,6 +134,18 @@ impl<T: Real> VariantConfig<T> {
             other => other,
         }
     }
+
+    /// This configuration for recordings played backwards ([`EskfConfig::play_backwards`] on
+    /// an ESKF variant: its sensor delays negated; the baselines are unchanged).
+    pub fn played_backwards(self) -> Self {
+        match self {
+            VariantConfig::Eskf(mut c) => {
+                c.play_backwards();
+                VariantConfig::Eskf(c)
+            }
+            other => other,
+        }
+    }
 }
 
 impl core::fmt::Display for Sensor {
@@ -199,6 +211,28 @@ mod tests {
         assert_eq!(Sensor::Broad.unless_default(), None);
         assert_eq!(Sensor::Ah100b.unless_default(), Some("ah100b"));
         assert!("mpu6050".parse::<Sensor>().is_err());
+    }
+
+    #[test]
+    fn played_backwards_a_sensors_lags_are_leads() {
+        for s in Sensor::ALL {
+            for v in crate::Variant::ALL {
+                let d = v.default_config::<f64>().for_sensor(s);
+                let b = d.played_backwards();
+                let (VariantConfig::Eskf(c), VariantConfig::Eskf(r)) = (&d, &b) else {
+                    assert_eq!(b, d, "{v}: a baseline has no delays");
+                    continue;
+                };
+                assert_eq!((r.gyro_delay, r.mag_delay), (-c.gyro_delay, -c.mag_delay));
+                assert!(r.validate().is_ok(), "{v} {s}");
+                // Nothing else depends on the direction of time; twice is forwards again.
+                let mut back = *r;
+                back.play_backwards();
+                assert_eq!(&back, c, "{v} {s}");
+                // A delay of 0 stays +0.
+                assert!(!r.mag_delay.is_sign_negative() || c.mag_delay > 0.0);
+            }
+        }
     }
 
     #[test]

@@ -555,8 +555,10 @@ pub struct EskfConfig<T> {
     /// estimate carried forward over the delay by the last bias-corrected rate,
     /// `q Exp((w - b) gyro_delay)`, so that it is the body's at the sample's time. Nothing
     /// else changes (the state, the covariance, what the updates see); while the gyro is
-    /// faulted nothing is carried. Default [`GYRO_DELAY`]: 0, as for the BROAD IMU, whose
-    /// timing has no figure (its lag against the optical truth is not a sensor figure).
+    /// faulted nothing is carried. Negative: the output leads the motion (a lagging gyro's
+    /// recording played backwards, [`EskfConfig::play_backwards`]), and the estimate is
+    /// carried back. Default [`GYRO_DELAY`]: 0, as for the BROAD IMU, whose timing has no
+    /// figure (its lag against the optical truth is not a sensor figure).
     ///
     /// [`GYRO_DELAY`]: crate::presets::GYRO_DELAY
     pub gyro_delay: f64,
@@ -668,6 +670,17 @@ pub struct EskfConfig<T> {
 }
 
 impl<T: Real> EskfConfig<T> {
+    /// Sets this configuration for its sensor's recordings played backwards in time (rows in
+    /// reverse order, rates negated: a recording of the reversed motion): a sensor's lag
+    /// behind the motion is then a lead by as much, so [`EskfConfig::gyro_delay`] and
+    /// [`EskfConfig::mag_delay`] change sign. Nothing else in the configuration depends on
+    /// the direction of time.
+    pub fn play_backwards(&mut self) {
+        // `0 - d`, not `-d`: a delay of 0 stays +0 (it prints as 0, not -0).
+        self.gyro_delay = 0.0 - self.gyro_delay;
+        self.mag_delay = 0.0 - self.mag_delay;
+    }
+
     /// Checks every field.
     pub fn validate(&self) -> Result<(), FilterError> {
         GyroIncrements::new(self.gyro)?;
@@ -680,10 +693,10 @@ impl<T: Real> EskfConfig<T> {
                 "must be between -1 and 1 s",
             ));
         }
-        if !(0.0..=1.0).contains(&self.gyro_delay) {
+        if !(-1.0..=1.0).contains(&self.gyro_delay) {
             return Err(crate::common::invalid(
                 "gyro_delay",
-                "must be between 0 and 1 s",
+                "must be between -1 and 1 s",
             ));
         }
         if let Some(g) = &self.gyro_scale {
