@@ -2,7 +2,8 @@
 //! carried forward over the delay by the last bias-corrected rate, and nothing else changes.
 //! Run beside the same filter without a delay on the same samples, every step's attitude is
 //! the undelayed one times `Exp((w - b) delay)`, with the same bias and covariance; the first
-//! sample and a sample without a gyro value carry nothing.
+//! sample and a sample without a gyro value carry nothing. A negative delay (a lead: a lagging
+//! gyro's recording played backwards, `EskfConfig::play_backwards`) carries it back alike.
 
 mod sim;
 
@@ -13,10 +14,19 @@ use triaid_filter::{presets, AttitudeFilter, Eskf, EskfConfig, Variant};
 
 #[test]
 fn the_reported_attitude_is_the_estimate_carried_over_the_delay() {
+    carried_over(presets::AH100B_GYRO_DELAY);
+}
+
+#[test]
+fn a_lead_carries_the_estimate_back() {
+    carried_over(-presets::AH100B_GYRO_DELAY);
+}
+
+fn carried_over(delay: f64) {
     let s = Sensors::default();
     let plain = eskf_config(Variant::Eskf, &s);
     let delayed = EskfConfig {
-        gyro_delay: presets::AH100B_GYRO_DELAY,
+        gyro_delay: delay,
         ..plain
     };
     let (mut a, mut b) = (Eskf::new(plain).unwrap(), Eskf::new(delayed).unwrap());
@@ -45,7 +55,7 @@ fn the_reported_attitude_is_the_estimate_carried_over_the_delay() {
             (Some(w), false, true) => w - b.gyro_bias().unwrap(),
             _ => Vector3::zeros(),
         };
-        let want = qa * so3::exp(&(w * presets::AH100B_GYRO_DELAY));
+        let want = qa * so3::exp(&(w * delay));
         assert!(
             want.angle_to(&qb) < 1e-12,
             "step {k}: {}",
@@ -62,8 +72,8 @@ fn the_reported_attitude_is_the_estimate_carried_over_the_delay() {
 }
 
 #[test]
-fn a_delay_outside_zero_to_one_second_is_refused() {
-    for d in [-1e-3, 1.5, f64::NAN] {
+fn a_gyro_delay_beyond_a_second_either_way_is_refused() {
+    for d in [-1.5, 1.5, f64::NAN, f64::INFINITY] {
         let c = EskfConfig {
             gyro_delay: d,
             ..presets::eskf::<f64>()

@@ -478,8 +478,13 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             _ => GyroHealth::Healthy,
         };
         let body_change = self.propagate(inc);
-        // The rotation since the last frame is only needed to bridge with frames.
-        if gyro_propagation && self.config.gyro_fault.is_some() && self.config.triaid.is_some() {
+        // The rotation since the last frame is only needed to bridge with frames, which a
+        // 6-axis filter has none of.
+        if gyro_propagation
+            && self.config.gyro_fault.is_some()
+            && self.config.triaid.is_some()
+            && !self.state.six_axis
+        {
             self.state.gyro.advance(&body_change.0, frame.is_some());
         }
         if health.is_faulted() {
@@ -515,9 +520,14 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         // carried-field tracker follow only such samples).
         let healthy =
             gyro_propagation && !health.is_faulted() && !self.state.gyro.bridged && !holding;
-        // The gyro drift test, before this sample's updates (which its detection informs).
-        let turned = body_change.0.as_ref().vector().norm() * T::lit(2.0);
-        self.follow_drift(sample, dt, turned, healthy);
+        // The gyro drift test, before this sample's updates (which its detection informs);
+        // it compares heading innovations, which a 6-axis filter has none of.
+        if self.state.six_axis {
+            self.state.drift.interrupt();
+        } else {
+            let turned = body_change.0.as_ref().vector().norm() * T::lit(2.0);
+            self.follow_drift(sample, dt, turned, healthy);
+        }
         self.follow_field(sample, mag_ok.is_ok());
         if gyro_propagation && !self.state.gyro.bridged && !holding {
             self.update_frame(sample, dt, frame.as_ref(), mag_ok, external_acceleration);
@@ -527,7 +537,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         let suspect = self.state.gyro.repeating();
         self.track_carried_field(&body_change.0, dt, carried_input, healthy, suspect);
         self.learn_hard_iron(sample, raw_mag, mag_ok);
-        if self.config.gyro_delay > 0.0 {
+        if self.config.gyro_delay != 0.0 {
             // With the bias as this step leaves it.
             self.state.output_rate = match (gyro_propagation && !health.is_faulted(), sample.gyro) {
                 (true, Some(w)) => self.state.x.map_or_else(Vector3::zeros, |x| w - x.bias),
@@ -605,7 +615,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> AttitudeFilter<T> for Eskf<T, S> {
     fn nav_from_body(&self) -> Option<UnitQuaternion<T>> {
         let q = self.state.x.as_ref()?.nav_from_body;
         let delay = self.config.gyro_delay;
-        Some(if delay > 0.0 {
+        Some(if delay != 0.0 {
             q * triaid_measurement::so3::exp(&(self.state.output_rate * T::lit(delay)))
         } else {
             q
