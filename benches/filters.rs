@@ -5,8 +5,12 @@
 //! them.
 //!
 //! Input: 60 s of the simulated AH100B (100 Hz, magnetometer fresh at 75 Hz) on the built-in
-//! flight, replayed cyclically with timestamps shifted so time keeps increasing. Each
-//! iteration is one sample; the filter is initialised before timing starts.
+//! flight. Each filter is first run over its first 2 s (untimed), then each iteration is one
+//! sample of the rest, in order; a measurement longer than the recording replays it from that
+//! warmed filter again (restored untimed), so that every timed update continues the motion
+//! the filter has seen (replaying it with shifted timestamps instead would turn the attitude
+//! back by the flight's whole change at each wrap, a jump the ESKF's gates and recovery meet
+//! thousands of times per measurement).
 
 use std::hint::black_box;
 use std::time::{Duration, Instant};
@@ -33,21 +37,42 @@ fn data<T: Real>() -> Vec<ImuSample<T>> {
     .collect()
 }
 
-/// Runs `step` over `iters` samples, cycling through `data` with shifted timestamps.
-fn cycle<T: Real>(
+/// Samples the filters are run over before timing starts (2 s at 100 Hz).
+const WARM_UP: usize = 200;
+
+/// Runs `step` over `iters` samples of `data` in order, each pass over `data` from a filter
+/// `start` gives (untimed), and returns the time of the steps.
+fn timed<F, T: Real>(
     data: &[ImuSample<T>],
     iters: u64,
-    mut step: impl FnMut(&ImuSample<T>),
+    start: impl Fn() -> F,
+    mut step: impl FnMut(&mut F, &ImuSample<T>),
 ) -> Duration {
-    let n = data.len();
-    let span = data[n - 1].t - data[0].t + 0.01;
-    let start = Instant::now();
-    for i in 0..iters as usize {
-        let mut s = data[i % n];
-        s.t += (i / n) as f64 * span;
-        step(black_box(&s));
+    let mut left = iters as usize;
+    let mut time = Duration::ZERO;
+    while left > 0 {
+        let mut f = start();
+        let len = left.min(data.len());
+        let t0 = Instant::now();
+        for s in &data[..len] {
+            step(&mut f, black_box(s));
+        }
+        time += t0.elapsed();
+        left -= len;
     }
-    start.elapsed()
+    time
+}
+
+/// A filter warmed over the first [`WARM_UP`] samples of `data` by `step`.
+fn warmed<F, T: Real>(
+    data: &[ImuSample<T>],
+    mut f: F,
+    mut step: impl FnMut(&mut F, &ImuSample<T>),
+) -> F {
+    for s in &data[..WARM_UP] {
+        step(&mut f, s);
+    }
+    f
 }
 
 fn ours<T: Real>(c: &mut Criterion, ty: &str) {
@@ -72,29 +97,27 @@ fn ours<T: Real>(c: &mut Criterion, ty: &str) {
             )
         })
         .chain(scaled);
-    for (name, mut warm) in filters {
+    for (name, warm) in filters {
         let with_mag = warm.uses_magnetometer();
         let fed = |s: &ImuSample<T>| ImuSample {
             mag: s.mag.filter(|_| with_mag),
             ..*s
         };
-        for s in data.iter().take(200) {
-            let _ = warm.update(&fed(s));
-        }
-        let offset = data[199].t + 0.01;
-        let rest: Vec<_> = data
-            .iter()
-            .map(|s| ImuSample {
-                t: s.t + offset,
-                ..fed(s)
-            })
-            .collect();
+        let fed: Vec<_> = data.iter().map(fed).collect();
+        let warm = warmed(&fed, warm, |f, s| {
+            let _ = f.update(s);
+        });
+        let rest = &fed[WARM_UP..];
         group.bench_function(BenchmarkId::new(name, ty), |b| {
             b.iter_custom(|iters| {
-                let mut f = warm;
-                cycle(&rest, iters, |s| {
-                    let _ = black_box(f.update(s));
-                })
+                timed(
+                    rest,
+                    iters,
+                    || warm,
+                    |f, s| {
+                        let _ = black_box(f.update(s));
+                    },
+                )
             })
         });
     }
@@ -109,130 +132,203 @@ fn no_drift_test<T: Real>(c: &mut triaid::filter::EskfConfig<T>) {
 }
 
 /// What one part of `eskf` costs per sample when nothing calls for it: `eskf` and `eskf`
-/// with the part switched off run interleaved over the same samples, chunk by chunk, and the
-/// bench reports the time of the first less that of the second (ns per sample). Timed apart,
-/// two runs of about 850 ns differ by up to 5 % with the machine's speed, more than such a
-/// part costs; interleaved, both see the same machine. `gyro-monitor` (`gyro_fault` off):
-/// detecting and preparing to bridge a fault; `carried-field` (`carried_field` off):
-/// following a field that rides with the sensor; `gyro-drift` (`gyro_fault.drift` off): the
-/// gyro drift test (inside `gyro-monitor`'s figure too). (A difference that comes out zero or
-/// negative in one measurement, where the part's cost is below the timer's noise over that
-/// measurement's few chunks, counts as 1 ns there: criterion refuses a measurement of no time,
-/// and the slope it fits is led by the long measurements.)
+/// with the part switched off run [`interleaved`] over the same samples, and the bench
+/// reports the time of the first less that of the second (ns per sample): the part costs
+/// less than the machine's changes of speed between two runs timed apart. `gyro-monitor`
+/// (`gyro_fault` off): detecting and preparing to bridge a fault; `carried-field`
+/// (`carried_field` off): following a field that rides with the sensor; `gyro-drift`
+/// (`gyro_fault.drift` off): the gyro drift test (inside `gyro-monitor`'s figure too). (A
+/// difference that comes out zero or negative in one measurement, where the part's cost is
+/// below the timer's noise over that measurement's few chunks, counts as 1 ns there; the
+/// slope criterion fits is led by the long measurements.)
 fn eskf_part_cost<T: Real>(
     c: &mut Criterion,
     ty: &str,
     name: &str,
     off: fn(&mut triaid::filter::EskfConfig<T>),
 ) {
-    /// Samples per chunk: long against the two clock readings around it (tens of ns),
-    /// short against the machine's changes of speed.
-    const CHUNK: usize = 64;
     let data = data::<T>();
     let full = triaid::filter::presets::eskf::<T>();
     let mut without = full;
     off(&mut without);
     // Built as `ours` builds `eskf` (the same dispatch), so the two differ by the part only.
     let warm = |config| {
-        let mut f = VariantConfig::Eskf(config)
+        let f = VariantConfig::Eskf(config)
             .build()
             .expect("the eskf preset");
-        for s in data.iter().take(200) {
+        warmed(&data, f, |f, s| {
             let _ = f.update(s);
-        }
-        f
+        })
     };
     let (warm_full, warm_without) = (warm(full), warm(without));
-    let offset = data[199].t + 0.01;
-    let rest: Vec<_> = data
-        .iter()
-        .map(|s| ImuSample {
-            t: s.t + offset,
-            ..*s
-        })
-        .collect();
-    let n = rest.len();
-    let span = rest[n - 1].t - rest[0].t + 0.01;
+    let rest = &data[WARM_UP..];
+    let step = |f: &mut triaid::filter::AnyFilter<T>, s: &ImuSample<T>| {
+        let _ = black_box(f.update(s));
+    };
     let mut group = c.benchmark_group("eskf_part_cost");
     group.bench_function(BenchmarkId::new(name, ty), |b| {
         b.iter_custom(|iters| {
-            let (mut a, mut z) = (warm_full, warm_without);
-            let (mut ta, mut tz) = (Duration::ZERO, Duration::ZERO);
-            let mut i = 0usize;
-            while i < iters as usize {
-                let len = CHUNK.min(iters as usize - i);
-                for (f, t) in [(&mut a, &mut ta), (&mut z, &mut tz)] {
-                    let start = Instant::now();
-                    for k in i..i + len {
-                        let mut s = rest[k % n];
-                        s.t += (k / n) as f64 * span;
-                        let _ = black_box(f.update(black_box(&s)));
-                    }
-                    *t += start.elapsed();
-                }
-                i += len;
-            }
-            ta.saturating_sub(tz).max(Duration::from_nanos(1))
+            interleaved(rest, iters, (|| warm_full, step), (|| warm_without, step))
         })
     });
     group.finish();
+}
+
+/// Samples per chunk of [`interleaved`]: long against the two clock readings around it (tens
+/// of ns), short against the machine's changes of speed.
+const CHUNK: usize = 64;
+
+/// Runs two filters (each its start, untimed, and its step) over `iters` samples of `data`
+/// interleaved, [`CHUNK`] samples each in turn, both restarted at the end of `data`; returns
+/// the first one's time less the second's (at least 1 ns: criterion refuses a measurement of
+/// no time). Timed apart, two runs of the same build differ by up to 10 % with the machine's
+/// speed; interleaved, both see the same machine.
+fn interleaved<T: Real, A, B>(
+    data: &[ImuSample<T>],
+    iters: u64,
+    (start_a, mut step_a): (impl Fn() -> A, impl FnMut(&mut A, &ImuSample<T>)),
+    (start_b, mut step_b): (impl Fn() -> B, impl FnMut(&mut B, &ImuSample<T>)),
+) -> Duration {
+    let n = data.len();
+    let (mut a, mut b) = (start_a(), start_b());
+    let (mut ta, mut tb) = (Duration::ZERO, Duration::ZERO);
+    let mut i = 0usize;
+    while i < iters as usize {
+        let k0 = i % n;
+        if k0 == 0 && i > 0 {
+            (a, b) = (start_a(), start_b());
+        }
+        let chunk = &data[k0..k0 + CHUNK.min(iters as usize - i).min(n - k0)];
+        let t0 = Instant::now();
+        for s in chunk {
+            step_a(&mut a, black_box(s));
+        }
+        ta += t0.elapsed();
+        let t0 = Instant::now();
+        for s in chunk {
+            step_b(&mut b, black_box(s));
+        }
+        tb += t0.elapsed();
+        i += chunk.len();
+    }
+    ta.saturating_sub(tb).max(Duration::from_nanos(1))
+}
+
+/// How much more `eskf` and `eskf-6d` cost per sample than VQF 9D and 6D (`vqf-rs`), run
+/// interleaved with it as [`eskf_part_cost`] runs a part (the figure issues #10 and #12 set
+/// goals on; 1 ns where the ESKF is the cheaper).
+fn eskf_over_vqf(c: &mut Criterion) {
+    let data = data::<f64>();
+    let mut group = c.benchmark_group("eskf_over_vqf");
+    for (variant, with_mag) in [(Variant::Eskf, true), (Variant::Eskf6d, false)] {
+        let fed: Vec<_> = data
+            .iter()
+            .map(|s| ImuSample {
+                mag: s.mag.filter(|_| with_mag),
+                ..*s
+            })
+            .collect();
+        let ours = warmed(&fed, variant.build::<f64>().expect("default"), |f, s| {
+            let _ = f.update(s);
+        });
+        let vqf = || {
+            warmed(&fed, vqf_rs::VQF::new(0.01, None, None, None), |f, s| {
+                vqf_step(f, s, with_mag)
+            })
+        };
+        let rest = &fed[WARM_UP..];
+        group.bench_function(BenchmarkId::new(variant.name(), "f64"), |b| {
+            b.iter_custom(|iters| {
+                interleaved(
+                    rest,
+                    iters,
+                    (
+                        || ours,
+                        |f: &mut triaid::filter::AnyFilter<f64>, s: &ImuSample<f64>| {
+                            let _ = black_box(f.update(s));
+                        },
+                    ),
+                    (vqf, |f: &mut vqf_rs::VQF, s: &ImuSample<f64>| {
+                        vqf_step(f, s, with_mag);
+                        black_box(if with_mag { f.quat_9d() } else { f.quat_6d() });
+                    }),
+                )
+            })
+        });
+    }
+    group.finish();
+}
+
+/// One step of an `ahrs` filter, which takes a magnetometer value at every sample: the last
+/// fresh one, kept beside it.
+fn ahrs_step<T: Real, F: Ahrs<T>>((f, mag): &mut (F, Vector3<T>), s: &ImuSample<T>) {
+    *mag = s.mag.unwrap_or(*mag);
+    let g = s.gyro.unwrap_or_else(Vector3::zeros);
+    let _ = black_box(f.update(&g, &s.accel, mag));
 }
 
 fn peers_ahrs<T: Real>(c: &mut Criterion, ty: &str) {
     let data = data::<T>();
     let dt = T::lit(0.01);
+    let mag0 = data[0].mag.unwrap_or_else(Vector3::x);
+    let rest = &data[WARM_UP..];
     let mut group = c.benchmark_group("filter_update");
+    // (The peers are not `Copy`: each pass builds and warms one, untimed.)
     group.bench_function(BenchmarkId::new("peer-ahrs-madgwick", ty), |b| {
-        b.iter_custom(|iters| {
-            let mut f = ahrs::Madgwick::new(dt, T::lit(0.041));
-            let mut mag = data[0].mag.unwrap_or_else(Vector3::x);
-            cycle(&data, iters, |s| {
-                mag = s.mag.unwrap_or(mag);
-                let g = s.gyro.unwrap_or_else(Vector3::zeros);
-                let _ = black_box(f.update(&g, &s.accel, &mag));
-            })
-        })
+        let start = || {
+            warmed(
+                &data,
+                (ahrs::Madgwick::new(dt, T::lit(0.041)), mag0),
+                ahrs_step,
+            )
+        };
+        b.iter_custom(|iters| timed(rest, iters, start, ahrs_step))
     });
     group.bench_function(BenchmarkId::new("peer-ahrs-mahony", ty), |b| {
-        b.iter_custom(|iters| {
-            let mut f = ahrs::Mahony::new(dt, T::lit(0.5), T::zero());
-            let mut mag = data[0].mag.unwrap_or_else(Vector3::x);
-            cycle(&data, iters, |s| {
-                mag = s.mag.unwrap_or(mag);
-                let g = s.gyro.unwrap_or_else(Vector3::zeros);
-                let _ = black_box(f.update(&g, &s.accel, &mag));
-            })
-        })
+        let start = || {
+            warmed(
+                &data,
+                (ahrs::Mahony::new(dt, T::lit(0.5), T::zero()), mag0),
+                ahrs_step,
+            )
+        };
+        b.iter_custom(|iters| timed(rest, iters, start, ahrs_step))
     });
     group.finish();
+}
+
+/// One VQF update with the sample's gyro, accelerometer and, `with_mag`, its fresh
+/// magnetometer value.
+fn vqf_step(f: &mut vqf_rs::VQF, s: &ImuSample<f64>, with_mag: bool) {
+    let v = |x: &Vector3<f64>| [x.x, x.y, x.z];
+    let g = s.gyro.unwrap_or_else(Vector3::zeros);
+    f.update(
+        v(&g),
+        v(&s.accel),
+        s.mag.as_ref().filter(|_| with_mag).map(v),
+    );
 }
 
 fn peer_vqf(c: &mut Criterion) {
     // vqf-rs computes in one type per build (f64 unless its `f32` feature is on).
     let data = data::<f64>();
+    let rest = &data[WARM_UP..];
     let mut group = c.benchmark_group("filter_update");
-    group.bench_function(BenchmarkId::new("peer-vqf-rs", "f64"), |b| {
-        b.iter_custom(|iters| {
-            let mut f = vqf_rs::VQF::new(0.01, None, None, None);
-            cycle(&data, iters, |s| {
-                let v = |x: &Vector3<f64>| [x.x, x.y, x.z];
-                let g = s.gyro.unwrap_or_else(Vector3::zeros);
-                f.update(v(&g), v(&s.accel), s.mag.as_ref().map(v));
-                black_box(f.quat_9d());
+    for (name, with_mag) in [("peer-vqf-rs", true), ("peer-vqf-rs-6d", false)] {
+        let start = || {
+            warmed(&data, vqf_rs::VQF::new(0.01, None, None, None), |f, s| {
+                vqf_step(f, s, with_mag)
             })
-        })
-    });
-    group.bench_function(BenchmarkId::new("peer-vqf-rs-6d", "f64"), |b| {
-        b.iter_custom(|iters| {
-            let mut f = vqf_rs::VQF::new(0.01, None, None, None);
-            cycle(&data, iters, |s| {
-                let v = |x: &Vector3<f64>| [x.x, x.y, x.z];
-                let g = s.gyro.unwrap_or_else(Vector3::zeros);
-                f.update(v(&g), v(&s.accel), None);
-                black_box(f.quat_6d());
+        };
+        group.bench_function(BenchmarkId::new(name, "f64"), |b| {
+            b.iter_custom(|iters| {
+                timed(rest, iters, start, |f, s| {
+                    vqf_step(f, s, with_mag);
+                    black_box(if with_mag { f.quat_9d() } else { f.quat_6d() });
+                })
             })
-        })
-    });
+        });
+    }
     group.finish();
 }
 
@@ -248,6 +344,7 @@ fn benches(c: &mut Criterion) {
     eskf_part_cost::<f32>(c, "f32", "carried-field", |c| c.carried_field = None);
     eskf_part_cost::<f64>(c, "f64", "gyro-drift", no_drift_test);
     eskf_part_cost::<f32>(c, "f32", "gyro-drift", no_drift_test);
+    eskf_over_vqf(c);
 }
 
 criterion_group!(filters, benches);
