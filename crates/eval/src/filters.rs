@@ -169,22 +169,13 @@ fn build_peer(name: &str, _peer: &str) -> Result<DynFilter, EvalError> {
     Err(unknown(name))
 }
 
-/// Builds the filter `name` from the TOML configuration `text` (read from `path`, used in
+/// The filter `name` from the TOML configuration `text` (read from `path`, used in
 /// messages): the keys of the variant's configuration type (`EskfConfig` for the `eskf*`
 /// variants, `GyroFilterConfig`, `TriadFilterConfig`, `TriaidFilterConfig`,
 /// `MadgwickConfig`, `MahonyConfig`), laid over the variant's defaults
 /// ([`Variant::default_config`]). Unknown keys and out-of-range values are errors naming the
-/// key (and its line where it can be found).
-pub fn build_filter_from_toml(
-    name: &str,
-    text: &str,
-    path: &std::path::Path,
-) -> Result<DynFilter, EvalError> {
-    Ok(Box::new(any_filter_from_toml(name, text, path)?))
-}
-
-/// As [`build_filter_from_toml`], returning the concrete [`AnyFilter`] (which can be copied,
-/// for example to restore a state).
+/// key (and its line where it can be found). The concrete [`AnyFilter`] can be copied, for
+/// example to restore a state; [`build_filter_set`] boxes one with a [`Setup`].
 pub fn any_filter_from_toml(
     name: &str,
     text: &str,
@@ -204,10 +195,7 @@ pub fn any_filter_from_table(
 ) -> Result<AnyFilter<f64>, EvalError> {
     let variant = configurable_variant(name, origin)?;
     build(
-        variant
-            .default_config()
-            .for_sensor(sensor)
-            .overlay_table(user),
+        Setup::from(sensor).config(variant).overlay_table(user),
         origin,
     )
 }

@@ -126,21 +126,20 @@ impl<T: Real> VariantConfig<T> {
     /// This configuration set for `sensor` ([`Sensor::apply`] on an ESKF variant; the
     /// baselines are unchanged).
     pub fn for_sensor(self, sensor: Sensor) -> Self {
-        match self {
-            VariantConfig::Eskf(mut c) => {
-                sensor.apply(&mut c);
-                VariantConfig::Eskf(c)
-            }
-            other => other,
-        }
+        self.with_eskf(|c| sensor.apply(c))
     }
 
     /// This configuration for recordings played backwards ([`EskfConfig::play_backwards`] on
     /// an ESKF variant: its sensor delays negated; the baselines are unchanged).
     pub fn played_backwards(self) -> Self {
+        self.with_eskf(EskfConfig::play_backwards)
+    }
+
+    /// This configuration with `change` applied where it is an ESKF variant's.
+    fn with_eskf(self, change: impl FnOnce(&mut EskfConfig<T>)) -> Self {
         match self {
             VariantConfig::Eskf(mut c) => {
-                c.play_backwards();
+                change(&mut c);
                 VariantConfig::Eskf(c)
             }
             other => other,

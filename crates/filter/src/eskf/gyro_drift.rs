@@ -53,7 +53,7 @@
 //! accelerometer for the innovations themselves (on BROAD's translations its noise hides the
 //! drift).
 
-use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+use nalgebra::{Matrix3, SMatrix, SVector, UnitQuaternion, Vector3};
 use triaid_measurement::{ImuSample, IncrementSource, Real};
 
 use super::kernels::Jacobian;
@@ -430,10 +430,16 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         self.state.drift.observe(t, y, var, c.dot(&phi));
     }
 
-    /// Follows the drift test at `sample` after a step of `dt` s that turned the body by
-    /// `angle` rad; `healthy` whether the gyro propagated it unfaulted (see the module
+    /// Follows the drift test at `sample` after a step of `dt` s whose body rotation is
+    /// `step`; `healthy` whether the gyro propagated it unfaulted (see the module
     /// documentation).
-    pub(super) fn follow_drift(&mut self, sample: &ImuSample<T>, dt: f64, angle: T, healthy: bool) {
+    pub(super) fn follow_drift(
+        &mut self,
+        sample: &ImuSample<T>,
+        dt: f64,
+        step: &UnitQuaternion<T>,
+        healthy: bool,
+    ) {
         let Some(config) = self
             .config
             .gyro_fault
@@ -442,11 +448,15 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         else {
             return;
         };
-        // Not while the attitude recovers from a gyro fault: its errors are the bridge's.
-        if !healthy || self.recovering_from_gyro_fault() || dt > config.block {
+        // Not while the attitude recovers from a gyro fault: its errors are the bridge's; nor
+        // in a 6-axis filter, which has no heading innovations to test.
+        if !healthy || self.state.six_axis || self.recovering_from_gyro_fault() || dt > config.block
+        {
             self.state.drift.interrupt();
             return;
         }
+        // The step's angle: twice its quaternion's vector norm, 2 sin(angle / 2).
+        let angle = step.as_ref().vector().norm() * T::lit(2.0);
         let up = self.state.predicted_up();
         if !self
             .state

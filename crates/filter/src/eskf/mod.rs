@@ -520,14 +520,8 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         // carried-field tracker follow only such samples).
         let healthy =
             gyro_propagation && !health.is_faulted() && !self.state.gyro.bridged && !holding;
-        // The gyro drift test, before this sample's updates (which its detection informs);
-        // it compares heading innovations, which a 6-axis filter has none of.
-        if self.state.six_axis {
-            self.state.drift.interrupt();
-        } else {
-            let turned = body_change.0.as_ref().vector().norm() * T::lit(2.0);
-            self.follow_drift(sample, dt, turned, healthy);
-        }
+        // The gyro drift test, before this sample's updates (which its detection informs).
+        self.follow_drift(sample, dt, &body_change.0, healthy);
         self.follow_field(sample, mag_ok.is_ok());
         if gyro_propagation && !self.state.gyro.bridged && !holding {
             self.update_frame(sample, dt, frame.as_ref(), mag_ok, external_acceleration);
