@@ -6,13 +6,10 @@ use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 
 use indicatif::{ProgressBar, ProgressStyle};
-use triaid_eval::evaluate::{EvalOptions, FileReading};
+use triaid_eval::evaluate::{EvalOptions, EvalRequest, FileReading};
 use triaid_eval::faults::GyroFault;
 use triaid_eval::{crossval, evaluate, filters, report, EvalError};
-use triaid_measurement::ImuCalibration;
-use triaid_sensors::calibration::{
-    CalibrationError, CalibrationFile, CoverageVerdict, StillOptions,
-};
+use triaid_sensors::calibration::{CoverageVerdict, StillOptions};
 use triaid_sensors::recording::ReaderOptions;
 
 use crate::input::open_input;
@@ -88,7 +85,10 @@ pub fn eval(
         _ => filters::parse_filter_list(filter_list)?,
     };
     let fault = with.inject.map(str::parse::<GyroFault>).transpose()?;
-    let calibration = with.calibration.map(load_calibration).transpose()?;
+    let calibration = with
+        .calibration
+        .map(evaluate::load_calibration)
+        .transpose()?;
     let config = with
         .config
         .map(|path| {
@@ -100,14 +100,6 @@ pub fn eval(
                 })
         })
         .transpose()?;
-    let setup = filters::Setup {
-        sensor: with.sensor,
-        backwards: with.replay.reverse,
-    };
-    let build = |name: &str| {
-        let overlay = config.as_ref().map(|(text, path)| (text.as_str(), *path));
-        filters::build_filter_set(name, setup, overlay)
-    };
     if let Some(plot) = with.plot {
         triaid_eval::plot::check_name(plot)?;
         check_output_folder(plot)?;
@@ -125,33 +117,36 @@ pub fn eval(
         (None, _) => None,
     };
     let bar = progress_bar((files.len() * names.len()) as u64, "eval");
-    let options = EvalOptions {
-        reader: reader.clone(),
-        reverse: with.replay.reverse,
-        start_before_motion: with.replay.start_before_motion,
-        decimate: with.replay.decimate,
-        fault,
+    let request = EvalRequest {
+        overlay: config.as_ref().map(|(text, path)| (text.as_str(), *path)),
+        sensor: with.sensor,
+        options: EvalOptions {
+            reader: reader.clone(),
+            reverse: with.replay.reverse,
+            start_before_motion: with.replay.start_before_motion,
+            decimate: with.replay.decimate,
+            fault,
+        },
+        calibration,
     };
-    let prepare = |records: &mut [triaid_eval::Record<f64>]| {
-        if let Some(c) = &calibration {
-            triaid_sensors::calibration::apply_calibration(records, c);
-        }
-    };
+    let setup = request.setup();
     let evaluation = match plotted {
         Some((plot, file)) => {
-            let series =
-                evaluate::evaluate_file_with_series(file, &names, build, &options, prepare);
+            let series = evaluate::evaluate_file_with_series(
+                file,
+                &names,
+                |name| request.build(name),
+                &request.options,
+                |records| request.prepare(records),
+            );
             bar.finish_and_clear();
             let series = series?;
-            triaid_eval::trial_plot::save(&series, file, fault.as_ref(), plot)?;
+            triaid_eval::trial_plot::save(&series, file, request.options.fault.as_ref(), plot)?;
             eprintln!("wrote {}", plot.display());
             series.evaluation
         }
         None => {
-            let result =
-                evaluate::evaluate_files_prepared(&files, &names, build, &options, prepare, || {
-                    bar.inc(1)
-                });
+            let result = evaluate::evaluate_request(&files, &names, &request, || bar.inc(1));
             bar.finish_and_clear();
             result?
         }
@@ -333,21 +328,6 @@ pub fn check_output_folder(path: &Path) -> Result<()> {
         }
         _ => Ok(()),
     }
-}
-
-/// Reads a calibration file (`--calibration`); errors name the file.
-pub fn load_calibration(path: &Path) -> Result<ImuCalibration<f64>> {
-    let text = std::fs::read_to_string(path).map_err(|source| EvalError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    let bad = |e: CalibrationError| EvalError::Config {
-        path: path.to_path_buf(),
-        message: e.to_string(),
-    };
-    CalibrationFile::from_toml(&text)
-        .and_then(|f| f.imu_calibration::<f64>())
-        .map_err(bad)
 }
 
 /// `triaid calibrate`.

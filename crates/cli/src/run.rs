@@ -11,7 +11,7 @@ use triaid_filter::{Sensor, Variant};
 use triaid_measurement::{ImuCalibration, ImuSample};
 use triaid_sensors::recording::ReaderOptions;
 
-use crate::commands::{check_output_folder, load_calibration, Result};
+use crate::commands::{check_output_folder, Result};
 use crate::input::{infer_format, open_input};
 use crate::Format;
 
@@ -80,7 +80,10 @@ impl Preparation {
                 .map(str::parse::<GyroFault>)
                 .transpose()?
                 .map(FaultInjector::new),
-            calibration: p.calibration.map(load_calibration).transpose()?,
+            calibration: p
+                .calibration
+                .map(triaid_eval::evaluate::load_calibration)
+                .transpose()?,
         })
     }
 

@@ -6,6 +6,8 @@ use std::path::{Path, PathBuf};
 use rayon::prelude::*;
 use serde::Serialize;
 use triaid_filter::AttitudeFilter;
+use triaid_measurement::ImuCalibration;
+use triaid_sensors::calibration::CalibrationFile;
 use triaid_sensors::recording::{
     open_recording_with, read_recording_with, ReadSummary, ReaderOptions, Recording, RecordingError,
 };
@@ -526,6 +528,81 @@ where
     P: Fn() + Sync,
 {
     evaluate_files_prepared(files, filters, build, options, |_| {}, progress)
+}
+
+/// Everything an evaluation is told besides the recordings and the filters, as `triaid eval`
+/// takes it: a configuration laid over every filter's defaults, the sensor the ESKF variants
+/// are set for, how the recordings are read and replayed (with a fault model), and a
+/// calibration applied to them. The Python bindings' `triaid.evaluate` takes the same.
+#[derive(Debug, Clone, Default)]
+pub struct EvalRequest<'a> {
+    /// A filter configuration (TOML text) and where it came from (named in its errors), laid
+    /// over every filter's defaults (see [`crate::filters::build_filter_set`]).
+    pub overlay: Option<(&'a str, &'a Path)>,
+    /// The sensor the ESKF variants are set for (under `overlay`).
+    pub sensor: triaid_filter::Sensor,
+    /// How the recordings are read and replayed, and the fault model.
+    pub options: EvalOptions,
+    /// A calibration applied to every recording after the fault model.
+    pub calibration: Option<ImuCalibration<f64>>,
+}
+
+impl EvalRequest<'_> {
+    /// What the ESKF variants are told of the recordings: their sensor, and whether they are
+    /// played backwards.
+    pub fn setup(&self) -> crate::filters::Setup {
+        crate::filters::Setup {
+            sensor: self.sensor,
+            backwards: self.options.reverse,
+        }
+    }
+
+    /// The filter `name` as this request sets it.
+    pub fn build(&self, name: &str) -> Result<DynFilter, EvalError> {
+        crate::filters::build_filter_set(name, self.setup(), self.overlay)
+    }
+
+    /// Applies the calibration, if any, to freshly read and replayed `records`.
+    pub fn prepare(&self, records: &mut [Record<f64>]) {
+        if let Some(c) = &self.calibration {
+            triaid_sensors::calibration::apply_calibration(records, c);
+        }
+    }
+}
+
+/// Reads a calibration file (`triaid calibrate --out FILE.toml`).
+pub fn load_calibration(path: &Path) -> Result<ImuCalibration<f64>, EvalError> {
+    let text = std::fs::read_to_string(path).map_err(|source| EvalError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    CalibrationFile::from_toml(&text)
+        .and_then(|f| f.imu_calibration::<f64>())
+        .map_err(|e| EvalError::Config {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })
+}
+
+/// Every filter of `filters` on every recording of `files` as `request` asks (files in
+/// parallel; `progress` called once per file and filter).
+pub fn evaluate_request<P>(
+    files: &[PathBuf],
+    filters: &[String],
+    request: &EvalRequest<'_>,
+    progress: P,
+) -> Result<Evaluation, EvalError>
+where
+    P: Fn() + Sync,
+{
+    evaluate_files_prepared(
+        files,
+        filters,
+        |name| request.build(name),
+        &request.options,
+        |records| request.prepare(records),
+        progress,
+    )
 }
 
 /// [`evaluate_files_with`] with `prepare` applied to every recording after it is read (and

@@ -68,10 +68,30 @@ pub fn build(
         };
         return from_table(name, sensor, base, origin);
     }
-    Err(PyTypeError::new_err(format!(
-        "config: expected a dict or TOML text, got {}",
-        config.get_type().name()?
-    )))
+    Err(not_a_config(config))
+}
+
+/// A configuration given as a dict or as TOML text, as TOML text (for an overlay laid over
+/// several filters' defaults, as `triaid eval --config FILE.toml` lays its file).
+pub fn toml_text(config: &Bound<'_, PyAny>) -> PyResult<String> {
+    if let Ok(text) = config.cast::<PyString>() {
+        return Ok(text.to_cow()?.into_owned());
+    }
+    if let Ok(d) = config.cast::<PyDict>() {
+        return toml::to_string(&table(d, "")?)
+            .map_err(|e| value_error(format!("config: {e}")));
+    }
+    Err(not_a_config(config))
+}
+
+/// The error for a `config` that is neither a dict nor TOML text.
+fn not_a_config(config: &Bound<'_, PyAny>) -> PyErr {
+    let got = config
+        .get_type()
+        .name()
+        .map(|n| n.to_string())
+        .unwrap_or_default();
+    PyTypeError::new_err(format!("config: expected a dict or TOML text, got {got}"))
 }
 
 fn from_table(

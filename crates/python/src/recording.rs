@@ -4,6 +4,8 @@ use std::path::PathBuf;
 
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use triaid_eval::evaluate::{EvalOptions, EvalRequest};
+use triaid_eval::faults::GyroFault;
 use triaid_eval::{evaluate, filters, report};
 use triaid_sensors::recording::{
     open_recording_with, ColumnMap, MagFreshness, ReaderOptions, SensorAxes, Units,
@@ -12,6 +14,18 @@ use triaid_sensors::RecordingError;
 
 use crate::arrays;
 use crate::errors::{eval_error, os_error, value_error};
+
+/// The value of `text` (the default without one), or a `ValueError` naming the argument.
+fn parsed<V>(name: &str, text: Option<&str>) -> PyResult<V>
+where
+    V: std::str::FromStr + Default,
+    V::Err: std::fmt::Display,
+{
+    text.map_or_else(
+        || Ok(V::default()),
+        |t| t.parse().map_err(|e| value_error(format!("{name}: {e}"))),
+    )
+}
 
 /// read_recording(path, *, mag_freshness="changed-not-interpolated", columns=None, units=None,
 /// axes=None) -> dict
@@ -40,16 +54,6 @@ pub fn read_recording<'py>(
     units: Option<&str>,
     axes: Option<&str>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    fn parsed<V>(name: &str, text: Option<&str>) -> PyResult<V>
-    where
-        V: std::str::FromStr + Default,
-        V::Err: std::fmt::Display,
-    {
-        text.map_or_else(
-            || Ok(V::default()),
-            |t| t.parse().map_err(|e| value_error(format!("{name}: {e}"))),
-        )
-    }
     let mag_freshness = match mag_freshness {
         "changed-not-interpolated" => MagFreshness::ChangedNotInterpolated,
         "changed" => MagFreshness::Changed,
@@ -125,23 +129,78 @@ pub fn read_recording<'py>(
     Ok(d)
 }
 
-/// The JSON text of `triaid eval --json [--sensor SENSOR]` for these recordings (files or
-/// folders) and filters (None: every variant); `triaid.evaluate` parses it.
+/// The JSON text of `triaid eval --json` for these recordings (files or folders) and
+/// filters (None: every variant), told what `triaid eval` is told by its options: `sensor`
+/// (`--sensor`), `config` (TOML text, `--config`), `inject` (`--inject`), `reverse`,
+/// `decimate`, `start_before_motion`, `calibration` (a file, `--calibration`), and how the
+/// files are read (`columns`, `units`, `axes`, `strict`); `triaid.evaluate` parses it.
 #[pyfunction]
-#[pyo3(signature = (paths, filters=None, sensor="broad"))]
+#[pyo3(signature = (paths, filters=None, sensor="broad", *, config=None, inject=None,
+    reverse=false, decimate=None, start_before_motion=None, calibration=None, columns=None,
+    units=None, axes=None, strict=false))]
+#[allow(clippy::too_many_arguments)]
 pub fn evaluate_json(
     py: Python<'_>,
     paths: Vec<PathBuf>,
     filters: Option<Vec<String>>,
     sensor: &str,
+    config: Option<&Bound<'_, PyAny>>,
+    inject: Option<&str>,
+    reverse: bool,
+    decimate: Option<usize>,
+    start_before_motion: Option<f64>,
+    calibration: Option<PathBuf>,
+    columns: Option<&str>,
+    units: Option<&str>,
+    axes: Option<&str>,
+    strict: bool,
 ) -> PyResult<String> {
     let sensor = crate::config::sensor(sensor)?;
     let list = filters.map(|f| f.join(","));
     let names = filters::parse_filter_list(list.as_deref()).map_err(eval_error)?;
-    let files = evaluate::find_recordings(&paths).map_err(eval_error)?;
-    let build = |name: &str| filters::build_filter_for(name, sensor, None);
+    let config = config
+        .filter(|c| !c.is_none())
+        .map(crate::config::toml_text)
+        .transpose()?;
+    let fault = inject
+        .map(|m| m.parse::<GyroFault>().map_err(|e| value_error(format!("inject: {e}"))))
+        .transpose()?;
+    if decimate == Some(0) {
+        return Err(value_error("decimate: expected a whole number of rows, 1 or more"));
+    }
+    if start_before_motion.is_some_and(|s| !(s.is_finite() && s >= 0.0)) {
+        return Err(value_error(
+            "start_before_motion: expected a finite duration in s, 0 or more",
+        ));
+    }
+    let calibration = calibration
+        .map(|p| evaluate::load_calibration(&p))
+        .transpose()
+        .map_err(eval_error)?;
+    let reader = ReaderOptions {
+        columns: parsed::<ColumnMap>("columns", columns)?,
+        units: parsed::<Units>("units", units)?,
+        axes: parsed::<SensorAxes>("axes", axes)?,
+        strict,
+        ..ReaderOptions::default()
+    };
+    let files = evaluate::find_recordings_with(&paths, &reader).map_err(eval_error)?;
+    let request = EvalRequest {
+        overlay: config
+            .as_deref()
+            .map(|text| (text, std::path::Path::new("<config>"))),
+        sensor,
+        options: EvalOptions {
+            reader,
+            reverse,
+            start_before_motion,
+            decimate,
+            fault,
+        },
+        calibration,
+    };
     let evaluation = py
-        .detach(|| evaluate::evaluate_files(&files, &names, build, || ()))
+        .detach(|| evaluate::evaluate_request(&files, &names, &request, || ()))
         .map_err(eval_error)?;
     Ok(report::json_for(&evaluation, sensor.unless_default()))
 }

@@ -145,3 +145,62 @@ def test_evaluate_equals_eval_json(cli):
     assert got == want and got["sensor"] == "ah100b"
     with pytest.raises(ValueError, match=r"unknown sensor `x`"):
         triaid.evaluate(TRIALS[0], "eskf", sensor="x")
+
+
+def eval_json(cli, *args):
+    done = cli("eval", "--json", *args, *TRIALS)
+    report = json.loads(done.stdout)
+    for r in report["results"]:
+        assert r.pop("ns_per_sample") > 0
+    return report
+
+
+def evaluate(**options):
+    report = triaid.evaluate([str(p) for p in TRIALS], **options)
+    for r in report["results"]:
+        assert r.pop("ns_per_sample") > 0
+    return report
+
+
+def test_evaluate_takes_the_replay_and_fault_options_of_eval(cli, tmp_path):
+    # Each of `eval`'s replay options changes the scores, and Python gives exactly the CLI's.
+    plain = evaluate(filters="eskf,gyro")
+    cases = [
+        (["--reverse"], {"reverse": True}),
+        (["--decimate", "3"], {"decimate": 3}),
+        (["--start-before-motion", "0.5"], {"start_before_motion": 0.5}),
+        (["--inject", "freeze:10:1"], {"inject": "freeze:10:1"}),
+        (["--reverse", "--decimate", "3", "--inject", "drop:10:1"],
+         {"reverse": True, "decimate": 3, "inject": "drop:10:1"}),
+    ]
+    for args, options in cases:
+        want = eval_json(cli, "--filters", "eskf,gyro", *args)
+        got = evaluate(filters="eskf,gyro", **options)
+        assert got == want, args
+        assert got["mean"] != plain["mean"], args
+    # A configuration laid over every filter's defaults, as TOML text or a dict, as `--config`.
+    text = "[heading]\nmag_noise_relative = 0.03\n"
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(text)
+    want = eval_json(cli, "--filters", "eskf", "--reverse", "--config", cfg)
+    for config in (text, {"heading": {"mag_noise_relative": 0.03}}):
+        assert evaluate(filters="eskf", reverse=True, config=config) == want
+    assert want["mean"] != evaluate(filters="eskf", reverse=True)["mean"]
+
+
+def test_evaluate_refuses_bad_options_saying_which():
+    one = [str(TRIALS[0])]
+    with pytest.raises(ValueError, match="inject"):
+        triaid.evaluate(one, "gyro", inject="melt:1")
+    with pytest.raises(ValueError, match="decimate"):
+        triaid.evaluate(one, "gyro", decimate=0)
+    with pytest.raises(ValueError, match="start_before_motion"):
+        triaid.evaluate(one, "gyro", start_before_motion=float("nan"))
+    with pytest.raises(ValueError, match="units"):
+        triaid.evaluate(one, "gyro", units="gyro=furlongs")
+    with pytest.raises(TypeError, match="config: expected a dict or TOML text, got int"):
+        triaid.evaluate(one, "eskf", config=3)
+    with pytest.raises(ValueError, match="no_such_key"):
+        triaid.evaluate(one, "eskf", config={"no_such_key": 1})
+    with pytest.raises(OSError):
+        triaid.evaluate(one, "eskf", calibration="/nonexistent/cal.toml")

@@ -48,7 +48,22 @@ __all__ = [
 ]
 
 
-def evaluate(paths, filters=None, *, sensor="broad"):
+def evaluate(
+    paths,
+    filters=None,
+    *,
+    sensor="broad",
+    config=None,
+    inject=None,
+    reverse=False,
+    decimate=None,
+    start_before_motion=None,
+    calibration=None,
+    columns=None,
+    units=None,
+    axes=None,
+    strict=False,
+):
     """BROAD's metric for filters on recordings: the object ``triaid eval --json`` prints.
 
     ``paths``: a recording (``.csv``, ``.csv.gz``) or a folder of them, or a list of such.
@@ -65,6 +80,15 @@ def evaluate(paths, filters=None, *, sensor="broad"):
     test), summed over files in a mean. Files run in parallel, without the GIL. Results on BROAD files must credit the dataset (CC BY 4.0, see the README).
     ``sensor`` (``SENSORS``): the sensor the ESKF variants are set for, as ``triaid eval
     --sensor``; when not "broad" the object says it under ``"sensor"``.
+    The other keywords are ``triaid eval``'s options, with the same meaning and order of
+    application: ``config`` (a dict or TOML text laid over every filter's defaults,
+    ``--config``; the peers take none), ``reverse`` (each recording played backwards, the
+    ESKF variants told that the sensor's lags are leads, under ``config``), ``decimate``
+    (one row of every N), ``start_before_motion`` (s before the first ``moving`` row),
+    ``inject`` (a gyro fault model such as ``"freeze:10:1"``), ``calibration`` (a file of
+    ``triaid calibrate``), and how the files are read: ``columns``, ``units``, ``axes`` (the
+    texts of ``--columns``, ``--units``, ``--axes``) and ``strict`` (a bad row raises
+    instead of being skipped and counted).
     """
     if isinstance(paths, (str, bytes, _os.PathLike)):
         paths = [paths]
@@ -73,4 +97,21 @@ def evaluate(paths, filters=None, *, sensor="broad"):
         filters = [f.strip() for f in filters.split(",") if f.strip()]
     elif filters is not None:
         filters = [str(f) for f in filters]
-    return _json.loads(_evaluate_json(paths, filters, sensor))
+    if calibration is not None:
+        calibration = _os.fsdecode(calibration)
+    text = _evaluate_json(
+        paths,
+        filters,
+        sensor,
+        config=config,
+        inject=inject,
+        reverse=reverse,
+        decimate=decimate,
+        start_before_motion=start_before_motion,
+        calibration=calibration,
+        columns=columns,
+        units=units,
+        axes=axes,
+        strict=strict,
+    )
+    return _json.loads(text)

@@ -219,6 +219,19 @@ def evaluate(
     filters: Union[str, Sequence[str], None] = None,
     *,
     sensor: str = "broad",
+    config: Union[str, Dict[str, Any], None] = None,
+    inject: Optional[str] = None,
+    reverse: bool = False,
+    decimate: Optional[int] = None,
+    start_before_motion: Optional[float] = None,
+    calibration: Union[str, os.PathLike, None] = None,
+    columns: Optional[str] = None,
+    units: Optional[str] = None,
+    axes: Optional[str] = None,
+    strict: bool = False,
 ) -> Dict[str, Any]:
-    """The object ``triaid eval --json [--sensor SENSOR]`` prints: ``{"results": [...],
-    "mean": [...]}`` (and ``"sensor"`` when not "broad"), RMSE in degrees (BROAD's metric)."""
+    """The object ``triaid eval --json`` prints with the same options (``--sensor``,
+    ``--config``, ``--inject``, ``--reverse``, ``--decimate``, ``--start-before-motion``,
+    ``--calibration``, ``--columns``, ``--units``, ``--axes``, ``--strict``): ``{"results":
+    [...], "mean": [...]}`` (and ``"sensor"`` when not "broad"), RMSE in degrees (BROAD's
+    metric)."""
