@@ -6,14 +6,18 @@ use triaid_eval::{run_filter, RunOptions};
 use triaid_filter::{presets, Eskf};
 use triaid_sensors::GyroFullScale;
 
-fn total_rmse(fs: GyroFullScale, clip_frames: bool) -> f64 {
+fn flight(fs: GyroFullScale) -> Vec<triaid_eval::Record<f64>> {
     let seed = 2018;
-    let records: Vec<_> = scenario("flight-roll", None, seed)
+    scenario("flight-roll", None, seed)
         .unwrap()
         .with_gyro_full_scale(fs)
         .simulation(seed)
         .unwrap()
-        .collect();
+        .collect()
+}
+
+fn total_rmse(fs: GyroFullScale, clip_frames: bool) -> f64 {
+    let records = flight(fs);
     let mut config = presets::eskf::<f64>();
     config.gyro_fault.as_mut().unwrap().clip_frames = clip_frames;
     let mut f = Eskf::new(config).unwrap();
@@ -28,12 +32,25 @@ fn frames_bridge_a_gyro_clipped_during_a_roll() {
     let clipped = total_rmse(GyroFullScale::Dps250, true);
     let unbridged = total_rmse(GyroFullScale::Dps250, false);
     eprintln!("healthy {healthy:.2} deg, clipped: frames {clipped:.2}, without {unbridged:.2}");
-    // The roll spends about 0.8 s beyond 250 deg/s and loses some 50 deg about the forward
+    // The roll spends about 0.8 s beyond 250 deg/s and loses some 60 deg about the forward
     // axis to clipping; the frames (TRIAD error about 0.3 deg per frame in this clean field,
-    // telescoped over the bridge so that only its two ends count) take it back. The goal of
-    // the issue: within 1.5 times the healthy flight's error. Without the frames the lost
-    // roll stays in the estimate (the gravity observation then takes the tilt it leaves for
-    // sustained acceleration).
+    // telescoped over the bridge so that only its two ends count; the specific force within
+    // 1.1 % of gravity throughout, inside `clip_frames_tolerance`) take it back as it is
+    // lost. The goal of the issue: within 1.5 times the healthy flight's error. Without the
+    // frames the slopes' estimate takes the loss back only when the clipping ends, and
+    // only the part the learnt range lets it see (the first clipped samples, before five
+    // repeats teach the range, count as unclipped: their slope is zero).
+    let default = {
+        let records = flight(GyroFullScale::Dps250);
+        let mut f = Eskf::new(presets::eskf::<f64>()).unwrap();
+        run_filter(&mut f, &records, RunOptions::default())
+            .scores
+            .total_rmse_deg
+    };
+    assert_eq!(
+        default, clipped,
+        "the frames take a clipping over by default"
+    );
     assert!(
         clipped < 1.5 * healthy,
         "clipped {clipped:.2} deg vs healthy {healthy:.2}"

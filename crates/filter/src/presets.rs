@@ -230,6 +230,11 @@ pub const HEADING_NOISE_FLOOR: f64 = 0.02;
 pub const SHARED_SAMPLES_VARIANCE_SCALE: f64 = 2.0;
 /// [`SHARED_SAMPLES_VARIANCE_SCALE`] on a standard deviation: its square root.
 pub const SHARED_SAMPLES_STD_SCALE: f64 = SQRT_2;
+/// [`GyroFaultConfig::clip_frames_tolerance`](crate::GyroFaultConfig::clip_frames_tolerance):
+/// three standard deviations of the frames' accelerometer noise ([`FRAME_ACCEL_NOISE_STD`])
+/// relative to gravity, about 3 %: the frames take over a clipped gyro only while their
+/// specific force is gravity within its own noise.
+pub const CLIP_FRAMES_TOLERANCE: f64 = 3.0 * FRAME_ACCEL_NOISE_STD / 9.806_65;
 /// Largest angle between a TRIAD frame's accelerometer and the low-passed one for the frame
 /// to be fused (`eskf-gyro-triaid`, whose only tilt reference is the frames): 1.5 deg, about
 /// five standard deviations of the direction noise.
@@ -412,8 +417,9 @@ impl<T: Real> Default for GyroFaultConfig<T> {
             bridge_noise_scale: T::lit(BRIDGE_NOISE_SCALE),
             bridge_rate_noise: T::lit(BRIDGE_RATE_NOISE),
             saturation_excess: T::lit(SATURATION_EXCESS),
-            clip_frames: false,
+            clip_frames: true,
             clip_slopes: true,
+            clip_frames_tolerance: T::lit(CLIP_FRAMES_TOLERANCE),
             hold_rate: true,
             drift: Some(DriftTestConfig::default()),
         }

@@ -718,8 +718,11 @@ fn the_rotation_lost_to_clipping_is_estimated_from_the_slopes() {
     let duration = 2.0 * p / w;
     let run = |slopes: bool| {
         let mut config = eskf_config(Variant::Eskf, &s);
-        config.gyro_fault.as_mut().unwrap().range = Some(range);
-        config.gyro_fault.as_mut().unwrap().clip_slopes = slopes;
+        let monitor = config.gyro_fault.as_mut().unwrap();
+        monitor.range = Some(range);
+        monitor.clip_slopes = slopes;
+        // The slopes alone (the frames' take-over has a test of its own, below).
+        monitor.clip_frames = false;
         let mut sim = Sim::new(s, 4).starting_at(nalgebra::UnitQuaternion::identity());
         sim.rate = Some(swinging);
         let mut f = Eskf::new(config).unwrap();
@@ -837,4 +840,128 @@ fn a_dropout_ending_in_shaking_is_recovered_from_within_seconds() {
             bound.to_degrees()
         );
     }
+}
+
+/// The swinging body of [`swinging`], clipped at 2 rad/s as above, with the TRIAD frames
+/// allowed to take a clipping over (`clip_frames`, the default, beside the slopes' estimate),
+/// and a magnetometer clean enough (0.1 µT) for the frames to measure the clipped axis better
+/// than the clipped gyro's bound. With the sensor on the swing's axis its specific force is
+/// gravity and the frames take every clipping over: the heading then changes, from each
+/// clipping's first sample to the second after it, by no more than the noise of the two
+/// frames whose rotation the bridge telescopes to allows (five standard deviations of their
+/// difference, `5 sqrt(2) sigma`, `sigma` a frame's heading noise: the magnetometer's across
+/// the horizontal field and the accelerometer's tilt noise times tan(dip)). Measured: 2.55
+/// deg against 5.6 (the slopes alone 1.55: their cubic is nearly exact for a sinusoid's peak,
+/// which the frames do not assume). Carried 0.3 m off a horizontal swing axis (centripetal
+/// `w² r` from 1.2 m/s² at the range to 2.7 m/s² at the peak, mostly vertical) the frames'
+/// specific force is not gravity: they never take over (they would, without
+/// `clip_frames_tolerance`), and the run is bit for bit the one without them.
+#[test]
+fn frames_take_a_clipping_over_only_while_they_see_gravity() {
+    let s = Sensors {
+        mag_std: 0.1,
+        ..Sensors::default()
+    };
+    let range = 2.0;
+    let lever = Vector3::new(0.0, 0.3, 0.0);
+    let run = |frames: bool, off_axis: bool, gated: bool| {
+        let mut config = eskf_config(Variant::Eskf, &s);
+        let monitor = config.gyro_fault.as_mut().unwrap();
+        monitor.range = Some(range);
+        monitor.clip_frames = frames;
+        if !gated {
+            // As good as none: the share stays below 30 % here.
+            monitor.clip_frames_tolerance = 1.0;
+        }
+        // The simulated magnetometer has no delay.
+        config.mag_delay = 0.0;
+        // Off the axis, the swing's axis (body z) is horizontal, centred on the body's y axis
+        // up, and the lever arm along body y: the centripetal acceleration is then mostly
+        // vertical, which the specific force's norm shows. (About a vertical axis it is
+        // horizontal and leaves the norm as it is: what the norm cannot tell.)
+        let start = if off_axis {
+            nalgebra::UnitQuaternion::from_euler_angles(std::f64::consts::FRAC_PI_2, 0.0, 0.0)
+                * nalgebra::UnitQuaternion::from_euler_angles(0.0, 0.0, -3.0 / std::f64::consts::PI)
+        } else {
+            nalgebra::UnitQuaternion::identity()
+        };
+        let mut sim = Sim::new(s, 4).starting_at(start);
+        sim.rate = Some(swinging);
+        let mut f = Eskf::new(config).unwrap();
+        f.update(&sim.first().sample).unwrap();
+        let (mut jump, mut taken, mut clips) = (0.0f64, 0usize, 0);
+        let (mut at_start, mut since_end) = (None, None::<usize>);
+        let mut estimates = Vec::new();
+        while sim.advance_time() < 30.0 {
+            let mut st = sim.advance();
+            let t = st.sample.t;
+            if off_axis {
+                // Body rate about z and its derivative: a = w x (w x r) + dw x r.
+                let w = swinging(t);
+                let dw = (swinging(t + 1e-6) - swinging(t - 1e-6)) / 2e-6;
+                st.sample.accel += w.cross(&w.cross(&lever)) + dw.cross(&lever);
+            }
+            let clipped = clip_axes(st.sample.gyro.as_mut().unwrap(), range);
+            let status = f.update(&st.sample).unwrap();
+            if clipped && matches!(status.triaid, Some(FusionOutcome::Fused { .. })) {
+                taken += 1;
+            }
+            let est = f.nav_from_body().unwrap();
+            estimates.push(est);
+            let e = signed_heading_error(&est, &st.truth);
+            if clipped {
+                at_start.get_or_insert(e);
+                since_end = Some(0);
+            } else if let Some(n) = since_end.as_mut() {
+                *n += 1;
+                if *n == 2 {
+                    jump = jump.max((e - at_start.take().unwrap()).abs());
+                    clips += 1;
+                    since_end = None;
+                }
+            }
+        }
+        (jump, taken, clips, estimates)
+    };
+    let (on_axis, taken, clips, _) = run(true, false, true);
+    let (slopes_only, ..) = run(false, false, true);
+    // A frame's heading noise: the magnetometer's across the horizontal field, and the
+    // accelerometer's tilt noise turned into heading by tan(dip).
+    let horizontal = (s.field.x.powi(2) + s.field.y.powi(2)).sqrt();
+    let tan_dip = s.field.z.abs() / horizontal;
+    let sigma = ((s.mag_std / horizontal).powi(2) + (tan_dip * s.accel_std / s.g).powi(2)).sqrt();
+    let frames_bound = 5.0 * std::f64::consts::SQRT_2 * sigma;
+    eprintln!(
+        "on the axis: {clips} clippings, {taken} clipped samples propagated by the frames, \
+         heading change {:.2} deg (bound {:.2}; the slopes alone {:.2})",
+        on_axis.to_degrees(),
+        frames_bound.to_degrees(),
+        slopes_only.to_degrees()
+    );
+    assert!(clips >= 19, "{clips} clippings");
+    assert!(
+        taken >= clips,
+        "the frames took over {taken} samples in {clips} clippings"
+    );
+    assert!(on_axis < frames_bound, "{:.2} deg", on_axis.to_degrees());
+    let (_, taken_off, clips_off, with_frames) = run(true, true, true);
+    let (.., without) = run(false, true, true);
+    let (_, taken_ungated, ..) = run(true, true, false);
+    eprintln!(
+        "off the axis: {clips_off} clippings, {taken_off} clipped samples propagated by the \
+         frames ({taken_ungated} without the tolerance)"
+    );
+    assert!(clips_off >= 19, "{clips_off} clippings off the axis");
+    assert!(
+        taken_ungated > 0,
+        "without the tolerance the frames would take over"
+    );
+    assert_eq!(
+        taken_off, 0,
+        "the frames took over in centripetal acceleration"
+    );
+    assert!(
+        with_frames == without,
+        "off the axis the frames changed the estimate"
+    );
 }

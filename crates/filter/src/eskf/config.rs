@@ -843,6 +843,7 @@ impl<T: Real> EskfConfig<T> {
             }
             check_non_negative(g.bridge_rate_noise, "gyro_fault.bridge_rate_noise")?;
             check_non_negative(g.saturation_excess, "gyro_fault.saturation_excess")?;
+            check_non_negative(g.clip_frames_tolerance, "gyro_fault.clip_frames_tolerance")?;
             if let Some(d) = &g.drift {
                 check_positive_f64(d.block, "gyro_fault.drift.block")?;
                 if !(1..=super::gyro_drift::MAX_SPAN).contains(&d.span) {

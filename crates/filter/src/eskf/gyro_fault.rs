@@ -22,7 +22,10 @@
 //! range (the clipped value says `|w| >= R` and the sign), else by the range. Its noise is the
 //! eq. 14 covariance of the increment per unit time, times a factor for what TRIAD carries
 //! under motion (linear acceleration, field disturbance, magnetometer latency), plus a white
-//! rate noise; the frames that give it are then not fused again as measurements.
+//! rate noise; the frames that give it are then not fused again as measurements. A clipping
+//! is bridged by the rotation its slopes say it lost (`ClipExcess`), added when it ends, and
+//! by the frames as it goes on where their specific force is gravity
+//! ([`GyroFaultConfig::clip_frames`]).
 //!
 //! A fault of all axes first weighs the frames against a held rate (the last rate, the mean
 //! rate, or none), by how each would have erred against the working gyro over the recent
@@ -72,13 +75,19 @@ pub struct GyroFaultConfig<T> {
     pub saturation_excess: T,
     /// Whether the TRIAD frames may take over a clipped gyro (see `follow_clip_bridge`): at a
     /// frame, the whole rotation since the last frame before the clipping is taken from the
-    /// frames where they measure the clipped axes better than the clipped gyro, and the
-    /// rotation lost to clipping is carried in the covariance as a linear (one-signed) sum.
-    /// Default false: in a clean field (the simulated AH100B's 250 dps flight with an aileron
-    /// roll) it takes `eskf` from 4.98 to 1.89 deg total RMSE (healthy 1.87), but on BROAD's
-    /// fast handheld rotations the frames err by 10-60 deg (centripetal acceleration,
-    /// magnetometer latency) beyond what their covariance, inflated by the measured
-    /// acceleration and field deviation, admits, and `saturate:500` grows from 8.9 to 18 deg.
+    /// frames where they measure the clipped axes better than the clipped gyro, provided
+    /// their specific force and field have been gravity and the reference field since that
+    /// frame (within [`Self::clip_frames_tolerance`]); what they take back is not added again
+    /// by the slopes' estimate ([`Self::clip_slopes`]) when the clipping ends. Default true.
+    /// On the simulated AH100B flight with an aileron roll at the 250 dps setting
+    /// (`simulate --scenario flight-roll --gyro-range 250`: the roll clips for 0.8 s and
+    /// loses 60 deg, its specific force within 1.1 % of gravity) `eskf` goes from 4.25 deg
+    /// total RMSE (the slopes alone) to 1.51 (healthy, 2000 dps: 1.38). On BROAD's fast
+    /// handheld rotations, where the frames err by 10-60 deg (centripetal acceleration,
+    /// magnetometer latency), the tolerance leaves almost every clipping to the slopes
+    /// (`saturate:500` 4.80 -> 4.85 deg; without the tolerance the frames took 4.80 to 13.60).
+    /// A horizontal acceleration that leaves the norm as it is passes the tolerance: the
+    /// frames then still have to agree with the gyro on its unclipped axes.
     pub clip_frames: bool,
     /// Whether the rotation a clipped axis lost is estimated from the rate's slopes into and
     /// out of the clipping (see `ClipExcess`) and added, with its own size as its standard
@@ -94,11 +103,21 @@ pub struct GyroFaultConfig<T> {
     /// deg/s; with the white excess noise kept during the clipping, 5.64 there and worse at
     /// 250-300 deg/s; without subtracting what the updates took back, 5.23 at 500 and 20.14
     /// at 300 on BROAD, but on the simulated swing twice its derived bound
-    /// (`tests/gyro_faults.rs`). With [`Self::clip_frames`] the frames take the loss back
-    /// instead and this is not used (both together corrected the loss twice: the simulated
-    /// 250 dps roll flight 1.89 -> 2.36 deg); without the frames that flight goes 4.98 ->
-    /// 4.42 deg (healthy 1.87).
+    /// (`tests/gyro_faults.rs`). Where the frames take a clipping over
+    /// ([`Self::clip_frames`]) their correction counts among what was taken back (both
+    /// added in full corrected the loss twice: the simulated 250 dps roll flight 1.89 ->
+    /// 2.36 deg, when that flight gave 4.98 without the frames and 4.42 with the slopes).
+    /// Without it, [`Self::clip_frames`] alone is the frames' bridge with the excess as
+    /// white noise.
     pub clip_slopes: bool,
+    /// With [`Self::clip_frames`]: the largest share of the frames' specific force and field
+    /// that is not gravity and the reference field (`sqrt(da² + dm²)`, `da` the
+    /// accelerometer norm's relative deviation from gravity, `dm` the field norm's from the
+    /// reference) for the frames to take over a clipping: at the anchor and at every sample
+    /// since, so that a clipping in fast handheld motion (centripetal acceleration) is left
+    /// to the slopes' estimate. Default
+    /// [`CLIP_FRAMES_TOLERANCE`](crate::presets::CLIP_FRAMES_TOLERANCE).
+    pub clip_frames_tolerance: T,
     /// Whether a fault of all axes (frozen, missing) is first bridged with a held rate
     /// rather than the frames, for as long as the errors measured before the fault say it is
     /// the better guess (see `BridgeHistory`). Default true.
@@ -291,6 +310,10 @@ struct ClipBridge<T: Real> {
     anchor_acceleration: T,
     since_anchor: UnitQuaternion<T>,
     lost: Vector3<T>,
+    /// Whether the frames' accelerometer and field have been gravity and the reference field
+    /// (their non-gravity share within [`GyroFaultConfig::clip_frames_tolerance`]) at the
+    /// anchor and at every sample since.
+    eligible: bool,
 }
 
 impl<T: Real> GyroMonitor<T> {
@@ -505,7 +528,7 @@ impl<T: Real> GyroMonitor<T> {
 
     /// The saturation bridge at one sample, before the frame of the sample is recorded:
     /// opens at the first clipped sample, anchored at the last frame before it.
-    fn open_clip_bridge(&mut self, health: GyroHealth, acceleration: T) {
+    fn open_clip_bridge(&mut self, health: GyroHealth, acceleration: T, tolerance: T) {
         if let (GyroHealth::Saturated(_), None, Some(anchor)) = (health, self.clip, self.last_frame)
         {
             self.clip = Some(ClipBridge {
@@ -513,6 +536,7 @@ impl<T: Real> GyroMonitor<T> {
                 anchor_acceleration: acceleration,
                 since_anchor: self.since_frame,
                 lost: Vector3::zeros(),
+                eligible: acceleration <= tolerance,
             });
         }
     }
@@ -538,12 +562,17 @@ impl<T: Real> GyroMonitor<T> {
         let Some(mut c) = self.clip else {
             return false;
         };
+        c.eligible &= acceleration <= config.clip_frames_tolerance;
         if let GyroHealth::Saturated(axes) = health {
             let excess = self.clip_excess(config, inc.dt);
             for i in 0..3 {
                 if axes & (1 << i) != 0 {
-                    // (lost + excess)² - lost² - excess² (the excess² is already in `inc`).
-                    inc.covariance[(i, i)] += T::lit(2.0) * c.lost[i] * excess;
+                    // (lost + excess)² - lost² - excess² (the excess² is already in `inc`),
+                    // where the clipped samples carry the excess as noise (without the
+                    // slopes' estimate).
+                    if !config.clip_slopes {
+                        inc.covariance[(i, i)] += T::lit(2.0) * c.lost[i] * excess;
+                    }
                     c.lost[i] += excess;
                 }
             }
@@ -573,7 +602,12 @@ impl<T: Real> GyroMonitor<T> {
                 correction[i] * correction[i] <= T::lit(9.0) * cov[(i, i)]
             }
         });
-        if frames_better {
+        if frames_better && c.eligible {
+            // What the frames take back of a clipping's loss is not added again at its end
+            // (the slopes' estimate subtracts the corrections injected meanwhile).
+            if let Some(v) = self.injected.as_mut() {
+                *v += correction;
+            }
             inc.dtheta = step;
             inc.covariance = cov;
             inc.carries_gyro_bias = false;
@@ -612,7 +646,7 @@ impl<T: Real> GyroMonitor<T> {
             // place of the whole rate were tried: on BROAD's fast rotations their noise
             // costs more than the clipping; see `follow_clip_bridge` for when they take
             // over.)
-            if config.clip_slopes && !config.clip_frames {
+            if config.clip_slopes {
                 return out;
             }
             let excess = self.clip_excess(config, inc.dt);
@@ -691,10 +725,13 @@ impl<T: Real, S: triaid_measurement::IncrementSource<T> + Clone> super::Eskf<T, 
         let Some(config) = self.config.gyro_fault.as_ref() else {
             return GyroHealth::Healthy;
         };
-        // What TRIAD carries besides the attitude, as an angle (only for `clip_frames`): the
-        // non-gravity acceleration, at least |(|f| - g) / g| rad, and a field disturbance, at
-        // least the field norm's relative deviation from the reference.
-        let acceleration = if config.clip_frames {
+        let health = self.state.gyro.check(config, sample);
+        // What TRIAD carries besides the attitude, as an angle (only for `clip_frames`, where
+        // a clipping opens or is followed): the non-gravity acceleration, at least
+        // |(|f| - g) / g| rad, and a field disturbance, at least the field norm's relative
+        // deviation from the reference.
+        let clipping = matches!(health, GyroHealth::Saturated(_)) || self.state.gyro.clip.is_some();
+        let acceleration = if config.clip_frames && clipping {
             let g = self.state.gravity.magnitude;
             let field = match (sample.mag, self.state.heading.gate.reference) {
                 (Some(m), Some(r)) if r.norm > T::zero() => ((m.norm() - r.norm) / r.norm).abs(),
@@ -705,8 +742,7 @@ impl<T: Real, S: triaid_measurement::IncrementSource<T> + Clone> super::Eskf<T, 
         } else {
             T::zero()
         };
-        let health = self.state.gyro.check(config, sample);
-        if config.clip_slopes && !config.clip_frames {
+        if config.clip_slopes {
             // The rotation lost to a clipping that has just ended (see `ClipExcess`), with
             // the shape model's error, taken as large as the estimate, as its covariance.
             if let (Some(w), false) = (sample.gyro, health.is_all_axes()) {
@@ -744,7 +780,7 @@ impl<T: Real, S: triaid_measurement::IncrementSource<T> + Clone> super::Eskf<T, 
         }
         let monitor = &mut self.state.gyro;
         if config.clip_frames {
-            monitor.open_clip_bridge(health, acceleration);
+            monitor.open_clip_bridge(health, acceleration, config.clip_frames_tolerance);
         }
         match (health, sample.gyro) {
             (GyroHealth::Healthy, Some(w)) if config.hold_rate => {
