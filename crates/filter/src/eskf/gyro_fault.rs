@@ -84,7 +84,7 @@ pub struct GyroFaultConfig<T> {
     /// loses 60 deg, its specific force within 1.1 % of gravity) `eskf` goes from 4.25 deg
     /// total RMSE (the slopes alone) to 1.51 (healthy, 2000 dps: 1.38). On BROAD's fast
     /// handheld rotations, where the frames err by 10-60 deg (centripetal acceleration,
-    /// magnetometer latency), the tolerance leaves almost every clipping to the slopes
+    /// magnetometer latency), the tolerance leaves all but two of 624 clippings to the slopes
     /// (`saturate:500` 4.80 -> 4.85 deg; without the tolerance the frames took 4.80 to 13.60).
     /// A horizontal acceleration that leaves the norm as it is passes the tolerance: the
     /// frames then still have to agree with the gyro on its unclipped axes.
