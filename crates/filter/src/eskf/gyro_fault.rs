@@ -730,8 +730,9 @@ impl<T: Real, S: triaid_measurement::IncrementSource<T> + Clone> super::Eskf<T, 
         // a clipping opens or is followed): the non-gravity acceleration, at least
         // |(|f| - g) / g| rad, and a field disturbance, at least the field norm's relative
         // deviation from the reference.
-        let clipping = matches!(health, GyroHealth::Saturated(_)) || self.state.gyro.clip.is_some();
-        let acceleration = if config.clip_frames && clipping {
+        let clip_bridge = config.clip_frames
+            && (matches!(health, GyroHealth::Saturated(_)) || self.state.gyro.clip.is_some());
+        let acceleration = if clip_bridge {
             let g = self.state.gravity.magnitude;
             let field = match (sample.mag, self.state.heading.gate.reference) {
                 (Some(m), Some(r)) if r.norm > T::zero() => ((m.norm() - r.norm) / r.norm).abs(),
@@ -779,7 +780,7 @@ impl<T: Real, S: triaid_measurement::IncrementSource<T> + Clone> super::Eskf<T, 
             }
         }
         let monitor = &mut self.state.gyro;
-        if config.clip_frames {
+        if clip_bridge {
             monitor.open_clip_bridge(health, acceleration, config.clip_frames_tolerance);
         }
         match (health, sample.gyro) {
@@ -807,9 +808,7 @@ impl<T: Real, S: triaid_measurement::IncrementSource<T> + Clone> super::Eskf<T, 
             monitor.bridged = health.is_all_axes() && frame_inc.is_some();
             *inc = monitor.bridge(config, health, inc, frame_inc);
         }
-        if config.clip_frames
-            && monitor.follow_clip_bridge(config, health, inc, frame, acceleration)
-        {
+        if clip_bridge && monitor.follow_clip_bridge(config, health, inc, frame, acceleration) {
             monitor.bridged = true;
         }
         health
