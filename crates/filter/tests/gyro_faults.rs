@@ -689,6 +689,34 @@ fn during_a_held_rate_the_magnetometer_keeps_the_heading() {
 
 /// A level body at rest for 10 s, then turning back and forth about the vertical,
 /// `3 sin(pi (t - 10))` rad/s.
+/// The largest change of the signed heading error from a clipping's first sample to the
+/// second sample after it (when the slopes' estimate has been added), and the clippings.
+#[derive(Default)]
+struct ClipJumps {
+    jump: f64,
+    clips: usize,
+    at_start: Option<f64>,
+    since_end: Option<usize>,
+}
+
+impl ClipJumps {
+    /// Follows one sample: whether it was clipped, and its signed heading error `e` (rad).
+    fn follow(&mut self, clipped: bool, e: f64) {
+        if clipped {
+            self.at_start.get_or_insert(e);
+            self.since_end = Some(0);
+        } else if let Some(n) = self.since_end.as_mut() {
+            *n += 1;
+            if *n == 2 {
+                let start = self.at_start.take().expect("set at the clipping's start");
+                self.jump = self.jump.max((e - start).abs());
+                self.clips += 1;
+                self.since_end = None;
+            }
+        }
+    }
+}
+
 fn swinging(t: f64) -> Vector3<f64> {
     let swing = (t - 10.0).max(0.0);
     Vector3::z() * (3.0 * (std::f64::consts::PI * swing).sin())
@@ -727,8 +755,7 @@ fn the_rotation_lost_to_clipping_is_estimated_from_the_slopes() {
         sim.rate = Some(swinging);
         let mut f = Eskf::new(config).unwrap();
         f.update(&sim.first().sample).unwrap();
-        let (mut rest, mut jump, mut clips) = (Vec::new(), 0.0f64, 0);
-        let (mut at_start, mut since_end) = (None, None::<usize>);
+        let (mut rest, mut jumps) = (Vec::new(), ClipJumps::default());
         while sim.advance_time() < 30.0 {
             let mut st = sim.advance();
             let t = st.sample.t;
@@ -738,24 +765,14 @@ fn the_rotation_lost_to_clipping_is_estimated_from_the_slopes() {
             if (5.0..10.0).contains(&t) {
                 rest.push(e);
             }
-            if clipped {
-                at_start.get_or_insert(e);
-                since_end = Some(0);
-            } else if let Some(n) = since_end.as_mut() {
-                *n += 1;
-                if *n == 2 {
-                    jump = jump.max((e - at_start.take().unwrap()).abs());
-                    clips += 1;
-                    since_end = None;
-                }
-            }
+            jumps.follow(clipped, e);
         }
         let steps = (duration / s.dt).ceil() as usize + 2;
         let noise = rest
             .windows(steps)
             .map(|w| (w[w.len() - 1] - w[0]).abs())
             .fold(0.0, f64::max);
-        (jump, noise, clips)
+        (jumps.jump, noise, jumps.clips)
     };
     let (with, noise, clips) = run(true);
     let (without, _, _) = run(false);
@@ -889,9 +906,7 @@ fn frames_take_a_clipping_over_only_while_they_see_gravity() {
         sim.rate = Some(swinging);
         let mut f = Eskf::new(config).unwrap();
         f.update(&sim.first().sample).unwrap();
-        let (mut jump, mut taken, mut clips) = (0.0f64, 0usize, 0);
-        let (mut at_start, mut since_end) = (None, None::<usize>);
-        let mut estimates = Vec::new();
+        let (mut jumps, mut taken, mut estimates) = (ClipJumps::default(), 0usize, Vec::new());
         while sim.advance_time() < 30.0 {
             let mut st = sim.advance();
             let t = st.sample.t;
@@ -908,20 +923,9 @@ fn frames_take_a_clipping_over_only_while_they_see_gravity() {
             }
             let est = f.nav_from_body().unwrap();
             estimates.push(est);
-            let e = signed_heading_error(&est, &st.truth);
-            if clipped {
-                at_start.get_or_insert(e);
-                since_end = Some(0);
-            } else if let Some(n) = since_end.as_mut() {
-                *n += 1;
-                if *n == 2 {
-                    jump = jump.max((e - at_start.take().unwrap()).abs());
-                    clips += 1;
-                    since_end = None;
-                }
-            }
+            jumps.follow(clipped, signed_heading_error(&est, &st.truth));
         }
-        (jump, taken, clips, estimates)
+        (jumps.jump, taken, jumps.clips, estimates)
     };
     let (on_axis, taken, clips, _) = run(true, false, true);
     let (slopes_only, ..) = run(false, false, true);
