@@ -230,10 +230,10 @@ pub const HEADING_NOISE_FLOOR: f64 = 0.02;
 pub const SHARED_SAMPLES_VARIANCE_SCALE: f64 = 2.0;
 /// [`SHARED_SAMPLES_VARIANCE_SCALE`] on a standard deviation: its square root.
 pub const SHARED_SAMPLES_STD_SCALE: f64 = SQRT_2;
-/// [`GyroFaultConfig::clip_frames_tolerance`](crate::GyroFaultConfig::clip_frames_tolerance):
-/// three standard deviations of the frames' accelerometer noise ([`FRAME_ACCEL_NOISE_STD`])
-/// relative to gravity, about 3 %: the frames take over a clipped gyro only while their
-/// specific force is gravity within its own noise.
+/// The default of [`GyroFaultConfig::clip_frames_tolerance`], three standard deviations of the
+/// frames' accelerometer noise ([`FRAME_ACCEL_NOISE_STD`]) relative to gravity, about 3 %:
+/// the frames take over a clipped gyro only while their specific force is gravity within
+/// its own noise.
 pub const CLIP_FRAMES_TOLERANCE: f64 = 3.0 * FRAME_ACCEL_NOISE_STD / 9.806_65;
 /// Largest angle between a TRIAD frame's accelerometer and the low-passed one for the frame
 /// to be fused (`eskf-gyro-triaid`, whose only tilt reference is the frames): 1.5 deg, about
