@@ -78,8 +78,7 @@ pub fn toml_text(config: &Bound<'_, PyAny>) -> PyResult<String> {
         return Ok(text.to_cow()?.into_owned());
     }
     if let Ok(d) = config.cast::<PyDict>() {
-        return toml::to_string(&table(d, "")?)
-            .map_err(|e| value_error(format!("config: {e}")));
+        return toml::to_string(&table(d, "")?).map_err(|e| value_error(format!("config: {e}")));
     }
     Err(not_a_config(config))
 }

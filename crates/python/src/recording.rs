@@ -163,10 +163,15 @@ pub fn evaluate_json(
         .map(crate::config::toml_text)
         .transpose()?;
     let fault = inject
-        .map(|m| m.parse::<GyroFault>().map_err(|e| value_error(format!("inject: {e}"))))
+        .map(|m| {
+            m.parse::<GyroFault>()
+                .map_err(|e| value_error(format!("inject: {e}")))
+        })
         .transpose()?;
     if decimate == Some(0) {
-        return Err(value_error("decimate: expected a whole number of rows, 1 or more"));
+        return Err(value_error(
+            "decimate: expected a whole number of rows, 1 or more",
+        ));
     }
     if start_before_motion.is_some_and(|s| !(s.is_finite() && s >= 0.0)) {
         return Err(value_error(
