@@ -158,6 +158,11 @@ impl<T: Real> BridgeHistory<T> {
     /// Ends the stretch of healthy samples (a fault, a gap): the ticks restart, the curves
     /// stay.
     pub fn interrupt(&mut self) {
+        // Nothing followed since the last interruption (or the start): nothing to end (the
+        // ring is not cleared again at every sample of a fault).
+        if self.next_tick.is_none() {
+            return;
+        }
         self.ring = [None; RING];
         self.ticks = 0;
         self.next_tick = None;

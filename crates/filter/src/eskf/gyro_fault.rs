@@ -686,6 +686,12 @@ impl<T: Real> GyroMonitor<T> {
 }
 
 impl<T: Real, S: triaid_measurement::IncrementSource<T> + Clone> super::Eskf<T, S> {
+    /// Whether TRIAD frames can bridge a faulted gyro: the filter builds them and uses the
+    /// magnetometer (not 6-axis).
+    pub(super) fn bridges_with_frames(&self) -> bool {
+        self.config.triaid.is_some() && !self.state.six_axis
+    }
+
     /// Whether a sample without a gyro value is bridged (gyro propagation with the monitor and
     /// TRIAD frames to bridge with) rather than refused.
     pub(super) fn bridges_missing_gyro(&self) -> bool {
@@ -726,6 +732,12 @@ impl<T: Real, S: triaid_measurement::IncrementSource<T> + Clone> super::Eskf<T, 
             return GyroHealth::Healthy;
         };
         let health = self.state.gyro.check(config, sample);
+        // A held rate is chosen only to bridge until the frames take over (see `follow_held`):
+        // without frames the history is not followed. (Held for a whole fault, with the
+        // accelerometer low-pass going on as with a working gyro, it was tried: `eskf-6d`
+        // `freeze:10:1` inclination 12.5 -> 23.3 deg, `eskf-gyro-vector` total 22.8 -> 43.0;
+        // the frozen value with white noise and the low-pass restarted recover faster.)
+        let follow_history = config.hold_rate && self.bridges_with_frames();
         // What TRIAD carries besides the attitude, as an angle (only for `clip_frames`, where
         // a clipping opens or is followed): the non-gravity acceleration, at least
         // |(|f| - g) / g| rad, and a field disturbance, at least the field norm's relative
@@ -784,7 +796,7 @@ impl<T: Real, S: triaid_measurement::IncrementSource<T> + Clone> super::Eskf<T, 
             monitor.open_clip_bridge(health, acceleration, config.clip_frames_tolerance);
         }
         match (health, sample.gyro) {
-            (GyroHealth::Healthy, Some(w)) if config.hold_rate => {
+            (GyroHealth::Healthy, Some(w)) if follow_history => {
                 // The last frame is the stretch's latest once one came in it: every frame of
                 // a healthy sample is pushed below (no rate is held then).
                 let latest = frame.or(monitor.last_frame.as_ref()).map(|f| &f.matrix);

@@ -480,11 +480,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         let body_change = self.propagate(inc);
         // The rotation since the last frame is only needed to bridge with frames, which a
         // 6-axis filter has none of.
-        if gyro_propagation
-            && self.config.gyro_fault.is_some()
-            && self.config.triaid.is_some()
-            && !self.state.six_axis
-        {
+        if gyro_propagation && self.config.gyro_fault.is_some() && self.bridges_with_frames() {
             self.state.gyro.advance(&body_change.0, frame.is_some());
         }
         if health.is_faulted() {
