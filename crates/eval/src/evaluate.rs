@@ -175,6 +175,25 @@ pub struct EvalOptions {
 }
 
 impl EvalOptions {
+    /// Refuses options that describe no replay: `decimate` of 0 rows, `start_before_motion`
+    /// not a finite duration of 0 s or more (errors name the option).
+    pub fn check(&self) -> Result<(), EvalError> {
+        if self.decimate == Some(0) {
+            return Err(EvalError::Invalid(
+                "decimate: expected a whole number of rows, 1 or more".into(),
+            ));
+        }
+        if self
+            .start_before_motion
+            .is_some_and(|s| !(s.is_finite() && s >= 0.0))
+        {
+            return Err(EvalError::Invalid(
+                "start_before_motion: expected a finite duration in s, 0 or more".into(),
+            ));
+        }
+        Ok(())
+    }
+
     /// Prepares the freshly read `records` as these options ask: played backwards, at the
     /// lower rate, cut to start before the motion, then the fault model applied (in that
     /// order: a fault's windows count from the first row of the recording the filters see).
@@ -392,6 +411,7 @@ where
     B: Fn(&str) -> Result<DynFilter, EvalError>,
     F: Fn(&mut [Record<f64>]),
 {
+    options.check()?;
     for f in filters {
         build(f)?;
     }
@@ -621,7 +641,8 @@ where
     F: Fn(&mut [Record<f64>]) + Sync,
     P: Fn() + Sync,
 {
-    // Fail on an unknown filter before reading any file.
+    // Fail on bad options or an unknown filter before reading any file.
+    options.check()?;
     for f in filters {
         build(f)?;
     }

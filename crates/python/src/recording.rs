@@ -168,16 +168,6 @@ pub fn evaluate_json(
                 .map_err(|e| value_error(format!("inject: {e}")))
         })
         .transpose()?;
-    if decimate == Some(0) {
-        return Err(value_error(
-            "decimate: expected a whole number of rows, 1 or more",
-        ));
-    }
-    if start_before_motion.is_some_and(|s| !(s.is_finite() && s >= 0.0)) {
-        return Err(value_error(
-            "start_before_motion: expected a finite duration in s, 0 or more",
-        ));
-    }
     let calibration = calibration
         .map(|p| evaluate::load_calibration(&p))
         .transpose()

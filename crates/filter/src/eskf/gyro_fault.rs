@@ -76,8 +76,8 @@ pub struct GyroFaultConfig<T> {
     /// Whether the TRIAD frames may take over a clipped gyro (see `follow_clip_bridge`): at a
     /// frame, the whole rotation since the last frame before the clipping is taken from the
     /// frames where they measure the clipped axes better than the clipped gyro, provided
-    /// their specific force and field have been gravity and the reference field since that
-    /// frame (within [`Self::clip_frames_tolerance`]); what they take back is not added again
+    /// their specific force and field have been gravity and the reference field since the
+    /// clipping began (within [`Self::clip_frames_tolerance`]); what they take back is not added again
     /// by the slopes' estimate ([`Self::clip_slopes`]) when the clipping ends. Default true.
     /// On the simulated AH100B flight with an aileron roll at the 250 dps setting
     /// (`simulate --scenario flight-roll --gyro-range 250`: the roll clips for 0.8 s and
@@ -113,8 +113,8 @@ pub struct GyroFaultConfig<T> {
     /// With [`Self::clip_frames`]: the largest share of the frames' specific force and field
     /// that is not gravity and the reference field (`sqrt(da² + dm²)`, `da` the
     /// accelerometer norm's relative deviation from gravity, `dm` the field norm's from the
-    /// reference) for the frames to take over a clipping: at the anchor and at every sample
-    /// since, so that a clipping in fast handheld motion (centripetal acceleration) is left
+    /// reference) for the frames to take over a clipping: at every sample from the clipping's
+    /// first on, so that a clipping in fast handheld motion (centripetal acceleration) is left
     /// to the slopes' estimate. Default
     /// [`CLIP_FRAMES_TOLERANCE`](crate::presets::CLIP_FRAMES_TOLERANCE).
     pub clip_frames_tolerance: T,
@@ -310,9 +310,10 @@ struct ClipBridge<T: Real> {
     anchor_acceleration: T,
     since_anchor: UnitQuaternion<T>,
     lost: Vector3<T>,
-    /// Whether the frames' accelerometer and field have been gravity and the reference field
-    /// (their non-gravity share within [`GyroFaultConfig::clip_frames_tolerance`]) at the
-    /// anchor and at every sample since.
+    /// Whether the samples' accelerometer and field have been gravity and the reference field
+    /// (their non-gravity share within [`GyroFaultConfig::clip_frames_tolerance`]) at every
+    /// sample since the bridge opened (the first clipped one, which stands for the anchor as
+    /// in `anchor_acceleration`).
     eligible: bool,
 }
 
@@ -528,7 +529,7 @@ impl<T: Real> GyroMonitor<T> {
 
     /// The saturation bridge at one sample, before the frame of the sample is recorded:
     /// opens at the first clipped sample, anchored at the last frame before it.
-    fn open_clip_bridge(&mut self, health: GyroHealth, acceleration: T, tolerance: T) {
+    fn open_clip_bridge(&mut self, health: GyroHealth, acceleration: T) {
         if let (GyroHealth::Saturated(_), None, Some(anchor)) = (health, self.clip, self.last_frame)
         {
             self.clip = Some(ClipBridge {
@@ -536,7 +537,8 @@ impl<T: Real> GyroMonitor<T> {
                 anchor_acceleration: acceleration,
                 since_anchor: self.since_frame,
                 lost: Vector3::zeros(),
-                eligible: acceleration <= tolerance,
+                // Tested at every sample from this one on (`follow_clip_bridge`).
+                eligible: true,
             });
         }
     }
@@ -793,7 +795,7 @@ impl<T: Real, S: triaid_measurement::IncrementSource<T> + Clone> super::Eskf<T, 
         }
         let monitor = &mut self.state.gyro;
         if clip_bridge {
-            monitor.open_clip_bridge(health, acceleration, config.clip_frames_tolerance);
+            monitor.open_clip_bridge(health, acceleration);
         }
         match (health, sample.gyro) {
             (GyroHealth::Healthy, Some(w)) if follow_history => {
