@@ -238,6 +238,41 @@ fn all_public_trials_meet_the_reported_figures() {
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
+/// The reported covariance against the errors on the 15 public trials: for each ESKF variant
+/// with gyro propagation, the median over the trials of each trial's mean `inclination error²
+/// / reported tilt variance` (`eval`'s consistency). None claims much more than it has (at
+/// most 2, issue #10's bound for an honest covariance; `eskf`, `eskf-gyro-vector` and
+/// `eskf-6d` are cautious, 0.32). `eskf-gyro-triaid`, whose only tilt reference is the TRIAD
+/// frames, reports their linear acceleration and the accelerometer's residual bias
+/// (`TriaidFusionConfig::report_acceleration`, `residual_bias`) and so lies within [0.5, 2]
+/// (measured 0.85; it claimed 49 times too little before they were reported).
+#[test]
+#[ignore = "needs ../shared/data/broad; run by .ci/run"]
+fn the_reported_tilt_variance_is_no_more_confident_than_the_errors() {
+    let dir = shared_broad().expect("../shared/data/broad must exist for this check");
+    let files = find_recordings(&[dir]).expect("recordings");
+    let variants = ["eskf", "eskf-gyro-vector", "eskf-6d", "eskf-gyro-triaid"].map(String::from);
+    let eval = evaluate_files(&files, &variants, build_filter, || {}).expect("evaluation");
+    let mut failures = Vec::new();
+    for v in &variants {
+        let mut ratios: Vec<f64> = eval
+            .results
+            .iter()
+            .filter(|r| &r.filter == v)
+            .map(|r| r.scores.consistency.expect("a covariance").inclination)
+            .collect();
+        assert_eq!(ratios.len(), 15, "{v}");
+        ratios.sort_by(f64::total_cmp);
+        let median = ratios[ratios.len() / 2];
+        println!("{v}: median inclination error² / reported variance {median:.3}");
+        let low = if v == "eskf-gyro-triaid" { 0.5 } else { 0.0 };
+        if !(low..=2.0).contains(&median) {
+            failures.push(format!("{v}: median {median:.3} outside [{low}, 2]"));
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
 /// The generalisation protocol (issue #7): leave-one-kind-out cross-validation over the
 /// public trials of the candidate settings in `crates/eval/assets/cv-eskf.toml`. For each kind
 /// of motion the candidate best on the other kinds is scored on the held-out kind; a default

@@ -475,6 +475,8 @@ impl<T: Real> Default for TriaidFusionConfig<T> {
             components: FrameComponents::All,
             period: UPDATE_PERIOD,
             max_accel_deviation: None,
+            residual_bias: T::lit(ACCEL_RESIDUAL_BIAS),
+            report_acceleration: true,
         }
     }
 }

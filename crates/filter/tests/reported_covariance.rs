@@ -3,7 +3,9 @@
 //! (`GravityConfig::report_acceleration`), the gyro's rate error in it
 //! (`GravityConfig::rate_error`), the heading error that tilt drags with it, and the spread of
 //! the field's direction where the sensor moves
-//! (`HeadingConfig::report_field_spread`); none changes the estimate.
+//! (`HeadingConfig::report_field_spread`), and where the TRIAD frames are the only tilt
+//! reference, the accelerometer bias in them (`TriaidFusionConfig::residual_bias`); none
+//! changes the estimate.
 
 mod sim;
 
@@ -32,12 +34,12 @@ fn heading_error(est: &UnitQuaternion<f64>, truth: &UnitQuaternion<f64>) -> f64 
 /// The sensor at rest for 10 s with an accelerometer bias drawn per run from N(0, sigma²)
 /// per axis (3 mg, the preset): the estimate's tilt follows the biased specific force, so its
 /// inclination error is the bias across the vertical over g, which no update can see. With
-/// `residual_bias` = sigma the reported tilt variance covers it: over the runs the mean of
-/// `error² / tilt variance` is 1 (each term is about chi-square(2) / 2, variance 1, so the
-/// mean of K runs has standard deviation 1 / sqrt(K): bound 5 / sqrt(K)). Without it the
-/// covariance claims far more (the noise alone, about 30 times less variance).
-#[test]
-fn an_accelerometer_bias_is_covered_by_the_reported_tilt_variance() {
+/// the residual bias (`residual` sets it on `config`) at sigma, the reported tilt variance
+/// covers it: over the runs the mean of `error² / tilt variance` is 1 (each term is about
+/// chi-square(2) / 2, variance 1, so the mean of K runs has standard deviation 1 / sqrt(K):
+/// bound 5 / sqrt(K)). Without it the covariance claims far more (the noise alone, about 30
+/// times less variance).
+fn accelerometer_bias_covered(variant: Variant, residual: fn(&mut EskfConfig<f64>, f64)) {
     const RUNS: usize = 300;
     let sigma = triaid_filter::presets::ACCEL_RESIDUAL_BIAS;
     let draw = Normal::new(0.0, sigma).unwrap();
@@ -63,19 +65,40 @@ fn an_accelerometer_bias_is_covered_by_the_reported_tilt_variance() {
             accel_bias: Vector3::from_fn(|_, _| draw.sample(&mut rng)),
             ..Sensors::default()
         };
-        let mut config = eskf_config(Variant::Eskf, &s);
-        config.gravity.as_mut().unwrap().residual_bias = sigma;
+        let mut config = eskf_config(variant, &s);
+        residual(&mut config, sigma);
         covered += run(s, config, 100 + k as u64);
         if k < 20 {
-            config.gravity.as_mut().unwrap().residual_bias = 0.0;
+            residual(&mut config, 0.0);
             alone += run(s, config, 100 + k as u64);
         }
     }
     let (covered, alone) = (covered / RUNS as f64, alone / 20.0);
     let bound = 5.0 / (RUNS as f64).sqrt();
-    eprintln!("mean error² / tilt variance: {covered:.3} (bound 1 ± {bound:.3}); without the bias {alone:.1}");
+    eprintln!(
+        "{}: mean error² / tilt variance: {covered:.3} (bound 1 ± {bound:.3}); without the bias {alone:.1}",
+        variant.name()
+    );
     assert!((covered - 1.0).abs() < bound, "{covered}");
     assert!(alone > 5.0, "{alone}");
+}
+
+/// [`accelerometer_bias_covered`] for the gravity observation (`GravityConfig::residual_bias`).
+#[test]
+fn an_accelerometer_bias_is_covered_by_the_reported_tilt_variance() {
+    accelerometer_bias_covered(Variant::Eskf, |c, b| {
+        c.gravity.as_mut().unwrap().residual_bias = b;
+    });
+}
+
+/// [`accelerometer_bias_covered`] where the TRIAD frames are the only tilt reference
+/// (`eskf-gyro-triaid`, `TriaidFusionConfig::residual_bias`): a bias tilts every frame's
+/// anchor alike.
+#[test]
+fn an_accelerometer_bias_in_the_frames_is_covered_by_the_reported_tilt_variance() {
+    accelerometer_bias_covered(Variant::EskfGyroTriaid, |c, b| {
+        c.triaid.as_mut().unwrap().residual_bias = b;
+    });
 }
 
 /// The field's direction at the sensor, a unit vector `u` (the default field: north, 68 deg

@@ -130,6 +130,38 @@ pub struct TriaidFusionConfig<T> {
     /// depend on the estimate. `None` disables it. Default `None`.
     #[cfg_attr(feature = "serde", serde(with = "crate::switch::value"))]
     pub max_accel_deviation: Option<T>,
+    /// The accelerometer's residual bias after calibration, standard deviation per axis,
+    /// m/s², that the reported attitude covariance
+    /// ([`AttitudeFilter::attitude_covariance`](crate::AttitudeFilter::attitude_covariance))
+    /// covers where the frames are the only tilt reference (their tilt fused,
+    /// [`FrameComponents::All`], with gyro propagation and no gravity observation): a bias
+    /// `b` tilts every frame's anchor by `b / g`, which no frame can see, so each tilt axis
+    /// gets `(residual_bias / g)²`, as [`GravityConfig::residual_bias`] gives the gravity
+    /// observation's. The filter's own covariance, which weighs the frames, is left alone.
+    /// Default [`ACCEL_RESIDUAL_BIAS`].
+    ///
+    /// [`ACCEL_RESIDUAL_BIAS`]: crate::presets::ACCEL_RESIDUAL_BIAS
+    pub residual_bias: T,
+    /// Whether the reported attitude covariance covers the linear acceleration in the frames
+    /// where they are the only tilt reference (as for [`Self::residual_bias`]). Each frame's
+    /// anchor is the raw accelerometer, whose direction the frame's covariance gives the
+    /// white sensor noise alone (`sigma_a²` per axis); in motion it also carries the linear
+    /// acceleration. Taking that as alike in every direction, as
+    /// [`GravityConfig::report_acceleration`] does, its variance per axis is the mean square
+    /// of the relative norm deviation `(|f| - g) / g` at the fused frames, low-passed over
+    /// [`ACCEL_LOWPASS_TAU`] about its own mean over [`GRAVITY_LEARNING_TAU`], less
+    /// `sigma_a²`: the frames err by `1 + that / sigma_a²` times the variance they were
+    /// weighed with, and so does the tilt they give the estimate, which is reported with
+    /// its tilt variance scaled so (their errors taken as white: those of a motion that
+    /// outlasts the frames' averaging are averaged less). The filter's own covariance,
+    /// which weighs the frames, is left alone. Default true: on the 15 public BROAD trials
+    /// `eskf-gyro-triaid`'s median inclination error² / reported variance goes from 48.7
+    /// to 0.85 (9.6 with the residual bias alone; per trial 0.07, the phone's vibration, to
+    /// 6.2, trial 30, whose accelerometer errs beyond its residual bias).
+    ///
+    /// [`ACCEL_LOWPASS_TAU`]: crate::presets::ACCEL_LOWPASS_TAU
+    /// [`GRAVITY_LEARNING_TAU`]: crate::presets::GRAVITY_LEARNING_TAU
+    pub report_acceleration: bool,
 }
 
 impl<T> TriaidFusionConfig<T> {
@@ -744,6 +776,7 @@ impl<T: Real> EskfConfig<T> {
                     check_positive(g, "triaid.gate")?;
                 }
                 check_non_negative_f64(c.period, "triaid.period")?;
+                check_non_negative(c.residual_bias, "triaid.residual_bias")?;
                 if c.correlation == TriaidCorrelation::Independent && p == Propagation::Gyro {
                     return Err(invalid(
                         "triaid.correlation",

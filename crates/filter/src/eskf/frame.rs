@@ -8,26 +8,51 @@ use triaid_measurement::{
 };
 
 use super::config::FrameComponents;
-use super::gravity::tangent_basis;
+use super::gravity::{tangent_basis, NormDeviation};
 use super::heading::HeadingMean;
 use super::kernels::Jacobian;
 use super::state::rot;
 use super::update::Projection;
 use super::{period_elapsed, Eskf};
+use crate::presets::ACCEL_LOWPASS_TAU;
 use crate::{FilterError, FusionOutcome, RejectReason};
 
 /// The frames' running state: their heading innovations gathered since the last update (see
-/// [`TriaidFusionConfig::period`](super::TriaidFusionConfig::period)).
+/// [`TriaidFusionConfig::period`](super::TriaidFusionConfig::period)), and what the reported
+/// covariance takes from the fused frames where they are the only tilt reference (see
+/// [`TriaidFusionConfig::report_acceleration`](super::TriaidFusionConfig::report_acceleration)).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct FrameState<T: Real> {
     pub mean: HeadingMean<T>,
+    /// The raw accelerometer's relative norm deviation at the fused frames.
+    pub accel_deviation: NormDeviation<T>,
+    /// Time of the last fused frame, s.
+    pub last_fused: Option<f64>,
+    /// The last fused frame's accelerometer direction variance per axis, rad² (its `iso`,
+    /// times the noise scale it was fused with).
+    pub anchor_var: T,
 }
 
 impl<T: Real> FrameState<T> {
     pub fn new() -> Self {
         Self {
             mean: HeadingMean::new(),
+            accel_deviation: NormDeviation::new(),
+            last_fused: None,
+            anchor_var: T::zero(),
         }
+    }
+
+    /// The tilt variance per axis the fused frames' linear acceleration adds to the reported
+    /// covariance, given the estimate's `tilt_var` per axis (rad²; see
+    /// [`TriaidFusionConfig::report_acceleration`](super::TriaidFusionConfig::report_acceleration)):
+    /// `tilt_var` times the frames' variance beyond the one they were weighed with, over it.
+    pub fn acceleration_variance(&self, tilt_var: T) -> T {
+        if !(self.anchor_var > T::zero()) {
+            return T::zero();
+        }
+        let excess = (self.accel_deviation.square - self.anchor_var).max(T::zero());
+        tilt_var * excess / self.anchor_var
     }
 }
 
@@ -142,7 +167,15 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
                     }
                     None => None,
                 },
-                Ok(()) => Some(self.observe_frame(f, components, noise_scale, gate)),
+                Ok(()) => {
+                    let outcome = self.observe_frame(f, components, noise_scale, gate);
+                    if components == FrameComponents::All
+                        && matches!(outcome, FusionOutcome::Fused { .. })
+                    {
+                        self.follow_fused_frame(sample, f, noise_scale);
+                    }
+                    Some(outcome)
+                }
                 Err(reason) => Some(FusionOutcome::Rejected {
                     reason,
                     test_ratio: None,
@@ -159,6 +192,26 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
                     self.status.triaid = Some(self.fuse_heading(y, var, &up, true, None));
                 }
             }
+        }
+    }
+
+    /// Follows a fused frame `f` of `sample`, weighed with `noise_scale`, for the reported
+    /// covariance (see
+    /// [`TriaidFusionConfig::report_acceleration`](super::TriaidFusionConfig::report_acceleration)).
+    fn follow_fused_frame(
+        &mut self,
+        sample: &ImuSample<T>,
+        f: &ObservationFrame<T>,
+        noise_scale: T,
+    ) {
+        let g = self.state.gravity.magnitude;
+        let fs = &mut self.state.frame;
+        let elapsed = fs.last_fused.map_or(0.0, |t| sample.t - t);
+        fs.last_fused = Some(sample.t);
+        fs.anchor_var = f.frame_covariance.iso * noise_scale;
+        if g > T::zero() {
+            fs.accel_deviation
+                .follow(&sample.accel, g, elapsed, ACCEL_LOWPASS_TAU);
         }
     }
 

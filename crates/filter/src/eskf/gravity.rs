@@ -6,7 +6,7 @@
 use nalgebra::{Matrix2, Matrix3, SMatrix, UnitQuaternion, Vector2, Vector3};
 use triaid_measurement::{so3, ImuSample, IncrementSource, Real};
 
-use super::config::{ExternalAccelerationConfig, Propagation};
+use super::config::{ExternalAccelerationConfig, FrameComponents, Propagation};
 use super::kernels::Jacobian;
 use super::state::{block, block_mut, ATT, BIAS};
 use super::update::Projection;
@@ -333,7 +333,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     /// the gravity observation.
     pub(super) fn unestimated_tilt_variance(&self) -> T {
         let Some(g) = self.config.gravity.as_ref() else {
-            return T::zero();
+            return self.frames_unestimated_tilt_variance();
         };
         let tilt = g.residual_bias / self.state.gravity.magnitude;
         let mut var = tilt * tilt;
@@ -358,6 +358,26 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             let gs = &self.state.gravity;
             let turned = rate_error * T::lit(gs.tau_in_use(tau));
             var += gs.rate2_lp * turned * turned + gs.timing_share(T::lit(timing));
+        }
+        var
+    }
+
+    /// [`Self::unestimated_tilt_variance`] where the frames are the only tilt reference (their
+    /// tilt fused, gyro propagation, no gravity observation): the accelerometer's residual
+    /// bias and the linear acceleration in the fused frames (see
+    /// [`TriaidFusionConfig::residual_bias`](super::TriaidFusionConfig::residual_bias)).
+    fn frames_unestimated_tilt_variance(&self) -> T {
+        let Some(c) = self.config.triaid.as_ref().filter(|c| {
+            c.components == FrameComponents::All && self.config.propagation == Propagation::Gyro
+        }) else {
+            return T::zero();
+        };
+        let tilt = c.residual_bias / self.state.gravity.magnitude;
+        let mut var = tilt * tilt;
+        if c.report_acceleration {
+            let up = self.state.predicted_up();
+            let per_axis = self.state.tilt_variance(&up) * T::lit(0.5);
+            var += self.state.frame.acceleration_variance(per_axis);
         }
         var
     }

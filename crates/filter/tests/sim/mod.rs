@@ -229,6 +229,10 @@ pub fn eskf_config(variant: Variant, s: &Sensors) -> EskfConfig<f64> {
     if let Some(t) = c.triaid.as_mut() {
         t.triad.accel_noise = VectorNoise::white(s.accel_std);
         t.triad.mag_noise = VectorNoise::white(mag_rel);
+        // Where the frames are the only tilt reference, the reported covariance covers the
+        // accelerometer's bias and acceleration in them, as the gravity observation's (below).
+        t.residual_bias = s.accel_bias.norm() / 3f64.sqrt();
+        t.report_acceleration = false;
     }
     if let Some(h) = c.heading.as_mut() {
         h.mag_noise_relative = mag_rel * split;
