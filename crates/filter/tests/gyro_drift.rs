@@ -178,7 +178,9 @@ fn a_bias_step_while_turning_is_found_and_learnt() {
 /// vertical, the step is mostly a tilt drift, which the gravity observation corrects, and
 /// it drifts the heading innovations through the tilt; the test must not take that for a
 /// heading drift (the heading error over the last 20 s within 10 % of the error without it;
-/// measured: two of three runs found nothing, the third 7.06 deg against 10.73).
+/// measured: none of the three runs finds the step, heading 6.99, 8.96 and 2.12 deg with and
+/// without; over seeds 80-99 half find it and mostly gain, see the design notes, "The drift
+/// test while tumbling").
 #[test]
 fn a_bias_step_while_tumbling_is_no_worse() {
     let s = Sensors {
