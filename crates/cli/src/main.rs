@@ -203,7 +203,9 @@ enum Command {
     /// `moving`, or the AH100B byte stream).
     Simulate {
         /// Scenario: static, constant-rate, paper-ramp, random, flight, flight-roll (the
-        /// flight with an aileron roll at 110 s, peak 360 deg/s), magnetic-disturbance.
+        /// flight with an aileron roll at 110 s, peak 360 deg/s), magnetic-disturbance,
+        /// back-and-forth (the random rotation with a 2 m/s² sinusoidal acceleration along
+        /// each nav axis at periods of 3.7, 5.3 and 4.4 s).
         #[arg(long, value_name = "NAME")]
         scenario: String,
         /// The gyro's full-scale setting, deg/s: 250, 500 or 2000 (the L3G4200D's; the

@@ -18,7 +18,16 @@ pub const SCENARIO_NAMES: &[&str] = &[
     "flight",
     "flight-roll",
     "magnetic-disturbance",
+    "back-and-forth",
 ];
+
+/// The `back-and-forth` scenario's acceleration along each nav axis, m/s² (amplitude): with
+/// [`BACK_AND_FORTH_PERIODS`] a displacement of about 1 m, a person swinging the sensor in
+/// wide arcs, a ship's sway.
+pub const BACK_AND_FORTH_ACCEL: f64 = 2.0;
+/// The `back-and-forth` scenario's periods along east, north and up, s: slower than a 3 s
+/// accelerometer low-pass averages (it keeps 20-27 % of each).
+pub const BACK_AND_FORTH_PERIODS: [f64; 3] = [3.7, 5.3, 4.4];
 
 /// A boxed trajectory.
 pub type DynTrajectory = Box<dyn Trajectory + Send>;
@@ -65,6 +74,9 @@ pub fn roll_flight() -> Flight {
 /// - `flight-roll`: the demo's flight with an aileron roll at 110 s ([`roll_flight`]).
 /// - `magnetic-disturbance`: the flight with a 25 µT field offset from 40 to 60 s and a
 ///   magnet passing 10 cm away at 90 s.
+/// - `back-and-forth`: `random`'s rotation with its translation replaced by a sinusoidal
+///   acceleration of [`BACK_AND_FORTH_ACCEL`] along each nav axis at
+///   [`BACK_AND_FORTH_PERIODS`], 120 s.
 pub fn scenario(name: &str, duration: Option<f64>, seed: u64) -> Result<Scenario, EvalError> {
     if let Some(d) = duration {
         if !(d.is_finite() && d > 0.0) {
@@ -109,6 +121,18 @@ pub fn scenario(name: &str, duration: Option<f64>, seed: u64) -> Result<Scenario
             seed,
             ..SmoothRandomConfig::default()
         })),
+        "back-and-forth" => Box::new(
+            SmoothRandom::new(&SmoothRandomConfig {
+                duration: d(120.0),
+                seed,
+                ..SmoothRandomConfig::default()
+            })
+            .with_sinusoidal_acceleration(
+                BACK_AND_FORTH_ACCEL,
+                BACK_AND_FORTH_PERIODS,
+                seed,
+            ),
+        ),
         "flight" | "magnetic-disturbance" => Box::new(Flight {
             duration: d(120.0),
             ..Flight::default()

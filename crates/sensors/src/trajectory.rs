@@ -285,6 +285,29 @@ impl SmoothRandom {
         }
     }
 
+    /// This motion's rotation with its translation replaced by one sinusoid of acceleration
+    /// per nav axis, `amplitude` m/s² at `periods` s (phases drawn from `seed`): a slow,
+    /// large back-and-forth motion, which an accelerometer low-pass of a few seconds keeps a
+    /// good part of.
+    pub fn with_sinusoidal_acceleration(
+        mut self,
+        amplitude: f64,
+        periods: [f64; 3],
+        seed: u64,
+    ) -> Self {
+        let mut rng = SensorRng::new(seed, 0x6261_636b);
+        let mut tone = Tone {
+            amplitude: Vector3::repeat(amplitude),
+            frequency_hz: Vector3::from_fn(|k, _| 1.0 / periods[k]),
+            phase: Vector3::zeros(),
+        };
+        for k in 0..3 {
+            tone.phase[k] = std::f64::consts::TAU * rng.uniform();
+        }
+        self.translation = vec![tone];
+        self
+    }
+
     fn phi(&self, t: f64) -> (Vector3<f64>, Vector3<f64>) {
         let mut v = Vector3::zeros();
         let mut d = Vector3::zeros();
@@ -606,6 +629,16 @@ mod tests {
         // fall with h.
         let sr = SmoothRandom::new(&SmoothRandomConfig::default());
         let fl = Flight::default();
+        // The rotation is the motion's own whatever its translation.
+        let swung = SmoothRandom::new(&SmoothRandomConfig::default()).with_sinusoidal_acceleration(
+            2.0,
+            [3.7, 5.3, 4.4],
+            1,
+        );
+        for k in 0..50 {
+            let t = k as f64 * 0.7;
+            assert_eq!(swung.state(t).nav_from_body, sr.state(t).nav_from_body);
+        }
         // An aileron roll in the climb: a full turn about the forward axis in 1.5 s.
         let rolling = Flight {
             roll: SmoothProfile {
