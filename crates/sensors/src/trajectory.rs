@@ -296,15 +296,11 @@ impl SmoothRandom {
         seed: u64,
     ) -> Self {
         let mut rng = SensorRng::new(seed, 0x6261_636b);
-        let mut tone = Tone {
+        self.translation = vec![Tone {
             amplitude: Vector3::repeat(amplitude),
             frequency_hz: Vector3::from_fn(|k, _| 1.0 / periods[k]),
-            phase: Vector3::zeros(),
-        };
-        for k in 0..3 {
-            tone.phase[k] = std::f64::consts::TAU * rng.uniform();
-        }
-        self.translation = vec![tone];
+            phase: Vector3::from_fn(|_, _| std::f64::consts::TAU * rng.uniform()),
+        }];
         self
     }
 

@@ -157,7 +157,12 @@ pub struct TriaidFusionConfig<T> {
     /// which weighs the frames, is left alone. Default true: on the 15 public BROAD trials
     /// `eskf-gyro-triaid`'s median inclination error² / reported variance goes from 48.7
     /// to 0.85 (9.6 with the residual bias alone; per trial 0.07, the phone's vibration, to
-    /// 6.2, trial 30, whose accelerometer errs beyond its residual bias).
+    /// 6.2, trial 30, whose accelerometer errs beyond its residual bias). On the simulated
+    /// AH100B it is far better than without and still too confident: the demo's flight 220
+    /// -> 5.3, `random` (seeds 301-306) 73 -> 6.5, `back-and-forth` (seeds 1-12) 33 -> 10.8:
+    /// their sustained horizontal accelerations tilt the frames while barely changing the
+    /// norm (as for the gravity observation, which a declared
+    /// [`GravityConfig::sustained_acceleration`] covers; the frames have no such setting).
     ///
     /// [`ACCEL_LOWPASS_TAU`]: crate::presets::ACCEL_LOWPASS_TAU
     /// [`GRAVITY_LEARNING_TAU`]: crate::presets::GRAVITY_LEARNING_TAU

@@ -51,8 +51,7 @@ impl<T: Real> FrameState<T> {
         if !(self.anchor_var > T::zero()) {
             return T::zero();
         }
-        let excess = (self.accel_deviation.square - self.anchor_var).max(T::zero());
-        tilt_var * excess / self.anchor_var
+        tilt_var * self.accel_deviation.beyond(self.anchor_var) / self.anchor_var
     }
 }
 
@@ -169,9 +168,11 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
                 },
                 Ok(()) => {
                     let outcome = self.observe_frame(f, components, noise_scale, gate);
-                    if components == FrameComponents::All
-                        && matches!(outcome, FusionOutcome::Fused { .. })
-                    {
+                    // Followed only where it is reported.
+                    let reported = self
+                        .frames_only_tilt_reference()
+                        .is_some_and(|c| c.report_acceleration);
+                    if reported && matches!(outcome, FusionOutcome::Fused { .. }) {
                         self.follow_fused_frame(sample, f, noise_scale);
                     }
                     Some(outcome)

@@ -167,6 +167,12 @@ impl<T: Real> NormDeviation<T> {
         let d = dev - mean;
         self.square += (d * d - self.square) * lowpass_alpha::<T>(elapsed, tau);
     }
+
+    /// The mean square beyond `white`, the share the white sensor noise gives it (rad²; not
+    /// below 0).
+    pub fn beyond(&self, white: T) -> T {
+        (self.square - white).max(T::zero())
+    }
 }
 
 /// The magnetometer low-passed in the gyro-rotated body frame, for the dip check
@@ -239,8 +245,8 @@ impl<T: Real> GravityState<T> {
     /// in the low-pass gives it (`noise_std²` times `accel_lp_var`, which the updates model).
     /// Zero without the low-pass (`tau`), where the deviation is not followed.
     pub fn residual_acceleration_variance(&self, gc: &super::GravityConfig<T>) -> T {
-        let white = gc.noise_std * gc.noise_std * self.accel_lp_var;
-        (self.norm_deviation.square - white).max(T::zero())
+        self.norm_deviation
+            .beyond(gc.noise_std * gc.noise_std * self.accel_lp_var)
     }
 
     /// The recent gravity corrections ([`Self::onset`], [`Self::onset_bias`]) at time `t`
@@ -335,8 +341,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         let Some(g) = self.config.gravity.as_ref() else {
             return self.frames_unestimated_tilt_variance();
         };
-        let tilt = g.residual_bias / self.state.gravity.magnitude;
-        let mut var = tilt * tilt;
+        let mut var = self.bias_tilt_variance(g.residual_bias);
         let declared = match (g.sustained_acceleration, g.tau) {
             (Some(spectrum), Some(tau)) => {
                 let gs = &self.state.gravity;
@@ -362,18 +367,34 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         var
     }
 
-    /// [`Self::unestimated_tilt_variance`] where the frames are the only tilt reference (their
-    /// tilt fused, gyro propagation, no gravity observation): the accelerometer's residual
-    /// bias and the linear acceleration in the fused frames (see
+    /// The tilt variance per axis an accelerometer bias of `residual_bias` (m/s² per axis)
+    /// makes, rad²: `(b / g)²`.
+    fn bias_tilt_variance(&self, residual_bias: T) -> T {
+        let tilt = residual_bias / self.state.gravity.magnitude;
+        tilt * tilt
+    }
+
+    /// The TRIAD frames' settings where they are the only tilt reference: their tilt fused
+    /// ([`FrameComponents::All`]), gyro propagation, no gravity observation (see
     /// [`TriaidFusionConfig::residual_bias`](super::TriaidFusionConfig::residual_bias)).
+    pub(super) fn frames_only_tilt_reference(&self) -> Option<&super::TriaidFusionConfig<T>> {
+        if self.config.gravity.is_some() || self.config.propagation != Propagation::Gyro {
+            return None;
+        }
+        self.config
+            .triaid
+            .as_ref()
+            .filter(|c| c.components == FrameComponents::All)
+    }
+
+    /// [`Self::unestimated_tilt_variance`] where the frames are the only tilt reference
+    /// ([`Self::frames_only_tilt_reference`]): the accelerometer's residual bias and the
+    /// linear acceleration in the fused frames.
     fn frames_unestimated_tilt_variance(&self) -> T {
-        let Some(c) = self.config.triaid.as_ref().filter(|c| {
-            c.components == FrameComponents::All && self.config.propagation == Propagation::Gyro
-        }) else {
+        let Some(c) = self.frames_only_tilt_reference() else {
             return T::zero();
         };
-        let tilt = c.residual_bias / self.state.gravity.magnitude;
-        let mut var = tilt * tilt;
+        let mut var = self.bias_tilt_variance(c.residual_bias);
         if c.report_acceleration {
             let up = self.state.predicted_up();
             let per_axis = self.state.tilt_variance(&up) * T::lit(0.5);
