@@ -494,6 +494,7 @@ impl<T: Real> Default for GravityConfig<T> {
             external_acceleration: Some(ExternalAccelerationConfig::default()),
             residual_bias: T::lit(ACCEL_RESIDUAL_BIAS),
             report_acceleration: true,
+            acceleration_weighted_bias: true,
             rate_error: T::lit(GYRO_RATE_ERROR),
             timing: ACCEL_TIMING,
             sustained_acceleration: None,

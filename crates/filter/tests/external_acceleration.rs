@@ -4,6 +4,8 @@
 
 mod sim;
 
+use std::f64::consts::TAU;
+
 use nalgebra::{UnitQuaternion, Vector3};
 use rand::rngs::StdRng;
 use rand::SeedableRng;
@@ -175,5 +177,92 @@ fn a_drifting_gyro_in_motion_is_not_taken_for_a_sustained_acceleration() {
     assert!(
         without > 2.0 * bound,
         "without the dip check: mean largest error {without:.2} deg"
+    );
+}
+
+/// Amplitude (m/s²) and periods (s) of the back-and-forth acceleration along each nav axis
+/// (those of `triaid simulate --scenario back-and-forth`).
+const BACK_AND_FORTH_ACCEL: f64 = 2.0;
+const BACK_AND_FORTH_PERIODS: [f64; 3] = [3.7, 5.3, 4.4];
+
+/// One run of `eskf` with its defaults on a slow rotation (0.5 rad/s per axis, a 2/3 % gyro
+/// scale error, a bias within its prior) carried back and forth along each nav axis (2 m/s²
+/// sinusoids at [`BACK_AND_FORTH_PERIODS`]), 80 s; `weighted` sets
+/// `GravityConfig::acceleration_weighted_bias`. Returns the inclination RMSE from 10 s on,
+/// deg, and the largest gyro bias error there, deg/s.
+fn slow_rotation_back_and_forth(seed: u64, weighted: bool) -> (f64, f64) {
+    let s = Sensors {
+        rate_amplitude: 0.5,
+        scale: Vector3::repeat(0.02 / 3.0),
+        bias: Vector3::new(0.3, -0.2, 0.1).map(f64::to_radians),
+        ..Sensors::default()
+    };
+    let mut config = Variant::Eskf.eskf_config::<f64>().unwrap();
+    config.gravity.as_mut().unwrap().acceleration_weighted_bias = weighted;
+    let mut sim = sim::Sim::new(s, 700 + seed);
+    let mut f = Eskf::new(config).unwrap();
+    f.update(&sim.first().sample).unwrap();
+    let (mut sum2, mut n, mut worst_bias) = (0.0, 0usize, 0.0f64);
+    while sim.advance_time() < 80.0 {
+        let mut st = sim.advance();
+        let t = st.sample.t;
+        let a = Vector3::from_fn(|i, _| {
+            let phase = seed as f64 * (1.0 + i as f64);
+            BACK_AND_FORTH_ACCEL * (TAU * t / BACK_AND_FORTH_PERIODS[i] + phase).sin()
+        });
+        st.sample.accel += st.truth.inverse_transform_vector(&a);
+        f.update(&st.sample).unwrap();
+        if t >= 10.0 {
+            let e = inclination_error(&f.nav_from_body().unwrap(), &st.truth);
+            sum2 += e * e;
+            n += 1;
+            worst_bias = worst_bias.max((f.gyro_bias().unwrap() - s.bias).norm());
+        }
+    }
+    (
+        (sum2 / n as f64).sqrt().to_degrees(),
+        worst_bias.to_degrees(),
+    )
+}
+
+/// A slow rotation carried back and forth ([`slow_rotation_back_and_forth`]): the 3 s
+/// low-pass keeps `1 / sqrt(1 + (2 pi tau / P)²)` of each sinusoid (0.19 and 0.27 of the
+/// horizontal ones), so the low-passed direction, which the gravity updates take for up,
+/// is tilted by `(A / g) sqrt((k_x² + k_y²) / 2)` rms, 2.75 deg. With the bias learnt
+/// from it weighted by the acceleration the norm shows
+/// (`GravityConfig::acceleration_weighted_bias`, the default) the estimate errs by no more
+/// than half again that in every run (measured RMSE 2.28-2.86 deg over ten seeds; the
+/// bias error at most 0.9-5.9 deg/s, its vertical part, which only the starved heading
+/// could correct). Learnt as readily as a tilt, the bias followed the acceleration to
+/// 6-23 deg/s and the estimate diverged in some runs (RMSE up to 19 deg): the test is
+/// checked to tell the two apart.
+#[test]
+fn a_back_and_forth_acceleration_is_not_learnt_as_gyro_bias() {
+    let tau = triaid_filter::presets::ACCEL_LOWPASS_TAU;
+    let kept = |p: f64| 1.0 / (1.0 + (TAU * tau / p).powi(2)).sqrt();
+    let tilt = (BACK_AND_FORTH_ACCEL / 9.81)
+        * ((kept(BACK_AND_FORTH_PERIODS[0]).powi(2) + kept(BACK_AND_FORTH_PERIODS[1]).powi(2))
+            / 2.0)
+            .sqrt();
+    let bound = 1.5 * tilt.to_degrees();
+    let mut unweighted_over = 0;
+    for seed in 0..10 {
+        let (e, b) = slow_rotation_back_and_forth(seed, true);
+        let (e0, b0) = slow_rotation_back_and_forth(seed, false);
+        eprintln!(
+            "seed {seed}: inclination RMSE {e:.2} deg, bias error up to {b:.2} deg/s \
+             (unweighted {e0:.2}, {b0:.2})"
+        );
+        assert!(
+            e <= bound,
+            "seed {seed}: inclination RMSE {e:.2} deg > {bound:.2}"
+        );
+        if e0 > bound {
+            unweighted_over += 1;
+        }
+    }
+    assert!(
+        unweighted_over > 0,
+        "no unweighted run exceeds {bound:.2} deg"
     );
 }

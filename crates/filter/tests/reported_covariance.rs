@@ -284,8 +284,8 @@ fn back_and_forth(
 /// squared sinusoid ripples by 12 %, the 10 s mean it is taken about removes 7 % of its
 /// amplitude). The estimate follows the low-passed vector only through its gains, which
 /// smooth it further: the reported variance covers its error (mean of `error² / tilt
-/// variance` from 20 s on, over the runs, below 1: measured 0.18), while without the added
-/// share the covariance claims hundreds of times less (292). The estimate is the same with
+/// variance` from 20 s on, over the runs, below 1: measured 0.22), while without the added
+/// share the covariance claims hundreds of times less (301). The estimate is the same with
 /// and without.
 #[test]
 fn an_unaveraged_linear_acceleration_is_covered_by_the_reported_tilt_variance() {
@@ -329,7 +329,10 @@ fn an_unaveraged_linear_acceleration_is_covered_by_the_reported_tilt_variance() 
 /// axis: within 15 % (measured 0.98-1.07; the filter's `tan` is that of the dip it learnt,
 /// whose error of up to the 1 deg tilt error moves `tan²(68 deg)` by up to 11 %). It covers
 /// the heading error of `eskf-gyro-vector` (mean `error² / heading variance` below 1:
-/// measured 0.41, 5.5 without the acceleration's share). In `eskf` the TRIAD frames' heading
+/// measured 0.31), which without the acceleration's share it does not (above 1: measured
+/// 1.9; 5.7 before the gravity updates learnt the bias more slowly in acceleration,
+/// `GravityConfig::acceleration_weighted_bias`: the bias they learnt from it turned the
+/// heading too). In `eskf` the TRIAD frames' heading
 /// is measured with the raw accelerometer's tilt, which carries the whole sinusoid, so its
 /// heading error (1.4, 9.1 without) is covered by less: weighing the frames by that tilt
 /// was tried, and costs BROAD 0.012 deg.
@@ -358,7 +361,7 @@ fn the_heading_a_tilt_error_drags_is_covered_by_the_reported_heading_variance() 
         "mean error² / heading variance {with:.3}; without the acceleration's share {without:.1}"
     );
     assert!(with < 1.0, "{with}");
-    assert!(without > 2.0, "{without}");
+    assert!(without > 1.0, "{without}");
 }
 
 /// Ten runs of a share of the reported tilt variance that goes with the squared rate, each

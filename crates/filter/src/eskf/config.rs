@@ -265,6 +265,28 @@ pub struct GravityConfig<T> {
     ///
     /// [`GRAVITY_LEARNING_TAU`]: crate::presets::GRAVITY_LEARNING_TAU
     pub report_acceleration: bool,
+    /// Whether the gravity updates learn the gyro bias more slowly where the low-passed
+    /// specific force carries linear acceleration (with `tau`). The updates weigh the
+    /// low-passed direction by its white noise alone, so a residual that an acceleration
+    /// left in it (lasting about `tau`, seen again at every update) is taken for a bias as
+    /// readily as for a tilt. A bias within its prior
+    /// ([`EskfConfig::initial_bias_std`] `s0`) turns the low-pass's samples by about `s0 tau`
+    /// (their mean age is `tau`); the acceleration left in it tilts the direction by `A` per
+    /// axis, measured as [`report_acceleration`](Self::report_acceleration) measures it (a
+    /// declared [`sustained_acceleration`](Self::sustained_acceleration) only reports, and
+    /// is not counted here).
+    /// The bias rows of the update's gain are scaled by the share of the residual that the
+    /// noise `r` and such a bias explain, `(r + (s0 tau)²) / (r + (s0 tau)² + A)`: 1 where
+    /// nothing but noise moves the norm, small where the acceleration's tilt is beyond any
+    /// bias's. The attitude rows are left as they are, and the Joseph form keeps the
+    /// covariance right for the gain used. Default true: in the filter tests' simulation
+    /// of a slow rotation (0.5 rad/s) with a 2 m/s² back-and-forth acceleration the bias
+    /// learnt 15 deg/s (prior 0.5) in 12 s and the estimate diverged (BROAD-set `eskf` on ten
+    /// seeds: inclination 8.68 deg mean, 62 worst -> 3.35, 4.16); on the 15 public BROAD
+    /// trials `eskf` 1.826 -> 1.831 deg total, inclination 0.641 -> 0.647.
+    ///
+    /// [`EskfConfig::initial_bias_std`]: super::EskfConfig::initial_bias_std
+    pub acceleration_weighted_bias: bool,
     /// The gyro's relative rate error (scale factor and misalignment, unitless; 0 reports
     /// none) that the reported attitude covariance
     /// ([`AttitudeFilter::attitude_covariance`](crate::AttitudeFilter::attitude_covariance))

@@ -367,6 +367,31 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         var
     }
 
+    /// The share of the gravity update's gain its bias rows keep
+    /// ([`GravityConfig::acceleration_weighted_bias`](super::GravityConfig::acceleration_weighted_bias)),
+    /// for an update of noise variance `r` per axis (rad²) with the low-pass: what the noise,
+    /// a bias within its prior and the gyro's rate error explain of the low-passed
+    /// direction's variance, against that and the acceleration left in it.
+    fn acceleration_bias_gain(&self, g: &super::GravityConfig<T>, r: T) -> T {
+        let (true, Some(tau)) = (g.acceleration_weighted_bias, g.tau) else {
+            return T::one();
+        };
+        let gs = &self.state.gravity;
+        let tau = T::lit(gs.tau_in_use(tau));
+        let prior = self.config.initial_bias_std * tau;
+        let mut explained = r + prior * prior;
+        if let Some((rate_error, _, _)) = self.rate_shares() {
+            let turned = rate_error * tau;
+            explained += gs.rate2_lp * turned * turned;
+        }
+        let total = explained + gs.residual_acceleration_variance(g);
+        if total > T::zero() {
+            explained / total
+        } else {
+            T::one()
+        }
+    }
+
     /// The tilt variance per axis an accelerometer bias of `residual_bias` (m/s² per axis)
     /// makes, rad²: `(b / g)²`.
     fn bias_tilt_variance(&self, residual_bias: T) -> T {
@@ -471,7 +496,8 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         noise_std: T,
         gate: Option<T>,
     ) -> FusionOutcome<T> {
-        let outcome = self.observe_gravity(accel, bias_sensitivity, None, noise_std, gate);
+        let outcome =
+            self.observe_gravity(accel, bias_sensitivity, None, noise_std, gate, T::one());
         self.inject();
         outcome
     }
@@ -525,7 +551,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         let elapsed = *time;
         if due {
             gs.wait = (0, 0.0);
-            let followed = gc.report_acceleration || gc.adapt_tau;
+            let followed = gc.report_acceleration || gc.adapt_tau || gc.acceleration_weighted_bias;
             if let (true, Some(tau), Some(v)) = (followed, gc.tau, observed) {
                 gs.norm_deviation.follow(&v, g, elapsed, tau);
             }
@@ -550,7 +576,8 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
                     };
                     let e = self.coef.active.scale().then_some(e);
                     let before = self.state.pending;
-                    let outcome = self.observe_gravity(&v, &d, e.as_ref(), sd, gc.gate);
+                    let bias_gain = self.acceleration_bias_gain(&gc, sd * sd);
+                    let outcome = self.observe_gravity(&v, &d, e.as_ref(), sd, gc.gate, bias_gain);
                     let onset = dip_check && sample.t >= self.state.gravity.onset_after;
                     if let (true, Some(x)) = (onset, self.state.x) {
                         let correction = self.state.pending - before;
@@ -807,7 +834,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     }
 
     /// [`Self::correct_gravity`] without the injection; `scale_sensitivity`, `d accel / d ds`
-    /// (m/s²), with the scale states.
+    /// (m/s²), with the scale states; the gain's bias rows scaled by `bias_gain`.
     fn observe_gravity(
         &mut self,
         accel: &Vector3<T>,
@@ -815,6 +842,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         scale_sensitivity: Option<&Matrix3<T>>,
         noise_std: T,
         gate: Option<T>,
+        bias_gain: T,
     ) -> FusionOutcome<T> {
         if self.state.x.is_none() {
             return FusionOutcome::Rejected {
@@ -853,7 +881,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         } else {
             Projection::Optimal
         };
-        self.fuse(&y, &h, &r, gate, projection)
+        self.fuse_weighted(&y, &h, &r, gate, projection, bias_gain)
     }
 
     /// Whether the attitude still recovers from a gyro fault (see

@@ -263,10 +263,12 @@ fn positive_definite<T: Real, const M: usize>(
 /// corrected by the estimate fused so far), Jacobian `h`, noise `r` and an optional
 /// chi-square `gate` on the squared Mahalanobis distance. With `projection` the gain is
 /// restricted to heading or to tilt ([`GainProjection`]), with `hold_scale` the gain of the
-/// gyro scale-factor states (where they are active) is zero, and with `keep_bias` the gain's
-/// bias rows are zero: the observation corrects everything but the bias (a gyro fault: the
-/// attitude error the faulted increments left is not the bias's, see `Eskf::fuse`). The
-/// Joseph form keeps the covariance right for such gains. The error
+/// gyro scale-factor states (where they are active) is zero, and the gain's bias rows are
+/// scaled by `bias_gain` (1 for the optimal gain): 0 corrects everything but the bias (a gyro
+/// fault: the attitude error the faulted increments left is not the bias's, see
+/// `Eskf::fuse`), a share between the two learns the bias more slowly (see
+/// `GravityConfig::acceleration_weighted_bias`). The Joseph form keeps the covariance right
+/// for such gains. The error
 /// estimate `K (y - H pending)` is added to `pending`. On a rejection nothing changes.
 // Index loops over fixed sizes are the clearest form of this kernel (several arrays
 // indexed together).
@@ -284,7 +286,7 @@ pub(crate) fn joseph_update<T: Real, const A: usize, const M: usize>(
     gate: Option<T>,
     projection: GainProjection<'_, T>,
     hold_scale: bool,
-    keep_bias: bool,
+    bias_gain: T,
 ) -> FusionOutcome<T> {
     const { check_active::<A>() };
     let anchor_active = ANCHOR.end() <= A;
@@ -414,10 +416,10 @@ pub(crate) fn joseph_update<T: Real, const A: usize, const M: usize>(
             }
         }
     }
-    if keep_bias {
+    if bias_gain != T::one() {
         for km in k.iter_mut() {
             for i in BIAS.range() {
-                km[i] = T::zero();
+                km[i] *= bias_gain;
             }
         }
     }
@@ -762,7 +764,12 @@ mod tests {
             _ => GainProjection::None,
         };
 
-        let keep_bias = rng.gen_bool(0.3);
+        // The bias rows of the gain kept (0), optimal (1) or scaled by a share between.
+        let bias_gain = match rng.gen_range(0..3) {
+            0 => 0.0,
+            1 => 1.0,
+            _ => rng.gen_range(0.0..1.0),
+        };
 
         // The dense formulas.
         let s = hd * p0 * hd.transpose() + r;
@@ -784,7 +791,7 @@ mod tests {
             None,
             projection,
             hold,
-            keep_bias,
+            bias_gain,
         );
 
         let mut k = p0 * hd.transpose() * s_inv;
@@ -804,9 +811,8 @@ mod tests {
         if held {
             k.fixed_view_mut::<3, M>(SCALE.start, 0).fill(0.0);
         }
-        if keep_bias {
-            k.fixed_view_mut::<3, M>(BIAS.start, 0).fill(0.0);
-        }
+        let kb = k.fixed_view::<3, M>(BIAS.start, 0) * bias_gain;
+        k.fixed_view_mut::<3, M>(BIAS.start, 0).copy_from(&kb);
         let want_pending = pending0 + k * ye;
         let ikh = P::identity() - k * hd;
         let want = ikh * p0 * ikh.transpose() + k * r * k.transpose();
@@ -836,9 +842,8 @@ mod tests {
         if held {
             ka.fixed_view_mut::<3, M>(SCALE.start, 0).fill(0.0);
         }
-        if keep_bias {
-            ka.fixed_view_mut::<3, M>(BIAS.start, 0).fill(0.0);
-        }
+        let kb = ka.fixed_view::<3, M>(BIAS.start, 0) * bias_gain;
+        ka.fixed_view_mut::<3, M>(BIAS.start, 0).copy_from(&kb);
         let u = p0.abs() * ha.transpose();
         let magnitude = p0.abs()
             + ikh.abs() * p0.abs() * ikh.abs().transpose()
@@ -878,7 +883,7 @@ mod tests {
             Some(d2 * 0.5),
             projection,
             hold,
-            keep_bias,
+            bias_gain,
         );
         let gated_ratio = match gated {
             FusionOutcome::Rejected {
@@ -936,7 +941,7 @@ mod tests {
                 None,
                 GainProjection::None,
                 false,
-                false,
+                1.0,
             );
             assert!(
                 matches!(
@@ -967,7 +972,7 @@ mod tests {
             Some(10.0),
             GainProjection::None,
             false,
-            false,
+            1.0,
         );
         assert!(matches!(outcome, FusionOutcome::Rejected { .. }));
         assert_eq!((p, pending), (p0, pending0));

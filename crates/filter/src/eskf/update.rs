@@ -44,10 +44,28 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         gate: Option<T>,
         projection: Projection<'_, T>,
     ) -> FusionOutcome<T> {
+        self.fuse_weighted(y, h, r, gate, projection, T::one())
+    }
+
+    /// [`Self::fuse`] with the gain's bias rows scaled by `bias_gain` (at most 1; see
+    /// [`GravityConfig::acceleration_weighted_bias`](super::GravityConfig::acceleration_weighted_bias)).
+    pub(super) fn fuse_weighted<const M: usize>(
+        &mut self,
+        y: &SVector<T, M>,
+        h: &Jacobian<T, M>,
+        r: &SMatrix<T, M, M>,
+        gate: Option<T>,
+        projection: Projection<'_, T>,
+        bias_gain: T,
+    ) -> FusionOutcome<T> {
         // The rows of P beyond the active states are zero, so are those of U, K and V: the
         // arithmetic is done on the active states only, with sizes known at compile time.
         let tilt = self.heading_apart() || projection == Projection::Tilt;
-        let keep_bias = h.att.is_some() && self.bridged_error();
+        let bias_gain = if h.att.is_some() && self.bridged_error() {
+            T::zero()
+        } else {
+            bias_gain
+        };
         let s = &mut self.state;
         let tilt_up = tilt.then(|| s.predicted_up());
         let projection = match (projection, tilt_up.as_ref()) {
@@ -66,7 +84,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             gate,
             projection,
             hold_scale,
-            keep_bias,
+            bias_gain,
         ))
     }
 
