@@ -52,9 +52,9 @@ const TRIAL_28: &[Row] = &[
     ("triaid", 76.22, 37.27),
     ("madgwick", 4.57, 2.26),
     ("mahony", 46.23, 15.72),
-    ("eskf", 2.74, 1.24),
+    ("eskf", 2.80, 1.26),
     ("eskf-gyro-triaid", 9.72, 7.27),
-    ("eskf-gyro-vector", 2.74, 1.24),
+    ("eskf-gyro-vector", 2.80, 1.26),
     ("eskf-triaid", 76.20, 37.19),
 ];
 
@@ -65,9 +65,9 @@ const ALL_TRIALS: &[Row] = &[
     ("triaid", 42.26, 19.08),
     ("madgwick", 7.31, 1.88),
     ("mahony", 30.56, 6.74),
-    ("eskf", 1.83, 0.64),
+    ("eskf", 1.83, 0.65),
     ("eskf-gyro-triaid", 4.32, 1.76),
-    ("eskf-gyro-vector", 1.83, 0.64),
+    ("eskf-gyro-vector", 1.83, 0.65),
     ("eskf-triaid", 42.28, 18.82),
 ];
 
@@ -342,7 +342,7 @@ fn gyro_faults_are_bridged_on_the_public_trials() {
 
 /// Mean total RMSE of `eskf` over the 15 public trials played backwards (`eval --reverse`,
 /// told the reversed timing, `mag_delay = -0.0096`), deg, as the README reports it.
-const REVERSED_ESKF_TOTAL: f64 = 2.58;
+const REVERSED_ESKF_TOTAL: f64 = 2.59;
 
 /// `eskf`'s and VQF's mean total RMSE, deg, over the 15 public trials prepared as `options`
 /// asks.
@@ -532,13 +532,13 @@ fn a_start_in_a_disturbed_field_relearns_the_field() {
 
 /// The 15 public trials started 0.5 s before their motion (`eval --start-before-motion 0.5`):
 /// without the initial rest, `eskf`'s mean total within the headroom of the README's figure
-/// (3.64 deg; 3.97 before the magnetometer's delay was compensated, 4.99 before the carried
+/// (3.67 deg; 3.64 before the bias was learnt more slowly in acceleration, 3.97 before the magnetometer's delay was compensated, 4.99 before the carried
 /// field's start was reworked, 7.38 before the disturbance test re-learnt a field it had
 /// seeded from one sample; VQF 4.14).
 #[test]
 #[ignore = "needs ../shared/data/broad; run by .ci/run"]
 fn trials_started_before_the_motion_stay_within_the_reported_figure() {
-    const STARTED_BEFORE_MOTION_ESKF_TOTAL: f64 = 3.64;
+    const STARTED_BEFORE_MOTION_ESKF_TOTAL: f64 = 3.67;
     let files = public_trials();
     let options = triaid_eval::evaluate::EvalOptions {
         start_before_motion: Some(0.5),

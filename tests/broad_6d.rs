@@ -31,7 +31,7 @@ const HEADROOM: f64 = 1.10;
 
 /// `eskf-6d` inclination RMSE, deg, as reported (crates/filter/README.md): trial 05, trial
 /// 28, the mean of the 15 public trials.
-const ESKF_6D: [f64; 3] = [0.34, 1.24, 0.64];
+const ESKF_6D: [f64; 3] = [0.34, 1.26, 0.65];
 
 fn vendored() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data")

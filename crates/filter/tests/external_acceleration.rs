@@ -232,8 +232,8 @@ fn slow_rotation_back_and_forth(seed: u64, weighted: bool) -> (f64, f64) {
 /// from it weighted by the acceleration the norm shows
 /// (`GravityConfig::acceleration_weighted_bias`, the default) the estimate errs by no more
 /// than half again that in every run (measured RMSE 2.28-2.86 deg over ten seeds; the
-/// bias error at most 0.9-5.9 deg/s, its vertical part, which only the starved heading
-/// could correct). Learnt as readily as a tilt, the bias followed the acceleration to
+/// bias error at most 0.9-5.9 deg/s, mostly about the vertical, which the heading's gain
+/// leaves alone). Learnt as readily as a tilt, the bias followed the acceleration to
 /// 6-23 deg/s and the estimate diverged in some runs (RMSE up to 19 deg): the test is
 /// checked to tell the two apart.
 #[test]

@@ -422,9 +422,12 @@ fn a_gyro_rate_error_in_the_low_pass_is_covered_by_the_reported_tilt_variance() 
         let mut config = eskf_config(Variant::Eskf, &s);
         let gravity = config.gravity.as_mut().unwrap();
         gravity.rate_error = rate_error;
-        // The time constant fixed at `tau`: it would otherwise follow the rate error, which
-        // this test gives and takes away (`tests/adaptive_lowpass.rs` covers that).
+        // The time constant fixed at `tau` and the bias's share of the gravity updates
+        // unweighted: both would otherwise follow the rate error, which this test gives and
+        // takes away (`tests/adaptive_lowpass.rs` and `tests/external_acceleration.rs` cover
+        // them).
         gravity.adapt_tau = false;
+        gravity.acceleration_weighted_bias = false;
         covered(config, s, 500 + seed, |_| Vector3::zeros())
     };
     rate_share_is_covered("rate error", (e * tau).powi(2), |seed, with| {

@@ -269,21 +269,25 @@ pub struct GravityConfig<T> {
     /// specific force carries linear acceleration (with `tau`). The updates weigh the
     /// low-passed direction by its white noise alone, so a residual that an acceleration
     /// left in it (lasting about `tau`, seen again at every update) is taken for a bias as
-    /// readily as for a tilt. A bias within its prior
-    /// ([`EskfConfig::initial_bias_std`] `s0`) turns the low-pass's samples by about `s0 tau`
-    /// (their mean age is `tau`); the acceleration left in it tilts the direction by `A` per
-    /// axis, measured as [`report_acceleration`](Self::report_acceleration) measures it (a
-    /// declared [`sustained_acceleration`](Self::sustained_acceleration) only reports, and
-    /// is not counted here).
-    /// The bias rows of the update's gain are scaled by the share of the residual that the
-    /// noise `r` and such a bias explain, `(r + (s0 tau)²) / (r + (s0 tau)² + A)`: 1 where
-    /// nothing but noise moves the norm, small where the acceleration's tilt is beyond any
-    /// bias's. The attitude rows are left as they are, and the Joseph form keeps the
-    /// covariance right for the gain used. Default true: in the filter tests' simulation
-    /// of a slow rotation (0.5 rad/s) with a 2 m/s² back-and-forth acceleration the bias
-    /// learnt 15 deg/s (prior 0.5) in 12 s and the estimate diverged (BROAD-set `eskf` on ten
+    /// readily as for a tilt. What a bias can explain of the direction's variance per axis:
+    /// one within its prior ([`EskfConfig::initial_bias_std`] `s0`) turns the low-pass's
+    /// samples by about `s0 tau` (their mean age is `tau`), and the gyro's rate error, which
+    /// the bias stands in for in fast rotation ([`rate_error`](Self::rate_error) `e`, `w²`
+    /// the squared rate low-passed over `tau`), by `e |w| tau`. The acceleration left in it
+    /// tilts the direction by `A` per axis, measured as
+    /// [`report_acceleration`](Self::report_acceleration) measures it (a declared
+    /// [`sustained_acceleration`](Self::sustained_acceleration) only reports, and is not
+    /// counted here). The bias rows of the update's gain are scaled by the share the noise
+    /// `r` and the bias explain, `(r + (s0 tau)² + (e tau)² w²) / (r + (s0 tau)² + (e tau)²
+    /// w² + A)`: 1 where nothing but noise moves the norm, small where the acceleration's
+    /// tilt is beyond any bias's. The attitude rows are left as they are, and the Joseph form
+    /// keeps the covariance right for the gain used. Default true: in the filter tests'
+    /// simulation of a slow rotation (0.5 rad/s) carried back and forth by 2 m/s² the bias
+    /// learnt 15 deg/s (prior 0.5) in 12 s and the estimate diverged (`eskf` on twelve
     /// seeds: inclination 8.68 deg mean, 62 worst -> 3.35, 4.16); on the 15 public BROAD
-    /// trials `eskf` 1.826 -> 1.831 deg total, inclination 0.641 -> 0.647.
+    /// trials `eskf` 1.826 -> 1.829 deg total, inclination 0.641 -> 0.645 (`eskf-6d` alike),
+    /// cross-validated 1.895 -> 1.846; the simulated AH100B's flights (seeds 1-8, 2018)
+    /// 1.073 -> 1.113 (the heading: the bias is relearnt more slowly after a turn).
     ///
     /// [`EskfConfig::initial_bias_std`]: super::EskfConfig::initial_bias_std
     pub acceleration_weighted_bias: bool,
@@ -301,7 +305,11 @@ pub struct GravityConfig<T> {
     /// the gyro carries between them (in a test of a 2/3 % scale error at 2 rad/s it covers
     /// the tilt error with room, mean error² / variance 0.33). Not with the scale-factor states
     /// ([`EskfConfig::gyro_scale`]), whose covariance covers it. The filter's own covariance,
-    /// which weighs the updates, is left alone. Default [`GYRO_RATE_ERROR`].
+    /// which weighs the updates, is left alone; the rate error does set how far the
+    /// low-pass's time constant follows the motion ([`adapt_tau`](Self::adapt_tau)) and how
+    /// much of the gravity updates' bias gain fast rotation keeps in acceleration
+    /// ([`acceleration_weighted_bias`](Self::acceleration_weighted_bias)). Default
+    /// [`GYRO_RATE_ERROR`].
     ///
     /// [`GYRO_RATE_ERROR`]: crate::presets::GYRO_RATE_ERROR
     pub rate_error: T,
