@@ -261,6 +261,6 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         };
         // B P Bᵀ, with P in its frame's axes: the frame seen in the basis B is B M.
         let r = frame.frame_covariance.in_body(&(b * frame.matrix)) * noise_scale;
-        self.fuse(&y, &h, &r, gate, Projection::Heading(&up))
+        self.fuse(&y, &h, &r, gate, Projection::Heading(&up), T::one())
     }
 }

@@ -881,7 +881,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         } else {
             Projection::Optimal
         };
-        self.fuse_weighted(&y, &h, &r, gate, projection, bias_gain)
+        self.fuse(&y, &h, &r, gate, projection, bias_gain)
     }
 
     /// Whether the attitude still recovers from a gyro fault (see

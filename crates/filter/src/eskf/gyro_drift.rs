@@ -496,6 +496,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             &SMatrix::<T, 1, 1>::new(drift.var),
             None,
             Projection::Optimal,
+            T::one(),
         );
         self.inject();
     }

@@ -668,7 +668,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         };
         let y = SVector::<T, 1>::new(y);
         let r = SMatrix::<T, 1, 1>::new(var);
-        self.fuse(&y, &h, &r, gate, Projection::Heading(up))
+        self.fuse(&y, &h, &r, gate, Projection::Heading(up), T::one())
     }
 
     /// Gathers a heading innovation (see [`Self::fuse_heading`] for `frame`) for the next

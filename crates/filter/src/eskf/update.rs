@@ -34,22 +34,11 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
     /// attitude error that the bridged increments leave (the rotation lost to clipping, a
     /// held rate's error) is not a bias, and learnt as one it turns the estimate after the
     /// fault (simulated: a 2 rad/s clip of 3 rad/s motion left 25-45 deg/s of bias, and the
-    /// estimate drifted at rest; BROAD's faulted means move by under 0.07 deg). The error
-    /// estimate is accumulated in `pending`, not injected.
-    pub(super) fn fuse<const M: usize>(
-        &mut self,
-        y: &SVector<T, M>,
-        h: &Jacobian<T, M>,
-        r: &SMatrix<T, M, M>,
-        gate: Option<T>,
-        projection: Projection<'_, T>,
-    ) -> FusionOutcome<T> {
-        self.fuse_weighted(y, h, r, gate, projection, T::one())
-    }
-
-    /// [`Self::fuse`] with the gain's bias rows scaled by `bias_gain` (at most 1; see
+    /// estimate drifted at rest; BROAD's faulted means move by under 0.07 deg). Otherwise
+    /// the gain's bias rows are scaled by `bias_gain` (1 for the optimal gain; see
     /// [`GravityConfig::acceleration_weighted_bias`](super::GravityConfig::acceleration_weighted_bias)).
-    pub(super) fn fuse_weighted<const M: usize>(
+    /// The error estimate is accumulated in `pending`, not injected.
+    pub(super) fn fuse<const M: usize>(
         &mut self,
         y: &SVector<T, M>,
         h: &Jacobian<T, M>,

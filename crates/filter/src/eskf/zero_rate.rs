@@ -348,6 +348,6 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         };
         let nd = self.config.gyro.noise_density;
         let r = Matrix3::from_diagonal_element(nd * nd / dt);
-        self.fuse(&y, &h, &r, None, Projection::Optimal)
+        self.fuse(&y, &h, &r, None, Projection::Optimal, T::one())
     }
 }
