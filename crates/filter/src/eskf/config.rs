@@ -287,7 +287,8 @@ pub struct GravityConfig<T> {
     /// seeds: inclination 8.68 deg mean, 62 worst -> 3.35, 4.16); on the 15 public BROAD
     /// trials `eskf` 1.826 -> 1.829 deg total, inclination 0.641 -> 0.645 (`eskf-6d` alike),
     /// cross-validated 1.895 -> 1.846; the simulated AH100B's flights (seeds 1-8, 2018)
-    /// 1.073 -> 1.113 (the heading: the bias is relearnt more slowly after a turn).
+    /// 1.073 -> 1.113 (the heading: the bias learnt more slowly in a cruise whose norm moves
+    /// by 7 % is carried into a turn).
     ///
     /// [`EskfConfig::initial_bias_std`]: super::EskfConfig::initial_bias_std
     pub acceleration_weighted_bias: bool,
