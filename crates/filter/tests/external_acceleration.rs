@@ -188,9 +188,10 @@ const BACK_AND_FORTH_PERIODS: [f64; 3] = [3.7, 5.3, 4.4];
 /// One run of `eskf` with its defaults on a slow rotation (0.5 rad/s per axis, a 2/3 % gyro
 /// scale error, a bias within its prior) carried back and forth along each nav axis (2 m/s²
 /// sinusoids at [`BACK_AND_FORTH_PERIODS`]), 80 s; `weighted` sets
-/// `GravityConfig::acceleration_weighted_bias`. Returns the inclination RMSE from 10 s on,
-/// deg, and the largest gyro bias error there, deg/s.
-fn slow_rotation_back_and_forth(seed: u64, weighted: bool) -> (f64, f64) {
+/// `GravityConfig::acceleration_weighted_bias`. Returns, from 10 s on, the inclination RMSE
+/// (deg), the largest gyro bias error (deg/s) and the mean of the inclination error² over
+/// the reported tilt variance (the attitude covariance off the up axis).
+fn slow_rotation_back_and_forth(seed: u64, weighted: bool) -> (f64, f64, f64) {
     let s = Sensors {
         rate_amplitude: 0.5,
         scale: Vector3::repeat(0.02 / 3.0),
@@ -202,7 +203,7 @@ fn slow_rotation_back_and_forth(seed: u64, weighted: bool) -> (f64, f64) {
     let mut sim = sim::Sim::new(s, 700 + seed);
     let mut f = Eskf::new(config).unwrap();
     f.update(&sim.first().sample).unwrap();
-    let (mut sum2, mut n, mut worst_bias) = (0.0, 0usize, 0.0f64);
+    let (mut sum2, mut n, mut worst_bias, mut ratio) = (0.0, 0usize, 0.0f64, 0.0);
     while sim.advance_time() < 80.0 {
         let mut st = sim.advance();
         let t = st.sample.t;
@@ -213,15 +214,20 @@ fn slow_rotation_back_and_forth(seed: u64, weighted: bool) -> (f64, f64) {
         st.sample.accel += st.truth.inverse_transform_vector(&a);
         f.update(&st.sample).unwrap();
         if t >= 10.0 {
-            let e = inclination_error(&f.nav_from_body().unwrap(), &st.truth);
+            let q = f.nav_from_body().unwrap();
+            let e = inclination_error(&q, &st.truth);
             sum2 += e * e;
             n += 1;
+            let p = f.attitude_covariance().unwrap();
+            let up = q.inverse_transform_vector(&Vector3::z());
+            ratio += e * e / (p.trace() - (up.transpose() * p * up)[(0, 0)]);
             worst_bias = worst_bias.max((f.gyro_bias().unwrap() - s.bias).norm());
         }
     }
     (
         (sum2 / n as f64).sqrt().to_degrees(),
         worst_bias.to_degrees(),
+        ratio / n as f64,
     )
 }
 
@@ -235,7 +241,10 @@ fn slow_rotation_back_and_forth(seed: u64, weighted: bool) -> (f64, f64) {
 /// bias error at most 0.9-5.9 deg/s, mostly about the vertical, which the heading's gain
 /// leaves alone). Learnt as readily as a tilt, the bias followed the acceleration to
 /// 6-23 deg/s and the estimate diverged in some runs (RMSE up to 19 deg): the test is
-/// checked to tell the two apart.
+/// checked to tell the two apart. The reported covariance says so too: each run's mean of
+/// inclination error² over the reported tilt variance (which covers the acceleration the
+/// norm shows, `report_acceleration`) is within [0.5, 2] (measured 0.77-1.16); unweighted
+/// it reached 3.1, 4.2 and 45.
 #[test]
 fn a_back_and_forth_acceleration_is_not_learnt_as_gyro_bias() {
     let tau = triaid_filter::presets::ACCEL_LOWPASS_TAU;
@@ -247,11 +256,15 @@ fn a_back_and_forth_acceleration_is_not_learnt_as_gyro_bias() {
     let bound = 1.5 * tilt.to_degrees();
     let mut unweighted_over = 0;
     for seed in 0..10 {
-        let (e, b) = slow_rotation_back_and_forth(seed, true);
-        let (e0, b0) = slow_rotation_back_and_forth(seed, false);
+        let (e, b, c) = slow_rotation_back_and_forth(seed, true);
+        let (e0, b0, c0) = slow_rotation_back_and_forth(seed, false);
         eprintln!(
-            "seed {seed}: inclination RMSE {e:.2} deg, bias error up to {b:.2} deg/s \
-             (unweighted {e0:.2}, {b0:.2})"
+            "seed {seed}: inclination RMSE {e:.2} deg, bias error up to {b:.2} deg/s, \
+             error² / variance {c:.2} (unweighted {e0:.2}, {b0:.2}, {c0:.2})"
+        );
+        assert!(
+            (0.5..=2.0).contains(&c),
+            "seed {seed}: inclination error² / reported variance {c:.2}"
         );
         assert!(
             e <= bound,
