@@ -8,7 +8,7 @@
 mod sim;
 
 use nalgebra::Vector3;
-use sim::{eskf_config, inclination_error, Sensors, Sim};
+use sim::{back_and_forth_accel, eskf_config, inclination_error, Sensors, Sim};
 use triaid_filter::{AttitudeFilter, Eskf, EskfConfig, Variant};
 
 /// The gyro's relative scale error, and the rate error the ESKF is given.
@@ -17,8 +17,6 @@ const SCALE_ERROR: f64 = 0.02 / 3.0;
 const RUNS: u64 = 6;
 /// The fixed time constants the adaptive one is compared with, s.
 const FIXED: [f64; 5] = [0.5, 1.0, 1.5, 2.0, 3.0];
-/// Periods of the back-and-forth acceleration along east, north and up, s.
-const PERIODS: [f64; 3] = [3.7, 5.3, 4.4];
 
 /// What a case measured from 20 s to 80 s, averaged over the runs.
 #[derive(Default)]
@@ -60,10 +58,7 @@ fn case(rate: f64, amplitude: f64, fixed: Option<f64>) -> (Measured, EskfConfig<
         while sim.advance_time() < 80.0 {
             let mut st = sim.advance();
             let t = st.sample.t;
-            let a = Vector3::from_fn(|i, _| {
-                let phase = seed as f64 * (1.0 + i as f64);
-                amplitude * (std::f64::consts::TAU * t / PERIODS[i] + phase).sin()
-            });
+            let a = back_and_forth_accel(t, seed, amplitude);
             st.sample.accel += st.truth.inverse() * a;
             f.update(&st.sample).unwrap();
             if t >= 20.0 {

@@ -4,13 +4,14 @@
 
 mod sim;
 
-use std::f64::consts::TAU;
-
 use nalgebra::{UnitQuaternion, Vector3};
 use rand::rngs::StdRng;
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
-use sim::{eskf_config, inclination_error, Sensors};
+use sim::{
+    back_and_forth_accel, eskf_config, heading_and_tilt_variance, inclination_error, lowpass_kept,
+    Sensors, BACK_AND_FORTH_PERIODS,
+};
 use triaid_filter::measurement::ImuSample;
 use triaid_filter::{
     AttitudeFilter, Eskf, ExternalAccelerationConfig, FusionOutcome, RejectReason, Variant,
@@ -180,10 +181,9 @@ fn a_drifting_gyro_in_motion_is_not_taken_for_a_sustained_acceleration() {
     );
 }
 
-/// Amplitude (m/s²) and periods (s) of the back-and-forth acceleration along each nav axis
-/// (those of `triaid simulate --scenario back-and-forth`).
+/// Amplitude of the back-and-forth acceleration along each nav axis, m/s² (that of `triaid
+/// simulate --scenario back-and-forth`).
 const BACK_AND_FORTH_ACCEL: f64 = 2.0;
-const BACK_AND_FORTH_PERIODS: [f64; 3] = [3.7, 5.3, 4.4];
 
 /// One run of `eskf` with its defaults on a slow rotation (0.5 rad/s per axis, a 2/3 % gyro
 /// scale error, a bias within its prior) carried back and forth along each nav axis (2 m/s²
@@ -207,10 +207,7 @@ fn slow_rotation_back_and_forth(seed: u64, weighted: bool) -> (f64, f64, f64) {
     while sim.advance_time() < 80.0 {
         let mut st = sim.advance();
         let t = st.sample.t;
-        let a = Vector3::from_fn(|i, _| {
-            let phase = seed as f64 * (1.0 + i as f64);
-            BACK_AND_FORTH_ACCEL * (TAU * t / BACK_AND_FORTH_PERIODS[i] + phase).sin()
-        });
+        let a = back_and_forth_accel(t, seed, BACK_AND_FORTH_ACCEL);
         st.sample.accel += st.truth.inverse_transform_vector(&a);
         f.update(&st.sample).unwrap();
         if t >= 10.0 {
@@ -218,9 +215,8 @@ fn slow_rotation_back_and_forth(seed: u64, weighted: bool) -> (f64, f64, f64) {
             let e = inclination_error(&q, &st.truth);
             sum2 += e * e;
             n += 1;
-            let p = f.attitude_covariance().unwrap();
-            let up = q.inverse_transform_vector(&Vector3::z());
-            ratio += e * e / (p.trace() - (up.transpose() * p * up)[(0, 0)]);
+            let (_, tilt) = heading_and_tilt_variance(&q, &f.attitude_covariance().unwrap());
+            ratio += e * e / tilt;
             worst_bias = worst_bias.max((f.gyro_bias().unwrap() - s.bias).norm());
         }
     }
@@ -248,11 +244,8 @@ fn slow_rotation_back_and_forth(seed: u64, weighted: bool) -> (f64, f64, f64) {
 #[test]
 fn a_back_and_forth_acceleration_is_not_learnt_as_gyro_bias() {
     let tau = triaid_filter::presets::ACCEL_LOWPASS_TAU;
-    let kept = |p: f64| 1.0 / (1.0 + (TAU * tau / p).powi(2)).sqrt();
-    let tilt = (BACK_AND_FORTH_ACCEL / 9.81)
-        * ((kept(BACK_AND_FORTH_PERIODS[0]).powi(2) + kept(BACK_AND_FORTH_PERIODS[1]).powi(2))
-            / 2.0)
-            .sqrt();
+    let kept = |axis: usize| lowpass_kept(tau, BACK_AND_FORTH_PERIODS[axis]);
+    let tilt = (BACK_AND_FORTH_ACCEL / 9.81) * ((kept(0).powi(2) + kept(1).powi(2)) / 2.0).sqrt();
     let bound = 1.5 * tilt.to_degrees();
     let mut unweighted_over = 0;
     for seed in 0..10 {

@@ -9,20 +9,15 @@
 
 mod sim;
 
-use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use nalgebra::{UnitQuaternion, Vector3};
 use rand::rngs::StdRng;
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
-use sim::{eskf_config, inclination_error, Sensors, Sim, Step};
+use sim::{
+    back_and_forth_accel, eskf_config, heading_and_tilt_variance, inclination_error, lowpass_kept,
+    Sensors, Sim, Step, BACK_AND_FORTH_PERIODS,
+};
 use triaid_filter::{AttitudeFilter, Eskf, EskfConfig, Variant};
-
-/// The heading and the tilt variance (both tilt axes together) of a body-frame attitude
-/// covariance `p` at the estimate `q` (nav from body), rad².
-fn heading_and_tilt_variance(q: &UnitQuaternion<f64>, p: &Matrix3<f64>) -> (f64, f64) {
-    let up = q.inverse_transform_vector(&Vector3::z());
-    let h = (up.transpose() * p * up)[(0, 0)];
-    (h, p.trace() - h)
-}
 
 /// Heading error, rad: the angle about the nav vertical of `est truth⁻¹`, within [-pi, pi]
 /// (of whichever sign of the quaternion has `w >= 0`).
@@ -244,9 +239,6 @@ fn covered_with(
     (c, estimates)
 }
 
-/// Periods of the back-and-forth acceleration along east, north and up (nav frame), s.
-const BACK_AND_FORTH_PERIODS: [f64; 3] = [3.7, 5.3, 4.4];
-
 /// The sensors of the back-and-forth runs: turning slowly (0.3 rad/s per component).
 fn back_and_forth_sensors() -> Sensors {
     Sensors {
@@ -267,10 +259,7 @@ fn back_and_forth(
     let mut config = eskf_config(variant, &s);
     config.gravity.as_mut().unwrap().report_acceleration = report;
     covered(config, s, 300 + seed, |t| {
-        Vector3::from_fn(|i, _| {
-            (std::f64::consts::TAU * t / BACK_AND_FORTH_PERIODS[i] + seed as f64 * (1.0 + i as f64))
-                .sin()
-        })
+        back_and_forth_accel(t, seed, 1.0)
     })
 }
 
@@ -292,8 +281,7 @@ fn an_unaveraged_linear_acceleration_is_covered_by_the_reported_tilt_variance() 
     const RUNS: u64 = 10;
     let s = back_and_forth_sensors();
     let tau = triaid_filter::presets::ACCEL_LOWPASS_TAU;
-    let kept = |p: f64| 1.0 / (1.0 + (std::f64::consts::TAU * tau / p).powi(2)).sqrt();
-    let expected = (kept(BACK_AND_FORTH_PERIODS[2]) / s.g).powi(2) / 2.0;
+    let expected = (lowpass_kept(tau, BACK_AND_FORTH_PERIODS[2]) / s.g).powi(2) / 2.0;
     let (mut with, mut without) = (0.0, 0.0);
     for seed in 0..RUNS {
         let (c_with, e_with) = back_and_forth(Variant::Eskf, seed, true);

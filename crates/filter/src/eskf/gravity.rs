@@ -249,6 +249,15 @@ impl<T: Real> GravityState<T> {
             .beyond(gc.noise_std * gc.noise_std * self.accel_lp_var)
     }
 
+    /// The tilt variance per axis, rad², that a gyro rate error `rate_error` (relative) leaves
+    /// in the low-pass's turned samples at the time constant in use (configured `tau`, s):
+    /// `(e tau)²` times the squared rate low-passed (see
+    /// [`GravityConfig::rate_error`](super::GravityConfig::rate_error)).
+    pub fn rate_error_tilt_variance(&self, rate_error: T, tau: f64) -> T {
+        let turned = rate_error * T::lit(self.tau_in_use(tau));
+        self.rate2_lp * turned * turned
+    }
+
     /// The recent gravity corrections ([`Self::onset`], [`Self::onset_bias`]) at time `t`
     /// (s), decayed with the time constant `tau` (s) since the last.
     pub fn decayed_onset(&self, t: f64, tau: f64) -> (Vector3<T>, Vector3<T>) {
@@ -361,8 +370,7 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
         }
         if let Some((rate_error, timing, tau)) = self.rate_shares() {
             let gs = &self.state.gravity;
-            let turned = rate_error * T::lit(gs.tau_in_use(tau));
-            var += gs.rate2_lp * turned * turned + gs.timing_share(T::lit(timing));
+            var += gs.rate_error_tilt_variance(rate_error, tau) + gs.timing_share(T::lit(timing));
         }
         var
     }
@@ -377,12 +385,10 @@ impl<T: Real, S: IncrementSource<T> + Clone> Eskf<T, S> {
             return T::one();
         };
         let gs = &self.state.gravity;
-        let tau = T::lit(gs.tau_in_use(tau));
-        let prior = self.config.initial_bias_std * tau;
+        let prior = self.config.initial_bias_std * T::lit(gs.tau_in_use(tau));
         let mut explained = r + prior * prior;
         if let Some((rate_error, _, _)) = self.rate_shares() {
-            let turned = rate_error * tau;
-            explained += gs.rate2_lp * turned * turned;
+            explained += gs.rate_error_tilt_variance(rate_error, tau);
         }
         let total = explained + gs.residual_acceleration_variance(g);
         if total > T::zero() {

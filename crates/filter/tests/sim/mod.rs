@@ -324,3 +324,33 @@ pub fn seeded(seed: u64, cases: u32) -> proptest::test_runner::Config {
     }
     config
 }
+
+/// Periods of the back-and-forth acceleration along east, north and up (nav frame), s (those
+/// of `triaid simulate --scenario back-and-forth`): slower than a 3 s low-pass averages.
+pub const BACK_AND_FORTH_PERIODS: [f64; 3] = [3.7, 5.3, 4.4];
+
+/// The back-and-forth linear acceleration at time `t` (s), nav frame, m/s²: a sinusoid of
+/// `amplitude` per axis at [`BACK_AND_FORTH_PERIODS`], its phases set by `seed`.
+pub fn back_and_forth_accel(t: f64, seed: u64, amplitude: f64) -> Vector3<f64> {
+    Vector3::from_fn(|i, _| {
+        let phase = seed as f64 * (1.0 + i as f64);
+        amplitude * (std::f64::consts::TAU * t / BACK_AND_FORTH_PERIODS[i] + phase).sin()
+    })
+}
+
+/// The share of a sinusoid of period `period` (s) that an exponential low-pass of time
+/// constant `tau` (s) keeps: `1 / sqrt(1 + (2 pi tau / period)²)`.
+pub fn lowpass_kept(tau: f64, period: f64) -> f64 {
+    1.0 / (1.0 + (std::f64::consts::TAU * tau / period).powi(2)).sqrt()
+}
+
+/// The heading and the tilt variance (both tilt axes together) of a body-frame attitude
+/// covariance `p` at the estimate `q` (nav from body), rad².
+pub fn heading_and_tilt_variance(
+    q: &UnitQuaternion<f64>,
+    p: &nalgebra::Matrix3<f64>,
+) -> (f64, f64) {
+    let up = q.inverse_transform_vector(&Vector3::z());
+    let h = (up.transpose() * p * up)[(0, 0)];
+    (h, p.trace() - h)
+}
